@@ -1,0 +1,57 @@
+//! `EXT_sh_radiance_transfer`: its name and serde types mirroring
+//! spec/EXT_sh_radiance_transfer/schema exactly. The one owner of the extension's JSON shape.
+
+use serde::{Deserialize, Serialize};
+
+/// The extension's name.
+pub const NAME: &str = "EXT_sh_radiance_transfer";
+
+/// Name of the SH basis and axis convention (spec: "Basis"): real SH with Condon–Shortley phase,
+/// polar axis glTF +Y, basis (x, y, z) = glTF (Z, X, Y), index l(l+1)+m.
+pub const BASIS: &str = "real-condon-shortley-y-up";
+
+/// Root object: `extensions.EXT_sh_radiance_transfer` of the asset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct Root {
+    /// Projected environments; primitives refer to them by index.
+    pub environments: Vec<Environment>,
+}
+
+/// One projected environment, L_i = ∫ L(ω)·y_i(ω) dω.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct Environment {
+    /// Human-readable name (file stem, or "default").
+    pub name: String,
+    /// File name of the source map (no directories), or "default" for the embedded one.
+    pub source: String,
+    /// Always [`BASIS`].
+    pub basis: String,
+    /// Band count n.
+    pub bands: usize,
+    /// n² RGB triples of linear radiance coefficients, in index order.
+    pub coefficients: Vec<[f64; 3]>,
+    /// Rotation applied to the map before projection, as a unit quaternion [x, y, z, w] in glTF
+    /// axes (already contained in `coefficients`).
+    pub rotation: [f64; 4],
+}
+
+/// Primitive object: `primitives[i].extensions.EXT_sh_radiance_transfer`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct Primitive {
+    /// "unshadowed", "shadowed" (later "interreflected").
+    pub transfer: String,
+    /// Band count n; the primitive stores n² coefficients per vertex.
+    pub bands: usize,
+    /// "texcoord" (VEC2 float TEXCOORD_k) or "custom" (VEC4 float _SH_TRANSFER_k).
+    pub packing: String,
+    /// Attribute names in coefficient order: coefficient i is component i mod c of
+    /// `attributes[i / c]`, c = 2 for "texcoord", 4 for "custom"; unused trailing components are 0.
+    pub attributes: Vec<String>,
+    /// Index into the root `environments` this primitive is meant to be shown with by default.
+    pub environment: usize,
+    /// Visibility rays per vertex (0 for the exact unshadowed transfer).
+    pub samples: usize,
+}

@@ -1,0 +1,24 @@
+//! # shbake
+//!
+//! Bakes spherical-harmonic precomputed radiance transfer (Sloan, Kautz & Snyder 2002) into glTF 2.0
+//! assets. Two branches meet only at export:
+//!
+//! * transfer: glTF → [`scene`] (world-space triangles and vertices) → [`accel`] (BVH) →
+//!   [`transfer`] (per-vertex SH transfer vectors) → [`pack`] (accessor layout);
+//! * lighting: environment map → [`env::load`] → [`env::project`] (RGB SH coefficients).
+//!
+//! [`export`] edits the original glTF JSON, appends the coefficient accessors and the
+//! `EXT_sh_radiance_transfer` extension ([`extension`]), and writes the result atomically.
+//! The math ([`math`]) is pure and reads no files.
+
+pub mod accel;
+pub mod env;
+pub mod error;
+pub mod export;
+pub mod extension;
+pub mod math;
+pub mod pack;
+pub mod scene;
+pub mod transfer;
+
+pub use error::{Error, ErrorClass, Result};

@@ -1,0 +1,209 @@
+//! Real spherical harmonics with the Condon–Shortley phase, in shbake's fixed axis convention.
+//!
+//! Convention (spec/EXT_sh_radiance_transfer/README.md, "Basis"): the polar axis is glTF +Y and the
+//! basis frame's (x, y, z) are glTF's (Z, X, Y). θ is measured from +Y, φ from +Z toward +X.
+//!
+//! y_l^m = √2·K_l^m·cos(mφ)·P_l^m(cos θ)      m > 0
+//! y_l^m = √2·K_l^m·sin(−mφ)·P_l^{−m}(cos θ)  m < 0
+//! y_l^0 = K_l^0·P_l^0(cos θ)
+//! K_l^m = sqrt((2l+1)/(4π)·(l−|m|)!/(l+|m|)!), index i = l(l+1)+m.
+//!
+//! Evaluation uses the fully normalised associated-Legendre recurrence (no factorials), with
+//! sin^m θ·{cos, sin}(mφ) taken as the real and imaginary parts of (x + iy)^m.
+
+use glam::DVec3;
+
+/// Largest band count the library supports (n² = 400 coefficients).
+pub const MAX_BANDS: usize = 20;
+
+/// Number of coefficients of an n-band basis: n².
+#[must_use]
+pub const fn num_coeffs(bands: usize) -> usize {
+    bands * bands
+}
+
+/// Flat index of y_l^m: i = l(l+1)+m. The only place this formula lives.
+#[must_use]
+pub const fn index(l: usize, m: i64) -> usize {
+    ((l * (l + 1)) as i64 + m) as usize
+}
+
+/// Band l and order m of flat index i (inverse of [`index`]).
+#[must_use]
+pub fn band_order(i: usize) -> (usize, i64) {
+    let l = (i as f64).sqrt() as usize;
+    // Guard against rounding of the square root.
+    let l = if (l + 1) * (l + 1) <= i { l + 1 } else { l };
+    (l, i as i64 - (l * (l + 1)) as i64)
+}
+
+/// Maps a glTF direction (X, Y, Z) to the basis frame (x, y, z) = (Z, X, Y).
+#[must_use]
+#[inline]
+pub fn to_basis_frame(d: DVec3) -> DVec3 {
+    DVec3::new(d.z, d.x, d.y)
+}
+
+/// Precomputed recurrence factors for evaluating an n-band basis quickly.
+#[derive(Debug, Clone)]
+pub struct Basis {
+    bands: usize,
+    /// a_l^m = sqrt((4l²−1)/(l²−m²)), indexed by [`index`](l, m) for m ≥ 0, l ≥ m+2.
+    a: Vec<f64>,
+    /// b_l^m = sqrt(((l−1)²−m²)/(4(l−1)²−1)).
+    b: Vec<f64>,
+}
+
+impl Basis {
+    /// A basis of `bands` bands.
+    ///
+    /// # Panics
+    /// If `bands` is 0 or larger than [`MAX_BANDS`].
+    #[must_use]
+    pub fn new(bands: usize) -> Self {
+        assert!(
+            (1..=MAX_BANDS).contains(&bands),
+            "band count {bands} outside 1..={MAX_BANDS}"
+        );
+        let n = num_coeffs(bands);
+        let mut a = vec![0.0; n];
+        let mut b = vec![0.0; n];
+        for l in 2..bands {
+            for m in 0..=(l - 2) {
+                let (lf, mf) = (l as f64, m as f64);
+                a[index(l, m as i64)] = ((4.0 * lf * lf - 1.0) / (lf * lf - mf * mf)).sqrt();
+                let l1 = lf - 1.0;
+                b[index(l, m as i64)] = ((l1 * l1 - mf * mf) / (4.0 * l1 * l1 - 1.0)).sqrt();
+            }
+        }
+        Basis { bands, a, b }
+    }
+
+    /// Band count n.
+    #[must_use]
+    pub fn bands(&self) -> usize {
+        self.bands
+    }
+
+    /// Number of coefficients n².
+    #[must_use]
+    pub fn len(&self) -> usize {
+        num_coeffs(self.bands)
+    }
+
+    /// Always false: a basis has at least one function.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Evaluates all n² basis functions at the unit glTF direction `dir` into `out`.
+    ///
+    /// # Panics
+    /// If `out.len() < n²`.
+    pub fn eval(&self, dir: DVec3, out: &mut [f64]) {
+        let n = self.bands;
+        let out = &mut out[..num_coeffs(n)];
+        let p = to_basis_frame(dir);
+        let (x, y, z) = (p.x, p.y, p.z);
+        // N_m^m (normalised P_m^m / sin^m θ) and (x+iy)^m, advanced together over m.
+        let mut pmm = 0.5 / std::f64::consts::PI.sqrt(); // N_0^0 = 1/√(4π)
+        let (mut c, mut s) = (1.0_f64, 0.0_f64); // Re, Im of (x+iy)^m
+        for m in 0..n {
+            if m > 0 {
+                let mf = m as f64;
+                pmm *= -((2.0 * mf + 1.0) / (2.0 * mf)).sqrt(); // Condon–Shortley phase
+                let c_next = c * x - s * y;
+                s = c * y + s * x;
+                c = c_next;
+            }
+            let mi = m as i64;
+            let put = |out: &mut [f64], l: usize, val: f64| {
+                if m == 0 {
+                    out[index(l, 0)] = val;
+                } else {
+                    out[index(l, mi)] = std::f64::consts::SQRT_2 * val * c;
+                    out[index(l, -mi)] = std::f64::consts::SQRT_2 * val * s;
+                }
+            };
+            put(out, m, pmm);
+            if m + 1 >= n {
+                continue;
+            }
+            // N_{m+1}^m = sqrt(2m+3)·z·N_m^m
+            let mut p_lm2 = pmm;
+            let mut p_lm1 = (2.0 * m as f64 + 3.0).sqrt() * z * pmm;
+            put(out, m + 1, p_lm1);
+            for l in (m + 2)..n {
+                let k = index(l, mi);
+                let p_l = self.a[k] * (z * p_lm1 - self.b[k] * p_lm2);
+                put(out, l, p_l);
+                p_lm2 = p_lm1;
+                p_lm1 = p_l;
+            }
+        }
+    }
+
+    /// Convenience: evaluates into a new vector.
+    #[must_use]
+    pub fn eval_vec(&self, dir: DVec3) -> Vec<f64> {
+        let mut v = vec![0.0; self.len()];
+        self.eval(dir, &mut v);
+        v
+    }
+}
+
+/// Â_l = ∫ max(cos θ, 0)·P_l(cos θ)·2π d(cos θ): the zonal clamped-cosine coefficient such that
+/// ∫ max(n·ω, 0)·y_lm(ω) dω = Â_l·y_lm(n) (Ramamoorthi & Hanrahan 2001, eq. 8).
+/// Â_0 = π, Â_1 = 2π/3, odd l > 1 vanish, even l: 2π·(−1)^{l/2−1}/((l+2)(l−1))·C(l, l/2)/2^l.
+#[must_use]
+pub fn clamped_cosine_zh(l: usize) -> f64 {
+    use std::f64::consts::PI;
+    match l {
+        0 => PI,
+        1 => 2.0 * PI / 3.0,
+        _ if l % 2 == 1 => 0.0,
+        _ => {
+            // C(l, l/2)/2^l as a running product: Π_{k=1}^{l/2} (2k−1)/(2k).
+            let half = l / 2;
+            let central = (1..=half).fold(1.0, |acc, k| acc * (2 * k - 1) as f64 / (2 * k) as f64);
+            let sign = if half % 2 == 1 { 1.0 } else { -1.0 };
+            2.0 * PI * sign / (((l + 2) * (l - 1)) as f64) * central
+        }
+    }
+}
+
+/// Exact unshadowed diffuse transfer for normal `n` (unit, glTF frame), ρ = 1:
+/// g_lm = (1/π)·Â_l·y_lm(n).
+pub fn unshadowed_transfer(basis: &Basis, n: DVec3, out: &mut [f64]) {
+    basis.eval(n, out);
+    for (i, g) in out.iter_mut().take(basis.len()).enumerate() {
+        let (l, _) = band_order(i);
+        *g *= clamped_cosine_zh(l) / std::f64::consts::PI;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn band_one_matches_the_convention() {
+        let b = Basis::new(2);
+        let d = DVec3::new(0.3, -0.5, 0.7).normalize();
+        let y = b.eval_vec(d);
+        let c1 = 0.488_602_511_902_919_9;
+        assert!((y[index(1, 0)] - c1 * d.y).abs() < 1e-14);
+        assert!((y[index(1, 1)] + c1 * d.z).abs() < 1e-14);
+        assert!((y[index(1, -1)] + c1 * d.x).abs() < 1e-14);
+    }
+
+    #[test]
+    fn clamped_cosine_values() {
+        use std::f64::consts::PI;
+        let want = [PI, 2.0 * PI / 3.0, PI / 4.0, 0.0, -PI / 24.0];
+        for (l, w) in want.iter().enumerate() {
+            assert!((clamped_cosine_zh(l) - w).abs() < 1e-15, "l={l}");
+        }
+    }
+}
