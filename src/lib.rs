@@ -16,8 +16,10 @@ pub mod env;
 pub mod error;
 pub mod export;
 pub mod extension;
+pub mod inspect;
 pub mod math;
 pub mod pack;
+pub mod render;
 pub mod scene;
 pub mod transfer;
 

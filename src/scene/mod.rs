@@ -4,6 +4,7 @@
 //! bytes; `import` turns that into [`Scene`]. Together with `export` they are the only users of the
 //! `gltf` crates.
 
+pub mod accessor;
 pub mod asset;
 pub mod import;
 
