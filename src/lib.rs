@@ -20,6 +20,7 @@ pub mod inspect;
 pub mod math;
 pub mod pack;
 pub mod render;
+pub mod samples;
 pub mod scene;
 pub mod transfer;
 

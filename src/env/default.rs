@@ -8,3 +8,9 @@ pub fn default_env(width: usize, height: usize) -> EnvMap {
     let _ = (width, height);
     todo!("default_env")
 }
+
+/// Writes `default_env.hdr` and `default_env.exr` into `dir`.
+pub fn write_default_samples(dir: &std::path::Path) -> crate::error::Result<()> {
+    let _ = dir;
+    todo!("write_default_samples")
+}

@@ -1,0 +1,238 @@
+//! Project-authored sample assets for samples/: generated meshes (a subdivided ground plane, a sphere
+//! resting on it, a box and a torus) written as a plain glTF 2.0 file (.gltf + .bin), so the README's
+//! main job runs on something the project made itself. Meshes are built by pure functions; only
+//! [`write_sample_scene`] touches the file system.
+
+use crate::error::{Error, Result};
+use glam::Vec3;
+use std::f32::consts::PI;
+use std::path::Path;
+
+/// An indexed triangle mesh with per-vertex normals.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MeshData {
+    pub positions: Vec<Vec3>,
+    pub normals: Vec<Vec3>,
+    pub indices: Vec<u32>,
+}
+
+/// A `segments`×`segments` grid of quads spanning [−half, half]² in XZ at height 0, facing +Y.
+#[must_use]
+pub fn plane(half: f32, segments: u32) -> MeshData {
+    let n = segments + 1;
+    let mut m = MeshData::default();
+    for j in 0..n {
+        for i in 0..n {
+            let x = -half + 2.0 * half * i as f32 / segments as f32;
+            let z = -half + 2.0 * half * j as f32 / segments as f32;
+            m.positions.push(Vec3::new(x, 0.0, z));
+            m.normals.push(Vec3::Y);
+        }
+    }
+    for j in 0..segments {
+        for i in 0..segments {
+            let a = j * n + i;
+            let (b, c, d) = (a + 1, a + n, a + n + 1);
+            // Counter-clockwise seen from +Y.
+            m.indices.extend_from_slice(&[a, c, b, b, c, d]);
+        }
+    }
+    m
+}
+
+/// A UV sphere of `radius` around `center` with `rings` latitude bands and `2·rings` longitudes.
+#[must_use]
+pub fn sphere(center: Vec3, radius: f32, rings: u32) -> MeshData {
+    let sectors = 2 * rings;
+    let mut m = MeshData::default();
+    for r in 0..=rings {
+        let theta = PI * r as f32 / rings as f32;
+        for s in 0..=sectors {
+            let phi = 2.0 * PI * s as f32 / sectors as f32;
+            let n = Vec3::new(theta.sin() * phi.sin(), theta.cos(), theta.sin() * phi.cos());
+            m.positions.push(center + radius * n);
+            m.normals.push(n);
+        }
+    }
+    let w = sectors + 1;
+    for r in 0..rings {
+        for s in 0..sectors {
+            let a = r * w + s;
+            let (b, c, d) = (a + 1, a + w, a + w + 1);
+            if r > 0 {
+                m.indices.extend_from_slice(&[a, c, b]);
+            }
+            if r + 1 < rings {
+                m.indices.extend_from_slice(&[b, c, d]);
+            }
+        }
+    }
+    m
+}
+
+/// An axis-aligned box from `min` to `max` with flat faces (4 vertices per face).
+#[must_use]
+pub fn cuboid(min: Vec3, max: Vec3) -> MeshData {
+    let mut m = MeshData::default();
+    let c = (min + max) * 0.5;
+    let h = (max - min) * 0.5;
+    for axis in 0..3 {
+        for sign in [1.0f32, -1.0] {
+            let mut n = Vec3::ZERO;
+            n[axis] = sign;
+            let u = Vec3::from_array({
+                let mut a = [0.0; 3];
+                a[(axis + 1) % 3] = 1.0;
+                a
+            });
+            let v = n.cross(u);
+            let base = m.positions.len() as u32;
+            for (su, sv) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+                let p = c + (n + u * su + v * sv) * h;
+                m.positions.push(p);
+                m.normals.push(n);
+            }
+            m.indices
+                .extend_from_slice(&[base, base + 1, base + 2, base, base + 2, base + 3]);
+        }
+    }
+    m
+}
+
+/// A torus around +Y through `center`, with major radius `big_r`, tube radius `small_r`.
+#[must_use]
+pub fn torus(center: Vec3, big_r: f32, small_r: f32, major: u32, minor: u32) -> MeshData {
+    let mut m = MeshData::default();
+    for i in 0..=major {
+        let u = 2.0 * PI * i as f32 / major as f32;
+        let ring = Vec3::new(u.cos(), 0.0, -u.sin());
+        for j in 0..=minor {
+            let v = 2.0 * PI * j as f32 / minor as f32;
+            let n = ring * v.cos() + Vec3::Y * v.sin();
+            m.positions.push(center + ring * big_r + n * small_r);
+            m.normals.push(n);
+        }
+    }
+    let w = minor + 1;
+    for i in 0..major {
+        for j in 0..minor {
+            let a = i * w + j;
+            let (b, c, d) = (a + 1, a + w, a + w + 1);
+            m.indices.extend_from_slice(&[a, c, b, b, c, d]);
+        }
+    }
+    m
+}
+
+/// The sample scene: (name, mesh, linear base colour) per object.
+#[must_use]
+pub fn sample_scene() -> Vec<(&'static str, MeshData, [f32; 4])> {
+    vec![
+        ("ground", plane(2.0, 64), [0.8, 0.8, 0.8, 1.0]),
+        (
+            "sphere",
+            sphere(Vec3::new(-0.6, 0.5, 0.3), 0.5, 32),
+            [0.9, 0.3, 0.25, 1.0],
+        ),
+        (
+            "box",
+            cuboid(Vec3::new(0.35, 0.0, -0.9), Vec3::new(1.05, 0.9, -0.3)),
+            [0.3, 0.5, 0.85, 1.0],
+        ),
+        (
+            "torus",
+            torus(Vec3::new(0.7, 0.18, 0.8), 0.4, 0.18, 64, 24),
+            [0.9, 0.75, 0.3, 1.0],
+        ),
+    ]
+}
+
+/// Writes the sample scene as `<dir>/<stem>.gltf` + `<dir>/<stem>.bin`.
+pub fn write_sample_scene(dir: &Path, stem: &str) -> Result<()> {
+    let (json, bin) = scene_gltf(&sample_scene(), &format!("{stem}.bin"));
+    std::fs::create_dir_all(dir).map_err(|e| Error::output(dir, e.to_string()))?;
+    write_atomic(&dir.join(format!("{stem}.bin")), &bin)?;
+    write_atomic(&dir.join(format!("{stem}.gltf")), json.as_bytes())
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            Error::output(path, e.to_string())
+        })
+}
+
+/// Builds glTF JSON text and the buffer bytes for `objects`, one node and mesh each.
+fn scene_gltf(objects: &[(&str, MeshData, [f32; 4])], bin_uri: &str) -> (String, Vec<u8>) {
+    use serde_json::json;
+    let mut bin = Vec::new();
+    let (mut views, mut accessors, mut meshes, mut nodes, mut materials) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    for (k, (name, mesh, colour)) in objects.iter().enumerate() {
+        let (lo, hi) = mesh.positions.iter().fold(
+            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        let mut push_view = |bytes: &[u8], target: u32| {
+            views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len(), "target": target}));
+            bin.extend_from_slice(bytes);
+            views.len() - 1
+        };
+        let f32s = |v: &[Vec3]| -> Vec<u8> {
+            v.iter()
+                .flat_map(|p| p.to_array())
+                .flat_map(f32::to_le_bytes)
+                .collect()
+        };
+        let pos = push_view(&f32s(&mesh.positions), 34962);
+        let nrm = push_view(&f32s(&mesh.normals), 34962);
+        let idx_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+        let idx = push_view(&idx_bytes, 34963);
+        let a0 = accessors.len();
+        accessors.push(json!({"bufferView": pos, "componentType": 5126, "count": mesh.positions.len(), "type": "VEC3",
+            "min": lo.to_array(), "max": hi.to_array()}));
+        accessors.push(json!({"bufferView": nrm, "componentType": 5126, "count": mesh.normals.len(), "type": "VEC3"}));
+        accessors.push(json!({"bufferView": idx, "componentType": 5125, "count": mesh.indices.len(), "type": "SCALAR"}));
+        materials.push(json!({"name": name, "pbrMetallicRoughness": {"baseColorFactor": colour, "metallicFactor": 0.0, "roughnessFactor": 0.8}}));
+        meshes.push(json!({"name": name, "primitives": [{"attributes": {"POSITION": a0, "NORMAL": a0 + 1}, "indices": a0 + 2, "material": k}]}));
+        nodes.push(json!({"name": name, "mesh": k}));
+    }
+    let doc = json!({
+        "asset": {"version": "2.0", "generator": concat!("shbake ", env!("CARGO_PKG_VERSION"), " samples")},
+        "scene": 0,
+        "scenes": [{"name": "shbake sample", "nodes": (0..nodes.len()).collect::<Vec<_>>()}],
+        "nodes": nodes, "meshes": meshes, "materials": materials, "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"uri": bin_uri, "byteLength": bin.len()}],
+    });
+    let mut text = serde_json::to_string_pretty(&doc).unwrap_or_default();
+    text.push('\n');
+    (text, bin)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every triangle's winding agrees with its vertex normals (front faces outward).
+    fn assert_outward(m: &MeshData) {
+        for t in m.indices.chunks(3) {
+            let [a, b, c] = [0, 1, 2].map(|k| m.positions[t[k] as usize]);
+            let face = (b - a).cross(c - a);
+            let n = m.normals[t[0] as usize] + m.normals[t[1] as usize] + m.normals[t[2] as usize];
+            assert!(face.dot(n) > 0.0, "inward triangle {t:?}");
+        }
+    }
+
+    #[test]
+    fn generated_meshes_face_outward() {
+        for (name, m, _) in sample_scene() {
+            assert!(!m.indices.is_empty(), "{name}");
+            assert!(m.indices.iter().all(|&i| (i as usize) < m.positions.len()));
+            assert_outward(&m);
+        }
+    }
+}
