@@ -11,7 +11,7 @@
 //! Evaluation uses the fully normalised associated-Legendre recurrence (no factorials), with
 //! sin^m θ·{cos, sin}(mφ) taken as the real and imaginary parts of (x + iy)^m.
 
-use glam::DVec3;
+use glam::{DVec3, Vec3};
 
 /// Largest band count the library supports (n² = 400 coefficients).
 pub const MAX_BANDS: usize = 20;
@@ -20,6 +20,13 @@ pub const MAX_BANDS: usize = 20;
 #[must_use]
 pub const fn num_coeffs(bands: usize) -> usize {
     bands * bands
+}
+
+/// Whether [`Basis::new`] accepts `bands` (1..=[`MAX_BANDS`]); callers validating user or file
+/// input check this first and return their own typed error.
+#[must_use]
+pub const fn supports_bands(bands: usize) -> bool {
+    bands >= 1 && bands <= MAX_BANDS
 }
 
 /// Flat index of y_l^m: i = l(l+1)+m. The only place this formula lives.
@@ -31,9 +38,8 @@ pub const fn index(l: usize, m: i64) -> usize {
 /// Band l and order m of flat index i (inverse of [`index`]).
 #[must_use]
 pub fn band_order(i: usize) -> (usize, i64) {
-    let l = (i as f64).sqrt() as usize;
-    // Guard against rounding of the square root.
-    let l = if (l + 1) * (l + 1) <= i { l + 1 } else { l };
+    // l² ≤ i < (l+1)², exactly (integer square root, no float rounding).
+    let l = i.isqrt();
     (l, i as i64 - (l * (l + 1)) as i64)
 }
 
@@ -62,7 +68,7 @@ impl Basis {
     #[must_use]
     pub fn new(bands: usize) -> Self {
         assert!(
-            (1..=MAX_BANDS).contains(&bands),
+            supports_bands(bands),
             "band count {bands} outside 1..={MAX_BANDS}"
         );
         let n = num_coeffs(bands);
@@ -97,17 +103,46 @@ impl Basis {
         false
     }
 
-    /// Evaluates all n² basis functions at the unit glTF direction `dir` into `out`.
+    /// Evaluates all n² basis functions at the unit glTF direction `dir` into `out`, in
+    /// [`index`] order. `dir` must be unit length (it is not renormalised).
     ///
     /// # Panics
     /// If `out.len() < n²`.
     pub fn eval(&self, dir: DVec3, out: &mut [f64]) {
+        let out = &mut out[..num_coeffs(self.bands)];
+        self.eval_with(dir, |i, v| out[i] = v);
+    }
+
+    /// f32 fast path of [`Basis::eval`] for per-ray loops: no allocation, agrees with the f64
+    /// evaluation to ~1e-7 absolute (one f32 rounding for n > 4; bands ≤ 4 use the closed-form
+    /// polynomials of spec/conventions.md in f32, a few ulp). `dir` must be unit length.
+    ///
+    /// # Panics
+    /// If `out.len() < n²`.
+    pub fn eval_f32(&self, dir: Vec3, out: &mut [f32]) {
+        let out = &mut out[..num_coeffs(self.bands)];
+        if self.bands <= 4 {
+            eval_poly_f32(self.bands, dir, out);
+        } else {
+            self.eval_with(dir.as_dvec3(), |i, v| out[i] = v as f32);
+        }
+    }
+
+    /// The recurrence, handing each value y_i to `put(i, y_i)` (every i < n² exactly once).
+    ///
+    /// Fully normalised associated Legendre functions with sin^m θ factored out,
+    /// N̄_l^m = K_l^m·P_l^m(z)/sin^m θ (Condon–Shortley phase included):
+    /// N̄_0^0 = 1/√(4π), N̄_m^m = −√((2m+1)/(2m))·N̄_{m−1}^{m−1}, N̄_{m+1}^m = √(2m+3)·z·N̄_m^m,
+    /// N̄_l^m = a_l^m·(z·N̄_{l−1}^m − b_l^m·N̄_{l−2}^m). Multiplying by Re/Im (x+iy)^m =
+    /// sin^m θ·{cos, sin}(mφ) restores the sin^m θ, so nothing underflows or divides at the poles.
+    #[inline]
+    fn eval_with(&self, dir: DVec3, mut put: impl FnMut(usize, f64)) {
+        use std::f64::consts::SQRT_2;
         let n = self.bands;
-        let out = &mut out[..num_coeffs(n)];
         let p = to_basis_frame(dir);
         let (x, y, z) = (p.x, p.y, p.z);
-        // N_m^m (normalised P_m^m / sin^m θ) and (x+iy)^m, advanced together over m.
-        let mut pmm = 0.5 / std::f64::consts::PI.sqrt(); // N_0^0 = 1/√(4π)
+        // N̄_m^m and (x+iy)^m, advanced together over m.
+        let mut pmm = 0.5 / std::f64::consts::PI.sqrt(); // N̄_0^0 = 1/√(4π)
         let (mut c, mut s) = (1.0_f64, 0.0_f64); // Re, Im of (x+iy)^m
         for m in 0..n {
             if m > 0 {
@@ -118,26 +153,26 @@ impl Basis {
                 c = c_next;
             }
             let mi = m as i64;
-            let put = |out: &mut [f64], l: usize, val: f64| {
+            let (cm, sm) = (SQRT_2 * c, SQRT_2 * s);
+            let mut emit = |l: usize, val: f64| {
                 if m == 0 {
-                    out[index(l, 0)] = val;
+                    put(index(l, 0), val);
                 } else {
-                    out[index(l, mi)] = std::f64::consts::SQRT_2 * val * c;
-                    out[index(l, -mi)] = std::f64::consts::SQRT_2 * val * s;
+                    put(index(l, mi), val * cm);
+                    put(index(l, -mi), val * sm);
                 }
             };
-            put(out, m, pmm);
+            emit(m, pmm);
             if m + 1 >= n {
                 continue;
             }
-            // N_{m+1}^m = sqrt(2m+3)·z·N_m^m
             let mut p_lm2 = pmm;
             let mut p_lm1 = (2.0 * m as f64 + 3.0).sqrt() * z * pmm;
-            put(out, m + 1, p_lm1);
+            emit(m + 1, p_lm1);
             for l in (m + 2)..n {
                 let k = index(l, mi);
                 let p_l = self.a[k] * (z * p_lm1 - self.b[k] * p_lm2);
-                put(out, l, p_l);
+                emit(l, p_l);
                 p_lm2 = p_lm1;
                 p_lm1 = p_l;
             }
@@ -151,6 +186,49 @@ impl Basis {
         self.eval(dir, &mut v);
         v
     }
+}
+
+/// Bands ≤ 4 as explicit polynomials in the basis frame (x, y, z) = glTF (Z, X, Y), in f32.
+/// The constants are the exact K-factors (spec/conventions.md, table of the first 16 functions).
+#[allow(clippy::excessive_precision)]
+fn eval_poly_f32(bands: usize, dir: Vec3, out: &mut [f32]) {
+    let (x, y, z) = (dir.z, dir.x, dir.y);
+    out[0] = 0.282_094_791_773_878_14;
+    if bands < 2 {
+        return;
+    }
+    const C1: f32 = 0.488_602_511_902_919_9; // √(3/4π)
+    out[1] = -C1 * y;
+    out[2] = C1 * z;
+    out[3] = -C1 * x;
+    if bands < 3 {
+        return;
+    }
+    const C2A: f32 = 1.092_548_430_592_079_2; // ½√(15/π)
+    const C2B: f32 = 0.315_391_565_252_520_05; // ¼√(5/π)
+    const C2C: f32 = 0.546_274_215_296_039_6; // ¼√(15/π)
+    let (x2, y2, z2) = (x * x, y * y, z * z);
+    out[4] = C2A * x * y;
+    out[5] = -C2A * y * z;
+    out[6] = C2B * (3.0 * z2 - 1.0);
+    out[7] = -C2A * x * z;
+    out[8] = C2C * (x2 - y2);
+    if bands < 4 {
+        return;
+    }
+    const C3A: f32 = 0.590_043_589_926_643_5; // ¼√(35/2π)
+    const C3B: f32 = 2.890_611_442_640_554; // ½√(105/π)
+    const C3C: f32 = 0.457_045_799_464_465_8; // ¼√(21/2π)
+    const C3D: f32 = 0.373_176_332_590_115_4; // ¼√(7/π)
+    const C3E: f32 = 1.445_305_721_320_277; // ¼√(105/π)
+    let t = 5.0 * z2 - 1.0;
+    out[9] = -C3A * y * (3.0 * x2 - y2);
+    out[10] = C3B * x * y * z;
+    out[11] = -C3C * y * t;
+    out[12] = C3D * z * (5.0 * z2 - 3.0);
+    out[13] = -C3C * x * t;
+    out[14] = C3E * z * (x2 - y2);
+    out[15] = -C3A * x * (x2 - 3.0 * y2);
 }
 
 /// Â_l = ∫ max(cos θ, 0)·P_l(cos θ)·2π d(cos θ): the zonal clamped-cosine coefficient such that
