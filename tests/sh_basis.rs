@@ -33,19 +33,54 @@ struct Row {
 fn table() -> Vec<Row> {
     let s = f64::sqrt;
     vec![
-        Row { i: 0, printed: 0.282095, exact: 0.5 * s(1.0 / PI), poly: |_, _, _| 1.0 },
-        Row { i: 1, printed: -0.488603, exact: -s(3.0 / (4.0 * PI)), poly: |x, _, _| x },
-        Row { i: 2, printed: 0.488603, exact: s(3.0 / (4.0 * PI)), poly: |_, y, _| y },
-        Row { i: 3, printed: -0.488603, exact: -s(3.0 / (4.0 * PI)), poly: |_, _, z| z },
-        Row { i: 4, printed: 1.092548, exact: 0.5 * s(15.0 / PI), poly: |x, _, z| z * x },
-        Row { i: 5, printed: -1.092548, exact: -0.5 * s(15.0 / PI), poly: |x, y, _| x * y },
+        Row {
+            i: 0,
+            printed: 0.282095,
+            exact: 0.5 * s(1.0 / PI),
+            poly: |_, _, _| 1.0,
+        },
+        Row {
+            i: 1,
+            printed: -0.488603,
+            exact: -s(3.0 / (4.0 * PI)),
+            poly: |x, _, _| x,
+        },
+        Row {
+            i: 2,
+            printed: 0.488603,
+            exact: s(3.0 / (4.0 * PI)),
+            poly: |_, y, _| y,
+        },
+        Row {
+            i: 3,
+            printed: -0.488603,
+            exact: -s(3.0 / (4.0 * PI)),
+            poly: |_, _, z| z,
+        },
+        Row {
+            i: 4,
+            printed: 1.092548,
+            exact: 0.5 * s(15.0 / PI),
+            poly: |x, _, z| z * x,
+        },
+        Row {
+            i: 5,
+            printed: -1.092548,
+            exact: -0.5 * s(15.0 / PI),
+            poly: |x, y, _| x * y,
+        },
         Row {
             i: 6,
             printed: 0.315392,
             exact: 0.25 * s(5.0 / PI),
             poly: |_, y, _| 3.0 * y * y - 1.0,
         },
-        Row { i: 7, printed: -1.092548, exact: -0.5 * s(15.0 / PI), poly: |_, y, z| z * y },
+        Row {
+            i: 7,
+            printed: -1.092548,
+            exact: -0.5 * s(15.0 / PI),
+            poly: |_, y, z| z * y,
+        },
         Row {
             i: 8,
             printed: 0.546274,
@@ -58,7 +93,12 @@ fn table() -> Vec<Row> {
             exact: -0.25 * s(35.0 / (2.0 * PI)),
             poly: |x, _, z| x * (3.0 * z * z - x * x),
         },
-        Row { i: 10, printed: 2.890611, exact: 0.5 * s(105.0 / PI), poly: |x, y, z| z * x * y },
+        Row {
+            i: 10,
+            printed: 2.890611,
+            exact: 0.5 * s(105.0 / PI),
+            poly: |x, y, z| z * x * y,
+        },
         Row {
             i: 11,
             printed: -0.457046,
@@ -114,7 +154,14 @@ fn first_16_functions_match_explicit_polynomials() {
     let mut y = vec![0.0; 16];
     let mut rng = Rng::for_element(1, 0);
     let mut dirs: Vec<DVec3> = (0..200).map(|_| random_dir(&mut rng)).collect();
-    dirs.extend([DVec3::X, DVec3::Y, DVec3::Z, -DVec3::X, -DVec3::Y, -DVec3::Z]);
+    dirs.extend([
+        DVec3::X,
+        DVec3::Y,
+        DVec3::Z,
+        -DVec3::X,
+        -DVec3::Y,
+        -DVec3::Z,
+    ]);
     for d in dirs {
         basis.eval(d, &mut y);
         for r in table() {
@@ -150,11 +197,19 @@ fn closed_form_constants_at_chosen_directions() {
         (DVec3::Z, 15, -0.25 * s(35.0 / (2.0 * PI))),
         (DVec3::Y, 12, 2.0 * 0.25 * s(7.0 / PI)),
         (DVec3::X, 11, 0.25 * s(21.0 / (2.0 * PI))),
-        (DVec3::ONE / s(3.0), 10, 0.5 * s(105.0 / PI) / (3.0 * s(3.0))),
+        (
+            DVec3::ONE / s(3.0),
+            10,
+            0.5 * s(105.0 / PI) / (3.0 * s(3.0)),
+        ),
     ];
     for (d, i, want) in cases {
         let y = basis.eval_vec(d);
-        assert!((y[i] - want).abs() < 1e-12, "y[{i}]({d}) = {} vs {want}", y[i]);
+        assert!(
+            (y[i] - want).abs() < 1e-12,
+            "y[{i}]({d}) = {} vs {want}",
+            y[i]
+        );
     }
     // The printed constants of the brief, as the amplitude of each function.
     let c = [
@@ -262,7 +317,11 @@ fn gauss_legendre_is_exact_to_degree_2n_minus_1() {
         assert!(x.windows(2).all(|p| p[0] < p[1]), "nodes ascend, n={n}");
         for k in 0..2 * n {
             let got: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(k as i32)).sum();
-            let want = if k % 2 == 0 { 2.0 / (k as f64 + 1.0) } else { 0.0 };
+            let want = if k % 2 == 0 {
+                2.0 / (k as f64 + 1.0)
+            } else {
+                0.0
+            };
             assert!((got - want).abs() < 1e-13, "n={n} k={k}: {got} vs {want}");
         }
     }

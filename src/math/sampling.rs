@@ -80,7 +80,10 @@ pub fn cosine_hemisphere_pdf(cos_theta: f64) -> f64 {
 /// Inverse of [`cosine_hemisphere`] for a unit direction with z ≥ 0: u.x = x² + y² = sin²θ.
 #[must_use]
 pub fn invert_cosine_hemisphere(d: DVec3) -> DVec2 {
-    DVec2::new((d.x * d.x + d.y * d.y).clamp(0.0, 1.0), phi_to_unit(d.y, d.x))
+    DVec2::new(
+        (d.x * d.x + d.y * d.y).clamp(0.0, 1.0),
+        phi_to_unit(d.y, d.x),
+    )
 }
 
 /// Right-handed orthonormal frame (t, b, n), t × b = n, around the unit normal `n`
