@@ -560,7 +560,21 @@ fn clamped_cosine_formula_matches_the_integral() {
             clamped_cosine_zh(l)
         );
     }
-    assert!((clamped_cosine_zh(6) - PI / 64.0).abs() < 1e-15);
+    // The table in spec/conventions.md.
+    let table = [
+        PI,
+        2.0 * PI / 3.0,
+        PI / 4.0,
+        0.0,
+        -PI / 24.0,
+        0.0,
+        PI / 64.0,
+        0.0,
+        -PI / 128.0,
+    ];
+    for (l, want) in table.into_iter().enumerate() {
+        assert!((clamped_cosine_zh(l) - want).abs() < 1e-15, "l={l}");
+    }
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! Real spherical harmonics with the Condon–Shortley phase, in shbake's fixed axis convention.
 //!
-//! Convention (spec/EXT_sh_radiance_transfer/README.md, "Basis"): the polar axis is glTF +Y and the
+//! Convention (spec/conventions.md, which the extension spec refers to): the polar axis is glTF +Y and the
 //! basis frame's (x, y, z) are glTF's (Z, X, Y). θ is measured from +Y, φ from +Z toward +X.
 //!
 //! y_l^m = √2·K_l^m·cos(mφ)·P_l^m(cos θ)      m > 0
