@@ -393,6 +393,7 @@ fn f32_fast_path_agrees_with_f64() {
                 worst = worst.max((f64::from(*a) - b).abs());
             }
         }
+        eprintln!("bands {bands:2}: max |eval_f32 − eval| = {worst:.2e}");
         assert!(worst < 1e-6, "bands {bands}: max f32 error {worst:e}");
     }
     // Poles and axes, where the fast path's polynomials are exact.

@@ -1,7 +1,8 @@
 //! Real spherical harmonics with the Condon–Shortley phase, in shbake's fixed axis convention.
 //!
-//! Convention (spec/conventions.md, which the extension spec refers to): the polar axis is glTF +Y and the
-//! basis frame's (x, y, z) are glTF's (Z, X, Y). θ is measured from +Y, φ from +Z toward +X.
+//! Convention (spec/conventions.md, which the extension spec refers to): the polar axis is
+//! glTF +Y and the basis frame's (x, y, z) are glTF's (Z, X, Y). θ is measured from +Y, φ from
+//! +Z toward +X.
 //!
 //! y_l^m = √2·K_l^m·cos(mφ)·P_l^m(cos θ)      m > 0
 //! y_l^m = √2·K_l^m·sin(−mφ)·P_l^{−m}(cos θ)  m < 0
@@ -58,6 +59,10 @@ pub struct Basis {
     a: Vec<f64>,
     /// b_l^m = sqrt(((l−1)²−m²)/(4(l−1)²−1)).
     b: Vec<f64>,
+    /// −√((2m+1)/(2m)) for m ≥ 1 (entry 0 unused): N̄_m^m / N̄_{m−1}^{m−1}, Condon–Shortley phase.
+    diag: Vec<f64>,
+    /// √(2m+3): N̄_{m+1}^m / (z·N̄_m^m).
+    sub: Vec<f64>,
 }
 
 impl Basis {
@@ -82,7 +87,24 @@ impl Basis {
                 b[index(l, m as i64)] = ((l1 * l1 - mf * mf) / (4.0 * l1 * l1 - 1.0)).sqrt();
             }
         }
-        Basis { bands, a, b }
+        let diag: Vec<f64> = (0..bands)
+            .map(|m| {
+                let mf = m as f64;
+                if m == 0 {
+                    1.0
+                } else {
+                    -((2.0 * mf + 1.0) / (2.0 * mf)).sqrt()
+                }
+            })
+            .collect();
+        let sub: Vec<f64> = (0..bands).map(|m| (2.0 * m as f64 + 3.0).sqrt()).collect();
+        Basis {
+            bands,
+            a,
+            b,
+            diag,
+            sub,
+        }
     }
 
     /// Band count n.
@@ -113,9 +135,11 @@ impl Basis {
         self.eval_with(dir, |i, v| out[i] = v);
     }
 
-    /// f32 fast path of [`Basis::eval`] for per-ray loops: no allocation, agrees with the f64
-    /// evaluation to ~1e-7 absolute (one f32 rounding for n > 4; bands ≤ 4 use the closed-form
-    /// polynomials of spec/conventions.md in f32, a few ulp). `dir` must be unit length.
+    /// f32 fast path of [`Basis::eval`] for per-ray loops; no allocation. Bands ≤ 4 use the
+    /// closed-form polynomials of spec/conventions.md in f32 (≈3× faster than the recurrence,
+    /// within ~2e-7 of it); larger bases run the f64 recurrence and round once (≤ 6e-8). An f32
+    /// recurrence was tried: no faster here, and its error passes 1e-6 at 12 bands.
+    /// `dir` must be unit length.
     ///
     /// # Panics
     /// If `out.len() < n²`.
@@ -146,8 +170,7 @@ impl Basis {
         let (mut c, mut s) = (1.0_f64, 0.0_f64); // Re, Im of (x+iy)^m
         for m in 0..n {
             if m > 0 {
-                let mf = m as f64;
-                pmm *= -((2.0 * mf + 1.0) / (2.0 * mf)).sqrt(); // Condon–Shortley phase
+                pmm *= self.diag[m]; // includes the Condon–Shortley phase
                 let c_next = c * x - s * y;
                 s = c * y + s * x;
                 c = c_next;
@@ -167,7 +190,7 @@ impl Basis {
                 continue;
             }
             let mut p_lm2 = pmm;
-            let mut p_lm1 = (2.0 * m as f64 + 3.0).sqrt() * z * pmm;
+            let mut p_lm1 = self.sub[m] * z * pmm;
             emit(m + 1, p_lm1);
             for l in (m + 2)..n {
                 let k = index(l, mi);
