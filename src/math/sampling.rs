@@ -35,7 +35,7 @@ pub const fn uniform_sphere_pdf() -> f64 {
     1.0 / (4.0 * PI)
 }
 
-/// Inverse of [`uniform_sphere`] for a unit direction.
+/// Inverse of [`uniform_sphere`] for a unit direction, in [0,1]×[0,1) (u.x = 1 only at −Z).
 #[must_use]
 pub fn invert_uniform_sphere(d: DVec3) -> DVec2 {
     DVec2::new(((1.0 - d.z) * 0.5).clamp(0.0, 1.0), phi_to_unit(d.y, d.x))
