@@ -1,0 +1,70 @@
+#version 300 es
+// EXT_sh_radiance_transfer: reference vertex shader, GLSL ES 3.00 (WebGL2), 3 bands (9 coefficients).
+//
+// Computes the vertex radiance for albedo 1 (spec README, eq. 9):
+//     vRadiance = sum_i L_i * g_i,   i = 0 .. n*n - 1,  index i = l(l+1)+m
+// L_i : environment coefficients, extensions.EXT_sh_radiance_transfer.environments[e].coefficients (RGB)
+// g_i : this vertex's transfer, unpacked from the primitive's attributes (spec README, eq. 10):
+//     "texcoord" packing: g_i = component (i mod 2) of attributes[i / 2]   (VEC2 float TEXCOORD_k)
+//     "custom"   packing: g_i = component (i mod 4) of attributes[i / 4]   (VEC4 float _SH_TRANSFER_k)
+// The fragment shader multiplies the interpolated vRadiance by the material's base colour
+// (baseColorFactor * baseColorTexture * COLOR_0) and may clamp it at 0 (ringing).
+//
+// Default: "texcoord" packing. Insert `#define SH_PACKING_CUSTOM` after the #version line for
+// "custom" packing. Attribute names are placeholders: bind aSH0..aSH4 to the accessors named by the
+// primitive's extension `attributes` array, in that order (e.g. TEXCOORD_1..TEXCOORD_5).
+//
+// Only constant array indices are used (GLSL ES 3.00 section 4.1.9 / Appendix A rules hold trivially).
+//
+// Extending to n bands: declare uSHEnv[n*n] and ceil(n*n/2) vec2 (or ceil(n*n/4) vec4) attributes,
+// and add one term per coefficient following the same rule, e.g. for 4 bands with "texcoord":
+//     ... + env[9] * t4.y + env[10] * t5.x + env[11] * t5.y + ... + env[15] * t7.y
+// (attributes cannot be indexed, so the sum is written out; a generator loop over i emits
+// "env[i] * t{i/2}.{x,y}[i%2]"). With "custom" packing 4 bands fill exactly four vec4 attributes.
+
+precision highp float;
+
+uniform mat4 uModelViewProjection;
+// L_i, i = 0..8, linear RGB radiance coefficients in index order.
+uniform vec3 uSHEnv[9];
+
+layout(location = 0) in vec3 aPosition;
+#ifdef SH_PACKING_CUSTOM
+layout(location = 1) in vec4 aSHc0; // attributes[0] (_SH_TRANSFER_0): g0 g1 g2 g3
+layout(location = 2) in vec4 aSHc1; // attributes[1] (_SH_TRANSFER_1): g4 g5 g6 g7
+layout(location = 3) in vec4 aSHc2; // attributes[2] (_SH_TRANSFER_2): g8 0 0 0
+#else
+layout(location = 1) in vec2 aSH0; // attributes[0]: g0 g1
+layout(location = 2) in vec2 aSH1; // attributes[1]: g2 g3
+layout(location = 3) in vec2 aSH2; // attributes[2]: g4 g5
+layout(location = 4) in vec2 aSH3; // attributes[3]: g6 g7
+layout(location = 5) in vec2 aSH4; // attributes[4]: g8 0
+#endif
+
+out vec3 vRadiance;
+
+// sum_i L_i g_i for "texcoord" packing, 3 bands: g_i = t[i/2][i%2].
+vec3 shRadianceTexcoord3(const vec3 env[9], const vec2 t0, const vec2 t1, const vec2 t2,
+                         const vec2 t3, const vec2 t4) {
+    return env[0] * t0.x + env[1] * t0.y
+         + env[2] * t1.x + env[3] * t1.y
+         + env[4] * t2.x + env[5] * t2.y
+         + env[6] * t3.x + env[7] * t3.y
+         + env[8] * t4.x;
+}
+
+// sum_i L_i g_i for "custom" packing, 3 bands: g_i = s[i/4][i%4].
+vec3 shRadianceCustom3(const vec3 env[9], const vec4 s0, const vec4 s1, const vec4 s2) {
+    return env[0] * s0.x + env[1] * s0.y + env[2] * s0.z + env[3] * s0.w
+         + env[4] * s1.x + env[5] * s1.y + env[6] * s1.z + env[7] * s1.w
+         + env[8] * s2.x;
+}
+
+void main() {
+#ifdef SH_PACKING_CUSTOM
+    vRadiance = shRadianceCustom3(uSHEnv, aSHc0, aSHc1, aSHc2);
+#else
+    vRadiance = shRadianceTexcoord3(uSHEnv, aSH0, aSH1, aSH2, aSH3, aSH4);
+#endif
+    gl_Position = uModelViewProjection * vec4(aPosition, 1.0);
+}

@@ -1,0 +1,410 @@
+//! The reference shader snippets of spec/EXT_sh_radiance_transfer/shaders parse and validate with
+//! naga, compute exactly Σ L_i g_i (spec eq. 9) and unpack coefficients by the packing rule
+//! (spec eq. 10): coefficient i is component i mod c of attributes[i / c].
+//!
+//! The coefficient → (attribute, component) mapping is read from naga's IR of each function (the
+//! returned expression must be a sum of products `env[i] * attribute_k.component`), so a swapped
+//! component or index in a snippet fails here. The Rust mirror then evaluates exactly those terms
+//! on attributes packed by the spec rule and is compared with the direct sum.
+
+use glam::DVec3;
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+use naga::{BinaryOperator, Expression, Function, Handle, Literal, Module, Statement, TypeInner};
+use shbake::math::sh::{unshadowed_transfer, Basis};
+use shbake::pack::Packing;
+use std::path::PathBuf;
+
+const BANDS: usize = 3;
+const N: usize = BANDS * BANDS;
+
+fn shader_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("spec/EXT_sh_radiance_transfer/shaders")
+        .join(name)
+}
+
+fn read_shader(name: &str) -> String {
+    let p = shader_path(name);
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// naga's GLSL front end accepts only desktop/Vulkan GLSL (#version 440/450/460) and requires
+/// non-opaque uniforms to live in blocks with an explicit binding. This performs exactly that
+/// mechanical GLSL ES 3.00 → Vulkan GLSL translation and nothing else: the `#version 300 es` line
+/// becomes `#version 450`, and each top-level `uniform T name;` becomes a one-member std140 block
+/// (members of anonymous blocks are referenced by their plain name, so the body is unchanged).
+fn es300_to_vulkan_glsl(src: &str) -> String {
+    let mut out = String::new();
+    let mut lines = src.lines();
+    assert_eq!(lines.next(), Some("#version 300 es"), "first line must be #version 300 es");
+    out.push_str("#version 450\n");
+    let mut binding = 0;
+    for line in lines {
+        let t = line.trim();
+        if let Some(decl) = t.strip_prefix("uniform ") {
+            assert!(decl.ends_with(';'), "uniform declaration on one line: {line}");
+            out.push_str(&format!(
+                "layout(std140, binding = {binding}) uniform ShbakeBlock{binding} {{ {decl} }};\n"
+            ));
+            binding += 1;
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    assert_eq!(binding, 2, "expected two uniforms (matrix and uSHEnv)");
+    out
+}
+
+fn validate(module: &Module, what: &str) {
+    Validator::new(ValidationFlags::all(), Capabilities::all())
+        .validate(module)
+        .unwrap_or_else(|e| panic!("{what}: validation failed: {e:?}"));
+}
+
+fn parse_glsl(custom: bool) -> Module {
+    let src = es300_to_vulkan_glsl(&read_shader("sh_transfer.glsl"));
+    let mut opts = naga::front::glsl::Options::from(naga::ShaderStage::Vertex);
+    if custom {
+        opts.defines
+            .insert("SH_PACKING_CUSTOM".to_string(), "1".to_string());
+    }
+    let module = naga::front::glsl::Frontend::default()
+        .parse(&opts, &src)
+        .unwrap_or_else(|e| panic!("sh_transfer.glsl (custom={custom}): {}", e.emit_to_string(&src)));
+    validate(&module, "sh_transfer.glsl");
+    module
+}
+
+fn parse_wgsl() -> Module {
+    let src = read_shader("sh_transfer.wgsl");
+    let module = naga::front::wgsl::parse_str(&src)
+        .unwrap_or_else(|e| panic!("sh_transfer.wgsl: {}", e.emit_to_string(&src)));
+    validate(&module, "sh_transfer.wgsl");
+    module
+}
+
+fn function<'m>(module: &'m Module, name: &str) -> (Handle<Function>, &'m Function) {
+    module
+        .functions
+        .iter()
+        .find(|(_, f)| f.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("function {name} not found"))
+}
+
+/// One product `env[coeff] * argument_{attr + 1}[component]` of a snippet's sum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct Term {
+    coeff: usize,
+    attr: usize,
+    component: usize,
+}
+
+fn literal_index(f: &Function, h: Handle<Expression>) -> Option<usize> {
+    match f.expressions[h] {
+        Expression::Literal(Literal::I32(i)) => usize::try_from(i).ok(),
+        Expression::Literal(Literal::U32(i)) => Some(i as usize),
+        Expression::Literal(Literal::AbstractInt(i)) => usize::try_from(i).ok(),
+        _ => None,
+    }
+}
+
+/// `base[index]` with a constant index, as (base, index).
+fn constant_access(f: &Function, h: Handle<Expression>) -> Option<(Handle<Expression>, usize)> {
+    match f.expressions[h] {
+        Expression::AccessIndex { base, index } => Some((base, index as usize)),
+        Expression::Access { base, index } => Some((base, literal_index(f, index)?)),
+        _ => None,
+    }
+}
+
+fn argument_index(f: &Function, h: Handle<Expression>) -> Option<usize> {
+    match f.expressions[h] {
+        Expression::FunctionArgument(a) => Some(a as usize),
+        Expression::Splat { value, .. } => argument_index(f, value),
+        _ => None,
+    }
+}
+
+/// Decomposes `h` as a sum of products; argument 0 is the environment array, arguments 1.. the
+/// packed attributes.
+fn collect_terms(f: &Function, h: Handle<Expression>, out: &mut Vec<Term>) {
+    match f.expressions[h] {
+        Expression::Binary {
+            op: BinaryOperator::Add,
+            left,
+            right,
+        } => {
+            collect_terms(f, left, out);
+            collect_terms(f, right, out);
+        }
+        Expression::Binary {
+            op: BinaryOperator::Multiply,
+            left,
+            right,
+        } => {
+            let unsplat = |h: Handle<Expression>| match f.expressions[h] {
+                Expression::Splat { value, .. } => value,
+                _ => h,
+            };
+            let (env, coeff) = constant_access(f, left)
+                .unwrap_or_else(|| panic!("left factor is not env[const]: {:?}", f.expressions[left]));
+            assert_eq!(argument_index(f, env), Some(0), "left factor must index argument 0 (env)");
+            let right = unsplat(right);
+            let (attr, component) = constant_access(f, right)
+                .unwrap_or_else(|| panic!("right factor is not t.c: {:?}", f.expressions[right]));
+            let attr = argument_index(f, attr)
+                .and_then(|a| a.checked_sub(1))
+                .expect("right factor must be a component of an attribute argument");
+            out.push(Term {
+                coeff,
+                attr,
+                component,
+            });
+        }
+        ref e => panic!("unexpected expression in the radiance sum: {e:?}"),
+    }
+}
+
+fn returned_value(block: &naga::Block) -> Option<Handle<Expression>> {
+    block.iter().find_map(|s| match s {
+        Statement::Return { value } => *value,
+        Statement::Block(b) => returned_value(b),
+        _ => None,
+    })
+}
+
+/// The terms of the sum that function `name` returns.
+fn terms_of(module: &Module, name: &str) -> Vec<Term> {
+    let (_, f) = function(module, name);
+    let ret = returned_value(&f.body).unwrap_or_else(|| panic!("{name} returns nothing"));
+    let mut terms = Vec::new();
+    collect_terms(f, ret, &mut terms);
+    terms
+}
+
+/// Asserts the terms are exactly {env[i] · attributes[i / c][i mod c]} for i < n², each once.
+fn assert_spec_mapping(terms: &[Term], packing: Packing, what: &str) {
+    let c = packing.components();
+    let mut got = terms.to_vec();
+    got.sort();
+    let want: Vec<Term> = (0..N)
+        .map(|i| Term {
+            coeff: i,
+            attr: i / c,
+            component: i % c,
+        })
+        .collect();
+    assert_eq!(got, want, "{what}: coefficient → attribute mapping differs from the spec");
+}
+
+/// Names of the values passed to every call of `callee` (resolving loads, globals, struct members
+/// and entry-point arguments), searched in all functions and entry points.
+fn call_argument_names(module: &Module, callee: &str) -> Vec<Vec<String>> {
+    let (target, _) = function(module, callee);
+    let mut calls = Vec::new();
+    let mut visit = |f: &Function| {
+        fn walk(block: &naga::Block, target: Handle<Function>, found: &mut Vec<Vec<Handle<Expression>>>) {
+            for s in block.iter() {
+                match s {
+                    Statement::Call {
+                        function,
+                        arguments,
+                        ..
+                    } if *function == target => found.push(arguments.clone()),
+                    Statement::Block(b) => walk(b, target, found),
+                    _ => {}
+                }
+            }
+        }
+        let mut found = Vec::new();
+        walk(&f.body, target, &mut found);
+        for args in found {
+            calls.push(args.iter().map(|&a| value_name(module, f, a)).collect());
+        }
+    };
+    for (_, f) in module.functions.iter() {
+        visit(f);
+    }
+    for ep in &module.entry_points {
+        visit(&ep.function);
+    }
+    calls
+}
+
+fn value_name(module: &Module, f: &Function, h: Handle<Expression>) -> String {
+    match f.expressions[h] {
+        Expression::Load { pointer } => value_name(module, f, pointer),
+        Expression::GlobalVariable(g) => module.global_variables[g].name.clone().unwrap_or_default(),
+        Expression::FunctionArgument(a) => f.arguments[a as usize].name.clone().unwrap_or_default(),
+        Expression::AccessIndex { base, index } => {
+            // A member of a struct (uniform block), through a pointer or by value.
+            let ty = match f.expressions[base] {
+                Expression::GlobalVariable(g) => module.global_variables[g].ty,
+                _ => panic!("member access on {:?}", f.expressions[base]),
+            };
+            match &module.types[ty].inner {
+                TypeInner::Struct { members, .. } => {
+                    members[index as usize].name.clone().unwrap_or_default()
+                }
+                t => panic!("member access on non-struct {t:?}"),
+            }
+        }
+        ref e => panic!("cannot name call argument {e:?}"),
+    }
+}
+
+/// Packs n² coefficients by the spec rule: coefficient i → component i mod c of attribute i / c,
+/// unused trailing components 0 (stored as f32, like the accessors).
+fn pack(g: &[f64], packing: Packing) -> Vec<Vec<f32>> {
+    let c = packing.components();
+    let mut attrs = vec![vec![0.0_f32; c]; g.len().div_ceil(c)];
+    for (i, &v) in g.iter().enumerate() {
+        attrs[i / c][i % c] = v as f32;
+    }
+    attrs
+}
+
+/// The snippet's arithmetic in Rust: Σ over the extracted terms of env[i] · attrs[k][c], in f32.
+fn mirror(terms: &[Term], env: &[[f32; 3]], attrs: &[Vec<f32>]) -> [f32; 3] {
+    let mut r = [0.0_f32; 3];
+    for t in terms {
+        let g = attrs[t.attr][t.component];
+        for ch in 0..3 {
+            r[ch] += env[t.coeff][ch] * g;
+        }
+    }
+    r
+}
+
+/// A deliberately asymmetric environment (every coefficient and channel distinct).
+fn test_env() -> Vec<[f64; 3]> {
+    (0..N)
+        .map(|i| {
+            let x = i as f64;
+            [
+                0.9 - 0.23 * x + 0.011 * x * x,
+                0.4 + 0.17 * (x * 1.3).sin(),
+                -0.3 + 0.29 * (x * 0.7).cos(),
+            ]
+        })
+        .collect()
+}
+
+fn test_normals() -> Vec<DVec3> {
+    [
+        DVec3::new(0.3, 0.8, -0.5),
+        DVec3::new(-0.9, 0.1, 0.4),
+        DVec3::new(0.05, -0.7, -0.7),
+        DVec3::new(0.6, -0.2, 0.77),
+        DVec3::new(0.0, 1.0, 0.0),
+    ]
+    .iter()
+    .map(|n| n.normalize())
+    .collect()
+}
+
+/// Runs the mirror of `terms` on every test normal and compares with the direct Σ L_i g_i.
+fn check_numerics(terms: &[Term], packing: Packing, what: &str) -> f64 {
+    let basis = Basis::new(BANDS);
+    let env = test_env();
+    let env32: Vec<[f32; 3]> = env
+        .iter()
+        .map(|c| [c[0] as f32, c[1] as f32, c[2] as f32])
+        .collect();
+    let mut g = vec![0.0; N];
+    let mut max_err = 0.0_f64;
+    for n in test_normals() {
+        unshadowed_transfer(&basis, n, &mut g);
+        let direct: Vec<f64> = (0..3)
+            .map(|ch| (0..N).map(|i| env[i][ch] * g[i]).sum())
+            .collect();
+        let shaded = mirror(terms, &env32, &pack(&g, packing));
+        for ch in 0..3 {
+            let err = (f64::from(shaded[ch]) - direct[ch]).abs();
+            max_err = max_err.max(err);
+            assert!(
+                err < 1e-5,
+                "{what}: n={n:?} channel {ch}: shader {} vs direct {}",
+                shaded[ch],
+                direct[ch]
+            );
+        }
+    }
+    max_err
+}
+
+#[test]
+fn glsl_texcoord_variant_validates_and_unpacks_by_the_spec_rule() {
+    let m = parse_glsl(false);
+    assert_eq!(m.entry_points.len(), 1);
+    assert_eq!(m.entry_points[0].stage, naga::ShaderStage::Vertex);
+    let terms = terms_of(&m, "shRadianceTexcoord3");
+    assert_spec_mapping(&terms, Packing::Texcoord, "GLSL texcoord");
+    assert_eq!(
+        call_argument_names(&m, "shRadianceTexcoord3"),
+        vec![vec!["uSHEnv", "aSH0", "aSH1", "aSH2", "aSH3", "aSH4"]],
+        "main must pass the environment and attributes[0..5] in order"
+    );
+    let err = check_numerics(&terms, Packing::Texcoord, "GLSL texcoord");
+    eprintln!("GLSL texcoord: max |shader − direct| = {err:.3e}");
+}
+
+#[test]
+fn glsl_custom_variant_validates_and_unpacks_by_the_spec_rule() {
+    let m = parse_glsl(true);
+    let terms = terms_of(&m, "shRadianceCustom3");
+    assert_spec_mapping(&terms, Packing::Custom, "GLSL custom");
+    assert_eq!(
+        call_argument_names(&m, "shRadianceCustom3"),
+        vec![vec!["uSHEnv", "aSHc0", "aSHc1", "aSHc2"]],
+        "main must pass the environment and attributes[0..3] in order"
+    );
+    let err = check_numerics(&terms, Packing::Custom, "GLSL custom");
+    eprintln!("GLSL custom: max |shader − direct| = {err:.3e}");
+}
+
+#[test]
+fn wgsl_validates_and_unpacks_by_the_spec_rule() {
+    let m = parse_wgsl();
+    let stages: Vec<_> = m.entry_points.iter().map(|e| (e.name.as_str(), e.stage)).collect();
+    assert_eq!(
+        stages,
+        vec![
+            ("vs_texcoord", naga::ShaderStage::Vertex),
+            ("vs_custom", naga::ShaderStage::Vertex)
+        ]
+    );
+    for (func, packing, args) in [
+        (
+            "sh_radiance_texcoord3",
+            Packing::Texcoord,
+            vec!["env", "sh0", "sh1", "sh2", "sh3", "sh4"],
+        ),
+        (
+            "sh_radiance_custom3",
+            Packing::Custom,
+            vec!["env", "shc0", "shc1", "shc2"],
+        ),
+    ] {
+        let terms = terms_of(&m, func);
+        assert_spec_mapping(&terms, packing, func);
+        assert_eq!(call_argument_names(&m, func), vec![args], "{func} call arguments");
+        let err = check_numerics(&terms, packing, func);
+        eprintln!("WGSL {func}: max |shader − direct| = {err:.3e}");
+    }
+}
+
+/// The checks above are not vacuous: a snippet with two components swapped is rejected.
+#[test]
+fn a_swapped_component_is_detected() {
+    let src = read_shader("sh_transfer.wgsl").replacen("env[2] * t1.x", "env[2] * t1.y", 1);
+    let src = src.replacen("env[3] * t1.y", "env[3] * t1.x", 1);
+    let m = naga::front::wgsl::parse_str(&src).expect("mutated WGSL parses");
+    let terms = terms_of(&m, "sh_radiance_texcoord3");
+    let packing = Packing::Texcoord;
+    let mapping_ok = std::panic::catch_unwind(|| assert_spec_mapping(&terms, packing, "mutant"));
+    assert!(mapping_ok.is_err(), "swapped components must fail the mapping check");
+    let numerics_ok = std::panic::catch_unwind(|| check_numerics(&terms, packing, "mutant"));
+    assert!(numerics_ok.is_err(), "swapped components must fail the numeric check");
+}
