@@ -36,13 +36,20 @@ fn read_shader(name: &str) -> String {
 fn es300_to_vulkan_glsl(src: &str) -> String {
     let mut out = String::new();
     let mut lines = src.lines();
-    assert_eq!(lines.next(), Some("#version 300 es"), "first line must be #version 300 es");
+    assert_eq!(
+        lines.next(),
+        Some("#version 300 es"),
+        "first line must be #version 300 es"
+    );
     out.push_str("#version 450\n");
     let mut binding = 0;
     for line in lines {
         let t = line.trim();
         if let Some(decl) = t.strip_prefix("uniform ") {
-            assert!(decl.ends_with(';'), "uniform declaration on one line: {line}");
+            assert!(
+                decl.ends_with(';'),
+                "uniform declaration on one line: {line}"
+            );
             out.push_str(&format!(
                 "layout(std140, binding = {binding}) uniform ShbakeBlock{binding} {{ {decl} }};\n"
             ));
@@ -71,7 +78,12 @@ fn parse_glsl(custom: bool) -> Module {
     }
     let module = naga::front::glsl::Frontend::default()
         .parse(&opts, &src)
-        .unwrap_or_else(|e| panic!("sh_transfer.glsl (custom={custom}): {}", e.emit_to_string(&src)));
+        .unwrap_or_else(|e| {
+            panic!(
+                "sh_transfer.glsl (custom={custom}): {}",
+                e.emit_to_string(&src)
+            )
+        });
     validate(&module, "sh_transfer.glsl");
     module
 }
@@ -147,9 +159,14 @@ fn collect_terms(f: &Function, h: Handle<Expression>, out: &mut Vec<Term>) {
                 Expression::Splat { value, .. } => value,
                 _ => h,
             };
-            let (env, coeff) = constant_access(f, left)
-                .unwrap_or_else(|| panic!("left factor is not env[const]: {:?}", f.expressions[left]));
-            assert_eq!(argument_index(f, env), Some(0), "left factor must index argument 0 (env)");
+            let (env, coeff) = constant_access(f, left).unwrap_or_else(|| {
+                panic!("left factor is not env[const]: {:?}", f.expressions[left])
+            });
+            assert_eq!(
+                argument_index(f, env),
+                Some(0),
+                "left factor must index argument 0 (env)"
+            );
             let right = unsplat(right);
             let (attr, component) = constant_access(f, right)
                 .unwrap_or_else(|| panic!("right factor is not t.c: {:?}", f.expressions[right]));
@@ -195,7 +212,10 @@ fn assert_spec_mapping(terms: &[Term], packing: Packing, what: &str) {
             component: i % c,
         })
         .collect();
-    assert_eq!(got, want, "{what}: coefficient → attribute mapping differs from the spec");
+    assert_eq!(
+        got, want,
+        "{what}: coefficient → attribute mapping differs from the spec"
+    );
 }
 
 /// Names of the values passed to every call of `callee` (resolving loads, globals, struct members
@@ -204,7 +224,11 @@ fn call_argument_names(module: &Module, callee: &str) -> Vec<Vec<String>> {
     let (target, _) = function(module, callee);
     let mut calls = Vec::new();
     let mut visit = |f: &Function| {
-        fn walk(block: &naga::Block, target: Handle<Function>, found: &mut Vec<Vec<Handle<Expression>>>) {
+        fn walk(
+            block: &naga::Block,
+            target: Handle<Function>,
+            found: &mut Vec<Vec<Handle<Expression>>>,
+        ) {
             for s in block.iter() {
                 match s {
                     Statement::Call {
@@ -235,7 +259,9 @@ fn call_argument_names(module: &Module, callee: &str) -> Vec<Vec<String>> {
 fn value_name(module: &Module, f: &Function, h: Handle<Expression>) -> String {
     match f.expressions[h] {
         Expression::Load { pointer } => value_name(module, f, pointer),
-        Expression::GlobalVariable(g) => module.global_variables[g].name.clone().unwrap_or_default(),
+        Expression::GlobalVariable(g) => {
+            module.global_variables[g].name.clone().unwrap_or_default()
+        }
         Expression::FunctionArgument(a) => f.arguments[a as usize].name.clone().unwrap_or_default(),
         Expression::AccessIndex { base, index } => {
             // A member of a struct (uniform block), through a pointer or by value.
@@ -367,7 +393,11 @@ fn glsl_custom_variant_validates_and_unpacks_by_the_spec_rule() {
 #[test]
 fn wgsl_validates_and_unpacks_by_the_spec_rule() {
     let m = parse_wgsl();
-    let stages: Vec<_> = m.entry_points.iter().map(|e| (e.name.as_str(), e.stage)).collect();
+    let stages: Vec<_> = m
+        .entry_points
+        .iter()
+        .map(|e| (e.name.as_str(), e.stage))
+        .collect();
     assert_eq!(
         stages,
         vec![
@@ -389,7 +419,11 @@ fn wgsl_validates_and_unpacks_by_the_spec_rule() {
     ] {
         let terms = terms_of(&m, func);
         assert_spec_mapping(&terms, packing, func);
-        assert_eq!(call_argument_names(&m, func), vec![args], "{func} call arguments");
+        assert_eq!(
+            call_argument_names(&m, func),
+            vec![args],
+            "{func} call arguments"
+        );
         let err = check_numerics(&terms, packing, func);
         eprintln!("WGSL {func}: max |shader − direct| = {err:.3e}");
     }
@@ -404,7 +438,13 @@ fn a_swapped_component_is_detected() {
     let terms = terms_of(&m, "sh_radiance_texcoord3");
     let packing = Packing::Texcoord;
     let mapping_ok = std::panic::catch_unwind(|| assert_spec_mapping(&terms, packing, "mutant"));
-    assert!(mapping_ok.is_err(), "swapped components must fail the mapping check");
+    assert!(
+        mapping_ok.is_err(),
+        "swapped components must fail the mapping check"
+    );
     let numerics_ok = std::panic::catch_unwind(|| check_numerics(&terms, packing, "mutant"));
-    assert!(numerics_ok.is_err(), "swapped components must fail the numeric check");
+    assert!(
+        numerics_ok.is_err(),
+        "swapped components must fail the numeric check"
+    );
 }
