@@ -448,3 +448,76 @@ fn a_swapped_component_is_detected() {
         "swapped components must fail the numeric check"
     );
 }
+
+/// Same for the GLSL path (naga's GLSL front end and the argument-order check).
+#[test]
+fn glsl_mutations_are_detected() {
+    let src = read_shader("sh_transfer.glsl");
+    let swapped = src.replacen(
+        "env[4] * t2.x + env[5] * t2.y",
+        "env[4] * t2.y + env[5] * t2.x",
+        1,
+    );
+    assert_ne!(swapped, src);
+    let glsl = es300_to_vulkan_glsl(&swapped);
+    let opts = naga::front::glsl::Options::from(naga::ShaderStage::Vertex);
+    let m = naga::front::glsl::Frontend::default()
+        .parse(&opts, &glsl)
+        .expect("mutated GLSL parses");
+    let terms = terms_of(&m, "shRadianceTexcoord3");
+    let r = std::panic::catch_unwind(|| assert_spec_mapping(&terms, Packing::Texcoord, "mutant"));
+    assert!(r.is_err(), "swapped components must fail the mapping check");
+
+    let reordered = src.replacen("uSHEnv, aSH0, aSH1,", "uSHEnv, aSH1, aSH0,", 1);
+    assert_ne!(reordered, src);
+    let glsl = es300_to_vulkan_glsl(&reordered);
+    let m = naga::front::glsl::Frontend::default()
+        .parse(&opts, &glsl)
+        .expect("mutated GLSL parses");
+    assert_ne!(
+        call_argument_names(&m, "shRadianceTexcoord3"),
+        vec![vec!["uSHEnv", "aSH0", "aSH1", "aSH2", "aSH3", "aSH4"]]
+    );
+}
+
+/// The GLSL file as shipped (no translation) is valid GLSL ES 3.00 for Khronos' reference
+/// compiler, in both packing variants. Skipped when glslangValidator is not installed.
+#[test]
+fn glsl_is_valid_es300_for_glslang() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let src = read_shader("sh_transfer.glsl");
+    let custom = src.replacen(
+        "#version 300 es\n",
+        "#version 300 es\n#define SH_PACKING_CUSTOM\n",
+        1,
+    );
+    for (what, text) in [("texcoord", src.clone()), ("custom", custom)] {
+        let child = Command::new("glslangValidator")
+            .args(["--stdin", "-S", "vert"])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn();
+        let mut child = match child {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("skipping: glslangValidator not available ({e})");
+                return;
+            }
+        };
+        child
+            .stdin
+            .take()
+            .expect("stdin")
+            .write_all(text.as_bytes())
+            .expect("write shader");
+        let out = child.wait_with_output().expect("glslangValidator runs");
+        assert!(
+            out.status.success(),
+            "glslangValidator rejects the {what} variant:\n{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
