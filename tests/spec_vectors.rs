@@ -948,3 +948,26 @@ fn test_vectors_exercise_every_coefficient() {
         );
     }
 }
+
+/// Every relative link of the README into the extension folder resolves (links to ../ are the
+/// shared convention documents, written separately).
+#[test]
+fn readme_links_resolve() {
+    let readme = read("README.md");
+    let mut checked = 0;
+    for part in readme.split("](").skip(1) {
+        let target = part.split(')').next().unwrap_or_default();
+        if target.starts_with("http") || target.starts_with('#') || target.starts_with("../") {
+            continue;
+        }
+        assert!(
+            spec_dir().join(target).is_file(),
+            "README links to missing {target}"
+        );
+        checked += 1;
+    }
+    assert!(
+        checked >= 8,
+        "expected links to schemas, shaders, table and vectors"
+    );
+}
