@@ -41,7 +41,7 @@ pub const FRAMING_FOV_Y_DEG: f32 = 45.0;
 pub const FRAMING_AZIMUTH_DEG: f64 = 35.0;
 /// Elevation of the [`Camera::framing`] view direction above the XZ plane, degrees.
 pub const FRAMING_ELEVATION_DEG: f64 = 25.0;
-/// Extra distance factor of [`Camera::framing`] so the bounds do not touch the image border.
+/// [`Camera::framing`] keeps the bounds inside the central 1/margin of the image in each axis.
 pub const FRAMING_MARGIN: f64 = 1.05;
 
 impl Camera {
@@ -50,11 +50,13 @@ impl Camera {
     /// above (azimuth [`FRAMING_AZIMUTH_DEG`] from +Z toward +X, elevation
     /// [`FRAMING_ELEVATION_DEG`]; glTF assets face +Z), up +Y, fov [`FRAMING_FOV_Y_DEG`].
     ///
-    /// The distance makes the box's bounding sphere (radius r = half the diagonal) fit inside both
-    /// the vertical and the horizontal field of view: a sphere at distance d subtends a half-angle
-    /// asin(r/d), so d = r / sin(min(fov_y, fov_x)/2), times [`FRAMING_MARGIN`]. Near and far
-    /// bracket the sphere. Empty, inverted or non-finite bounds frame the unit cube at the origin;
-    /// a zero-size box is given radius 1.
+    /// The distance is the smallest at which all eight corners project inside the image shrunk
+    /// by [`FRAMING_MARGIN`]: with the camera frame fixed by the direction, a corner at offset
+    /// (x, y, z) from the centre in camera axes (z toward the eye) is inside when
+    /// `|x| ≤ (d − z)·tan(fov_x/2)/margin` and likewise for y, so
+    /// `d = max(|x|·margin/tan(fov_x/2), |y|·margin/tan(fov_y/2)) + z` over the corners. Near and far
+    /// bracket the corners' depths. Empty, inverted or non-finite bounds frame the unit cube at the
+    /// origin; a zero-size box is treated as a cube of side 2.
     #[must_use]
     pub fn framing(bounds_min: Vec3, bounds_max: Vec3, aspect: f32) -> Camera {
         let (lo, hi) = (bounds_min.as_dvec3(), bounds_max.as_dvec3());
@@ -65,27 +67,44 @@ impl Camera {
             (DVec3::splat(-0.5), DVec3::splat(0.5))
         };
         let centre = 0.5 * (lo + hi);
-        let mut radius = 0.5 * (hi - lo).length();
-        if !(radius > 0.0) || !radius.is_finite() {
-            radius = 1.0;
+        let mut half = 0.5 * (hi - lo);
+        let radius = half.length();
+        if radius.is_nan() || radius <= 0.0 || radius.is_infinite() {
+            half = DVec3::ONE;
         }
+        let radius = half.length();
         let aspect = if aspect.is_finite() && aspect > 0.0 {
             f64::from(aspect)
         } else {
             1.0
         };
-        let half_fov_y = 0.5 * f64::from(FRAMING_FOV_Y_DEG).to_radians();
-        let half_fov_x = (half_fov_y.tan() * aspect).atan();
-        let half = half_fov_y.min(half_fov_x);
-        let distance = FRAMING_MARGIN * radius / half.sin();
+        let tan_y = (0.5 * f64::from(FRAMING_FOV_Y_DEG).to_radians()).tan();
+        let tan_x = tan_y * aspect;
         let (az, el) = (
             FRAMING_AZIMUTH_DEG.to_radians(),
             FRAMING_ELEVATION_DEG.to_radians(),
         );
-        let dir = DVec3::new(az.sin() * el.cos(), el.sin(), az.cos() * el.cos());
-        let eye = centre + distance * dir;
-        let near = 0.5 * (distance - radius);
-        let far = 2.0 * (distance + radius);
+        // Camera axes: back (toward the eye), right = up × back, true up = back × right.
+        let back = DVec3::new(az.sin() * el.cos(), el.sin(), az.cos() * el.cos());
+        let right = DVec3::Y.cross(back).normalize();
+        let up = back.cross(right);
+        let mut distance = 0.0f64;
+        let mut zs = [0.0f64; 8];
+        for (k, zk) in zs.iter_mut().enumerate() {
+            let sign = |bit: usize| if k & bit == 0 { -1.0 } else { 1.0 };
+            let o = DVec3::new(sign(1) * half.x, sign(2) * half.y, sign(4) * half.z);
+            let (x, y, z) = (o.dot(right), o.dot(up), o.dot(back));
+            let need = (x.abs() / tan_x).max(y.abs() / tan_y) * FRAMING_MARGIN + z;
+            distance = distance.max(need);
+            *zk = z;
+        }
+        // Keep every corner at least 5 % of the radius in front of the eye.
+        let z_max = zs.iter().copied().fold(f64::MIN, f64::max);
+        let z_min = zs.iter().copied().fold(f64::MAX, f64::min);
+        distance = distance.max(z_max + 0.05 * radius);
+        let eye = centre + distance * back;
+        let near = 0.5 * (distance - z_max);
+        let far = 2.0 * (distance - z_min);
         Camera {
             eye: eye.as_vec3(),
             target: centre.as_vec3(),
@@ -106,7 +125,9 @@ impl Camera {
             && self.near.is_finite()
             && self.far.is_finite();
         if !finite {
-            return Err(Error::Usage(format!("camera has non-finite fields: {self:?}")));
+            return Err(Error::Usage(format!(
+                "camera has non-finite fields: {self:?}"
+            )));
         }
         if !(self.fov_y_deg > 0.0 && self.fov_y_deg < 180.0) {
             return Err(Error::Usage(format!(

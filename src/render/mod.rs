@@ -113,7 +113,11 @@ impl Image {
             return None;
         }
         let i = 3 * (y as usize * self.width as usize + x as usize);
-        Some([*self.rgb8.get(i)?, *self.rgb8.get(i + 1)?, *self.rgb8.get(i + 2)?])
+        Some([
+            *self.rgb8.get(i)?,
+            *self.rgb8.get(i + 1)?,
+            *self.rgb8.get(i + 2)?,
+        ])
     }
 }
 
@@ -303,9 +307,8 @@ pub fn write_png(path: &Path, img: &Image) -> Result<()> {
     tmp_name.push(name);
     tmp_name.push(format!(".{}.tmp", std::process::id()));
     let tmp = path.with_file_name(tmp_name);
-    let result = write_png_to(&tmp, img).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|e| Error::output(path, e.to_string()))
-    });
+    let result = write_png_to(&tmp, img)
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::output(path, e.to_string())));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -329,4 +332,3 @@ fn write_png_to(tmp: &Path, img: &Image) -> Result<()> {
     file.sync_all().map_err(|e| err(&e))?;
     Ok(())
 }
-

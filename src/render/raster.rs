@@ -155,7 +155,7 @@ pub(crate) fn setup_triangle(
     let mut c_w = [[0f64; 3]; MAX_POLY];
     for i in 0..n {
         let p = a[i].p;
-        if !(p.w > 0.0) {
+        if p.w.is_nan() || p.w <= 0.0 {
             return;
         }
         let iw = 1.0 / p.w;
@@ -199,9 +199,10 @@ pub(crate) fn setup_triangle(
         });
         let (xmin, xmax) = (x[0].min(x[1]).min(x[2]), x[0].max(x[1]).max(x[2]));
         let (ymin, ymax) = (y[0].min(y[1]).min(y[2]), y[0].max(y[1]).max(y[2]));
-        let (Some((col0, col1)), Some((row0, row1))) =
-            (pixel_range(xmin, xmax, width), pixel_range(ymin, ymax, height))
-        else {
+        let (Some((col0, col1)), Some((row0, row1))) = (
+            pixel_range(xmin, xmax, width),
+            pixel_range(ymin, ymax, height),
+        ) else {
             continue;
         };
         out.push(ScreenTri {

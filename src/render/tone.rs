@@ -30,8 +30,11 @@ impl ToneMap {
 /// `clamp(x, 0, 1)` that maps NaN to 0 (GLSL's `clamp` of NaN is undefined; we pick 0).
 #[must_use]
 pub fn saturate(x: f64) -> f64 {
-    // f64::max returns the non-NaN operand.
-    x.max(0.0).min(1.0)
+    if x.is_nan() {
+        0.0
+    } else {
+        x.clamp(0.0, 1.0)
+    }
 }
 
 /// three.js `RRTAndODTFit`: `(v(v + 0.0245786) − 0.000090537) / (v(0.983729v + 0.4329510) + 0.238081)`.
