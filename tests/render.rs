@@ -616,6 +616,42 @@ fn triangle_behind_camera_renders_nothing() {
         .background
         .map(|x| tone::quantize_u8(tone::srgb_oetf(f64::from(x))));
     assert!(img.rgb8.chunks(3).all(|p| p == bg));
+    // In front of the eye but nearer than the near plane (0.1): clipped away entirely.
+    let too_near = behind.map(|p| Vec3::new(p.x * 0.02, p.y * 0.02, -0.05));
+    let img = render1(&too_near, &[[0, 1, 2]], &rad, &c, &o);
+    assert!(
+        img.fragments.iter().all(|&f| f == 0),
+        "geometry nearer than `near` was drawn"
+    );
+    // Straddling the near plane: only the part beyond it is drawn. The triangle spans depth
+    // 0.02 → 0.5; pixels whose ray hits it nearer than 0.1 stay empty.
+    let straddle = [
+        Vec3::new(-0.005, 0.0, -0.02),
+        Vec3::new(0.1, -0.3, -0.5),
+        Vec3::new(0.1, 0.3, -0.5),
+    ];
+    let img = render1(&straddle, &[[0, 1, 2]], &rad, &c, &o);
+    let t = straddle.map(v3);
+    let (mut drawn, mut clipped) = (0, 0);
+    for j in 0..24 {
+        for i in 0..32 {
+            let d = pixel_ray(&c, i, j, 32, 24);
+            if let Some((b, dist)) = ray_bary([0.0; 3], d, t) {
+                let depth = -dist * d[2];
+                if b.iter().all(|&x| x > 1e-3) {
+                    let f = img.fragments[(j * 32 + i) as usize];
+                    if depth < 0.095 {
+                        clipped += 1;
+                        assert_eq!(f, 0, "pixel {i},{j} at depth {depth} drawn");
+                    } else if depth > 0.105 {
+                        drawn += 1;
+                        assert_eq!(f, 1, "pixel {i},{j} at depth {depth} missing");
+                    }
+                }
+            }
+        }
+    }
+    assert!(drawn > 5 && clipped > 5, "drawn {drawn} clipped {clipped}");
     // Beyond the far plane renders nothing either.
     let beyond = behind.map(|p| Vec3::new(p.x, p.y, -200.0));
     let img = render1(&beyond, &[[0, 1, 2]], &rad, &c, &o);
