@@ -1332,7 +1332,9 @@ impl<'a> Doc<'a> {
             offsets.push(out.len());
             out.extend_from_slice(b);
         }
-        out.resize(out.len().div_ceil(BUFFER_ALIGN) * BUFFER_ALIGN, 0);
+        if !self.appended.is_empty() {
+            out.resize(out.len().div_ceil(BUFFER_ALIGN) * BUFFER_ALIGN, 0);
+        }
         let appended_at = out.len();
         out.extend_from_slice(&self.appended);
         let first_new = self.first_new_view;
