@@ -219,7 +219,13 @@ fn glb(mut json: Vec<u8>, bin: &[u8]) -> Result<Vec<u8>> {
 fn input_files(asset: &SourceAsset, in_dir: &Path) -> Vec<PathBuf> {
     let mut files = vec![asset.path.clone()];
     for key in ["buffers", "images"] {
-        for item in asset.json.get(key).and_then(Value::as_array).into_iter().flatten() {
+        for item in asset
+            .json
+            .get(key)
+            .and_then(Value::as_array)
+            .into_iter()
+            .flatten()
+        {
             if let Some(rel) = item
                 .get("uri")
                 .and_then(Value::as_str)
@@ -304,7 +310,8 @@ fn encode_uri(name: &str) -> String {
 
 /// True when the relative path stays inside its base folder (no `..`, root or prefix).
 fn stays_inside(path: &Path) -> bool {
-    path.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
+    path.components()
+        .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
 }
 
 /// Writes every file to a temporary file in its folder, then renames them all into place. On
@@ -471,7 +478,8 @@ pub fn read_elements_bytes(
         .get("type")
         .and_then(Value::as_str)
         .ok_or_else(|| bad(&ptr, "missing type"))?;
-    let (cols, rows) = type_shape(kind).ok_or_else(|| bad(&ptr, &format!("invalid type {kind}")))?;
+    let (cols, rows) =
+        type_shape(kind).ok_or_else(|| bad(&ptr, &format!("invalid type {kind}")))?;
     let elem_size = cols * column_bytes(cols, rows, comp);
     let count = get_usize(acc, "count")
         .flatten()
@@ -481,7 +489,9 @@ pub fn read_elements_bytes(
         .ok_or_else(|| bad(&ptr, "count too large"))?;
     let mut bytes = vec![0u8; total];
 
-    if let Some(view) = get_usize(acc, "bufferView").ok_or_else(|| bad(&ptr, "invalid bufferView"))? {
+    if let Some(view) =
+        get_usize(acc, "bufferView").ok_or_else(|| bad(&ptr, "invalid bufferView"))?
+    {
         let offset = get_usize(acc, "byteOffset")
             .ok_or_else(|| bad(&ptr, "invalid byteOffset"))?
             .unwrap_or(0);
@@ -514,8 +524,12 @@ pub fn read_elements_bytes(
         let n = get_usize(sparse, "count")
             .flatten()
             .ok_or_else(|| bad(&sptr, "missing count"))?;
-        let ind = sparse.get("indices").ok_or_else(|| bad(&sptr, "missing indices"))?;
-        let val = sparse.get("values").ok_or_else(|| bad(&sptr, "missing values"))?;
+        let ind = sparse
+            .get("indices")
+            .ok_or_else(|| bad(&sptr, "missing indices"))?;
+        let val = sparse
+            .get("values")
+            .ok_or_else(|| bad(&sptr, "missing values"))?;
         let ict = ind
             .get("componentType")
             .and_then(Value::as_u64)
@@ -646,7 +660,10 @@ fn min_max(el: &Elements) -> Option<(Vec<Value>, Vec<Value>)> {
     if lo.iter().chain(&hi).any(|v| !v.is_finite()) {
         return None;
     }
-    Some((lo.into_iter().map(num).collect(), hi.into_iter().map(num).collect()))
+    Some((
+        lo.into_iter().map(num).collect(),
+        hi.into_iter().map(num).collect(),
+    ))
 }
 
 /// An f32 as a JSON number with the shortest text that round-trips it ("0.1", "1.0", "1e-10").
@@ -697,7 +714,10 @@ fn object_mut<'v>(v: &'v mut Value, key: &str) -> Option<&'v mut Map<String, Val
 impl<'a> Doc<'a> {
     fn new(asset: &'a SourceAsset) -> Result<Self> {
         if !asset.json.is_object() {
-            return Err(Error::invalid(&asset.path, "the glTF root is not an object"));
+            return Err(Error::invalid(
+                &asset.path,
+                "the glTF root is not an object",
+            ));
         }
         let declared = array_len(&asset.json, "buffers");
         if declared != asset.buffers.len() {
@@ -738,7 +758,12 @@ impl<'a> Doc<'a> {
     }
 
     /// Appends `bytes` as a new bufferView (4-byte aligned); returns its index.
-    fn push_view(&mut self, bytes: &[u8], stride: Option<usize>, target: Option<u64>) -> Result<usize> {
+    fn push_view(
+        &mut self,
+        bytes: &[u8],
+        stride: Option<usize>,
+        target: Option<u64>,
+    ) -> Result<usize> {
         while self.appended.len() % VIEW_ALIGN != 0 {
             self.appended.push(0);
         }
@@ -766,7 +791,12 @@ impl<'a> Doc<'a> {
     }
 
     /// Appends a VEC2/VEC4 float accessor holding `data`.
-    fn push_float_attribute(&mut self, data: &[f32], packing: Packing, summary: &mut WriteSummary) -> Result<usize> {
+    fn push_float_attribute(
+        &mut self,
+        data: &[f32],
+        packing: Packing,
+        summary: &mut WriteSummary,
+    ) -> Result<usize> {
         let bytes: Vec<u8> = data.iter().flat_map(|x| x.to_le_bytes()).collect();
         let view = self.push_view(&bytes, None, Some(ARRAY_BUFFER))?;
         let c = packing.components();
@@ -795,7 +825,12 @@ impl<'a> Doc<'a> {
         let j = &self.json;
         let list = |k: &str| j.get(k).and_then(Value::as_array).into_iter().flatten();
         for mesh in list("meshes") {
-            for prim in mesh.get("primitives").and_then(Value::as_array).into_iter().flatten() {
+            for prim in mesh
+                .get("primitives")
+                .and_then(Value::as_array)
+                .into_iter()
+                .flatten()
+            {
                 bump(&mut acc, prim.get("indices"));
                 for map in std::iter::once(prim.get("attributes")).chain(
                     prim.get("targets")
@@ -804,7 +839,12 @@ impl<'a> Doc<'a> {
                         .flatten()
                         .map(Some),
                 ) {
-                    for v in map.and_then(Value::as_object).into_iter().flatten().map(|(_, v)| v) {
+                    for v in map
+                        .and_then(Value::as_object)
+                        .into_iter()
+                        .flatten()
+                        .map(|(_, v)| v)
+                    {
                         bump(&mut acc, Some(v));
                     }
                 }
@@ -814,7 +854,12 @@ impl<'a> Doc<'a> {
             bump(&mut acc, skin.get("inverseBindMatrices"));
         }
         for anim in list("animations") {
-            for s in anim.get("samplers").and_then(Value::as_array).into_iter().flatten() {
+            for s in anim
+                .get("samplers")
+                .and_then(Value::as_array)
+                .into_iter()
+                .flatten()
+            {
                 bump(&mut acc, s.get("input"));
                 bump(&mut acc, s.get("output"));
             }
@@ -822,8 +867,14 @@ impl<'a> Doc<'a> {
         for a in list("accessors") {
             bump(&mut views, a.get("bufferView"));
             if let Some(sp) = a.get("sparse") {
-                bump(&mut views, sp.get("indices").and_then(|i| i.get("bufferView")));
-                bump(&mut views, sp.get("values").and_then(|i| i.get("bufferView")));
+                bump(
+                    &mut views,
+                    sp.get("indices").and_then(|i| i.get("bufferView")),
+                );
+                bump(
+                    &mut views,
+                    sp.get("values").and_then(|i| i.get("bufferView")),
+                );
             }
         }
         for im in list("images") {
@@ -851,7 +902,11 @@ impl<'a> Doc<'a> {
         let Some(view) = acc.get("bufferView").and_then(Value::as_u64) else {
             return false;
         };
-        let Some(bv) = self.json.get("bufferViews").and_then(|a| a.get(view as usize)) else {
+        let Some(bv) = self
+            .json
+            .get("bufferViews")
+            .and_then(|a| a.get(view as usize))
+        else {
             return false;
         };
         let len = data.len() * 4;
@@ -864,7 +919,8 @@ impl<'a> Doc<'a> {
         ) else {
             return false;
         };
-        let ok = ok && stride_ok && bv.get("byteLength").and_then(Value::as_u64) == Some(len as u64);
+        let ok =
+            ok && stride_ok && bv.get("byteLength").and_then(Value::as_u64) == Some(len as u64);
         let (buffer, offset) = (buffer as usize, offset as usize);
         let Some(dst) = self
             .buffers
@@ -908,13 +964,19 @@ impl<'a> Doc<'a> {
         let mut used = vec![false; el.count];
         for (dst, &m) in bytes.chunks_exact_mut(stride.max(1)).zip(map) {
             let m = m as usize;
-            let src = el.bytes.get(m * el.elem_size..(m + 1) * el.elem_size).ok_or_else(|| {
-                Error::invalid_at(
-                    self.path(),
-                    format!("/accessors/{source}"),
-                    format!("unweld map refers to vertex {m}, the accessor has {}", el.count),
-                )
-            })?;
+            let src = el
+                .bytes
+                .get(m * el.elem_size..(m + 1) * el.elem_size)
+                .ok_or_else(|| {
+                    Error::invalid_at(
+                        self.path(),
+                        format!("/accessors/{source}"),
+                        format!(
+                            "unweld map refers to vertex {m}, the accessor has {}",
+                            el.count
+                        ),
+                    )
+                })?;
             dst[..el.elem_size].copy_from_slice(src);
             used[m] = true;
         }
@@ -1024,9 +1086,11 @@ impl<'a> Doc<'a> {
             let first = *owner.entry(pl.mesh).or_insert(pl.node);
             if first == pl.node {
                 target.insert((pl.node, pl.mesh), pl.mesh);
-            } else if !target.contains_key(&(pl.node, pl.mesh)) {
+            } else if let std::collections::hash_map::Entry::Vacant(e) =
+                target.entry((pl.node, pl.mesh))
+            {
+                e.insert(meshes + copies.len());
                 copies.push((pl.node, pl.mesh));
-                target.insert((pl.node, pl.mesh), meshes + copies.len() - 1);
             }
         }
         let originals: Vec<Value> = copies
@@ -1036,7 +1100,10 @@ impl<'a> Doc<'a> {
         array_mut(&mut self.json, "meshes")?.extend(originals);
         for &(node, mesh) in &copies {
             let m = target[&(node, mesh)];
-            if let Some(nd) = self.json["nodes"].get_mut(node).and_then(Value::as_object_mut) {
+            if let Some(nd) = self.json["nodes"]
+                .get_mut(node)
+                .and_then(Value::as_object_mut)
+            {
                 nd.insert("mesh".into(), Value::from(m as u64));
             }
         }
@@ -1047,7 +1114,12 @@ impl<'a> Doc<'a> {
         let mut gathered: HashMap<(usize, &[u32]), usize> = HashMap::new();
         let mut baked_prims = BTreeSet::new();
 
-        for (p, (pl, coeffs)) in baked.placements.iter().zip(&baked.transfer.coeffs).enumerate() {
+        for (p, (pl, coeffs)) in baked
+            .placements
+            .iter()
+            .zip(&baked.transfer.coeffs)
+            .enumerate()
+        {
             let mesh = target[&(pl.node, pl.mesh)];
             let is_copy = mesh != pl.mesh;
             baked_prims.insert((mesh, pl.primitive));
@@ -1120,7 +1192,11 @@ impl<'a> Doc<'a> {
                     }
                     for (_, v) in attrs.iter_mut() {
                         let src = v.as_u64().ok_or_else(|| {
-                            Error::invalid_at(&path, format!("{pptr}/attributes"), "not an accessor index")
+                            Error::invalid_at(
+                                &path,
+                                format!("{pptr}/attributes"),
+                                "not an accessor index",
+                            )
                         })? as usize;
                         let idx = match gathered.get(&(src, map.as_slice())) {
                             Some(&i) => i,
@@ -1132,7 +1208,8 @@ impl<'a> Doc<'a> {
                         };
                         *v = Value::from(idx as u64);
                     }
-                    if let Some(targets) = new_prim.get_mut("targets").and_then(Value::as_array_mut) {
+                    if let Some(targets) = new_prim.get_mut("targets").and_then(Value::as_array_mut)
+                    {
                         let mut tgts = std::mem::take(targets);
                         for t in tgts.iter_mut().filter_map(Value::as_object_mut) {
                             for (_, v) in t.iter_mut() {
@@ -1210,16 +1287,32 @@ impl<'a> Doc<'a> {
             let ext = serde_json::to_value(&ext).map_err(|e| Error::Internal(e.to_string()))?;
             let mut wrapper = Value::Object(new_prim);
             object_mut(&mut wrapper, "extensions")
-                .ok_or_else(|| Error::invalid_at(&path, format!("{pptr}/extensions"), "not an object"))?
+                .ok_or_else(|| {
+                    Error::invalid_at(&path, format!("{pptr}/extensions"), "not an object")
+                })?
                 .insert(extension::NAME.into(), ext);
             self.json["meshes"][mesh]["primitives"][pl.primitive] = wrapper;
         }
 
         // Primitives carrying an earlier bake that this one did not touch.
-        for (m, mesh) in self.json["meshes"].as_array().into_iter().flatten().enumerate() {
-            for (i, prim) in mesh.get("primitives").and_then(Value::as_array).into_iter().flatten().enumerate() {
+        for (m, mesh) in self.json["meshes"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .enumerate()
+        {
+            for (i, prim) in mesh
+                .get("primitives")
+                .and_then(Value::as_array)
+                .into_iter()
+                .flatten()
+                .enumerate()
+            {
                 if !baked_prims.contains(&(m, i))
-                    && prim.get("extensions").and_then(|e| e.get(extension::NAME)).is_some()
+                    && prim
+                        .get("extensions")
+                        .and_then(|e| e.get(extension::NAME))
+                        .is_some()
                 {
                     summary.warnings.push(format!(
                         "mesh {m} primitive {i}: keeps the coefficients of an earlier bake (its environment index now refers to this bake's environments)"
@@ -1257,7 +1350,11 @@ impl<'a> Doc<'a> {
         let mut seen = BTreeSet::new();
         for i in 0..array_len(&self.json, "images") {
             let ptr = format!("/images/{i}");
-            let Some(uri) = self.json["images"][i].get("uri").and_then(Value::as_str).map(str::to_string) else {
+            let Some(uri) = self.json["images"][i]
+                .get("uri")
+                .and_then(Value::as_str)
+                .map(str::to_string)
+            else {
                 continue;
             };
             match format {
@@ -1268,12 +1365,17 @@ impl<'a> Doc<'a> {
                             .ok_or_else(|| Error::invalid_at(&path, &ptr, "malformed data URI"))?;
                         let mime = header.split(';').next().unwrap_or("").to_string();
                         if !header.ends_with(";base64") {
-                            return Err(Error::unsupported(&path, format!("{ptr}: data URI is not base64")));
+                            return Err(Error::unsupported(
+                                &path,
+                                format!("{ptr}: data URI is not base64"),
+                            ));
                         }
                         use base64::Engine as _;
                         let bytes = base64::engine::general_purpose::STANDARD
                             .decode(data)
-                            .map_err(|e| Error::invalid_at(&path, &ptr, format!("data URI: {e}")))?;
+                            .map_err(|e| {
+                                Error::invalid_at(&path, &ptr, format!("data URI: {e}"))
+                            })?;
                         (bytes, Some(mime).filter(|m| !m.is_empty()))
                     } else {
                         let Some(rel) = relative_uri_path(&uri) else {
@@ -1297,7 +1399,10 @@ impl<'a> Doc<'a> {
                     img.insert("bufferView".into(), Value::from(view as u64));
                     if !img.contains_key("mimeType") {
                         let mime = mime.ok_or_else(|| {
-                            Error::unsupported(&path, format!("{ptr}: unknown image type of {uri:?}"))
+                            Error::unsupported(
+                                &path,
+                                format!("{ptr}: unknown image type of {uri:?}"),
+                            )
                         })?;
                         img.insert("mimeType".into(), Value::from(mime));
                     }
@@ -1306,7 +1411,9 @@ impl<'a> Doc<'a> {
                     if same_folder {
                         continue;
                     }
-                    let Some(rel) = relative_uri_path(&uri) else { continue };
+                    let Some(rel) = relative_uri_path(&uri) else {
+                        continue;
+                    };
                     if !stays_inside(&rel) {
                         return Err(Error::unsupported(
                             &path,
@@ -1339,13 +1446,17 @@ impl<'a> Doc<'a> {
         out.extend_from_slice(&self.appended);
         let first_new = self.first_new_view;
         let path = self.asset.path.clone();
-        for (k, bv) in array_mut(&mut self.json, "bufferViews")?.iter_mut().enumerate() {
+        for (k, bv) in array_mut(&mut self.json, "bufferViews")?
+            .iter_mut()
+            .enumerate()
+        {
             let ptr = format!("/bufferViews/{k}");
             let bv = bv
                 .as_object_mut()
                 .ok_or_else(|| Error::invalid_at(&path, &ptr, "not an object"))?;
             let old = bv.get("byteOffset").map_or(Some(0), Value::as_u64);
-            let old = old.ok_or_else(|| Error::invalid_at(&path, &ptr, "invalid byteOffset"))? as usize;
+            let old =
+                old.ok_or_else(|| Error::invalid_at(&path, &ptr, "invalid byteOffset"))? as usize;
             let base = if k >= first_new {
                 appended_at
             } else {
@@ -1363,7 +1474,10 @@ impl<'a> Doc<'a> {
                 bv.insert("byteOffset".into(), Value::from((base + old) as u64));
             }
         }
-        let root = self.json.as_object_mut().ok_or_else(|| Error::Internal("root".into()))?;
+        let root = self
+            .json
+            .as_object_mut()
+            .ok_or_else(|| Error::Internal("root".into()))?;
         if out.is_empty() && self.buffers.is_empty() {
             return Ok(out);
         }
@@ -1425,7 +1539,10 @@ mod tests {
 
     #[test]
     fn uri_helpers() {
-        assert_eq!(relative_uri_path("a%20b/c.png"), Some(PathBuf::from("a b/c.png")));
+        assert_eq!(
+            relative_uri_path("a%20b/c.png"),
+            Some(PathBuf::from("a b/c.png"))
+        );
         assert_eq!(relative_uri_path("data:image/png;base64,AAAA"), None);
         assert_eq!(relative_uri_path("https://x/y.png"), None);
         assert_eq!(relative_uri_path("/etc/passwd"), None);
@@ -1497,21 +1614,31 @@ mod tests {
     fn rejects_out_of_range_reads() {
         let cases = [
             // Accessor runs past its view.
-            (serde_json::json!({"bufferView": 0, "componentType": 5126, "count": 2, "type": "VEC2"}),
-             serde_json::json!([{"buffer": 0, "byteLength": 8}])),
+            (
+                serde_json::json!({"bufferView": 0, "componentType": 5126, "count": 2, "type": "VEC2"}),
+                serde_json::json!([{"buffer": 0, "byteLength": 8}]),
+            ),
             // View runs past its buffer.
-            (serde_json::json!({"bufferView": 0, "componentType": 5126, "count": 1, "type": "VEC2"}),
-             serde_json::json!([{"buffer": 0, "byteOffset": 4, "byteLength": 8}])),
+            (
+                serde_json::json!({"bufferView": 0, "componentType": 5126, "count": 1, "type": "VEC2"}),
+                serde_json::json!([{"buffer": 0, "byteOffset": 4, "byteLength": 8}]),
+            ),
             // Sparse index beyond count.
-            (serde_json::json!({"componentType": 5121, "count": 1, "type": "SCALAR",
+            (
+                serde_json::json!({"componentType": 5121, "count": 1, "type": "SCALAR",
                 "sparse": {"count": 1, "indices": {"bufferView": 0, "componentType": 5121},
                            "values": {"bufferView": 0, "byteOffset": 1}}}),
-             serde_json::json!([{"buffer": 0, "byteLength": 8}])),
+                serde_json::json!([{"buffer": 0, "byteLength": 8}]),
+            ),
             // Unknown component type, missing view.
-            (serde_json::json!({"bufferView": 0, "componentType": 5124, "count": 1, "type": "SCALAR"}),
-             serde_json::json!([{"buffer": 0, "byteLength": 8}])),
-            (serde_json::json!({"bufferView": 3, "componentType": 5126, "count": 1, "type": "SCALAR"}),
-             serde_json::json!([])),
+            (
+                serde_json::json!({"bufferView": 0, "componentType": 5124, "count": 1, "type": "SCALAR"}),
+                serde_json::json!([{"buffer": 0, "byteLength": 8}]),
+            ),
+            (
+                serde_json::json!({"bufferView": 3, "componentType": 5126, "count": 1, "type": "SCALAR"}),
+                serde_json::json!([]),
+            ),
         ];
         for (acc, views) in cases {
             let (json, bufs) = asset_with(acc.clone(), views, vec![5u8; 8]);
@@ -1524,7 +1651,10 @@ mod tests {
     fn glb_chunks_are_aligned_and_padded() {
         let g = glb(b"{\"a\":1}".to_vec(), &[1, 2, 3, 4, 5]).unwrap();
         assert_eq!(&g[0..4], b"glTF");
-        assert_eq!(u32::from_le_bytes(g[8..12].try_into().unwrap()) as usize, g.len());
+        assert_eq!(
+            u32::from_le_bytes(g[8..12].try_into().unwrap()) as usize,
+            g.len()
+        );
         let jlen = u32::from_le_bytes(g[12..16].try_into().unwrap()) as usize;
         assert_eq!(jlen, 8);
         assert_eq!(&g[20..28], b"{\"a\":1} ");

@@ -1,2 +1,499 @@
 //! `shbake inspect`: a stable, human-readable (or JSON) summary of a baked asset, suitable as a
 //! git textconv driver.
+//!
+//! [`summarize`] reads only the glTF JSON and, through a caller-supplied accessor decoder, the SH
+//! attributes listed by each primitive's `EXT_sh_radiance_transfer` object. Numbers are rendered
+//! with a fixed precision ([`DIGITS`] decimals) so that re-bakes give small, readable diffs.
+
+use crate::error::Result;
+use crate::extension;
+use crate::math::sh;
+use crate::pack::Packing;
+use serde_json::{Map, Number, Value};
+
+/// Decimals of every rendered coefficient statistic.
+pub const DIGITS: usize = 6;
+
+/// One environment of the root extension.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvironmentSummary {
+    pub name: String,
+    pub source: String,
+    pub bands: usize,
+    /// RGB of L_0 (the band-0, DC coefficient), if present.
+    pub band0: Option<[f64; 3]>,
+}
+
+/// min/max/mean of one coefficient over a primitive's vertices.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoefficientStats {
+    pub min: f64,
+    pub max: f64,
+    pub mean: f64,
+}
+
+/// One baked primitive.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PrimitiveSummary {
+    pub mesh: usize,
+    pub mesh_name: Option<String>,
+    pub primitive: usize,
+    pub transfer: String,
+    pub bands: usize,
+    pub packing: String,
+    pub attributes: Vec<String>,
+    pub environment: Option<usize>,
+    pub samples: Option<usize>,
+    /// Vertex count of the SH attributes (0 when they could not be read).
+    pub vertices: usize,
+    /// Statistics per coefficient, in index order (empty when they could not be read).
+    pub coefficients: Vec<CoefficientStats>,
+    /// Why the coefficients could not be read, if so.
+    pub error: Option<String>,
+}
+
+/// Everything `inspect` shows.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Summary {
+    /// True when the asset declares the extension in `extensionsUsed`.
+    pub declared: bool,
+    pub environments: Vec<EnvironmentSummary>,
+    pub primitives: Vec<PrimitiveSummary>,
+}
+
+fn as_usize(v: Option<&Value>) -> Option<usize> {
+    v.and_then(Value::as_u64)
+        .and_then(|n| usize::try_from(n).ok())
+}
+
+fn as_string(v: Option<&Value>) -> String {
+    v.and_then(Value::as_str).unwrap_or("?").to_string()
+}
+
+/// Summarises the `EXT_sh_radiance_transfer` content of a glTF document. `read_accessor(i)`
+/// decodes accessor i element-major as f32 (e.g. `scene::accessor::read_f32(..).data`). Never
+/// fails: malformed parts are reported in [`PrimitiveSummary::error`] or shown as "?".
+pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>) -> Summary {
+    let declared = json
+        .get("extensionsUsed")
+        .and_then(Value::as_array)
+        .is_some_and(|a| a.iter().any(|e| e.as_str() == Some(extension::NAME)));
+    let environments = json
+        .get("extensions")
+        .and_then(|e| e.get(extension::NAME))
+        .and_then(|r| r.get("environments"))
+        .and_then(Value::as_array)
+        .into_iter()
+        .flatten()
+        .map(|e| EnvironmentSummary {
+            name: as_string(e.get("name")),
+            source: as_string(e.get("source")),
+            bands: as_usize(e.get("bands")).unwrap_or(0),
+            band0: e
+                .get("coefficients")
+                .and_then(|c| c.get(0))
+                .and_then(Value::as_array)
+                .and_then(|rgb| {
+                    let v: Vec<f64> = rgb.iter().filter_map(Value::as_f64).collect();
+                    (v.len() == 3).then(|| [v[0], v[1], v[2]])
+                }),
+        })
+        .collect();
+
+    let mut primitives = Vec::new();
+    let meshes = json.get("meshes").and_then(Value::as_array);
+    for (m, mesh) in meshes.into_iter().flatten().enumerate() {
+        let prims = mesh.get("primitives").and_then(Value::as_array);
+        for (p, prim) in prims.into_iter().flatten().enumerate() {
+            let Some(ext) = prim.get("extensions").and_then(|e| e.get(extension::NAME)) else {
+                continue;
+            };
+            let mut s = PrimitiveSummary {
+                mesh: m,
+                mesh_name: mesh.get("name").and_then(Value::as_str).map(str::to_string),
+                primitive: p,
+                transfer: as_string(ext.get("transfer")),
+                bands: as_usize(ext.get("bands")).unwrap_or(0),
+                packing: as_string(ext.get("packing")),
+                attributes: ext
+                    .get("attributes")
+                    .and_then(Value::as_array)
+                    .into_iter()
+                    .flatten()
+                    .map(|a| as_string(Some(a)))
+                    .collect(),
+                environment: as_usize(ext.get("environment")),
+                samples: as_usize(ext.get("samples")),
+                vertices: 0,
+                coefficients: Vec::new(),
+                error: None,
+            };
+            match statistics(prim, &s, &read_accessor) {
+                Ok((vertices, stats)) => {
+                    s.vertices = vertices;
+                    s.coefficients = stats;
+                }
+                Err(e) => s.error = Some(e),
+            }
+            primitives.push(s);
+        }
+    }
+    Summary {
+        declared,
+        environments,
+        primitives,
+    }
+}
+
+/// Vertex count and per-coefficient statistics of one primitive.
+fn statistics(
+    prim: &Value,
+    s: &PrimitiveSummary,
+    read_accessor: &impl Fn(usize) -> Result<Vec<f32>>,
+) -> std::result::Result<(usize, Vec<CoefficientStats>), String> {
+    let packing =
+        Packing::from_name(&s.packing).ok_or_else(|| format!("unknown packing {:?}", s.packing))?;
+    let c = packing.components();
+    let n2 = sh::num_coeffs(s.bands);
+    if n2 == 0 || packing.attribute_count(n2) != s.attributes.len() {
+        return Err(format!(
+            "{} bands need {} {} attributes, the extension lists {}",
+            s.bands,
+            packing.attribute_count(n2),
+            s.packing,
+            s.attributes.len()
+        ));
+    }
+    let mut data = Vec::with_capacity(s.attributes.len());
+    let mut vertices = None;
+    for name in &s.attributes {
+        let index = as_usize(prim.get("attributes").and_then(|a| a.get(name)))
+            .ok_or_else(|| format!("attribute {name} is missing"))?;
+        let d = read_accessor(index).map_err(|e| format!("attribute {name}: {e}"))?;
+        if d.len() % c != 0 {
+            return Err(format!(
+                "attribute {name}: {} values is not a multiple of {c}",
+                d.len()
+            ));
+        }
+        let n = d.len() / c;
+        if *vertices.get_or_insert(n) != n {
+            return Err(format!(
+                "attribute {name} has {n} vertices, not {}",
+                vertices.unwrap_or(0)
+            ));
+        }
+        data.push(d);
+    }
+    let vertices = vertices.unwrap_or(0);
+    let stats = (0..n2)
+        .map(|i| {
+            let (a, k) = (i / c, i % c);
+            let mut st = CoefficientStats {
+                min: f64::INFINITY,
+                max: f64::NEG_INFINITY,
+                mean: 0.0,
+            };
+            for v in 0..vertices {
+                let x = f64::from(data[a][v * c + k]);
+                st.min = st.min.min(x);
+                st.max = st.max.max(x);
+                st.mean += x;
+            }
+            if vertices == 0 {
+                st = CoefficientStats {
+                    min: 0.0,
+                    max: 0.0,
+                    mean: 0.0,
+                };
+            } else {
+                st.mean /= vertices as f64;
+            }
+            st
+        })
+        .collect();
+    Ok((vertices, stats))
+}
+
+/// `x` with [`DIGITS`] decimals; negative zero is shown as zero.
+#[must_use]
+pub fn fixed(x: f64) -> String {
+    let s = format!("{x:.DIGITS$}");
+    if s.starts_with('-') && s[1..].bytes().all(|b| b == b'0' || b == b'.') {
+        s[1..].to_string()
+    } else {
+        s
+    }
+}
+
+fn fixed_number(x: f64) -> Value {
+    if !x.is_finite() {
+        return Value::Null;
+    }
+    fixed(x)
+        .parse::<Number>()
+        .map(Value::Number)
+        .unwrap_or(Value::Null)
+}
+
+impl Summary {
+    /// The text rendering: one line per environment, a header line per primitive, one line per
+    /// coefficient (index, band l, order m, min, max, mean).
+    #[must_use]
+    pub fn to_text(&self) -> String {
+        let mut out = String::new();
+        let ext = extension::NAME;
+        out.push_str(&format!(
+            "{ext}: {}\n",
+            if self.declared {
+                "used"
+            } else {
+                "not declared in extensionsUsed"
+            }
+        ));
+        out.push_str(&format!("environments: {}\n", self.environments.len()));
+        for (i, e) in self.environments.iter().enumerate() {
+            let l0 = e.band0.map_or_else(
+                || "?".to_string(),
+                |c| format!("{} {} {}", fixed(c[0]), fixed(c[1]), fixed(c[2])),
+            );
+            out.push_str(&format!(
+                "  [{i}] {:?} source {:?}, {} bands, L0 rgb {l0}\n",
+                e.name, e.source, e.bands
+            ));
+        }
+        out.push_str(&format!("primitives: {}\n", self.primitives.len()));
+        for p in &self.primitives {
+            let name = p
+                .mesh_name
+                .as_ref()
+                .map(|n| format!(" {n:?}"))
+                .unwrap_or_default();
+            let opt = |v: Option<usize>| v.map_or_else(|| "?".to_string(), |x| x.to_string());
+            out.push_str(&format!(
+                "  mesh {}{name} primitive {}: {}, {} bands, {} [{}], {} vertices, environment {}, samples {}\n",
+                p.mesh,
+                p.primitive,
+                p.transfer,
+                p.bands,
+                p.packing,
+                p.attributes.join(" "),
+                p.vertices,
+                opt(p.environment),
+                opt(p.samples),
+            ));
+            if let Some(e) = &p.error {
+                out.push_str(&format!("    error: {e}\n"));
+                continue;
+            }
+            let w = DIGITS + 4;
+            out.push_str(&format!(
+                "    {:>4} {:>3} {:>4} {:>w$} {:>w$} {:>w$}\n",
+                "i", "l", "m", "min", "max", "mean"
+            ));
+            for (i, st) in p.coefficients.iter().enumerate() {
+                let (l, m) = sh::band_order(i);
+                out.push_str(&format!(
+                    "    {i:>4} {l:>3} {m:>4} {:>w$} {:>w$} {:>w$}\n",
+                    fixed(st.min),
+                    fixed(st.max),
+                    fixed(st.mean)
+                ));
+            }
+        }
+        out
+    }
+
+    /// The JSON rendering (pretty-printed by the caller), statistics as fixed-precision numbers
+    /// and per coefficient `[min, max, mean]`.
+    #[must_use]
+    pub fn to_json(&self) -> Value {
+        let mut root = Map::new();
+        root.insert("extension".into(), Value::from(extension::NAME));
+        root.insert("declared".into(), Value::from(self.declared));
+        let envs = self
+            .environments
+            .iter()
+            .map(|e| {
+                let mut o = Map::new();
+                o.insert("name".into(), Value::from(e.name.clone()));
+                o.insert("source".into(), Value::from(e.source.clone()));
+                o.insert("bands".into(), Value::from(e.bands));
+                o.insert(
+                    "band0".into(),
+                    e.band0.map_or(Value::Null, |c| {
+                        Value::Array(c.iter().map(|&x| fixed_number(x)).collect())
+                    }),
+                );
+                Value::Object(o)
+            })
+            .collect();
+        root.insert("environments".into(), Value::Array(envs));
+        let prims = self
+            .primitives
+            .iter()
+            .map(|p| {
+                let mut o = Map::new();
+                o.insert("mesh".into(), Value::from(p.mesh));
+                o.insert(
+                    "meshName".into(),
+                    p.mesh_name.clone().map_or(Value::Null, Value::from),
+                );
+                o.insert("primitive".into(), Value::from(p.primitive));
+                o.insert("transfer".into(), Value::from(p.transfer.clone()));
+                o.insert("bands".into(), Value::from(p.bands));
+                o.insert("packing".into(), Value::from(p.packing.clone()));
+                o.insert("attributes".into(), Value::from(p.attributes.clone()));
+                o.insert(
+                    "environment".into(),
+                    p.environment.map_or(Value::Null, Value::from),
+                );
+                o.insert("samples".into(), p.samples.map_or(Value::Null, Value::from));
+                o.insert("vertices".into(), Value::from(p.vertices));
+                o.insert(
+                    "coefficients".into(),
+                    Value::Array(
+                        p.coefficients
+                            .iter()
+                            .map(|s| {
+                                Value::Array(vec![
+                                    fixed_number(s.min),
+                                    fixed_number(s.max),
+                                    fixed_number(s.mean),
+                                ])
+                            })
+                            .collect(),
+                    ),
+                );
+                if let Some(e) = &p.error {
+                    o.insert("error".into(), Value::from(e.clone()));
+                }
+                Value::Object(o)
+            })
+            .collect();
+        root.insert("primitives".into(), Value::Array(prims));
+        Value::Object(root)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::Error;
+    use serde_json::json;
+
+    fn doc() -> Value {
+        json!({
+            "extensionsUsed": [extension::NAME],
+            "extensions": {extension::NAME: {"environments": [{
+                "name": "sky", "source": "sky.hdr", "basis": extension::BASIS, "bands": 2,
+                "coefficients": [[1.5, 0.25, -0.125], [0, 0, 0], [0, 0, 0], [0, 0, 0]],
+                "rotation": [0, 0, 0, 1]}]}},
+            "meshes": [
+                {"name": "plain", "primitives": [{"attributes": {"POSITION": 0}}]},
+                {"name": "baked", "primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1, "TEXCOORD_1": 2},
+                    "extensions": {extension::NAME: {"transfer": "shadowed", "bands": 2, "packing": "texcoord",
+                        "attributes": ["TEXCOORD_0", "TEXCOORD_1"], "environment": 0, "samples": 64}}},
+                    {"attributes": {"POSITION": 0, "_SH_TRANSFER_0": 9},
+                    "extensions": {extension::NAME: {"transfer": "unshadowed", "bands": 2, "packing": "custom",
+                        "attributes": ["_SH_TRANSFER_0"], "environment": 0, "samples": 0}}}]}
+            ]
+        })
+    }
+
+    fn reader(i: usize) -> Result<Vec<f32>> {
+        match i {
+            // Two vertices: coefficients (1, 2, 3, 4) and (3, -2, 5, 0).
+            1 => Ok(vec![1.0, 2.0, 3.0, -2.0]),
+            2 => Ok(vec![3.0, 4.0, 5.0, 0.0]),
+            _ => Err(Error::invalid("a.glb", format!("cannot read accessor {i}"))),
+        }
+    }
+
+    #[test]
+    fn statistics_follow_the_packing() {
+        let s = summarize(&doc(), reader);
+        assert!(s.declared);
+        assert_eq!(
+            s.environments,
+            [EnvironmentSummary {
+                name: "sky".into(),
+                source: "sky.hdr".into(),
+                bands: 2,
+                band0: Some([1.5, 0.25, -0.125])
+            }]
+        );
+        assert_eq!(s.primitives.len(), 2);
+        let p = &s.primitives[0];
+        assert_eq!((p.mesh, p.primitive, p.vertices), (1, 0, 2));
+        let want = [
+            (1.0, 3.0, 2.0),
+            (-2.0, 2.0, 0.0),
+            (3.0, 5.0, 4.0),
+            (0.0, 4.0, 2.0),
+        ];
+        for (st, (lo, hi, mean)) in p.coefficients.iter().zip(want) {
+            assert_eq!((st.min, st.max, st.mean), (lo, hi, mean));
+        }
+        let q = &s.primitives[1];
+        assert!(
+            q.error
+                .as_deref()
+                .unwrap()
+                .contains("cannot read accessor 9"),
+            "{:?}",
+            q.error
+        );
+    }
+
+    #[test]
+    fn renderings_are_stable_and_fixed_precision() {
+        let s = summarize(&doc(), reader);
+        let text = s.to_text();
+        assert_eq!(text, summarize(&doc(), reader).to_text());
+        assert!(
+            text.contains(
+                "[0] \"sky\" source \"sky.hdr\", 2 bands, L0 rgb 1.500000 0.250000 -0.125000"
+            ),
+            "{text}"
+        );
+        assert!(text.contains("mesh 1 \"baked\" primitive 0: shadowed, 2 bands, texcoord [TEXCOORD_0 TEXCOORD_1], 2 vertices, environment 0, samples 64"), "{text}");
+        assert!(
+            text.contains("       1   1   -1  -2.000000   2.000000   0.000000\n"),
+            "{text}"
+        );
+        assert!(text.contains("error: attribute _SH_TRANSFER_0:"), "{text}");
+        let j = s.to_json();
+        assert_eq!(
+            j["primitives"][0]["coefficients"][1].to_string(),
+            "[-2.000000,2.000000,0.000000]"
+        );
+        assert_eq!(
+            j["environments"][0]["band0"].to_string(),
+            "[1.500000,0.250000,-0.125000]"
+        );
+        assert_eq!(fixed(-0.0000001), "0.000000");
+    }
+
+    #[test]
+    fn unbaked_asset_has_nothing() {
+        let s = summarize(
+            &json!({"meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}]}),
+            reader,
+        );
+        assert_eq!(s, Summary::default());
+        assert!(s.to_text().contains("not declared"));
+    }
+
+    #[test]
+    fn inconsistent_extension_is_reported_not_panicked() {
+        let mut d = doc();
+        d["meshes"][1]["primitives"][0]["extensions"][extension::NAME]["bands"] = json!(3);
+        let s = summarize(&d, reader);
+        assert!(s.primitives[0]
+            .error
+            .as_deref()
+            .unwrap()
+            .contains("3 bands need 5"));
+    }
+}

@@ -85,7 +85,11 @@ fn set_index(name: &str, prefix: &str) -> Option<usize> {
 /// attributes are `existing`: numbering starts after the highest existing set of the same prefix,
 /// so the primitive's own sets are never touched.
 #[must_use]
-pub fn attribute_names<S: AsRef<str>>(packing: Packing, coeffs: usize, existing: &[S]) -> Vec<String> {
+pub fn attribute_names<S: AsRef<str>>(
+    packing: Packing,
+    coeffs: usize,
+    existing: &[S],
+) -> Vec<String> {
     let prefix = packing.prefix();
     let start = existing
         .iter()
@@ -206,24 +210,54 @@ mod tests {
     fn counts_are_ceilings() {
         for n in 1..=8usize {
             let n2 = n * n;
-            assert_eq!(Packing::Texcoord.attribute_count(n2), (n2 + 1) / 2);
-            assert_eq!(Packing::Custom.attribute_count(n2), (n2 + 3) / 4);
+            assert_eq!(
+                Packing::Texcoord.attribute_count(n2),
+                (n2 as f64 / 2.0).ceil() as usize
+            );
+            assert_eq!(
+                Packing::Custom.attribute_count(n2),
+                (n2 as f64 / 4.0).ceil() as usize
+            );
         }
     }
 
     #[test]
     fn names_start_after_existing_sets() {
-        let existing = ["POSITION", "NORMAL", "TEXCOORD_0", "TEXCOORD_1", "TEXCOORD_x"];
+        let existing = [
+            "POSITION",
+            "NORMAL",
+            "TEXCOORD_0",
+            "TEXCOORD_1",
+            "TEXCOORD_x",
+        ];
         assert_eq!(
             attribute_names(Packing::Texcoord, 9, &existing),
-            ["TEXCOORD_2", "TEXCOORD_3", "TEXCOORD_4", "TEXCOORD_5", "TEXCOORD_6"]
+            [
+                "TEXCOORD_2",
+                "TEXCOORD_3",
+                "TEXCOORD_4",
+                "TEXCOORD_5",
+                "TEXCOORD_6"
+            ]
         );
-        assert_eq!(attribute_names(Packing::Custom, 9, &existing), ["_SH_TRANSFER_0", "_SH_TRANSFER_1", "_SH_TRANSFER_2"]);
+        assert_eq!(
+            attribute_names(Packing::Custom, 9, &existing),
+            ["_SH_TRANSFER_0", "_SH_TRANSFER_1", "_SH_TRANSFER_2"]
+        );
         let none: [&str; 0] = [];
-        assert_eq!(attribute_names(Packing::Texcoord, 4, &none), ["TEXCOORD_0", "TEXCOORD_1"]);
+        assert_eq!(
+            attribute_names(Packing::Texcoord, 4, &none),
+            ["TEXCOORD_0", "TEXCOORD_1"]
+        );
         // A gap (invalid glTF, but possible) still never collides.
-        assert_eq!(attribute_names(Packing::Texcoord, 1, &["TEXCOORD_3"]), ["TEXCOORD_4"]);
-        assert_eq!(attribute_names(Packing::Custom, 1, &["_SH_TRANSFER_0"]), ["_SH_TRANSFER_1"]);
+        assert_eq!(
+            attribute_names(Packing::Texcoord, 1, &["TEXCOORD_3"]),
+            ["TEXCOORD_4"]
+        );
+        assert_eq!(
+            attribute_names(Packing::Custom, 1, &["_SH_TRANSFER_0"]),
+            ["_SH_TRANSFER_1"]
+        );
         // "TEXCOORD_01" is not set 1.
         assert_eq!(set_index("TEXCOORD_01", "TEXCOORD_"), None);
     }
@@ -231,7 +265,9 @@ mod tests {
     #[test]
     fn coefficient_i_is_component_i_mod_c_of_attribute_i_div_c() {
         // 2 vertices × 9 coefficients, value = 100·v + i.
-        let coeffs: Vec<f32> = (0..2).flat_map(|v| (0..9).map(move |i| (100 * v + i) as f32)).collect();
+        let coeffs: Vec<f32> = (0..2)
+            .flat_map(|v| (0..9).map(move |i| (100 * v + i) as f32))
+            .collect();
         for packing in [Packing::Texcoord, Packing::Custom] {
             let c = packing.components();
             let out = pack(&coeffs, 2, 9, packing).unwrap();
@@ -253,7 +289,10 @@ mod tests {
     fn pack_rejects_wrong_lengths() {
         assert!(pack(&[0.0; 8], 1, 9, Packing::Texcoord).is_err());
         assert!(pack(&[], 0, 0, Packing::Custom).is_err());
-        assert_eq!(pack(&[], 0, 4, Packing::Custom).unwrap(), vec![Vec::<f32>::new()]);
+        assert_eq!(
+            pack(&[], 0, 4, Packing::Custom).unwrap(),
+            vec![Vec::<f32>::new()]
+        );
     }
 
     #[test]
@@ -267,7 +306,9 @@ mod tests {
         // 9 coefficients after TEXCOORD_0: sets 1..5 → beyond Bevy/Filament and three.js only.
         let ws = w(&["POSITION", "NORMAL", "TEXCOORD_0"], 9);
         assert_eq!(ws.len(), 1, "{ws:?}");
-        assert!(ws[0].contains("TEXCOORD_5") && ws[0].contains("three.js") && ws[0].contains("Bevy"));
+        assert!(
+            ws[0].contains("TEXCOORD_5") && ws[0].contains("three.js") && ws[0].contains("Bevy")
+        );
         assert!(!ws[0].contains("Babylon"));
         // 16 coefficients: sets 0..7 → Babylon too, not Godot/glTFast.
         let ws = w(&["POSITION"], 16);

@@ -44,7 +44,14 @@ impl Builder {
         self.floats_with(data, kind, comps, minmax, Some(34962))
     }
 
-    fn floats_with(&mut self, data: &[f32], kind: &str, comps: usize, minmax: bool, target: Option<u64>) -> usize {
+    fn floats_with(
+        &mut self,
+        data: &[f32],
+        kind: &str,
+        comps: usize,
+        minmax: bool,
+        target: Option<u64>,
+    ) -> usize {
         let bytes: Vec<u8> = data.iter().flat_map(|x| x.to_le_bytes()).collect();
         let view = self.view(&bytes, target);
         let mut acc = json!({"bufferView": view, "componentType": 5126, "count": data.len() / comps, "type": kind});
@@ -94,16 +101,28 @@ fn triangle(nodes: usize) -> Fixture {
     let mut b = Builder::default();
     let p = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
     let pos = b.floats(&p, "VEC3", 3, true);
-    let nor = b.floats(&[0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0], "VEC3", 3, false);
+    let nor = b.floats(
+        &[0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0],
+        "VEC3",
+        3,
+        false,
+    );
     let uv = b.floats(&[0.0, 0.0, 1.0, 0.0, 0.0, 1.0], "VEC2", 2, false);
     let ind = b.indices(&[0, 1, 2]);
-    let tgt = b.floats(&[0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5], "VEC3", 3, true);
+    let tgt = b.floats(
+        &[0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5],
+        "VEC3",
+        3,
+        true,
+    );
     let times = b.floats_with(&[0.0, 1.0], "SCALAR", 1, true, None);
     let moves = b.floats_with(&[0.0, 0.0, 0.0, 0.0, 1.0, 0.0], "VEC3", 3, false, None);
     let mut node_list = vec![];
     for k in 0..nodes {
-        node_list.push(json!({"name": format!("tri{k}"), "mesh": 0, "translation": [2.0 * k as f64, 0.0, 0.0],
-            "extras": {"precise": precise()}}));
+        node_list.push(
+            json!({"name": format!("tri{k}"), "mesh": 0, "translation": [2.0 * k as f64, 0.0, 0.0],
+            "extras": {"precise": precise()}}),
+        );
     }
     let cam = node_list.len();
     node_list.push(json!({"name": "cam", "camera": 0, "translation": [0.0, 0.0, 5.0]}));
@@ -168,13 +187,18 @@ fn materialize(fx: &Fixture, dir: &Path, input: Input) -> SourceAsset {
         Input::DataUri => {
             use base64::Engine as _;
             let b64 = base64::engine::general_purpose::STANDARD.encode(&fx.bin);
-            json["buffers"][0]["uri"] = json!(format!("data:application/octet-stream;base64,{b64}"));
+            json["buffers"][0]["uri"] =
+                json!(format!("data:application/octet-stream;base64,{b64}"));
             path = dir.join("input.gltf");
             std::fs::write(&path, serde_json::to_vec_pretty(&json).unwrap()).unwrap();
         }
         Input::Glb => {
             path = dir.join("input.glb");
-            std::fs::write(&path, make_glb(&serde_json::to_vec(&json).unwrap(), &fx.bin)).unwrap();
+            std::fs::write(
+                &path,
+                make_glb(&serde_json::to_vec(&json).unwrap(), &fx.bin),
+            )
+            .unwrap();
         }
     }
     SourceAsset {
@@ -215,7 +239,9 @@ fn placement(node: usize, positions: &[Vec3]) -> Placement {
         primitive: 0,
         positions: positions.to_vec(),
         normals: vec![Vec3::Z; positions.len()],
-        triangles: (0..positions.len() as u32 / 3).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect(),
+        triangles: (0..positions.len() as u32 / 3)
+            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+            .collect(),
         unweld: None,
         material: Some(0),
     }
@@ -231,7 +257,9 @@ fn fake_transfer(bands: usize, vertices: &[usize], salt: f32) -> Transfer {
             .enumerate()
             .map(|(p, &nv)| {
                 (0..nv * n2)
-                    .map(|k| salt + p as f32 + (k / n2) as f32 / 10.0 + (k % n2) as f32 / 1000.0 - 0.3)
+                    .map(|k| {
+                        salt + p as f32 + (k / n2) as f32 / 10.0 + (k % n2) as f32 / 1000.0 - 0.3
+                    })
                     .collect()
             })
             .collect(),
@@ -245,7 +273,9 @@ fn environments(bands: usize) -> Vec<Environment> {
         source: "default".into(),
         basis: extension::BASIS.into(),
         bands,
-        coefficients: (0..bands * bands).map(|i| [1.0 + i as f64, 0.5, 0.25]).collect(),
+        coefficients: (0..bands * bands)
+            .map(|i| [1.0 + i as f64, 0.5, 0.25])
+            .collect(),
         rotation: [0.0, 0.0, 0.0, 1.0],
     }]
 }
@@ -303,7 +333,10 @@ fn check_glb(bytes: &[u8]) -> (Vec<u8>, Vec<u8>) {
     assert_eq!(jlen % 4, 0, "JSON chunk length aligned");
     let json = &bytes[20..20 + jlen];
     let text_end = json.iter().rposition(|&c| c == b'}').unwrap() + 1;
-    assert!(json[text_end..].iter().all(|&c| c == b' '), "JSON padded with spaces");
+    assert!(
+        json[text_end..].iter().all(|&c| c == b' '),
+        "JSON padded with spaces"
+    );
     let bo = 20 + jlen;
     assert_eq!(bo % 4, 0);
     let blen = u32_at(bo);
@@ -314,7 +347,10 @@ fn check_glb(bytes: &[u8]) -> (Vec<u8>, Vec<u8>) {
     let v: Value = serde_json::from_slice(&json[..text_end]).unwrap();
     let declared = v["buffers"][0]["byteLength"].as_u64().unwrap() as usize;
     assert!(declared <= blen && blen - declared < 4, "BIN padding < 4");
-    assert!(bin[declared..].iter().all(|&z| z == 0), "BIN padded with zeros");
+    assert!(
+        bin[declared..].iter().all(|&z| z == 0),
+        "BIN padded with zeros"
+    );
     assert!(v["buffers"][0].get("uri").is_none());
     (json[..text_end].to_vec(), bin)
 }
@@ -325,10 +361,21 @@ impl Output {
         let n = acc.dimensions().multiplicity();
         let bin = &self.bin;
         match n {
-            1 => gltf::accessor::Iter::<f32>::new(acc, |_| Some(bin)).unwrap().collect(),
-            2 => gltf::accessor::Iter::<[f32; 2]>::new(acc, |_| Some(bin)).unwrap().flatten().collect(),
-            3 => gltf::accessor::Iter::<[f32; 3]>::new(acc, |_| Some(bin)).unwrap().flatten().collect(),
-            4 => gltf::accessor::Iter::<[f32; 4]>::new(acc, |_| Some(bin)).unwrap().flatten().collect(),
+            1 => gltf::accessor::Iter::<f32>::new(acc, |_| Some(bin))
+                .unwrap()
+                .collect(),
+            2 => gltf::accessor::Iter::<[f32; 2]>::new(acc, |_| Some(bin))
+                .unwrap()
+                .flatten()
+                .collect(),
+            3 => gltf::accessor::Iter::<[f32; 3]>::new(acc, |_| Some(bin))
+                .unwrap()
+                .flatten()
+                .collect(),
+            4 => gltf::accessor::Iter::<[f32; 4]>::new(acc, |_| Some(bin))
+                .unwrap()
+                .flatten()
+                .collect(),
             _ => unreachable!(),
         }
     }
@@ -385,7 +432,8 @@ fn raw_bytes(json: &Value, bin: &[u8], accessor: usize) -> Vec<u8> {
 // ---------------------------------------------------------------------------------------------
 // The Khronos glTF-Validator
 
-/// Runs tests/validator/validate.mjs on `path` and asserts zero errors; skips with a message when
+/// Runs tests/validator/validate.mjs on `path` and asserts zero errors (and no warnings besides
+/// unknown extensions); skips with a message when
 /// node or the npm package is missing.
 fn validate(path: &Path) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validator");
@@ -393,7 +441,11 @@ fn validate(path: &Path) {
         eprintln!("skipping glTF-Validator: run `npm install` in tests/validator");
         return;
     }
-    let out = match Command::new("node").arg(dir.join("validate.mjs")).arg(path).output() {
+    let out = match Command::new("node")
+        .arg(dir.join("validate.mjs"))
+        .arg(path)
+        .output()
+    {
         Ok(o) => o,
         Err(e) => {
             eprintln!("skipping glTF-Validator: cannot run node ({e})");
@@ -401,18 +453,34 @@ fn validate(path: &Path) {
         }
     };
     let report: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!("validator output for {}: {e}\n{}", path.display(), String::from_utf8_lossy(&out.stderr))
+        panic!(
+            "validator output for {}: {e}\n{}",
+            path.display(),
+            String::from_utf8_lossy(&out.stderr)
+        )
     });
     let errors = report["issues"]["numErrors"].as_u64().unwrap();
     let messages: Vec<String> = report["issues"]["messages"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|m| format!("[{}] {} {}: {}", m["severity"], m["code"], m["pointer"], m["message"]))
+        .map(|m| {
+            format!(
+                "[{}] {} {}: {}",
+                m["severity"], m["code"], m["pointer"], m["message"]
+            )
+        })
         .collect();
+    // Warnings (severity 1) other than "the validator does not know this extension" count too.
+    let warnings = report["issues"]["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|m| m["severity"] == 1 && m["code"] != "UNSUPPORTED_EXTENSION")
+        .count();
     assert!(
-        errors == 0 && out.status.success(),
-        "{}: {errors} validator errors:\n{}",
+        errors == 0 && warnings == 0 && out.status.success(),
+        "{}: {errors} validator errors, {warnings} warnings:\n{}",
         path.display(),
         messages.join("\n")
     );
@@ -445,30 +513,63 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
     let out = out_dir.path().join(out_name);
     let placements = [placement(0, &fx.positions)];
     let transfer = fake_transfer(3, &[3], 0.0);
-    let summary = export::write(&asset, &baked(&placements, &transfer, Packing::Texcoord), &out).unwrap();
-    assert_eq!(std::fs::read(&asset.path).unwrap(), input_bytes, "input untouched");
+    let summary = export::write(
+        &asset,
+        &baked(&placements, &transfer, Packing::Texcoord),
+        &out,
+    )
+    .unwrap();
+    assert_eq!(
+        std::fs::read(&asset.path).unwrap(),
+        input_bytes,
+        "input untouched"
+    );
 
     let o = load(&out);
     // Extension declared as used, not required.
-    let used: Vec<&str> = o.json["extensionsUsed"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    let used: Vec<&str> = o.json["extensionsUsed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
     assert_eq!(used, ["EXT_shbake_test_unknown", extension::NAME]);
     assert!(o.json.get("extensionsRequired").is_none());
-    let root: extension::Root = serde_json::from_value(o.json["extensions"][extension::NAME].clone()).unwrap();
+    let root: extension::Root =
+        serde_json::from_value(o.json["extensions"][extension::NAME].clone()).unwrap();
     assert_eq!(root.environments, environments(3));
     // Existing sets untouched; 9 coefficients → 5 VEC2 sets TEXCOORD_1..5.
     let prim = o.prim(0);
     let keys: Vec<&String> = prim["attributes"].as_object().unwrap().keys().collect();
     assert_eq!(
         keys,
-        ["POSITION", "NORMAL", "TEXCOORD_0", "TEXCOORD_1", "TEXCOORD_2", "TEXCOORD_3", "TEXCOORD_4", "TEXCOORD_5"]
+        [
+            "POSITION",
+            "NORMAL",
+            "TEXCOORD_0",
+            "TEXCOORD_1",
+            "TEXCOORD_2",
+            "TEXCOORD_3",
+            "TEXCOORD_4",
+            "TEXCOORD_5"
+        ]
     );
     for (k, name) in ["POSITION", "NORMAL", "TEXCOORD_0"].iter().enumerate() {
-        assert_eq!(prim["attributes"][name], fx.json["meshes"][0]["primitives"][0]["attributes"][name]);
+        assert_eq!(
+            prim["attributes"][name],
+            fx.json["meshes"][0]["primitives"][0]["attributes"][name]
+        );
         let a = prim["attributes"][name].as_u64().unwrap() as usize;
-        assert_eq!(o.raw(a), raw_bytes(&fx.json, &fx.bin, a), "{name} bytes ({k})");
+        assert_eq!(
+            o.raw(a),
+            raw_bytes(&fx.json, &fx.bin, a),
+            "{name} bytes ({k})"
+        );
     }
     for a in 1..=5 {
-        let acc = &o.json["accessors"][prim["attributes"][format!("TEXCOORD_{a}")].as_u64().unwrap() as usize];
+        let acc = &o.json["accessors"][prim["attributes"][format!("TEXCOORD_{a}")]
+            .as_u64()
+            .unwrap() as usize];
         assert_eq!(acc["type"], "VEC2");
         assert_eq!(acc["componentType"], 5126);
         assert_eq!(acc["count"], 3);
@@ -485,14 +586,35 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
             samples: 0,
         }
     );
-    assert_eq!(o.coefficients(0), transfer.coeffs[0], "coefficients read back");
+    assert_eq!(
+        o.coefficients(0),
+        transfer.coeffs[0],
+        "coefficients read back"
+    );
     // The primitive keeps its indices, mode, targets, material, extensions and extras.
     for key in ["indices", "mode", "material", "targets", "extras"] {
-        assert_eq!(prim[key], fx.json["meshes"][0]["primitives"][0][key], "{key}");
+        assert_eq!(
+            prim[key], fx.json["meshes"][0]["primitives"][0][key],
+            "{key}"
+        );
     }
-    assert_eq!(prim["extensions"]["EXT_shbake_test_unknown"], json!({"level": "primitive"}));
+    assert_eq!(
+        prim["extensions"]["EXT_shbake_test_unknown"],
+        json!({"level": "primitive"})
+    );
     // Every other top-level object survives unchanged.
-    for key in ["asset", "scene", "scenes", "nodes", "cameras", "materials", "samplers", "animations", "skins", "extras"] {
+    for key in [
+        "asset",
+        "scene",
+        "scenes",
+        "nodes",
+        "cameras",
+        "materials",
+        "samplers",
+        "animations",
+        "skins",
+        "extras",
+    ] {
         assert_eq!(o.json[key], fx.json[key], "{key}");
     }
     // Untouched numbers keep their text.
@@ -503,10 +625,17 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
     };
     assert_eq!(text.matches(PRECISE).count(), 5, "{PRECISE} kept verbatim");
     // The original accessors all still decode to the input's values.
-    assert_eq!(o.floats(fx.position_accessor), [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+    assert_eq!(
+        o.floats(fx.position_accessor),
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+    );
     assert_eq!(summary.duplicated_meshes, 0);
     assert_eq!(summary.accessors_added, 5);
-    assert!(summary.warnings.iter().any(|w| w.contains("three.js")), "{:?}", summary.warnings);
+    assert!(
+        summary.warnings.iter().any(|w| w.contains("three.js")),
+        "{:?}",
+        summary.warnings
+    );
     validate(&out);
     (out_dir, out, summary)
 }
@@ -517,7 +646,10 @@ fn gltf_with_external_bin() {
     assert_eq!(list(dir.path()), ["baked.bin", "baked.gltf"]);
     assert_eq!(summary.files, [dir.path().join("baked.bin"), out.clone()]);
     let o = load(&out);
-    assert_eq!(o.json["buffers"], json!([{"byteLength": o.bin.len(), "name": "geometry", "uri": "baked.bin"}]));
+    assert_eq!(
+        o.json["buffers"],
+        json!([{"byteLength": o.bin.len(), "name": "geometry", "uri": "baked.bin"}])
+    );
     assert!(std::fs::read_to_string(&out).unwrap().ends_with("}\n"));
 }
 
@@ -539,8 +671,15 @@ fn glb_in_glb_out() {
         assert_eq!(v["buffer"], 0);
     }
     let fx = triangle(1);
-    assert_eq!(&o.bin[..fx.bin.len()], &fx.bin[..], "original bytes first, unchanged");
-    assert_eq!(summary.buffer_bytes as usize, o.json["buffers"][0]["byteLength"].as_u64().unwrap() as usize);
+    assert_eq!(
+        &o.bin[..fx.bin.len()],
+        &fx.bin[..],
+        "original bytes first, unchanged"
+    );
+    assert_eq!(
+        summary.buffer_bytes as usize,
+        o.json["buffers"][0]["byteLength"].as_u64().unwrap() as usize
+    );
     assert_eq!(summary.bytes_added, 5 * 3 * 8);
 }
 
@@ -560,11 +699,19 @@ fn custom_packing_uses_vec4_sh_transfer_attributes() {
     let out = d.path().join("custom.glb");
     let placements = [placement(0, &fx.positions)];
     let transfer = fake_transfer(3, &[3], 0.0);
-    let s = export::write(&asset, &baked(&placements, &transfer, Packing::Custom), &out).unwrap();
+    let s = export::write(
+        &asset,
+        &baked(&placements, &transfer, Packing::Custom),
+        &out,
+    )
+    .unwrap();
     let o = load(&out);
     let ext = o.ext(0);
     assert_eq!(ext.packing, "custom");
-    assert_eq!(ext.attributes, ["_SH_TRANSFER_0", "_SH_TRANSFER_1", "_SH_TRANSFER_2"]);
+    assert_eq!(
+        ext.attributes,
+        ["_SH_TRANSFER_0", "_SH_TRANSFER_1", "_SH_TRANSFER_2"]
+    );
     for a in &ext.attributes {
         let acc = &o.json["accessors"][o.prim(0)["attributes"][a].as_u64().unwrap() as usize];
         assert_eq!(acc["type"], "VEC4");
@@ -590,7 +737,9 @@ fn rebake_replaces_coefficients_in_place() {
     let again = SourceAsset {
         path: first.clone(),
         json: o1.json.clone(),
-        buffers: vec![o1.bin[..o1.json["buffers"][0]["byteLength"].as_u64().unwrap() as usize].to_vec()],
+        buffers: vec![
+            o1.bin[..o1.json["buffers"][0]["byteLength"].as_u64().unwrap() as usize].to_vec(),
+        ],
         is_glb: true,
     };
     let second = d.path().join("second.glb");
@@ -604,7 +753,10 @@ fn rebake_replaces_coefficients_in_place() {
     // Same buffer size: the data went into the old bufferViews (only min/max text differs).
     assert_eq!(o2.bin.len(), o1.bin.len());
     assert_eq!(o2.json["bufferViews"], o1.json["bufferViews"]);
-    assert_eq!(o2.json["accessors"].as_array().unwrap().len(), o1.json["accessors"].as_array().unwrap().len());
+    assert_eq!(
+        o2.json["accessors"].as_array().unwrap().len(),
+        o1.json["accessors"].as_array().unwrap().len()
+    );
     assert_eq!(o2.prim(0)["attributes"], o1.prim(0)["attributes"]);
     assert_eq!(o2.coefficients(0), t2.coeffs[0]);
     assert_ne!(o1.coefficients(0), o2.coefficients(0));
@@ -617,8 +769,21 @@ fn rebake_replaces_coefficients_in_place() {
     let t3 = fake_transfer(2, &[3], 3.0);
     let s = export::write(&again, &baked(&placements, &t3, Packing::Texcoord), &third).unwrap();
     let o3 = load(&third);
-    let keys: Vec<&String> = o3.prim(0)["attributes"].as_object().unwrap().keys().collect();
-    assert_eq!(keys, ["POSITION", "NORMAL", "TEXCOORD_0", "TEXCOORD_1", "TEXCOORD_2"]);
+    let keys: Vec<&String> = o3.prim(0)["attributes"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .collect();
+    assert_eq!(
+        keys,
+        [
+            "POSITION",
+            "NORMAL",
+            "TEXCOORD_0",
+            "TEXCOORD_1",
+            "TEXCOORD_2"
+        ]
+    );
     assert_eq!(o3.coefficients(0), t3.coeffs[0]);
     // Sets 1 and 2 fit in place (same VEC2 × 3 size), sets 3..5 are left unreferenced.
     assert_eq!((s.accessors_reused, s.accessors_orphaned), (2, 3));
@@ -634,7 +799,12 @@ fn mesh_placed_by_two_nodes_is_duplicated() {
     let placements = [placement(0, &fx.positions), placement(1, &shifted)];
     let transfer = fake_transfer(2, &[3, 3], 0.0);
     let out = d.path().join("dup.gltf");
-    let s = export::write(&asset, &baked(&placements, &transfer, Packing::Texcoord), &out).unwrap();
+    let s = export::write(
+        &asset,
+        &baked(&placements, &transfer, Packing::Texcoord),
+        &out,
+    )
+    .unwrap();
     assert_eq!(s.duplicated_meshes, 1);
     let o = load(&out);
     assert_eq!(o.json["meshes"].as_array().unwrap().len(), 2);
@@ -655,9 +825,16 @@ fn mesh_placed_by_two_nodes_is_duplicated() {
 /// Quad of 5 vertices (vertex 4 unused, and the only one with x = 9) without normals, indexed.
 fn quad() -> Fixture {
     let mut b = Builder::default();
-    let p = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 9.0, 9.0, 9.0];
+    let p = [
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 9.0, 9.0, 9.0,
+    ];
     let pos = b.floats(&p, "VEC3", 3, true);
-    let uv = b.floats(&[0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.5, 0.5], "VEC2", 2, false);
+    let uv = b.floats(
+        &[0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.5, 0.5],
+        "VEC2",
+        2,
+        false,
+    );
     // COLOR_0 as normalized VEC3 u8: 3-byte elements need a 4-byte stride when de-indexed.
     let colors: Vec<u8> = (0..5u8).flat_map(|v| [v * 10, v * 20, 255, 0]).collect();
     let cview = b.view(&colors, Some(34962));
@@ -665,7 +842,14 @@ fn quad() -> Fixture {
     b.accessors.push(json!({"bufferView": cview, "componentType": 5121, "normalized": true, "count": 5, "type": "VEC3"}));
     let col = b.accessors.len() - 1;
     let ind = b.indices(&[0, 1, 2, 0, 2, 3]);
-    let tgt = b.floats(&[0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 3.0, 0.0, 0.0, 4.0, 0.0, 0.0, 5.0], "VEC3", 3, true);
+    let tgt = b.floats(
+        &[
+            0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 3.0, 0.0, 0.0, 4.0, 0.0, 0.0, 5.0,
+        ],
+        "VEC3",
+        3,
+        true,
+    );
     let json = json!({
         "asset": {"version": "2.0"},
         "scene": 0, "scenes": [{"nodes": [0]}],
@@ -690,19 +874,32 @@ fn unwelded_placement_is_deindexed() {
     let d = tempdir();
     let asset = materialize(&fx, d.path(), Input::Glb);
     let map = vec![0u32, 1, 2, 0, 2, 3];
-    let mut pl = placement(0, &map.iter().map(|&m| fx.positions[m as usize]).collect::<Vec<_>>());
+    let mut pl = placement(
+        0,
+        &map.iter()
+            .map(|&m| fx.positions[m as usize])
+            .collect::<Vec<_>>(),
+    );
     pl.unweld = Some(map.clone());
     let placements = [pl];
     let transfer = fake_transfer(2, &[6], 0.0);
     let out = d.path().join("flat.glb");
-    let s = export::write(&asset, &baked(&placements, &transfer, Packing::Texcoord), &out).unwrap();
+    let s = export::write(
+        &asset,
+        &baked(&placements, &transfer, Packing::Texcoord),
+        &out,
+    )
+    .unwrap();
     assert_eq!(s.deindexed_primitives, 1);
     let o = load(&out);
     let prim = o.prim(0);
     assert!(prim.get("indices").is_none());
     assert!(prim.get("mode").is_none_or(|m| m == 4));
     let attr = |name: &str| prim["attributes"][name].as_u64().unwrap() as usize;
-    let want_pos: Vec<f32> = map.iter().flat_map(|&m| fx.positions[m as usize].to_array()).collect();
+    let want_pos: Vec<f32> = map
+        .iter()
+        .flat_map(|&m| fx.positions[m as usize].to_array())
+        .collect();
     assert_eq!(o.floats(attr("POSITION")), want_pos);
     let pos_acc = &o.json["accessors"][attr("POSITION")];
     assert_eq!(pos_acc["count"], 6);
@@ -719,11 +916,17 @@ fn unwelded_placement_is_deindexed() {
     let start = view["byteOffset"].as_u64().unwrap() as usize;
     for (i, &m) in map.iter().enumerate() {
         let m = m as u8;
-        assert_eq!(&o.bin[start + 4 * i..start + 4 * i + 3], &[m * 10, m * 20, 255]);
+        assert_eq!(
+            &o.bin[start + 4 * i..start + 4 * i + 3],
+            &[m * 10, m * 20, 255]
+        );
     }
     // The morph target is de-indexed too.
     let t = prim["targets"][0]["POSITION"].as_u64().unwrap() as usize;
-    let want_t: Vec<f32> = map.iter().flat_map(|&m| [0.0, 0.0, (m + 1) as f32]).collect();
+    let want_t: Vec<f32> = map
+        .iter()
+        .flat_map(|&m| [0.0, 0.0, (m + 1) as f32])
+        .collect();
     assert_eq!(o.floats(t), want_t);
     assert_eq!(o.json["accessors"][t]["max"], json!([0.0, 0.0, 4.0]));
     assert_eq!(o.coefficients(0), transfer.coeffs[0]);
@@ -740,11 +943,25 @@ fn output_is_deterministic() {
     let transfer = fake_transfer(3, &[3, 3], 0.0);
     let (a, b) = (tempdir(), tempdir());
     for dir in [a.path(), b.path()] {
-        export::write(&asset, &baked(&placements, &transfer, Packing::Texcoord), &dir.join("o.gltf")).unwrap();
-        export::write(&asset, &baked(&placements, &transfer, Packing::Custom), &dir.join("o.glb")).unwrap();
+        export::write(
+            &asset,
+            &baked(&placements, &transfer, Packing::Texcoord),
+            &dir.join("o.gltf"),
+        )
+        .unwrap();
+        export::write(
+            &asset,
+            &baked(&placements, &transfer, Packing::Custom),
+            &dir.join("o.glb"),
+        )
+        .unwrap();
     }
     for f in ["o.gltf", "o.bin", "o.glb"] {
-        assert_eq!(std::fs::read(a.path().join(f)).unwrap(), std::fs::read(b.path().join(f)).unwrap(), "{f}");
+        assert_eq!(
+            std::fs::read(a.path().join(f)).unwrap(),
+            std::fs::read(b.path().join(f)).unwrap(),
+            "{f}"
+        );
     }
 }
 
@@ -758,11 +975,19 @@ fn input_is_never_overwritten() {
         let asset = materialize(&fx, d.path(), input);
         let before = list(d.path());
         let bytes = std::fs::read(&asset.path).unwrap();
-        let r = export::write(&asset, &baked(&placements, &transfer, Packing::Texcoord), &asset.path);
+        let r = export::write(
+            &asset,
+            &baked(&placements, &transfer, Packing::Texcoord),
+            &asset.path,
+        );
         assert!(matches!(r, Err(Error::Output { .. })), "{r:?}");
         // Also through another spelling of the same path.
         let other = d.path().join(".").join(asset.path.file_name().unwrap());
-        let r = export::write(&asset, &baked(&placements, &transfer, Packing::Texcoord), &other);
+        let r = export::write(
+            &asset,
+            &baked(&placements, &transfer, Packing::Texcoord),
+            &other,
+        );
         assert!(matches!(r, Err(Error::Output { .. })), "{r:?}");
         assert_eq!(std::fs::read(&asset.path).unwrap(), bytes);
         assert_eq!(list(d.path()), before);
@@ -777,7 +1002,11 @@ fn input_is_never_overwritten() {
         ..asset
     };
     let bin = std::fs::read(d.path().join("input.bin")).unwrap();
-    let r = export::write(&asset, &baked(&placements, &transfer, Packing::Texcoord), &d.path().join("input.gltf"));
+    let r = export::write(
+        &asset,
+        &baked(&placements, &transfer, Packing::Texcoord),
+        &d.path().join("input.gltf"),
+    );
     assert!(matches!(r, Err(Error::Output { .. })), "{r:?}");
     assert_eq!(std::fs::read(d.path().join("input.bin")).unwrap(), bin);
     assert_eq!(list(d.path()), ["input.bin", "renamed.gltf"]);
@@ -797,16 +1026,28 @@ fn failure_leaves_nothing_behind() {
         ..materialize(&fx, d.path(), Input::ExternalBin)
     };
     let out_dir = tempdir();
-    let r = export::write(&asset, &baked(&placements, &transfer, Packing::Texcoord), &out_dir.path().join("o.glb"));
+    let r = export::write(
+        &asset,
+        &baked(&placements, &transfer, Packing::Texcoord),
+        &out_dir.path().join("o.glb"),
+    );
     assert!(matches!(r, Err(Error::Io { .. })), "{r:?}");
     assert!(list(out_dir.path()).is_empty());
     // Transfer that does not match the placements.
     let bad = fake_transfer(2, &[4], 0.0);
-    let r = export::write(&asset, &baked(&placements, &bad, Packing::Texcoord), &out_dir.path().join("o.gltf"));
+    let r = export::write(
+        &asset,
+        &baked(&placements, &bad, Packing::Texcoord),
+        &out_dir.path().join("o.gltf"),
+    );
     assert!(r.is_err());
     assert!(list(out_dir.path()).is_empty());
     // Unknown output extension.
-    let r = export::write(&asset, &baked(&placements, &transfer, Packing::Texcoord), &out_dir.path().join("o.obj"));
+    let r = export::write(
+        &asset,
+        &baked(&placements, &transfer, Packing::Texcoord),
+        &out_dir.path().join("o.obj"),
+    );
     assert!(matches!(r, Err(Error::Usage(_))), "{r:?}");
     assert!(list(out_dir.path()).is_empty());
 }
@@ -824,7 +1065,8 @@ fn textured(dir: &Path) -> SourceAsset {
     let mut asset = materialize(&fx, dir, Input::ExternalBin);
     asset.json["images"] = json!([{"uri": "tex/check%20er.png", "name": "checker"}]);
     asset.json["textures"] = json!([{"source": 0, "sampler": 0}]);
-    asset.json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": 0, "texCoord": 0});
+    asset.json["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] =
+        json!({"index": 0, "texCoord": 0});
     std::fs::create_dir(dir.join("tex")).unwrap();
     std::fs::write(dir.join("tex/check er.png"), png([200, 100, 50, 255])).unwrap();
     std::fs::write(&asset.path, serde_json::to_vec_pretty(&asset.json).unwrap()).unwrap();
@@ -853,7 +1095,10 @@ fn images_are_copied_or_embedded() {
         std::fs::read(out.path().join("tex/check er.png")).unwrap(),
         std::fs::read(d.path().join("tex/check er.png")).unwrap()
     );
-    assert_eq!(load(&out.path().join("o.gltf")).json["images"], asset.json["images"]);
+    assert_eq!(
+        load(&out.path().join("o.gltf")).json["images"],
+        asset.json["images"]
+    );
     validate(&out.path().join("o.gltf"));
     // Writing again next to an identical copy is fine.
     export::write(&asset, &b, &out.path().join("o.gltf")).unwrap();
@@ -865,7 +1110,10 @@ fn images_are_copied_or_embedded() {
     let r = export::write(&asset, &b, &clash.path().join("o.gltf"));
     assert!(matches!(r, Err(Error::Output { .. })), "{r:?}");
     assert_eq!(list(clash.path()), ["tex"]);
-    assert_eq!(std::fs::read(clash.path().join("tex/check er.png")).unwrap(), png([1, 2, 3, 255]));
+    assert_eq!(
+        std::fs::read(clash.path().join("tex/check er.png")).unwrap(),
+        png([1, 2, 3, 255])
+    );
 
     // .glb: embedded as a bufferView with its MIME type.
     let s = export::write(&asset, &b, &out.path().join("o.glb")).unwrap();
@@ -876,7 +1124,10 @@ fn images_are_copied_or_embedded() {
     assert_eq!(img["mimeType"], "image/png");
     assert_eq!(img["name"], "checker");
     let view = &o.json["bufferViews"][img["bufferView"].as_u64().unwrap() as usize];
-    let (start, len) = (view["byteOffset"].as_u64().unwrap() as usize, view["byteLength"].as_u64().unwrap() as usize);
+    let (start, len) = (
+        view["byteOffset"].as_u64().unwrap() as usize,
+        view["byteLength"].as_u64().unwrap() as usize,
+    );
     assert_eq!(o.bin[start..start + len], png([200, 100, 50, 255])[..]);
     validate(&out.path().join("o.glb"));
 }
@@ -899,4 +1150,29 @@ fn image_uri_escaping_the_folder_is_refused_when_it_would_be_copied() {
     assert!(list(out.path()).is_empty());
     // Beside the input the URI keeps working and is left alone.
     export::write(&asset, &b, &sub.join("o.gltf")).unwrap();
+}
+
+#[test]
+fn inspect_summarizes_a_baked_file() {
+    let (_d, out, _) = bake_triangle(Input::Glb, "baked.glb");
+    let o = load(&out);
+    let s = shbake::inspect::summarize(&o.json, |i| Ok(o.floats(i)));
+    assert!(s.declared);
+    assert_eq!(s.environments.len(), 1);
+    assert_eq!(s.environments[0].band0, Some([1.0, 0.5, 0.25]));
+    assert_eq!(s.primitives.len(), 1);
+    let p = &s.primitives[0];
+    assert_eq!((p.mesh, p.primitive, p.vertices, p.bands), (0, 0, 3, 3));
+    assert_eq!(p.coefficients.len(), 9);
+    // fake_transfer: vertex v coefficient i = v/10 + i/1000 − 0.3 → min at v=0, max at v=2.
+    for (i, st) in p.coefficients.iter().enumerate() {
+        let at = |v: usize| f64::from(v as f32 / 10.0 + i as f32 / 1000.0 - 0.3);
+        assert!(
+            (st.min - at(0)).abs() < 1e-6 && (st.max - at(2)).abs() < 1e-6,
+            "{i}: {st:?}"
+        );
+        assert!((st.mean - at(1)).abs() < 1e-6, "{i}: {st:?}");
+    }
+    let text = s.to_text();
+    assert!(text.contains("mesh 0 \"tri\" primitive 0: unshadowed, 3 bands, texcoord [TEXCOORD_1 TEXCOORD_2 TEXCOORD_3 TEXCOORD_4 TEXCOORD_5], 3 vertices"), "{text}");
 }
