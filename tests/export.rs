@@ -850,13 +850,25 @@ fn quad() -> Fixture {
         3,
         true,
     );
+    // A sparse morph target without a bufferView: vertex 2 moves by (0, 0, 7).
+    let sidx = b.view(&[2], None);
+    let sval = b.view(
+        &[0.0f32, 0.0, 7.0]
+            .iter()
+            .flat_map(|x| x.to_le_bytes())
+            .collect::<Vec<u8>>(),
+        None,
+    );
+    b.accessors.push(json!({"componentType": 5126, "count": 5, "type": "VEC3", "min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 7.0],
+        "sparse": {"count": 1, "indices": {"bufferView": sidx, "componentType": 5121}, "values": {"bufferView": sval}}}));
+    let sparse = b.accessors.len() - 1;
     let json = json!({
         "asset": {"version": "2.0"},
         "scene": 0, "scenes": [{"nodes": [0]}],
         "nodes": [{"mesh": 0}],
         "meshes": [{"primitives": [{
             "attributes": {"POSITION": pos, "TEXCOORD_0": uv, "COLOR_0": col},
-            "indices": ind, "targets": [{"POSITION": tgt}]}], "weights": [0.5]}],
+            "indices": ind, "targets": [{"POSITION": tgt}, {"POSITION": sparse}]}], "weights": [0.5, 0.25]}],
         "accessors": b.accessors, "bufferViews": b.views,
         "buffers": [{"byteLength": b.bin.len()}]
     });
@@ -929,6 +941,13 @@ fn unwelded_placement_is_deindexed() {
         .collect();
     assert_eq!(o.floats(t), want_t);
     assert_eq!(o.json["accessors"][t]["max"], json!([0.0, 0.0, 4.0]));
+    let t = prim["targets"][1]["POSITION"].as_u64().unwrap() as usize;
+    let want_t: Vec<f32> = map
+        .iter()
+        .flat_map(|&m| [0.0, 0.0, if m == 2 { 7.0 } else { 0.0 }])
+        .collect();
+    assert_eq!(o.floats(t), want_t);
+    assert!(o.json["accessors"][t].get("sparse").is_none());
     assert_eq!(o.coefficients(0), transfer.coeffs[0]);
     assert_eq!(o.prim(0)["attributes"].as_object().unwrap().len(), 3 + 2);
     validate(&out);
@@ -1175,4 +1194,54 @@ fn inspect_summarizes_a_baked_file() {
     }
     let text = s.to_text();
     assert!(text.contains("mesh 0 \"tri\" primitive 0: unshadowed, 3 bands, texcoord [TEXCOORD_1 TEXCOORD_2 TEXCOORD_3 TEXCOORD_4 TEXCOORD_5], 3 vertices"), "{text}");
+}
+
+#[test]
+fn several_buffers_are_consolidated_at_aligned_offsets() {
+    // The triangle's data in buffer 1, behind a 5-byte buffer 0 holding an unrelated view.
+    let fx = triangle(1);
+    let d = tempdir();
+    let mut asset = materialize(&fx, d.path(), Input::ExternalBin);
+    for v in asset.json["bufferViews"].as_array_mut().unwrap() {
+        v["buffer"] = json!(1);
+    }
+    asset.json["bufferViews"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"buffer": 0, "byteOffset": 1, "byteLength": 4}));
+    let main = asset.json["buffers"][0].clone();
+    asset.json["buffers"] =
+        json!([{"byteLength": 5, "uri": "data:application/octet-stream;base64,AQIDBAU="}, main]);
+    asset.buffers = vec![vec![1, 2, 3, 4, 5], fx.bin.clone()];
+    let placements = [placement(0, &fx.positions)];
+    let transfer = fake_transfer(2, &[3], 0.0);
+    let out = d.path().join("merged.glb");
+    export::write(
+        &asset,
+        &baked(&placements, &transfer, Packing::Texcoord),
+        &out,
+    )
+    .unwrap();
+    let o = load(&out);
+    assert_eq!(o.json["buffers"].as_array().unwrap().len(), 1);
+    let views = o.json["bufferViews"].as_array().unwrap();
+    let n = fx.json["bufferViews"].as_array().unwrap().len();
+    for k in 0..n {
+        let old = fx.json["bufferViews"][k]["byteOffset"].as_u64().unwrap();
+        assert_eq!(
+            views[k]["byteOffset"].as_u64().unwrap(),
+            16 + old,
+            "view {k}"
+        );
+        assert_eq!(views[k]["buffer"], 0);
+    }
+    assert_eq!(views[n]["byteOffset"], 1);
+    assert_eq!(&o.bin[..5], &[1, 2, 3, 4, 5]);
+    assert_eq!(&o.bin[16..16 + fx.bin.len()], &fx.bin[..]);
+    assert_eq!(
+        o.floats(fx.position_accessor),
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+    );
+    assert_eq!(o.coefficients(0), transfer.coeffs[0]);
+    validate(&out);
 }
