@@ -1226,14 +1226,14 @@ fn several_buffers_are_consolidated_at_aligned_offsets() {
     assert_eq!(o.json["buffers"].as_array().unwrap().len(), 1);
     let views = o.json["bufferViews"].as_array().unwrap();
     let n = fx.json["bufferViews"].as_array().unwrap().len();
-    for k in 0..n {
-        let old = fx.json["bufferViews"][k]["byteOffset"].as_u64().unwrap();
-        assert_eq!(
-            views[k]["byteOffset"].as_u64().unwrap(),
-            16 + old,
-            "view {k}"
-        );
-        assert_eq!(views[k]["buffer"], 0);
+    for (k, (view, orig)) in views
+        .iter()
+        .zip(fx.json["bufferViews"].as_array().unwrap())
+        .enumerate()
+    {
+        let old = orig["byteOffset"].as_u64().unwrap();
+        assert_eq!(view["byteOffset"].as_u64().unwrap(), 16 + old, "view {k}");
+        assert_eq!(view["buffer"], 0);
     }
     assert_eq!(views[n]["byteOffset"], 1);
     assert_eq!(&o.bin[..5], &[1, 2, 3, 4, 5]);
