@@ -17,6 +17,18 @@ struct Cli {
 enum Command {
     /// Project an environment map onto SH and print the RGB coefficients.
     Env(EnvArgs),
+    /// Bake PRT transfer into a glTF asset.
+    Bake(BakeArgs),
+    /// Print a stable summary of a baked asset (usable as a git textconv driver).
+    Inspect {
+        /// A .gltf or .glb file.
+        file: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Render a CPU preview of a baked asset with the shader snippet's math.
+    Render(RenderArgs),
     /// Regenerate the project's own sample files (default environment as .hdr/.exr, sample scene).
     Samples {
         /// Output folder.
@@ -47,6 +59,76 @@ struct EnvArgs {
     source: EnvSource,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum TransferArg {
+    Unshadowed,
+    Shadowed,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PackArg {
+    /// VEC2 float TEXCOORD_k sets (Khronos-valid, most widely loaded).
+    Texcoord,
+    /// VEC4 float _SH_TRANSFER_k attributes (fewer attribute slots).
+    Custom,
+}
+
+#[derive(Debug, Args)]
+struct BakeArgs {
+    /// Input .gltf or .glb.
+    input: PathBuf,
+    /// Environment map (.hdr or .exr); the embedded default environment when absent.
+    #[arg(long = "env")]
+    env: Option<PathBuf>,
+    /// Output .gltf (writes a .bin beside it) or .glb; default: INPUT's stem + ".baked.glb".
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Transfer kind.
+    #[arg(long, value_enum, default_value_t = TransferArg::Shadowed)]
+    transfer: TransferArg,
+    /// Number of SH bands n (n² coefficients per vertex).
+    #[arg(long, default_value_t = 3)]
+    bands: usize,
+    /// Visibility rays per vertex (shadowed transfer).
+    #[arg(long, default_value_t = shbake::transfer::DEFAULT_SAMPLES)]
+    samples: usize,
+    /// Seed of the per-vertex sample streams.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads (0: one per core). Output is identical for any value.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// glTF scene to bake (default: the asset's default scene).
+    #[arg(long)]
+    scene: Option<usize>,
+    /// How coefficients are stored.
+    #[arg(long, value_enum, default_value_t = PackArg::Texcoord)]
+    pack: PackArg,
+    #[command(flatten)]
+    source: EnvSource,
+}
+
+#[derive(Debug, Args)]
+struct RenderArgs {
+    /// A baked .gltf or .glb.
+    file: PathBuf,
+    /// Light with this map instead of the environment stored in the asset.
+    #[arg(long = "env")]
+    env: Option<PathBuf>,
+    /// Output PNG.
+    #[arg(short, long, default_value = "preview.png")]
+    output: PathBuf,
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    #[arg(long, default_value_t = 480)]
+    height: u32,
+    /// Exposure multiplier before ACES tone mapping.
+    #[arg(long, default_value_t = 1.0)]
+    exposure: f32,
+    #[command(flatten)]
+    source: EnvSource,
+}
+
 /// Resolution of the embedded default environment when it is projected.
 const DEFAULT_ENV_SIZE: (usize, usize) = (1024, 512);
 
@@ -54,6 +136,19 @@ pub fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Env(args) => run_env(&args),
+        Command::Bake(args) => run_bake(&args),
+        Command::Inspect { file, json } => {
+            let summary = shbake::preview::inspect(&file)?;
+            if json {
+                let text = serde_json::to_string_pretty(&summary.to_json())
+                    .map_err(|e| Error::Internal(e.to_string()))?;
+                println!("{text}");
+            } else {
+                print!("{}", summary.to_text());
+            }
+            Ok(())
+        }
+        Command::Render(args) => run_render(&args),
         Command::Samples { dir } => {
             env::default::write_default_samples(&dir)?;
             shbake::samples::write_sample_scene(&dir, "scene")?;
@@ -139,4 +234,126 @@ fn env_table(name: &str, map: &EnvMap, rotate_y: f64, sh: &ShRgb) -> String {
         );
     }
     s
+}
+
+fn set_threads(threads: usize) -> Result<()> {
+    if threads > 0 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global()
+            .map_err(|e| Error::Internal(format!("thread pool: {e}")))?;
+    }
+    Ok(())
+}
+
+/// The environment to bake with, as the library's input.
+fn env_input(file: Option<&Path>, rotate_y: f64) -> Result<shbake::bake::EnvInput> {
+    if !rotate_y.is_finite() {
+        return Err(Error::Usage("--rotate-y must be a finite number".into()));
+    }
+    let (map, _) = load_env(file)?;
+    let (name, source) = match file {
+        Some(p) => (
+            p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+        ),
+        None => ("default".into(), "default".into()),
+    };
+    Ok(shbake::bake::EnvInput { name, source, map, rotate_y_deg: rotate_y })
+}
+
+fn run_bake(args: &BakeArgs) -> Result<()> {
+    use shbake::transfer::{TransferKind, TransferOptions};
+    check_bands(args.bands)?;
+    if args.samples == 0 || args.samples > 1 << 24 {
+        return Err(Error::Usage(format!("--samples {}: must be between 1 and 16777216", args.samples)));
+    }
+    set_threads(args.threads)?;
+    let output = match &args.output {
+        Some(o) => o.clone(),
+        None => {
+            let stem = args.input.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            args.input.with_file_name(format!("{stem}.baked.glb"))
+        }
+    };
+    let env = env_input(args.env.as_deref(), args.source.rotate_y)?;
+    let opts = shbake::bake::BakeOptions {
+        transfer: TransferOptions {
+            kind: match args.transfer {
+                TransferArg::Unshadowed => TransferKind::Unshadowed,
+                TransferArg::Shadowed => TransferKind::Shadowed,
+            },
+            bands: args.bands,
+            samples: args.samples,
+            seed: args.seed,
+        },
+        packing: match args.pack {
+            PackArg::Texcoord => shbake::pack::Packing::Texcoord,
+            PackArg::Custom => shbake::pack::Packing::Custom,
+        },
+        scene: args.scene,
+    };
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} baking [{bar:40}] {pos}/{len} vertices ({eta})")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let started = std::time::Instant::now();
+    let report = shbake::bake::bake(&args.input, &output, std::slice::from_ref(&env), &opts, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    let report = report?;
+    eprint!("{}", summary(&args.input, &output, &report, started.elapsed()));
+    Ok(())
+}
+
+/// The one-paragraph summary printed after a bake.
+fn summary(
+    input: &Path,
+    output: &Path,
+    r: &shbake::bake::BakeReport,
+    elapsed: std::time::Duration,
+) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let secs = r.transfer_time.as_secs_f64();
+    let mrays = if secs > 0.0 { r.rays as f64 / secs / 1e6 } else { 0.0 };
+    let _ = writeln!(
+        s,
+        "baked {} → {}: {} primitive placements, {} vertices, {} triangles; {} rays in {:.2} s ({:.1} Mrays/s); total {:.2} s (import {:.2}, transfer {:.2}, project {:.2}, write {:.2}).",
+        input.display(), output.display(), r.placements, r.vertices, r.triangles, r.rays, secs, mrays,
+        elapsed.as_secs_f64(), r.import_time.as_secs_f64(), secs, r.project_time.as_secs_f64(), r.write_time.as_secs_f64()
+    );
+    if r.write.duplicated_meshes > 0 {
+        let _ = writeln!(s, "{} meshes placed by several nodes were duplicated, one per placement (world-space transfer differs).", r.write.duplicated_meshes);
+    }
+    if r.write.deindexed_primitives > 0 {
+        let _ = writeln!(s, "{} primitives without NORMAL were unwelded (flat normals, as the glTF spec requires).", r.write.deindexed_primitives);
+    }
+    for k in &r.skipped {
+        let _ = writeln!(s, "passed through untouched: mesh {} primitive {} ({})", k.mesh, k.primitive, k.mode);
+    }
+    for w in &r.write.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
+    s
+}
+
+fn run_render(args: &RenderArgs) -> Result<()> {
+    let env = match &args.env {
+        Some(p) => Some(env_input(Some(p), args.source.rotate_y)?),
+        None => None,
+    };
+    let opts = shbake::render::Options {
+        width: args.width,
+        height: args.height,
+        exposure: args.exposure,
+        ..Default::default()
+    };
+    shbake::preview::render_file(&args.file, env.as_ref(), &opts, &args.output)?;
+    eprintln!("wrote {}", args.output.display());
+    Ok(())
 }

@@ -145,28 +145,31 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
     }
 }
 
-/// Vertex count and per-coefficient statistics of one primitive.
-fn statistics(
+/// Reads the SH coefficients a primitive's extension object lists (`bands`, `packing`,
+/// `attributes`) back into vertex-major n² f32 per vertex — the inverse of [`crate::pack::pack`].
+/// Returns (vertex count, coefficients).
+pub fn read_coefficients(
     prim: &Value,
-    s: &PrimitiveSummary,
+    bands: usize,
+    packing: &str,
+    attributes: &[String],
     read_accessor: &impl Fn(usize) -> Result<Vec<f32>>,
-) -> std::result::Result<(usize, Vec<CoefficientStats>), String> {
+) -> std::result::Result<(usize, Vec<f32>), String> {
     let packing =
-        Packing::from_name(&s.packing).ok_or_else(|| format!("unknown packing {:?}", s.packing))?;
+        Packing::from_name(packing).ok_or_else(|| format!("unknown packing {packing:?}"))?;
     let c = packing.components();
-    let n2 = sh::num_coeffs(s.bands);
-    if n2 == 0 || packing.attribute_count(n2) != s.attributes.len() {
+    let n2 = sh::num_coeffs(bands);
+    if n2 == 0 || packing.attribute_count(n2) != attributes.len() {
         return Err(format!(
-            "{} bands need {} {} attributes, the extension lists {}",
-            s.bands,
+            "{bands} bands need {} {} attributes, the extension lists {}",
             packing.attribute_count(n2),
-            s.packing,
-            s.attributes.len()
+            packing.name(),
+            attributes.len()
         ));
     }
-    let mut data = Vec::with_capacity(s.attributes.len());
+    let mut data = Vec::with_capacity(attributes.len());
     let mut vertices = None;
-    for name in &s.attributes {
+    for name in attributes {
         let index = as_usize(prim.get("attributes").and_then(|a| a.get(name)))
             .ok_or_else(|| format!("attribute {name} is missing"))?;
         let d = read_accessor(index).map_err(|e| format!("attribute {name}: {e}"))?;
@@ -186,16 +189,33 @@ fn statistics(
         data.push(d);
     }
     let vertices = vertices.unwrap_or(0);
+    let mut coeffs = vec![0.0f32; vertices * n2];
+    for (v, out) in coeffs.chunks_exact_mut(n2).enumerate() {
+        for (i, g) in out.iter_mut().enumerate() {
+            *g = data[i / c][v * c + i % c];
+        }
+    }
+    Ok((vertices, coeffs))
+}
+
+/// Vertex count and per-coefficient statistics of one primitive.
+fn statistics(
+    prim: &Value,
+    s: &PrimitiveSummary,
+    read_accessor: &impl Fn(usize) -> Result<Vec<f32>>,
+) -> std::result::Result<(usize, Vec<CoefficientStats>), String> {
+    let n2 = sh::num_coeffs(s.bands);
+    let (vertices, coeffs) =
+        read_coefficients(prim, s.bands, &s.packing, &s.attributes, read_accessor)?;
     let stats = (0..n2)
         .map(|i| {
-            let (a, k) = (i / c, i % c);
             let mut st = CoefficientStats {
                 min: f64::INFINITY,
                 max: f64::NEG_INFINITY,
                 mean: 0.0,
             };
             for v in 0..vertices {
-                let x = f64::from(data[a][v * c + k]);
+                let x = f64::from(coeffs[v * n2 + i]);
                 st.min = st.min.min(x);
                 st.max = st.max.max(x);
                 st.mean += x;

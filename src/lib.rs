@@ -12,6 +12,7 @@
 //! The math ([`math`]) is pure and reads no files.
 
 pub mod accel;
+pub mod bake;
 pub mod env;
 pub mod error;
 pub mod export;
@@ -19,6 +20,7 @@ pub mod extension;
 pub mod inspect;
 pub mod math;
 pub mod pack;
+pub mod preview;
 pub mod render;
 pub mod samples;
 pub mod scene;

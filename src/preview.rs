@@ -1,0 +1,149 @@
+//! Reading a baked asset back: `shbake inspect` and the CPU preview of `shbake render`.
+//!
+//! The preview shades each vertex exactly as the spec's shader snippet does (spec eq. 9):
+//! L_out = baseColorFactor × Σ_i L_i·g_i, then Gouraud-interpolates in [`crate::render`].
+//! Textures and COLOR_0 are not sampled by the preview (documented in the README).
+
+use crate::bake::EnvInput;
+use crate::env::ShRgb;
+use crate::error::{Error, Result};
+use crate::extension::{self, Environment};
+use crate::inspect::{self, Summary};
+use crate::render::{self, Camera, Mesh};
+use crate::scene::{accessor, asset, import};
+use glam::Vec3;
+use serde_json::Value;
+use std::path::Path;
+
+/// `shbake inspect FILE`.
+pub fn inspect(path: &Path) -> Result<Summary> {
+    let asset = asset::read(path)?;
+    Ok(inspect::summarize(&asset.json, |i| {
+        accessor::read_f32(&asset, i).map(|d| d.data)
+    }))
+}
+
+/// One baked placement ready to draw: world positions, triangles and per-vertex radiance.
+#[derive(Debug, Clone)]
+pub struct Shaded {
+    pub positions: Vec<Vec3>,
+    pub triangles: Vec<[u32; 3]>,
+    pub radiance: Vec<[f32; 3]>,
+}
+
+/// Shades every baked placement of the asset at `path` with `env` (projected to each
+/// primitive's band count), or with the environment each primitive names when `env` is `None`.
+pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
+    let asset = asset::read(path)?;
+    let scene = import::import(&asset, None)?;
+    let root: Option<extension::Root> = asset
+        .json
+        .pointer(&format!("/extensions/{}", extension::NAME))
+        .map(|v| serde_json::from_value(v.clone()))
+        .transpose()
+        .map_err(|e| Error::invalid_at(path, format!("/extensions/{}", extension::NAME), e.to_string()))?;
+    let mut out = Vec::new();
+    for p in &scene.placements {
+        let pointer = format!("/meshes/{}/primitives/{}", p.mesh, p.primitive);
+        let prim = asset.json.pointer(&pointer).unwrap_or(&Value::Null);
+        let Some(ext) = prim.pointer(&format!("/extensions/{}", extension::NAME)) else {
+            continue; // not baked (e.g. added after the bake): nothing to preview
+        };
+        let ext: extension::Primitive = serde_json::from_value(ext.clone())
+            .map_err(|e| Error::invalid_at(path, &pointer, e.to_string()))?;
+        let (vertices, coeffs) = inspect::read_coefficients(
+            prim,
+            ext.bands,
+            &ext.packing,
+            &ext.attributes,
+            &|i| accessor::read_f32(&asset, i).map(|d| d.data),
+        )
+        .map_err(|m| Error::invalid_at(path, &pointer, m))?;
+        if vertices != p.positions.len() {
+            return Err(Error::invalid_at(
+                path,
+                &pointer,
+                format!("{vertices} SH vertices for {} positions", p.positions.len()),
+            ));
+        }
+        let sh = match env {
+            Some(e) => sh_of(&e.project(ext.bands)),
+            None => {
+                let e = root
+                    .as_ref()
+                    .and_then(|r| r.environments.get(ext.environment))
+                    .ok_or_else(|| {
+                        Error::invalid_at(path, &pointer, format!("environment {} not found", ext.environment))
+                    })?;
+                sh_of(e)
+            }
+        };
+        let base = base_colour(&asset.json, p.material);
+        let n2 = ext.bands * ext.bands;
+        let radiance = coeffs
+            .chunks_exact(n2)
+            .map(|g| {
+                let l = crate::transfer::radiance(g, &sh);
+                [l[0] * base[0], l[1] * base[1], l[2] * base[2]]
+            })
+            .collect();
+        out.push(Shaded {
+            positions: p.positions.clone(),
+            triangles: p.triangles.clone(),
+            radiance,
+        });
+    }
+    Ok(out)
+}
+
+fn sh_of(e: &Environment) -> ShRgb {
+    ShRgb {
+        bands: e.bands,
+        coeffs: e.coefficients.clone(),
+    }
+}
+
+/// The material's linear baseColorFactor RGB (white when absent).
+fn base_colour(json: &Value, material: Option<usize>) -> [f32; 3] {
+    let f = material
+        .and_then(|m| json.pointer(&format!("/materials/{m}/pbrMetallicRoughness/baseColorFactor")))
+        .and_then(Value::as_array);
+    let mut c = [1.0f32; 3];
+    if let Some(f) = f {
+        for (k, v) in f.iter().take(3).enumerate() {
+            c[k] = v.as_f64().unwrap_or(1.0) as f32;
+        }
+    }
+    c
+}
+
+/// `shbake render`: shades the asset, frames it, rasterizes and writes a PNG.
+pub fn render_file(
+    path: &Path,
+    env: Option<&EnvInput>,
+    opts: &render::Options,
+    out: &Path,
+) -> Result<()> {
+    let shaded = shade_file(path, env)?;
+    if shaded.is_empty() {
+        return Err(Error::invalid(path, "no baked primitive to render (bake it first)"));
+    }
+    let (lo, hi) = shaded
+        .iter()
+        .flat_map(|s| s.positions.iter())
+        .filter(|p| p.is_finite())
+        .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), p| {
+            (lo.min(*p), hi.max(*p))
+        });
+    let camera = Camera::framing(lo, hi, opts.width as f32 / opts.height as f32);
+    let meshes: Vec<Mesh> = shaded
+        .iter()
+        .map(|s| Mesh {
+            positions: &s.positions,
+            triangles: &s.triangles,
+            radiance: &s.radiance,
+        })
+        .collect();
+    let img = render::render(&meshes, &camera, opts)?;
+    render::write_png(out, &img)
+}
