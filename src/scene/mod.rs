@@ -7,6 +7,7 @@
 pub mod accessor;
 pub mod asset;
 pub mod import;
+pub mod json;
 
 use glam::Vec3;
 
