@@ -269,15 +269,17 @@ fn decode<T: Copy>(
         .ok_or_else(|| Error::invalid_at(path, index_ptr, "no such accessor"))?;
     let acc = Obj::new(path, index_ptr, v)?;
     let count = info.count;
-    let total = count
-        .checked_mul(info.components)
-        .filter(|&t| t <= MAX_COMPONENTS)
-        .ok_or_else(|| {
-            acc.err(format!(
-                "count {count} × {} components exceeds the limit of {MAX_COMPONENTS} components",
-                info.components
-            ))
-        })?;
+    let limit = || {
+        count
+            .checked_mul(info.components)
+            .filter(|&t| t <= MAX_COMPONENTS)
+            .ok_or_else(|| {
+                acc.err(format!(
+                    "count {count} × {} components exceeds the limit of {MAX_COMPONENTS} components",
+                    info.components
+                ))
+            })
+    };
     let csize = info.component_type.size();
     let elem = info.element_size();
     let col_stride = info.column_stride();
@@ -316,7 +318,7 @@ fn decode<T: Copy>(
                 )))
             }
         }
-        out = Vec::with_capacity(total);
+        out = Vec::with_capacity(limit()?);
         for i in 0..count {
             let base = offset + i * stride;
             for c in 0..info.columns {
@@ -329,7 +331,7 @@ fn decode<T: Copy>(
             }
         }
     } else {
-        out = vec![zero; total];
+        out = vec![zero; limit()?];
     }
 
     if let Some((sptr, s)) = acc.opt_obj("sparse")? {

@@ -249,19 +249,20 @@ fn load_uri(path: &Path, ptr: &str, uri: &str) -> Result<Vec<u8>> {
     let base = path.parent().unwrap_or(Path::new(""));
     let file = base.join(&rel);
     // Symbolic links could still lead outside the folder: compare canonical paths.
+    let cannot = |f: &Path, e: std::io::Error| at(format!("cannot read {}: {e}", f.display()));
     let canon_base = std::fs::canonicalize(if base.as_os_str().is_empty() {
         Path::new(".")
     } else {
         base
     })
-    .map_err(|e| Error::io(base, e))?;
-    let canon_file = std::fs::canonicalize(&file).map_err(|e| Error::io(&file, e))?;
+    .map_err(|e| cannot(base, e))?;
+    let canon_file = std::fs::canonicalize(&file).map_err(|e| cannot(&file, e))?;
     if !canon_file.starts_with(&canon_base) {
         return Err(at(format!(
             "URI {uri:?} resolves outside the asset's folder (through a symbolic link)"
         )));
     }
-    std::fs::read(&canon_file).map_err(|e| Error::io(&file, e))
+    std::fs::read(&canon_file).map_err(|e| cannot(&file, e))
 }
 
 /// Percent-decodes `uri` and normalises it into a relative path that stays inside the asset's
