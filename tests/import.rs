@@ -695,37 +695,65 @@ fn corpus_duck_embedded_glb_and_quantized_agree() {
     check_invariants("Duck", &glb);
 }
 
-/// Positions of `q` (quantized) must match `p` to within half a quantization step (+ f32 slack),
-/// vertex by vertex when the order is the same, else via the nearest vertex.
+/// The quantized `q` must match `p` (same mesh, float attributes) to within half a quantization
+/// `step` per axis (+ f32 slack). The quantizer reorders vertices, so each quantized vertex is
+/// matched to the float vertex with the nearest position (and, among coincident ones, the nearest
+/// normal), and each quantized triangle to the float triangle with the nearest corners.
 fn compare_quantized(name: &str, p: &Placement, q: &Placement, step: f32) {
     assert_eq!(p.positions.len(), q.positions.len(), "{name}");
     assert_eq!(p.triangles.len(), q.triangles.len(), "{name}");
     let tol = step * 0.5 * 3f32.sqrt() + 1e-5;
-    let mut max_err = 0f32;
-    let mut max_nerr = 0f32;
-    for (a, b) in q.positions.iter().zip(&p.positions) {
-        max_err = max_err.max((*a - *b).length());
-    }
-    if max_err > tol {
-        // Different vertex order: nearest neighbour.
-        max_err = 0.0;
-        for a in &q.positions {
-            let d = p
-                .positions
-                .iter()
-                .map(|b| (*a - *b).length())
-                .fold(f32::INFINITY, f32::min);
-            max_err = max_err.max(d);
+    // Candidates within `tol` of a point, found through a sort on x (keeps debug runs fast).
+    let near = |keys: &[(f32, usize)], x: f32| -> std::ops::Range<usize> {
+        let lo = keys.partition_point(|k| k.0 < x - tol);
+        let hi = keys.partition_point(|k| k.0 <= x + tol);
+        lo..hi
+    };
+    let mut vkeys: Vec<(f32, usize)> = p.positions.iter().enumerate().map(|(i, v)| (v.x, i)).collect();
+    vkeys.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (mut max_err, mut max_nerr) = (0f32, 0f32);
+    for (a, an) in q.positions.iter().zip(&q.normals) {
+        let (mut d, mut nd) = (f32::INFINITY, f32::INFINITY);
+        for &(_, j) in &vkeys[near(&vkeys, a.x)] {
+            let e = (*a - p.positions[j]).length();
+            d = d.min(e);
+            if e <= tol {
+                nd = nd.min((*an - p.normals[j]).length());
+            }
         }
-    } else {
-        for (a, b) in q.normals.iter().zip(&p.normals) {
-            max_nerr = max_nerr.max((*a - *b).length());
-        }
-        // i8 normals: |error| ≤ about 1/127 per component.
-        assert!(max_nerr < 0.02, "{name}: normal error {max_nerr}");
+        max_err = max_err.max(d);
+        max_nerr = max_nerr.max(nd);
     }
-    eprintln!("{name}: quantized max position error {max_err:e} (tolerance {tol:e}), normal error {max_nerr:e}");
+    let corners = |pl: &Placement, t: &[u32; 3]| t.map(|i| pl.positions[i as usize]);
+    let centroid = |c: [Vec3; 3]| (c[0] + c[1] + c[2]) / 3.0;
+    let mut tkeys: Vec<(f32, usize)> = p
+        .triangles
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (centroid(corners(p, t)).x, i))
+        .collect();
+    tkeys.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut max_terr = 0f32;
+    for t in &q.triangles {
+        let [a, b, c] = corners(q, t);
+        let mut d = f32::INFINITY;
+        for &(_, j) in &tkeys[near(&tkeys, centroid([a, b, c]).x)] {
+            let [x, y, z] = corners(p, &p.triangles[j]);
+            // Same triangle up to rotation of the corners (the winding must be preserved).
+            for (x, y, z) in [(x, y, z), (y, z, x), (z, x, y)] {
+                d = d.min((a - x).length().max((b - y).length()).max((c - z).length()));
+            }
+        }
+        max_terr = max_terr.max(d);
+    }
+    eprintln!(
+        "{name}: quantized max position error {max_err:e}, triangle corner error {max_terr:e} \
+         (tolerance {tol:e}), normal error {max_nerr:e}"
+    );
     assert!(max_err <= tol, "{name}: {max_err} > {tol}");
+    assert!(max_terr <= tol, "{name}: triangles {max_terr} > {tol}");
+    // i8 normals: about 1/127 per component (plus the float file's own rounding).
+    assert!(max_nerr < 0.02, "{name}: normal error {max_nerr}");
 }
 
 #[test]
