@@ -4,7 +4,7 @@
 use glam::{Mat4, Quat, Vec3};
 use serde_json::{json, Value};
 use shbake::scene::accessor::{read_f32, read_indices};
-use shbake::scene::asset::{read, SourceAsset};
+use shbake::scene::asset::{parse, read, SourceAsset};
 use shbake::scene::import::import;
 use shbake::scene::{Placement, Scene};
 use shbake::ErrorClass;
@@ -210,7 +210,11 @@ fn strided_views_zero_accessors_sparse_and_matrices() {
     // Interleaved: [pos.xyz f32][u8 x4] per vertex, stride 16, 3 vertices.
     let mut bin = Vec::new();
     for v in 0..3u8 {
-        bin.extend(f32_bytes(&[f32::from(v), 10.0 + f32::from(v), -f32::from(v)]));
+        bin.extend(f32_bytes(&[
+            f32::from(v),
+            10.0 + f32::from(v),
+            -f32::from(v),
+        ]));
         bin.extend([v, v + 1, v + 2, 255]);
     }
     // Sparse: indices u8 [0, 2] and values VEC2 f32.
@@ -248,10 +252,7 @@ fn strided_views_zero_accessors_sparse_and_matrices() {
         vec![0., 1., 2., 255., 1., 2., 3., 255., 2., 3., 4., 255.]
     );
     assert_eq!(read_f32(&a, 2).unwrap().data, vec![0.0; 8]);
-    assert_eq!(
-        read_f32(&a, 3).unwrap().data,
-        vec![5., 6., 0., 0., 7., 8.]
-    );
+    assert_eq!(read_f32(&a, 3).unwrap().data, vec![5., 6., 0., 0., 7., 8.]);
     assert_eq!(read_f32(&a, 4).unwrap().data, vec![1., 2., 3., 4.]);
 }
 
@@ -299,13 +300,21 @@ fn accessor_bounds_are_checked_before_reading() {
     assert!(msg(6).contains("/bufferViews/1:"), "{}", msg(6));
     assert!(msg(7).contains("not a multiple"), "{}", msg(7));
     assert!(msg(8).contains("/bufferViews/2/byteStride"), "{}", msg(8));
-    assert!(msg(9).contains("smaller than the element size"), "{}", msg(9));
+    assert!(
+        msg(9).contains("smaller than the element size"),
+        "{}",
+        msg(9)
+    );
     assert!(msg(10).contains("/accessors/10/bufferView"), "{}", msg(10));
     assert!(msg(11).contains("componentType 5124"), "{}", msg(11));
     assert!(msg(12).contains("VEC5"), "{}", msg(12));
     // Sparse index 0 (the first u32 of an all-zero buffer) is fine; count > accessor count is not.
     assert!(read_f32(&a, 13).is_ok());
-    assert!(msg(14).contains("/accessors/14/sparse/count"), "{}", msg(14));
+    assert!(
+        msg(14).contains("/accessors/14/sparse/count"),
+        "{}",
+        msg(14)
+    );
     assert!(msg(99).contains("accessors[99]"), "{}", msg(99));
 }
 
@@ -374,7 +383,10 @@ fn negative_scale_flips_winding_and_normals_stay_consistent() {
         // Mirroring X of a +Z normal leaves +Z (inverse transpose of diag(-1,1,1)).
         assert!((f - Vec3::Z).length() < 1e-6, "{f}");
         for n in &p.normals {
-            assert!((*n - Vec3::Z).length() < 1e-6, "{n}: zero normal sanitised to the face");
+            assert!(
+                (*n - Vec3::Z).length() < 1e-6,
+                "{n}: zero normal sanitised to the face"
+            );
         }
     }
     check_invariants("mirror", &s);
@@ -384,7 +396,9 @@ fn negative_scale_flips_winding_and_normals_stay_consistent() {
 fn strip_fan_winding_and_flat_normal_unwelding() {
     let dir = tempfile::tempdir().unwrap();
     // A 2×3 grid of vertices in the XY plane, CCW strip order seen from +Z.
-    let verts = [0., 0., 0., 0., 1., 0., 1., 0., 0., 1., 1., 0., 2., 0., 0., 2., 1., 0.];
+    let verts = [
+        0., 0., 0., 0., 1., 0., 1., 0., 0., 1., 1., 0., 2., 0., 0., 2., 1., 0.,
+    ];
     let mut bin = f32_bytes(&verts);
     let json = |mode: u32| {
         json!({
@@ -468,7 +482,10 @@ fn glb_round_trip_and_malformed_containers() {
     let a = read(&good).unwrap();
     assert!(a.is_glb);
     assert_eq!(a.buffers[0], bin, "BIN chunk padding is cut to byteLength");
-    assert_eq!(import(&a, None).unwrap().placements[0].positions[1], Vec3::X);
+    assert_eq!(
+        import(&a, None).unwrap().placements[0].positions[1],
+        Vec3::X
+    );
 
     let write = |name: &str, bytes: &[u8]| {
         let p = dir.path().join(name);
@@ -490,12 +507,18 @@ fn glb_round_trip_and_malformed_containers() {
     bad[20] = b'#';
     expect_err(&write("json.glb", &bad), "invalid JSON");
     expect_err(&write("bad.gltf", b"{\"asset\": "), "invalid JSON");
-    expect_err(&write("v1.gltf", br#"{"asset": {"version": "1.0"}}"#), "1.0");
+    expect_err(
+        &write("v1.gltf", br#"{"asset": {"version": "1.0"}}"#),
+        "1.0",
+    );
     // byteLength larger than the BIN chunk.
     let mut j = json.clone();
     j["asset"] = json!({"version": "2.0"});
     j["buffers"] = json!([{"byteLength": 4096}]);
-    expect_err(&write("biglen.glb", &glb_raw(&j, &bin)), "/buffers/0: byteLength 4096");
+    expect_err(
+        &write("biglen.glb", &glb_raw(&j, &bin)),
+        "/buffers/0: byteLength 4096",
+    );
     j["buffers"] = json!([{"byteLength": 8}, {"byteLength": 8}]);
     expect_err(&write("nouri.glb", &glb_raw(&j, &bin)), "/buffers/1");
 }
@@ -525,7 +548,11 @@ fn malformed_graphs_and_indices_are_errors() {
     );
     case(json!([{"mesh": 0}]), json!([0, 0]), "listed twice");
     case(json!([{"mesh": 3}]), json!([0]), "/nodes/0/mesh");
-    case(json!([{"mesh": 0, "children": [7]}]), json!([0]), "/nodes/0/children/0");
+    case(
+        json!([{"mesh": 0, "children": [7]}]),
+        json!([0]),
+        "/nodes/0/children/0",
+    );
     case(
         json!([{"mesh": 0, "rotation": [0, 0, 0, 0]}]),
         json!([0]),
@@ -610,13 +637,19 @@ fn draco_and_meshopt_in_use_are_refused_by_name() {
     let (mut json, bin) = triangle_asset(json!([{"mesh": 0}]), json!([0]));
     json["meshes"][0]["primitives"][0]["extensions"] =
         json!({"KHR_draco_mesh_compression": {"bufferView": 0, "attributes": {"POSITION": 0}}});
-    let e = expect_err(&write_gltf(dir.path(), json, &bin), "KHR_draco_mesh_compression");
+    let e = expect_err(
+        &write_gltf(dir.path(), json, &bin),
+        "KHR_draco_mesh_compression",
+    );
     assert_eq!(e.class(), ErrorClass::Unsupported);
     let (mut json, bin) = triangle_asset(json!([{"mesh": 0}]), json!([0]));
     json["extensionsRequired"] = json!(["KHR_mesh_quantization"]);
     assert!(read(&write_gltf(dir.path(), json.clone(), &bin)).is_ok());
     json["bufferViews"][0]["extensions"] = json!({"EXT_meshopt_compression": {}});
-    expect_err(&write_gltf(dir.path(), json, &bin), "EXT_meshopt_compression");
+    expect_err(
+        &write_gltf(dir.path(), json, &bin),
+        "EXT_meshopt_compression",
+    );
 }
 
 // ---------------------------------------------------------------- corpus
@@ -709,7 +742,12 @@ fn compare_quantized(name: &str, p: &Placement, q: &Placement, step: f32) {
         let hi = keys.partition_point(|k| k.0 <= x + tol);
         lo..hi
     };
-    let mut vkeys: Vec<(f32, usize)> = p.positions.iter().enumerate().map(|(i, v)| (v.x, i)).collect();
+    let mut vkeys: Vec<(f32, usize)> = p
+        .positions
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (v.x, i))
+        .collect();
     vkeys.sort_by(|a, b| a.0.total_cmp(&b.0));
     let (mut max_err, mut max_nerr) = (0f32, 0f32);
     for (a, an) in q.positions.iter().zip(&q.normals) {
@@ -760,7 +798,10 @@ fn compare_quantized(name: &str, p: &Placement, q: &Placement, step: f32) {
 fn corpus_morph_cube_quantized_matches() {
     let c = corpus_or_skip!();
     let (_, f) = load(&c, "AnimatedMorphCube/glTF/AnimatedMorphCube.gltf");
-    let (_, q) = load(&c, "AnimatedMorphCube/glTF-Quantized/AnimatedMorphCube.gltf");
+    let (_, q) = load(
+        &c,
+        "AnimatedMorphCube/glTF-Quantized/AnimatedMorphCube.gltf",
+    );
     // Step: node scale 3.649e-6 × parent scale 100.
     compare_quantized(
         "AnimatedMorphCube",
@@ -844,7 +885,10 @@ fn corpus_primitive_modes() {
         assert_eq!(p.triangles.len(), want, "mode {mode}");
         // The model lies in the XY plane facing the viewer (+Z): consistent winding everywhere.
         for t in &p.triangles {
-            assert!(face_normal(p, *t).z > 0.0, "mode {mode}: triangle {t:?} faces away");
+            assert!(
+                face_normal(p, *t).z > 0.0,
+                "mode {mode}: triangle {t:?} faces away"
+            );
         }
     }
     check_invariants("MeshPrimitiveModes", &s);
@@ -859,7 +903,10 @@ fn corpus_instancing_gives_two_placements() {
     assert_eq!((p.mesh, q.mesh), (0, 0));
     assert_ne!(p.node, q.node);
     for (a, b) in p.positions.iter().zip(&q.positions) {
-        assert!((*b - *a - Vec3::X).length() < 1e-6, "second node is translated by +X");
+        assert!(
+            (*b - *a - Vec3::X).length() < 1e-6,
+            "second node is translated by +X"
+        );
     }
 }
 
@@ -905,10 +952,7 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
         let p = e.path();
         if p.is_dir() {
             walk(&p, out);
-        } else if p
-            .extension()
-            .is_some_and(|x| x == "gltf" || x == "glb")
-        {
+        } else if p.extension().is_some_and(|x| x == "gltf" || x == "glb") {
             out.push(p);
         }
     }
@@ -969,12 +1013,12 @@ fn mutate_number(v: &mut Value, pick: &mut u64, repl: &Value) -> bool {
 fn random_mutations_never_panic() {
     let c = corpus_or_skip!();
     let src = std::fs::read(c.join("Box/glTF-Binary/Box.glb")).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("m.glb");
+    // In memory (writing a file per case costs milliseconds); the path only names the asset.
+    let p = c.join("Box/glTF-Binary/mutated.glb");
     let mut rng = Xs(0x9E37_79B9_7F4A_7C15);
     let mut outcomes = [0usize; 2];
     // Byte mutations anywhere (header, chunk lengths, JSON text, BIN).
-    for _ in 0..1500 {
+    for _ in 0..3000 {
         let mut b = src.clone();
         for _ in 0..1 + rng.next() % 4 {
             let i = (rng.next() as usize) % b.len();
@@ -983,8 +1027,7 @@ fn random_mutations_never_panic() {
         if rng.next() % 8 == 0 {
             b.truncate((rng.next() as usize) % b.len());
         }
-        std::fs::write(&p, &b).unwrap();
-        let ok = read(&p).and_then(|a| import(&a, None)).is_ok();
+        let ok = parse(&p, &b).and_then(|a| import(&a, None)).is_ok();
         outcomes[usize::from(ok)] += 1;
     }
     // Structured mutations: one JSON number replaced by an edge value (parses, then must be checked).
@@ -1005,7 +1048,7 @@ fn random_mutations_never_panic() {
         json!(5124),
         json!(1e300),
     ];
-    for _ in 0..1500 {
+    for _ in 0..3000 {
         let mut j = json.clone();
         let mut pick = rng.next() % 64;
         let repl = &edges[(rng.next() as usize) % edges.len()];
@@ -1015,10 +1058,23 @@ fn random_mutations_never_panic() {
         } else {
             glb_raw(&j, bin)
         };
-        std::fs::write(&p, &g).unwrap();
-        let ok = read(&p).and_then(|a| import(&a, None)).is_ok();
+        let ok = parse(&p, &g).and_then(|a| import(&a, None)).is_ok();
+
         outcomes[usize::from(ok)] += 1;
     }
     eprintln!("mutations: {} errors, {} ok", outcomes[0], outcomes[1]);
     assert!(outcomes[0] > 0 && outcomes[1] > 0);
+}
+
+#[test]
+fn overflowing_world_transform_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, bin) = triangle_asset(
+        json!([{"children": [1], "scale": [1e300, 1, 1]}, {"mesh": 0, "scale": [1e300, 1, 1]}]),
+        json!([0]),
+    );
+    expect_err(
+        &write_gltf(dir.path(), json, &bin),
+        "/nodes/1: the world transform",
+    );
 }

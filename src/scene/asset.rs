@@ -43,15 +43,21 @@ const CHUNK_BIN: u32 = 0x004E_4942;
 /// with [`Error::Unsupported`] naming the extension.
 pub fn read(path: &Path) -> Result<SourceAsset> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse(path, &bytes)
+}
+
+/// Like [`read`], with the file's content already in memory: `path` names the asset in errors,
+/// selects GLB by its extension and is the base for relative buffer URIs.
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<SourceAsset> {
     let named_glb = path
         .extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("glb"));
     let is_glb = named_glb || bytes.starts_with(GLB_MAGIC);
     let (json_bytes, bin) = if is_glb {
-        split_glb(path, &bytes)?
+        split_glb(path, bytes)?
     } else {
-        (&bytes[..], None)
+        (bytes, None)
     };
     let json: Value = serde_json::from_slice(json_bytes)
         .map_err(|e| Error::invalid(path, format!("invalid JSON: {e}")))?;
@@ -85,7 +91,9 @@ fn split_glb<'a>(path: &Path, bytes: &'a [u8]) -> Result<(&'a [u8], Option<&'a [
     }
     let version = u32_at(4).unwrap_or(0);
     if version != 2 {
-        return Err(bad(format!("unsupported container version {version} (expected 2)")));
+        return Err(bad(format!(
+            "unsupported container version {version} (expected 2)"
+        )));
     }
     let length = u32_at(8).unwrap_or(0) as usize;
     if length != bytes.len() {
@@ -100,7 +108,9 @@ fn split_glb<'a>(path: &Path, bytes: &'a [u8]) -> Result<(&'a [u8], Option<&'a [
     let mut index = 0usize;
     while offset < length {
         let (Some(chunk_len), Some(chunk_type)) = (u32_at(offset), u32_at(offset + 4)) else {
-            return Err(bad(format!("chunk {index} header at byte {offset} is truncated")));
+            return Err(bad(format!(
+                "chunk {index} header at byte {offset} is truncated"
+            )));
         };
         let start = offset + 8;
         let end = start

@@ -44,11 +44,8 @@ pub fn import(asset: &SourceAsset, scene_index: Option<usize>) -> Result<Scene> 
     let mut cache: HashMap<(usize, usize), Option<Rc<LocalPrim>>> = HashMap::new();
 
     // Depth-first, pre-order, children in file order: deterministic placement order.
-    let mut stack: Vec<(usize, DMat4)> = roots
-        .iter()
-        .rev()
-        .map(|&r| (r, DMat4::IDENTITY))
-        .collect();
+    let mut stack: Vec<(usize, DMat4)> =
+        roots.iter().rev().map(|&r| (r, DMat4::IDENTITY)).collect();
     while let Some((n, parent)) = stack.pop() {
         let Some(node) = nodes.get(n) else { continue };
         let world = parent * node.local;
@@ -80,7 +77,15 @@ pub fn import(asset: &SourceAsset, scene_index: Option<usize>) -> Result<Scene> 
                 }
             };
             if let Some(prim) = entry {
-                scene.placements.push(place(&prim, n, mesh, p, &world));
+                let placed = place(&prim, n, mesh, p, &world);
+                if !placed.positions.iter().all(|v| v.is_finite()) {
+                    return Err(Error::invalid_at(
+                        &asset.path,
+                        format!("/nodes/{n}"),
+                        "the world transform makes vertex positions non-finite",
+                    ));
+                }
+                scene.placements.push(placed);
             }
         }
     }
@@ -349,10 +354,7 @@ fn load_primitive(
             if n.len() != vcount {
                 return Err(attrs.err_key(
                     "NORMAL",
-                    format!(
-                        "NORMAL has {} elements but POSITION has {vcount}",
-                        n.len()
-                    ),
+                    format!("NORMAL has {} elements but POSITION has {vcount}", n.len()),
                 ));
             }
             Some(n)
@@ -361,11 +363,7 @@ fn load_primitive(
     let indices: Vec<u32> = match o.opt_usize("indices")? {
         Some(ii) => {
             let idx = accessor::read_indices(asset, ii)?;
-            if let Some((k, &bad)) = idx
-                .iter()
-                .enumerate()
-                .find(|(_, &x)| x as usize >= vcount)
-            {
+            if let Some((k, &bad)) = idx.iter().enumerate().find(|(_, &x)| x as usize >= vcount) {
                 return Err(o.err_key(
                     "indices",
                     format!(
@@ -410,7 +408,13 @@ fn load_primitive(
     }
     let material = match o.opt_usize("material")? {
         Some(mi) => {
-            element(path, &asset.json, "materials", mi, &format!("{ptr}/material"))?;
+            element(
+                path,
+                &asset.json,
+                "materials",
+                mi,
+                &format!("{ptr}/material"),
+            )?;
             Some(mi)
         }
         None => None,
@@ -504,7 +508,9 @@ fn place(prim: &LocalPrim, node: usize, mesh: usize, primitive: usize, world: &D
     // file normals: the first non-degenerate adjacent triangle's face normal, else +Y.
     if normals.iter().any(Option::is_none) {
         for t in &triangles {
-            if t.iter().any(|&v| matches!(normals.get(v as usize), Some(None))) {
+            if t.iter()
+                .any(|&v| matches!(normals.get(v as usize), Some(None)))
+            {
                 if let Some(f) = face(t) {
                     for &v in t {
                         if let Some(slot @ None) = normals.get_mut(v as usize) {

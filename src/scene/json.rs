@@ -149,7 +149,13 @@ pub fn element<'a>(
     let arr = match root.get(key) {
         None | Some(Value::Null) => &[][..],
         Some(Value::Array(a)) => a.as_slice(),
-        Some(_) => return Err(Error::invalid_at(path, format!("/{key}"), "must be an array")),
+        Some(_) => {
+            return Err(Error::invalid_at(
+                path,
+                format!("/{key}"),
+                "must be an array",
+            ))
+        }
     };
     match arr.get(index) {
         Some(v) if v.is_object() => Ok((format!("/{key}/{index}"), v)),
