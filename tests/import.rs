@@ -1078,3 +1078,18 @@ fn overflowing_world_transform_is_an_error() {
         "/nodes/1: the world transform",
     );
 }
+
+#[test]
+fn json_with_bom_and_nul_padding_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, bin) = triangle_asset(json!([{"mesh": 0}]), json!([0]));
+    let p = write_gltf(dir.path(), json, &bin);
+    let mut text = b"\xEF\xBB\xBF".to_vec();
+    text.extend(std::fs::read(&p).unwrap());
+    text.extend([0, 0, 0]);
+    std::fs::write(&p, text).unwrap();
+    assert_eq!(
+        import(&read(&p).unwrap(), None).unwrap().placements.len(),
+        1
+    );
+}

@@ -59,7 +59,15 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<SourceAsset> {
     } else {
         (bytes, None)
     };
-    let json: Value = serde_json::from_slice(json_bytes)
+    // Tolerate a UTF-8 BOM and NUL padding of the JSON chunk (seen from some exporters).
+    let json_bytes = json_bytes
+        .strip_prefix(b"\xEF\xBB\xBF")
+        .unwrap_or(json_bytes);
+    let end = json_bytes
+        .iter()
+        .rposition(|&b| b != 0)
+        .map_or(0, |i| i + 1);
+    let json: Value = serde_json::from_slice(&json_bytes[..end])
         .map_err(|e| Error::invalid(path, format!("invalid JSON: {e}")))?;
     let root = Obj::new(path, "", &json)?;
     check_version(&root)?;

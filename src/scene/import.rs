@@ -11,7 +11,8 @@
 //! * **Triangles**: mode 4 (TRIANGLES), 5 (TRIANGLE_STRIP: triangle i is (i, i+1, i+2) for even i,
 //!   (i, i+2, i+1) for odd i) and 6 (TRIANGLE_FAN: (i+1, i+2, 0)), indexed or not. Modes 0–3 are
 //!   reported once per mesh primitive in [`Scene::skipped`]. Degenerate triangles are kept; an
-//!   index ≥ the vertex count is an error. When the world matrix has a negative determinant the
+//!   index ≥ the vertex count, a TRIANGLES count that is not a multiple of 3, a missing or
+//!   non-finite POSITION, and a world transform that overflows are errors. When the world matrix has a negative determinant the
 //!   winding is reversed so every output triangle is counter-clockwise seen from its front.
 //! * **Normals from the file** go to world space by the inverse transpose of the upper 3×3 and are
 //!   renormalised. A zero-length or non-finite normal (in the file, or after the transform) is
