@@ -1,8 +1,33 @@
 //! Per-vertex diffuse transfer vectors g_i = ∫ g(ω)·y_i(ω) dω (Sloan et al. 2002, eq. 7 and 8),
 //! for ρ = 1 (the shader multiplies by the material's base colour). Parallel over vertices; each
 //! vertex draws from its own RNG stream so results do not depend on threads.
+//!
+//! * Unshadowed: g(ω) = (1/π)·max(n·ω, 0), exact: g_lm = Â_l/π·y_lm(n)
+//!   ([`sh::unshadowed_transfer`]); no rays.
+//! * Shadowed: g(ω) = V(ω)·(1/π)·max(n·ω, 0), by Monte Carlo with cosine-weighted hemisphere
+//!   directions (pdf cos θ/π), so the estimator is (1/N)·Σ_k V(ω_k)·y_i(ω_k). The N points on
+//!   the unit square are jittered-stratified (an nx × ny grid, nx the largest divisor of N not
+//!   above √N) before Malley's warp. Sums are kept in f64, stored as f32.
+//!
+//! A vertex whose normal is zero or not finite gets an all-zero transfer (it cannot be lit);
+//! so does a vertex with a non-finite position in the shadowed bake (visibility is undefined).
 
+use crate::accel::Accel;
+use crate::env::ShRgb;
+use crate::math::sampling::{cosine_hemisphere, frame, to_world};
+use crate::math::sequence::Rng;
+use crate::math::sh::{self, Basis};
 use crate::scene::Scene;
+use glam::{DVec2, DVec3, Vec3};
+use rayon::prelude::*;
+
+/// Default rays per vertex of a shadowed bake. At 256 cosine-weighted stratified rays the
+/// standard error of the shaded band-0..2 result of a half-occluded vertex is below 1% of the
+/// unoccluded value (see the report in `tests/transfer.rs`, `noise_at_default_samples`).
+pub const DEFAULT_SAMPLES: usize = 256;
+
+/// Vertices per parallel work item (and per `progress` call).
+const CHUNK: usize = 64;
 
 /// Which transfer to compute.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,7 +54,7 @@ impl TransferKind {
 pub struct TransferOptions {
     pub kind: TransferKind,
     pub bands: usize,
-    /// Rays per vertex (shadowed).
+    /// Rays per vertex (shadowed). 0 gives an all-zero shadowed transfer.
     pub samples: usize,
     pub seed: u64,
 }
@@ -44,9 +69,185 @@ pub struct Transfer {
     pub rays: u64,
 }
 
+/// The shader's math: radiance (for ρ = 1) Σ_i L_i·g_i per channel, over the coefficients both
+/// vectors have (so a lower-band transfer or environment simply truncates the sum).
+#[must_use]
+pub fn radiance(transfer: &[f32], env: &ShRgb) -> [f32; 3] {
+    let mut acc = [0.0_f64; 3];
+    for (g, l) in transfer.iter().zip(&env.coeffs) {
+        for c in 0..3 {
+            acc[c] += f64::from(*g) * l[c];
+        }
+    }
+    acc.map(|x| x as f32)
+}
+
+/// Jittered stratification of N points on [0,1)²: an nx × ny grid with nx the largest divisor of
+/// N that is ≤ √N (ny = N/nx strata along the second coordinate, which drives the azimuth).
+#[derive(Debug, Clone, Copy)]
+struct Strata {
+    nx: usize,
+    ny: usize,
+}
+
+impl Strata {
+    fn new(n: usize) -> Self {
+        let mut nx = (n as f64).sqrt() as usize;
+        while nx > 1 && n % nx != 0 {
+            nx -= 1;
+        }
+        let nx = nx.max(1);
+        Strata { nx, ny: n / nx }
+    }
+
+    /// Point `k` (0 ≤ k < nx·ny), jittered within its cell by two draws of `rng`.
+    #[inline]
+    fn point(self, k: usize, rng: &mut Rng) -> DVec2 {
+        let (i, j) = (k % self.nx, k / self.nx);
+        let x = (i as f64 + rng.next_f64()) / self.nx as f64;
+        let y = (j as f64 + rng.next_f64()) / self.ny as f64;
+        DVec2::new(x, y)
+    }
+}
+
+/// Per-thread scratch: SH values of one direction and the running sums (n² each).
+struct Scratch {
+    y: Vec<f64>,
+    acc: Vec<f64>,
+}
+
+/// The unit normal used for vertex `n`, or `None` when it is zero or not finite.
+fn unit_normal(n: Vec3) -> Option<DVec3> {
+    let n = n.as_dvec3();
+    let len2 = n.length_squared();
+    (len2.is_finite() && len2 > 1e-24).then(|| n / len2.sqrt())
+}
+
+/// Writes one vertex's transfer into `out` (n² values) and returns the rays traced.
+#[allow(clippy::too_many_arguments)]
+fn vertex_transfer(
+    accel: Option<&Accel>,
+    basis: &Basis,
+    opts: &TransferOptions,
+    strata: Strata,
+    global_index: u64,
+    p: Vec3,
+    n: Vec3,
+    s: &mut Scratch,
+    out: &mut [f32],
+) -> u64 {
+    out.fill(0.0);
+    let Some(n) = unit_normal(n) else {
+        return 0;
+    };
+    let Some(accel) = accel else {
+        sh::unshadowed_transfer(basis, n, &mut s.acc);
+        for (o, g) in out.iter_mut().zip(&s.acc) {
+            *o = *g as f32;
+        }
+        return 0;
+    };
+    if !p.is_finite() || opts.samples == 0 {
+        return 0;
+    }
+    let (t, b, n) = frame(n);
+    let origin = accel.offset_origin(p, n.as_vec3());
+    let mut rng = Rng::for_element(opts.seed, global_index);
+    s.acc.fill(0.0);
+    for k in 0..opts.samples {
+        let dir = to_world(cosine_hemisphere(strata.point(k, &mut rng)), t, b, n);
+        if !accel.occluded(origin, dir.as_vec3(), f32::INFINITY) {
+            basis.eval(dir, &mut s.y);
+            for (a, y) in s.acc.iter_mut().zip(&s.y) {
+                *a += y;
+            }
+        }
+    }
+    let inv = 1.0 / opts.samples as f64;
+    for (o, a) in out.iter_mut().zip(&s.acc) {
+        *o = (a * inv) as f32;
+    }
+    opts.samples as u64
+}
+
 /// Computes the transfer of every vertex of `scene`. `progress` is called with the number of
 /// vertices just finished (from any thread).
+///
+/// Vertex v of placement p uses the RNG stream `Rng::for_element(seed, g)` with g its global
+/// index (vertices of earlier placements first), so results are bit-identical at any thread
+/// count. Triangle indices out of range are ignored by the ray tracer.
+///
+/// # Panics
+/// If `opts.bands` is 0 or above [`sh::MAX_BANDS`] (validated by the command line).
 pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + Sync)) -> Transfer {
-    let _ = (scene, opts, progress);
-    todo!("transfer::bake")
+    let basis = Basis::new(opts.bands);
+    let nc = basis.len();
+    let accel = match opts.kind {
+        TransferKind::Unshadowed => None,
+        TransferKind::Shadowed => {
+            let mut positions = Vec::new();
+            let mut triangles = Vec::new();
+            for pl in &scene.placements {
+                let base = positions.len() as u32;
+                positions.extend_from_slice(&pl.positions);
+                triangles.extend(pl.triangles.iter().map(|t| {
+                    // Out-of-range indices stay out of range after the shift (or saturate).
+                    t.map(|i| {
+                        if (i as usize) < pl.positions.len() {
+                            base + i
+                        } else {
+                            u32::MAX
+                        }
+                    })
+                }));
+            }
+            Some(Accel::build(&positions, &triangles))
+        }
+    };
+    let strata = Strata::new(opts.samples.max(1));
+
+    let mut coeffs = Vec::with_capacity(scene.placements.len());
+    let mut rays = 0_u64;
+    let mut first_vertex = 0_u64;
+    for pl in &scene.placements {
+        let mut out = vec![0.0_f32; pl.positions.len() * nc];
+        rays += out
+            .par_chunks_mut(CHUNK * nc)
+            .enumerate()
+            .map_init(
+                || Scratch {
+                    y: vec![0.0; nc],
+                    acc: vec![0.0; nc],
+                },
+                |s, (ci, chunk)| {
+                    let mut chunk_rays = 0;
+                    let verts = chunk.len() / nc;
+                    for (k, o) in chunk.chunks_exact_mut(nc).enumerate() {
+                        let v = ci * CHUNK + k;
+                        let n = pl.normals.get(v).copied().unwrap_or(Vec3::ZERO);
+                        chunk_rays += vertex_transfer(
+                            accel.as_ref(),
+                            &basis,
+                            opts,
+                            strata,
+                            first_vertex + v as u64,
+                            pl.positions[v],
+                            n,
+                            s,
+                            o,
+                        );
+                    }
+                    progress(verts);
+                    chunk_rays
+                },
+            )
+            .sum::<u64>();
+        first_vertex += pl.positions.len() as u64;
+        coeffs.push(out);
+    }
+    Transfer {
+        bands: opts.bands,
+        coeffs,
+        rays,
+    }
 }
