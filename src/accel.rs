@@ -41,12 +41,15 @@ struct Tri {
 /// rays through a shared edge cannot slip between the two triangles by rounding.
 const BARY_SLACK: f32 = 1.0 / (1 << 20) as f32;
 
-/// Integer ULPs per unit normal component in [`Accel::offset_origin`].
-const OFFSET_ULPS: f32 = 64.0;
+/// Integer ULPs per unit normal component in [`Accel::offset_origin`]. Ray origins here are
+/// exact vertex positions, not computed hit points, so far fewer ULPs than Wächter & Binder's
+/// 256 suffice: the convex-mesh test passes from 4 ULPs (and 2⁻²² of the extent) and fails at
+/// 1 ULP; 16 keeps a 4× margin while losing contact shadows only within ~2·10⁻⁶·|p|.
+const OFFSET_ULPS: f32 = 16.0;
 
 /// Absolute origin offset relative to the scene extent, used for coordinates close to 0 where
 /// [`OFFSET_ULPS`] ULPs would be too small to clear the rounding error of the triangle test.
-const OFFSET_ABS_REL: f32 = 1.0 / (1 << 18) as f32;
+const OFFSET_ABS_REL: f32 = 1.0 / (1 << 20) as f32;
 
 /// A BVH over world-space triangles.
 pub struct Accel {
@@ -209,7 +212,7 @@ impl Accel {
         let inv = 1.0 / det;
         let tvec = o - tri.v0;
         let u = tvec.dot(pvec) * inv;
-        if !(u >= -BARY_SLACK && u <= 1.0 + BARY_SLACK) {
+        if !(-BARY_SLACK..=1.0 + BARY_SLACK).contains(&u) {
             return None;
         }
         let qvec = tvec.cross(tri.e1);
