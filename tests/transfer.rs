@@ -700,11 +700,53 @@ fn noise_at_default_samples() {
 }
 
 /// Throughput report (meaningful with `--release`): an icosphere resting on a floor.
+/// `SHBAKE_THROUGHPUT_SUBDIV` (default 4) sets the icosphere's subdivision level.
 #[test]
 fn throughput_report() {
-    let sphere = icosphere(4).transformed(1.0, Vec3::Y);
+    let subdiv = std::env::var("SHBAKE_THROUGHPUT_SUBDIV")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(4);
+    let sphere = icosphere(subdiv).transformed(1.0, Vec3::Y);
     let s = scene(vec![floor(3.0, 40), sphere]);
     let o = opts(TransferKind::Shadowed, 3, 64);
+    // Tracing alone: the whole scene, one cosine-distributed ray batch per vertex.
+    let (mut positions, mut normals, mut triangles) = (Vec::new(), Vec::new(), Vec::new());
+    for pl in &s.placements {
+        let base = positions.len() as u32;
+        positions.extend_from_slice(&pl.positions);
+        normals.extend_from_slice(&pl.normals);
+        triangles.extend(pl.triangles.iter().map(|t| t.map(|i| i + base)));
+    }
+    let start = std::time::Instant::now();
+    let accel = Accel::build(&positions, &triangles);
+    let build = start.elapsed().as_secs_f64();
+    let mut rng = Rng::for_element(3, 4);
+    let dirs: Vec<DVec3> = (0..64)
+        .map(|_| {
+            let u = glam::DVec2::new(rng.next_f64(), rng.next_f64());
+            shbake::math::sampling::cosine_hemisphere(u)
+        })
+        .collect();
+    let start = std::time::Instant::now();
+    let mut occluded = 0u64;
+    for (p, n) in positions.iter().zip(&normals) {
+        let (tb, bb, nb) = shbake::math::sampling::frame(n.as_dvec3());
+        let origin = accel.offset_origin(*p, *n);
+        for d in &dirs {
+            let w = shbake::math::sampling::to_world(*d, tb, bb, nb).as_vec3();
+            occluded += u64::from(accel.occluded(origin, w, f32::INFINITY));
+        }
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let n_rays = (positions.len() * dirs.len()) as f64;
+    eprintln!(
+        "BVH build over {} triangles: {build:.3} s; occlusion only, 1 thread: {:.2} Mrays/s \
+         ({:.0}% occluded)",
+        accel.len(),
+        n_rays / secs / 1e6,
+        100.0 * occluded as f64 / n_rays
+    );
     let start = std::time::Instant::now();
     let t = bake(&s, &o);
     let secs = start.elapsed().as_secs_f64();
