@@ -15,7 +15,7 @@
 use crate::accel::Accel;
 use crate::env::ShRgb;
 use crate::math::sampling::{cosine_hemisphere, frame, to_world};
-use crate::math::sequence::Rng;
+use crate::math::sequence::{unit_square, PointSet, Rng};
 use crate::math::sh::{self, Basis};
 use crate::scene::Scene;
 use glam::{DVec2, DVec3, Vec3};
@@ -84,37 +84,11 @@ pub fn radiance(transfer: &[f32], env: &ShRgb) -> [f32; 3] {
     acc.map(|x| x as f32)
 }
 
-/// Jittered stratification of N points on [0,1)²: an nx × ny grid with nx the largest divisor of
-/// N that is ≤ √N (ny = N/nx strata along the second coordinate, which drives the azimuth).
-#[derive(Debug, Clone, Copy)]
-struct Strata {
-    nx: usize,
-    ny: usize,
-}
-
-impl Strata {
-    fn new(n: usize) -> Self {
-        let mut nx = (n as f64).sqrt() as usize;
-        while nx > 1 && n % nx != 0 {
-            nx -= 1;
-        }
-        let nx = nx.max(1);
-        Strata { nx, ny: n / nx }
-    }
-
-    /// Point `k` (0 ≤ k < nx·ny), jittered within its cell by two draws of `rng`.
-    #[inline]
-    fn point(self, k: usize, rng: &mut Rng) -> DVec2 {
-        let (i, j) = (k % self.nx, k / self.nx);
-        let x = (i as f64 + rng.next_f64()) / self.nx as f64;
-        let y = (j as f64 + rng.next_f64()) / self.ny as f64;
-        DVec2::new(x, y)
-    }
-}
-
 /// Per-thread scratch: SH values of one direction and the running sums (n² each).
 struct Scratch {
-    y: Vec<f64>,
+    /// Stratified points on the unit square for the current vertex.
+    points: Vec<DVec2>,
+    y: Vec<f32>,
     acc: Vec<f64>,
 }
 
@@ -131,7 +105,6 @@ fn vertex_transfer(
     accel: Option<&Accel>,
     basis: &Basis,
     opts: &TransferOptions,
-    strata: Strata,
     global_index: u64,
     p: Vec3,
     n: Vec3,
@@ -155,13 +128,14 @@ fn vertex_transfer(
     let (t, b, n) = frame(n);
     let origin = accel.offset_origin(p, n.as_vec3());
     let mut rng = Rng::for_element(opts.seed, global_index);
+    unit_square(PointSet::Stratified, opts.samples, &mut rng, &mut s.points);
     s.acc.fill(0.0);
-    for k in 0..opts.samples {
-        let dir = to_world(cosine_hemisphere(strata.point(k, &mut rng)), t, b, n);
-        if !accel.occluded(origin, dir.as_vec3(), f32::INFINITY) {
-            basis.eval(dir, &mut s.y);
+    for &u in &s.points {
+        let dir = to_world(cosine_hemisphere(u), t, b, n).as_vec3();
+        if !accel.occluded(origin, dir, f32::INFINITY) {
+            basis.eval_f32(dir, &mut s.y);
             for (a, y) in s.acc.iter_mut().zip(&s.y) {
-                *a += y;
+                *a += f64::from(*y);
             }
         }
     }
@@ -206,7 +180,6 @@ pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + S
             Some(Accel::build(&positions, &triangles))
         }
     };
-    let strata = Strata::new(opts.samples.max(1));
 
     let mut coeffs = Vec::with_capacity(scene.placements.len());
     let mut rays = 0_u64;
@@ -218,6 +191,7 @@ pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + S
             .enumerate()
             .map_init(
                 || Scratch {
+                    points: Vec::with_capacity(opts.samples),
                     y: vec![0.0; nc],
                     acc: vec![0.0; nc],
                 },
@@ -231,7 +205,6 @@ pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + S
                             accel.as_ref(),
                             &basis,
                             opts,
-                            strata,
                             first_vertex + v as u64,
                             pl.positions[v],
                             n,
