@@ -1,24 +1,477 @@
 //! Reading (and, for samples/, writing) .hdr and .exr environment maps. The only user of `image`
 //! and `exr` in shbake.
+//!
+//! Policy (spec/environment.md, "Loading"): the format is chosen by extension, then by magic
+//! bytes; sizes are checked against [`MAX_SIDE`] and [`MAX_PIXELS`] before any pixel is decoded;
+//! NaN/±Inf pixels are an error; negative components are clamped to 0 and counted in the
+//! [`LoadReport`]. Decoders run under `catch_unwind` as a last resort: a decoder panic on a
+//! malformed file becomes an `Error::Invalid` naming the file (the default panic hook may still
+//! print the panic message to stderr).
 
 use super::EnvMap;
-use crate::error::Result;
-use std::path::Path;
+use crate::error::{Error, Result};
+use std::io::Cursor;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+
+/// Largest accepted width or height, in pixels.
+pub const MAX_SIDE: usize = 32_768;
+/// Largest accepted pixel count (2²⁷, e.g. 16384×8192).
+pub const MAX_PIXELS: usize = 1 << 27;
+
+/// File format of an environment map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Radiance RGBE (.hdr).
+    Hdr,
+    /// OpenEXR (.exr).
+    Exr,
+}
+
+/// What [`load_with_report`] did to the pixels besides decoding them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LoadReport {
+    pub format: Format,
+    /// Pixels with at least one negative component (clamped to 0).
+    pub negative_pixels: usize,
+    /// (column, row) of the first such pixel in row-major order.
+    pub first_negative: Option<(usize, usize)>,
+    /// One-line human-readable notes (clamping, unusual aspect ratio, chosen EXR layer).
+    pub notes: Vec<String>,
+}
 
 /// Loads an equirectangular .hdr or .exr file (chosen by extension, then by magic bytes).
+/// Negative components are clamped to 0; use [`load_with_report`] to learn how many were.
 pub fn load(path: &Path) -> Result<EnvMap> {
-    let _ = path;
-    todo!("env::load")
+    load_with_report(path).map(|(env, _)| env)
 }
 
-/// Writes `env` as Radiance RGBE .hdr.
+/// [`load`], also returning what was done to the pixels.
+pub fn load_with_report(path: &Path) -> Result<(EnvMap, LoadReport)> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() {
+        return Err(Error::invalid(path, "not a regular file"));
+    }
+    let format = detect_format(path)?;
+    let mut notes = Vec::new();
+    let mut env = match format {
+        Format::Hdr => load_hdr(path)?,
+        Format::Exr => load_exr(path, &mut notes)?,
+    };
+    let (negative_pixels, first_negative) = sanitize(path, &mut env)?;
+    if let Some((c, r)) = first_negative {
+        notes.push(format!(
+            "clamped {negative_pixels} pixel(s) with negative components to 0 \
+             (first at column {c}, row {r})"
+        ));
+    }
+    if env.width != 2 * env.height {
+        notes.push(format!(
+            "image is {}x{}, not 2:1; it is still read as a full equirectangular sphere",
+            env.width, env.height
+        ));
+    }
+    let report = LoadReport {
+        format,
+        negative_pixels,
+        first_negative,
+        notes,
+    };
+    Ok((env, report))
+}
+
+/// Writes `env` as Radiance RGBE .hdr (written to a temporary file, then renamed).
+/// Negative components are written as 0; non-finite pixels are an error.
 pub fn write_hdr(path: &Path, env: &EnvMap) -> Result<()> {
-    let _ = (path, env);
-    todo!("env::write_hdr")
+    check_writable(path, env)?;
+    if let Some(i) = env.data.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+        return Err(Error::output(
+            path,
+            format!(
+                "pixel (column {}, row {}) is not finite; RGBE cannot store it",
+                i % env.width,
+                i / env.width
+            ),
+        ));
+    }
+    let rgb: Vec<image::Rgb<f32>> = env
+        .data
+        .iter()
+        .map(|p| image::Rgb([p[0].max(0.0), p[1].max(0.0), p[2].max(0.0)]))
+        .collect();
+    let mut bytes = Vec::with_capacity(env.data.len() * 4 + 128);
+    image::codecs::hdr::HdrEncoder::new(&mut bytes)
+        .encode(&rgb, env.width, env.height)
+        .map_err(|e| Error::output(path, e.to_string()))?;
+    write_atomically(path, |tmp| {
+        std::fs::write(tmp, &bytes).map_err(|e| e.to_string())
+    })
 }
 
-/// Writes `env` as OpenEXR (float RGB, ZIP compression).
+/// Writes `env` as OpenEXR (float RGB, scanline, ZIP compression; values as they are),
+/// written to a temporary file, then renamed.
 pub fn write_exr(path: &Path, env: &EnvMap) -> Result<()> {
-    let _ = (path, env);
-    todo!("env::write_exr")
+    use exr::prelude::{
+        Blocks, Compression, Encoding, Image, Layer, LayerAttributes, LineOrder,
+        SpecificChannels, Vec2, WritableImage,
+    };
+    check_writable(path, env)?;
+    let (w, data) = (env.width, &env.data);
+    let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
+        let p = data[pos.y() * w + pos.x()];
+        (p[0], p[1], p[2])
+    });
+    let encoding = Encoding {
+        compression: Compression::ZIP16,
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    };
+    let layer = Layer::new(
+        (env.width, env.height),
+        LayerAttributes::default(),
+        encoding,
+        channels,
+    );
+    let image = Image::from_layer(layer);
+    write_atomically(path, |tmp| {
+        image.write().to_file(tmp).map_err(|e| e.to_string())
+    })
+}
+
+fn check_writable(path: &Path, env: &EnvMap) -> Result<()> {
+    if env.width == 0 || env.height == 0 {
+        return Err(Error::output(path, "environment map has zero size"));
+    }
+    if env.data.len() != env.width * env.height {
+        return Err(Error::output(
+            path,
+            format!(
+                "pixel count {} is not {}x{}",
+                env.data.len(),
+                env.width,
+                env.height
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Runs `write` on a temporary sibling of `path`, then renames it over `path`.
+fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&Path) -> std::result::Result<(), String>,
+) -> Result<()> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| Error::output(path, "no file name"))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    let tmp: PathBuf = path.with_file_name(tmp_name);
+    let result = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
+    if let Err(message) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::output(path, message));
+    }
+    Ok(())
+}
+
+const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
+
+fn detect_format(path: &Path) -> Result<Format> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("hdr" | "rgbe" | "pic") => return Ok(Format::Hdr),
+        Some("exr") => return Ok(Format::Exr),
+        _ => {}
+    }
+    let mut head = [0u8; 4];
+    let n = {
+        use std::io::Read;
+        let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        let mut n = 0;
+        while n < head.len() {
+            match f.read(&mut head[n..]) {
+                Ok(0) => break,
+                Ok(k) => n += k,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(Error::io(path, e)),
+            }
+        }
+        n
+    };
+    let head = &head[..n];
+    if head.starts_with(b"#?") {
+        Ok(Format::Hdr)
+    } else if head == EXR_MAGIC {
+        Ok(Format::Exr)
+    } else {
+        Err(Error::unsupported(
+            path,
+            "unknown environment map format (expected Radiance .hdr or OpenEXR .exr)",
+        ))
+    }
+}
+
+fn check_size(path: &Path, width: usize, height: usize) -> Result<()> {
+    if width == 0 || height == 0 {
+        return Err(Error::invalid(
+            path,
+            format!("image has zero size ({width}x{height})"),
+        ));
+    }
+    if width > MAX_SIDE || height > MAX_SIDE || width.saturating_mul(height) > MAX_PIXELS {
+        return Err(Error::unsupported(
+            path,
+            format!(
+                "image is {width}x{height}; the limit is {MAX_SIDE} pixels a side and \
+                 {MAX_PIXELS} pixels in total"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Runs a decoder, turning a panic into an error (last resort; see the module docs).
+fn guarded<T>(path: &Path, what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(_) => Err(Error::invalid(
+            path,
+            format!("{what} decoder failed on malformed data"),
+        )),
+    }
+}
+
+fn load_hdr(path: &Path) -> Result<EnvMap> {
+    use image::ImageDecoder;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bad = |e: image::ImageError| Error::invalid(path, format!("invalid Radiance .hdr: {e}"));
+    guarded(path, "Radiance .hdr", || {
+        // Old files say "#?RGBE" (or another program name); only "#?RADIANCE" passes the
+        // strict signature check, the rest is read leniently.
+        let strict = bytes.starts_with(b"#?RADIANCE");
+        let mut decoder = image::codecs::hdr::HdrDecoder::with_strictness(Cursor::new(&bytes), strict)
+            .map_err(bad)?;
+        let (w, h) = decoder.dimensions();
+        let (w, h) = (w as usize, h as usize);
+        check_size(path, w, h)?;
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(MAX_SIDE as u32);
+        limits.max_image_height = Some(MAX_SIDE as u32);
+        limits.max_alloc = Some((MAX_PIXELS as u64) * 12 + (1 << 20));
+        decoder.set_limits(limits).map_err(bad)?;
+        let mut buf = vec![0u8; w * h * 12];
+        decoder.read_image(&mut buf).map_err(|e| {
+            Error::invalid(
+                path,
+                format!("Radiance .hdr pixel data is truncated or corrupt: {e}"),
+            )
+        })?;
+        let data = buf
+            .chunks_exact(12)
+            .map(|px| {
+                let f = |i: usize| f32::from_ne_bytes([px[i], px[i + 1], px[i + 2], px[i + 3]]);
+                [f(0), f(4), f(8)]
+            })
+            .collect();
+        Ok(EnvMap {
+            width: w,
+            height: h,
+            data,
+        })
+    })
+}
+
+/// Finds the R, G, B channels among `names`: exactly "R", "G", "B", else the alphabetically
+/// first prefix P with "P.R", "P.G", "P.B". Returns (prefix, indices of R, G, B).
+fn find_rgb(names: &[String]) -> Option<(String, [usize; 3])> {
+    let find = |n: &str| names.iter().position(|x| x == n);
+    if let (Some(r), Some(g), Some(b)) = (find("R"), find("G"), find("B")) {
+        return Some((String::new(), [r, g, b]));
+    }
+    let mut prefixes: Vec<&str> = names
+        .iter()
+        .filter_map(|n| n.strip_suffix(".R"))
+        .collect();
+    prefixes.sort_unstable();
+    prefixes.into_iter().find_map(|p| {
+        let (r, g, b) = (
+            find(&format!("{p}.R"))?,
+            find(&format!("{p}.G"))?,
+            find(&format!("{p}.B"))?,
+        );
+        Some((format!("{p}."), [r, g, b]))
+    })
+}
+
+fn load_exr(path: &Path, notes: &mut Vec<String>) -> Result<EnvMap> {
+    use exr::meta::attribute::EnvironmentMap;
+    use exr::prelude::{read, FlatSamples, ReadChannels, ReadLayers, Vec2};
+    let bad = |e: exr::error::Error| Error::invalid(path, format!("invalid OpenEXR: {e}"));
+
+    // Pass 1: headers only — choose the layer and check its size before decoding any pixel.
+    let meta = guarded(path, "OpenEXR header", || {
+        exr::meta::MetaData::read_from_file(path, false).map_err(bad)
+    })?;
+    let mut chosen = None;
+    let mut all_channels = Vec::new();
+    for (i, header) in meta.headers.iter().enumerate() {
+        let names: Vec<String> = header
+            .channels
+            .list
+            .iter()
+            .map(|c| c.name.to_string())
+            .collect();
+        if header.deep {
+            continue;
+        }
+        if let Some((prefix, idx)) = find_rgb(&names) {
+            chosen = Some((i, prefix, idx));
+            break;
+        }
+        all_channels.extend(names);
+    }
+    let Some((layer_index, prefix, idx)) = chosen else {
+        return Err(Error::invalid(
+            path,
+            format!(
+                "OpenEXR file has no layer with R, G, B channels (channels: {})",
+                if all_channels.is_empty() {
+                    "none".to_string()
+                } else {
+                    all_channels.join(", ")
+                }
+            ),
+        ));
+    };
+    let header = &meta.headers[layer_index];
+    if header.own_attributes.environment_map == Some(EnvironmentMap::Cube) {
+        return Err(Error::unsupported(
+            path,
+            "cube-face environment map (envmap=cube); only latitude-longitude maps are supported",
+        ));
+    }
+    for &c in &idx {
+        let s = header.channels.list[c].sampling;
+        if s != Vec2(1, 1) {
+            return Err(Error::unsupported(
+                path,
+                format!("subsampled channel {}", header.channels.list[c].name),
+            ));
+        }
+    }
+    let (w, h) = (header.layer_size.x(), header.layer_size.y());
+    check_size(path, w, h)?;
+    if meta.headers.len() > 1 || !prefix.is_empty() {
+        let name = header
+            .own_attributes
+            .layer_name
+            .as_ref()
+            .map_or_else(|| format!("#{layer_index}"), |n| format!("\"{n}\""));
+        notes.push(format!(
+            "using OpenEXR layer {name}, channels {prefix}R, {prefix}G, {prefix}B"
+        ));
+    }
+    // The other layers' sizes are checked too, since the decoder below reads every layer.
+    for other in &meta.headers {
+        check_size(path, other.layer_size.x(), other.layer_size.y())?;
+    }
+
+    // Pass 2: decode the full-resolution level of every flat layer, then take the chosen one.
+    let image = guarded(path, "OpenEXR", || {
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .all_layers()
+            .all_attributes()
+            .from_file(path)
+            .map_err(bad)
+    })?;
+    let layer = image
+        .layer_data
+        .iter()
+        .find_map(|layer| {
+            let names: Vec<String> = layer
+                .channel_data
+                .list
+                .iter()
+                .map(|c| c.name.to_string())
+                .collect();
+            let (p, idx) = find_rgb(&names)?;
+            (p == prefix && layer.size == Vec2(w, h)).then_some((layer, idx))
+        });
+    let Some((layer, idx)) = layer else {
+        return Err(Error::invalid(
+            path,
+            "OpenEXR layer with R, G, B channels could not be decoded",
+        ));
+    };
+    let n = w * h;
+    let mut planes: Vec<Vec<f32>> = Vec::with_capacity(3);
+    for &c in &idx {
+        let samples = &layer.channel_data.list[c].sample_data;
+        let plane: Vec<f32> = match samples {
+            FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
+            FlatSamples::F32(v) => v.clone(),
+            FlatSamples::U32(v) => v.iter().map(|&x| x as f32).collect(),
+        };
+        if plane.len() != n {
+            return Err(Error::invalid(
+                path,
+                format!(
+                    "channel has {} samples, expected {w}x{h} = {n}",
+                    plane.len()
+                ),
+            ));
+        }
+        planes.push(plane);
+    }
+    let data = (0..n)
+        .map(|i| [planes[0][i], planes[1][i], planes[2][i]])
+        .collect();
+    Ok(EnvMap {
+        width: w,
+        height: h,
+        data,
+    })
+}
+
+/// Rejects NaN/±Inf pixels (one line: how many and the first one's coordinates) and clamps
+/// negative components to 0, returning how many pixels had one and where the first was.
+fn sanitize(path: &Path, env: &mut EnvMap) -> Result<(usize, Option<(usize, usize)>)> {
+    let w = env.width.max(1);
+    let mut bad = 0usize;
+    let mut first_bad = None;
+    let mut negative = 0usize;
+    let mut first_negative = None;
+    for (i, p) in env.data.iter_mut().enumerate() {
+        if p.iter().any(|c| !c.is_finite()) {
+            bad += 1;
+            first_bad.get_or_insert((i % w, i / w, *p));
+            continue;
+        }
+        if p.iter().any(|&c| c < 0.0) {
+            negative += 1;
+            first_negative.get_or_insert((i % w, i / w));
+            for c in p.iter_mut() {
+                *c = c.max(0.0);
+            }
+        }
+    }
+    if let Some((c, r, p)) = first_bad {
+        return Err(Error::invalid(
+            path,
+            format!(
+                "{bad} pixel(s) are NaN or infinite; the first is at column {c}, row {r} \
+                 (value [{}, {}, {}])",
+                p[0], p[1], p[2]
+            ),
+        ));
+    }
+    Ok((negative, first_negative))
 }

@@ -1,10 +1,20 @@
 //! The lighting branch: environment maps and their projection onto SH.
 //!
-//! `load` is the only module of shbake that touches `image` and `exr`; `project` is pure.
+//! `load` is the only module of shbake that touches `image` and `exr`; `project` and `default`
+//! are pure. The layout, quadrature and default environment are pinned in
+//! `spec/environment.md`.
 
 pub mod default;
 pub mod load;
 pub mod project;
+
+pub use default::{default_env, default_radiance, write_default_samples};
+pub use load::{load, load_with_report, write_exr, write_hdr, Format, LoadReport};
+pub use project::{
+    dir_to_uv, pixel_dir, project, reconstruct, reconstruct_into, row_solid_angle, uv_to_dir,
+};
+
+use glam::DVec3;
 
 /// A linear-radiance RGB environment map in three.js's equirectangular layout
 /// (spec: "Environment mapping"): row 0 is the top (v = 1), `data[row * width + col]`.
@@ -13,6 +23,43 @@ pub struct EnvMap {
     pub width: usize,
     pub height: usize,
     pub data: Vec<[f32; 3]>,
+}
+
+impl EnvMap {
+    /// A map whose pixel (col, row) holds `f(pixel_dir(col, row))`, the radiance at the pixel
+    /// centre's direction (see [`project::pixel_dir`]). Rows are generated top to bottom.
+    pub fn from_fn(width: usize, height: usize, mut f: impl FnMut(DVec3) -> [f32; 3]) -> Self {
+        let mut data = Vec::with_capacity(width * height);
+        for row in 0..height {
+            for col in 0..width {
+                data.push(f(project::pixel_dir(col, row, width, height)));
+            }
+        }
+        EnvMap {
+            width,
+            height,
+            data,
+        }
+    }
+
+    /// A `width`×`height` map of constant radiance `rgb`.
+    #[must_use]
+    pub fn constant(width: usize, height: usize, rgb: [f32; 3]) -> Self {
+        EnvMap {
+            width,
+            height,
+            data: vec![rgb; width * height],
+        }
+    }
+
+    /// Pixel (col, row), or `None` outside the map.
+    #[must_use]
+    pub fn get(&self, col: usize, row: usize) -> Option<[f32; 3]> {
+        if col >= self.width || row >= self.height {
+            return None;
+        }
+        self.data.get(row * self.width + col).copied()
+    }
 }
 
 /// RGB SH coefficients of a projected environment, L_i = ∫ L(ω)·y_i(ω) dω.
