@@ -134,7 +134,9 @@ fn constant_environment_projects_to_dc_only() {
     }
 
     // ... and that bias is second order: halving the row height quarters it.
-    let bias = |h: usize| project(&EnvMap::constant(2 * h, h, [1.0; 3]), 3, 0.0).coeffs[index(2, 0)][0].abs();
+    let bias = |h: usize| {
+        project(&EnvMap::constant(2 * h, h, [1.0; 3]), 3, 0.0).coeffs[index(2, 0)][0].abs()
+    };
     let ratio = bias(64) / bias(128);
     assert!((3.8..4.2).contains(&ratio), "bias ratio {ratio}");
 }
@@ -144,10 +146,10 @@ fn single_basis_function_projects_to_unit_vector() {
     let bands = 3;
     let (w, h) = (256, 128);
     let basis = Basis::new(bands);
-    // Midpoint-rule error in latitude is about (Δλ)²/24·∫|f''| with Δλ = π/h; for products of
-    // band ≤ 2 functions |f''| stays below ~10/(4π)·4π, so 10·(π/h)² ≈ 6e-3 is a safe bound;
-    // the measured worst case is printed below.
-    let tol = 10.0 * (PI / h as f64).powi(2);
+    // The only error is the midpoint rule in latitude for centre-sampled y_i, O(1/h²): for the
+    // constant map L_20/c ≈ 3.3/h², and products of band ≤ 2 functions have curvature of the
+    // same order, so 5/h² (3.1e-4 at h = 128) bounds it; the measured worst case is printed.
+    let tol = 5.0 / (h * h) as f64;
     let mut worst = 0.0_f64;
     for k in 0..basis.len() {
         let mut y = vec![0.0; basis.len()];
@@ -161,7 +163,11 @@ fn single_basis_function_projects_to_unit_vector() {
             for (ch, s) in [1.0, 2.0, -1.0].iter().enumerate() {
                 let err = (v[ch] - s * e).abs() / s.abs();
                 worst = worst.max(err);
-                assert!(err < tol, "y_{k} → coeff {i} ch {ch}: {} (tol {tol:e})", v[ch]);
+                assert!(
+                    err < tol,
+                    "y_{k} → coeff {i} ch {ch}: {} (tol {tol:e})",
+                    v[ch]
+                );
             }
         }
     }
@@ -258,7 +264,11 @@ fn hdr_and_exr_round_trips_give_the_same_coefficients() {
     let (a, b) = (project(&from_hdr, 3, 0.0), project(&from_exr, 3, 0.0));
     // RGBE has an 8-bit mantissa: ≤ 2^-8 relative per pixel (≈ 0.4%), well inside 1%.
     let d = max_abs_diff(&a, &b);
-    assert!(d < 0.01 * max_abs(&b), "hdr vs exr: {d:e} of {:e}", max_abs(&b));
+    assert!(
+        d < 0.01 * max_abs(&b),
+        "hdr vs exr: {d:e} of {:e}",
+        max_abs(&b)
+    );
     // Formats are also recognised by magic bytes when the extension says nothing.
     let odd = dir.path().join("lobes.bin");
     std::fs::copy(&exr, &odd).expect("copy");
@@ -288,7 +298,11 @@ fn bad_inputs_are_errors_naming_the_file() {
         eprintln!("{msg}");
     };
 
-    check(&dir.path().join("missing.hdr"), ErrorClass::Input, "missing.hdr");
+    check(
+        &dir.path().join("missing.hdr"),
+        ErrorClass::Input,
+        "missing.hdr",
+    );
 
     // Truncated .hdr: a valid file cut in half.
     let good = dir.path().join("good.hdr");
@@ -337,7 +351,11 @@ fn bad_inputs_are_errors_naming_the_file() {
     // Not an environment map at all.
     let junk = dir.path().join("junk.png");
     std::fs::write(&junk, b"\x89PNG\r\n\x1a\nnot really").expect("write");
-    check(&junk, ErrorClass::Unsupported, "unknown environment map format");
+    check(
+        &junk,
+        ErrorClass::Unsupported,
+        "unknown environment map format",
+    );
     let bad_exr = dir.path().join("bad.exr");
     std::fs::write(&bad_exr, b"v/1\x01garbage garbage garbage").expect("write");
     check(&bad_exr, ErrorClass::Input, "OpenEXR");
@@ -359,7 +377,10 @@ fn negative_pixels_are_clamped_and_counted() {
     assert_eq!(report.first_negative, Some((4, 1)));
     assert_eq!(got.data[16 + 4], [0.0, 2.0, 1.0]);
     assert_eq!(got.data[3 * 16 + 1], [0.5, 0.0, 0.0]);
-    assert!(report.notes.iter().any(|n| n.contains("clamped 2 pixel(s)")));
+    assert!(report
+        .notes
+        .iter()
+        .any(|n| n.contains("clamped 2 pixel(s)")));
     assert!(got.data.iter().all(|p| p.iter().all(|&c| c >= 0.0)));
 }
 
@@ -376,8 +397,13 @@ fn default_environment_is_a_plausible_sky() {
         .map(|(i, p)| (i, p[0] + p[1] + p[2]))
         .fold((0, f32::MIN), |a, b| if b.1 > a.1 { b } else { a });
     let d = pixel_dir(imax % w, imax / w, w, h);
-    assert!(d.angle_between(SUN_DIR).to_degrees() < 1.5, "brightest at {d}");
-    assert!(SUN_DIR.y > 0.5 && SUN_DIR.x > 0.0 && SUN_DIR.z > 0.0);
+    assert!(
+        d.angle_between(SUN_DIR).to_degrees() < 1.5,
+        "brightest at {d}"
+    );
+    // Documented placement: elevation 35°, azimuth 30° from +X toward +Z.
+    let (u, v) = env::dir_to_uv(SUN_DIR);
+    assert!((u - (0.5 + 30.0 / 360.0)).abs() < 1e-12 && (v - (0.5 + 35.0 / 180.0)).abs() < 1e-12);
 
     // Irradiance at the sun-facing normal: sun disc vs the rest (sky, glow, ground).
     let cos_r = env::default::SUN_RADIUS_DEG.to_radians().cos();
@@ -388,7 +414,8 @@ fn default_environment_is_a_plausible_sky() {
         for col in 0..w {
             let d = pixel_dir(col, row, w, h);
             let p = env.data[row * w + col];
-            let lum = 0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2]);
+            let lum =
+                0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2]);
             let e = lum * d.dot(SUN_DIR).max(0.0) * dw;
             if d.dot(SUN_DIR) > (cos_r.acos() + 0.05).cos() {
                 sun += e;
@@ -424,10 +451,16 @@ fn default_environment_is_a_plausible_sky() {
     // The sky is about 1, bluer at the zenith, and the ground is darker and warm.
     assert!(sky_mean > 0.0);
     let zen = env.data[w / 3];
-    assert!(zen[2] > zen[0] * 2.0 && zen[2] > 0.5 && zen[2] < 2.0, "zenith {zen:?}");
+    assert!(
+        zen[2] > zen[0] * 2.0 && zen[2] > 0.5 && zen[2] < 2.0,
+        "zenith {zen:?}"
+    );
     let ground = env.data[(h - 10) * w + w / 3];
     let horizon = env.data[(h / 2 - 1) * w + w / 3];
-    assert!(ground[0] > ground[2] && ground[1] < horizon[1] * 0.5, "{ground:?} vs {horizon:?}");
+    assert!(
+        ground[0] > ground[2] && ground[1] < horizon[1] * 0.5,
+        "{ground:?} vs {horizon:?}"
+    );
     // Reconstruction from 3 bands is brightest toward the sun's side.
     let sh = project(&env, 3, 0.0);
     assert!(reconstruct(&sh, SUN_DIR)[1] > reconstruct(&sh, -SUN_DIR)[1]);
@@ -489,7 +522,10 @@ fn corpus_spot_light_is_a_single_pixel() {
     let dw = row_solid_angle(row, env.width, env.height);
     for (i, c) in sh.coeffs.iter().enumerate() {
         let want = f64::from(p[0]) * dw * y[i];
-        assert!((c[0] - want).abs() <= 1e-12 * want.abs().max(1e-3), "coeff {i}");
+        assert!(
+            (c[0] - want).abs() <= 1e-12 * want.abs().max(1e-3),
+            "coeff {i}"
+        );
     }
 }
 
@@ -520,16 +556,28 @@ fn corpus_exr_compressions_and_precisions_agree() {
     let Some(root) = corpus_env() else { return };
     let dir = root.join("exr/compression_methods");
     let files = files_with_ext(&dir, "exr");
-    assert!(files.len() >= 8, "compression_methods has {} files", files.len());
+    assert!(
+        files.len() >= 8,
+        "compression_methods has {} files",
+        files.len()
+    );
     let mut f16_ref: Option<EnvMap> = None;
     let mut f32_ref: Option<EnvMap> = None;
     for p in &files {
         let env = load(&p.clone()).unwrap_or_else(|e| panic!("{e}"));
         let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        let slot = if name.starts_with("f16") { &mut f16_ref } else { &mut f32_ref };
+        let slot = if name.starts_with("f16") {
+            &mut f16_ref
+        } else {
+            &mut f32_ref
+        };
         match slot {
             // Every compression is lossless: identical pixels within a precision.
-            Some(r) => assert!(*r == env, "{name} differs from the other {} files", &name[..3]),
+            Some(r) => assert!(
+                *r == env,
+                "{name} differs from the other {} files",
+                &name[..3]
+            ),
             None => *slot = Some(env),
         }
     }
@@ -537,10 +585,20 @@ fn corpus_exr_compressions_and_precisions_agree() {
         panic!("missing f16 or f32 files");
     };
     let (sa, sb) = (project(&a, 3, 0.0), project(&b, 3, 0.0));
-    // Half floats carry an 11-bit mantissa: ≤ 2^-11 relative per pixel.
-    let d = max_abs_diff(&sa, &sb);
-    eprintln!("f16 vs f32 coefficients: max diff {d:.3e} of {:.3e}", max_abs(&sb));
-    assert!(d <= 1e-3 * max_abs(&sb), "f16 vs f32: {d:e}");
+    // Half floats round to an 11-bit significand: |ΔL_p| ≤ 2^-11·L_p, hence
+    // |ΔL_i| ≤ 2^-11·max|y_i|·Σ L_p ΔΩ_p = 2^-11·max|y_i|·√(4π)·L_0 (L ≥ 0), max|y_i| = y_2^0(+Y)
+    // = 0.6308 for 3 bands.
+    assert!(b.data.iter().all(|p| p.iter().all(|&c| c >= 0.0)));
+    let mut worst = 0.0_f64;
+    for (x, y) in sa.coeffs.iter().zip(&sb.coeffs) {
+        for c in 0..3 {
+            let bound = 2f64.powi(-11) * 0.630_8 * (4.0 * PI).sqrt() * sb.coeffs[0][c];
+            let d = (x[c] - y[c]).abs();
+            worst = worst.max(d / bound);
+            assert!(d <= bound, "f16 vs f32 ch {c}: {d:e} > {bound:e}");
+        }
+    }
+    eprintln!("f16 vs f32 coefficients: worst diff = {worst:.3} of the rounding bound");
 }
 
 #[test]

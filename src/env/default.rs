@@ -89,8 +89,11 @@ pub fn default_env(width: usize, height: usize) -> EnvMap {
     let cos_r = SUN_RADIUS_DEG.to_radians().cos();
     // A pixel spans at most π/height in latitude and 2π/width in azimuth: pixels whose centre
     // is within the sun radius plus two such spans of the sun centre are area-sampled.
-    let span = std::f64::consts::PI / height.max(1) as f64 + std::f64::consts::TAU / width.max(1) as f64;
-    let margin = (SUN_RADIUS_DEG.to_radians() + 2.0 * span).min(std::f64::consts::PI).cos();
+    let span =
+        std::f64::consts::PI / height.max(1) as f64 + std::f64::consts::TAU / width.max(1) as f64;
+    let margin = (SUN_RADIUS_DEG.to_radians() + 2.0 * span)
+        .min(std::f64::consts::PI)
+        .cos();
     let mut env = EnvMap::from_fn(width, height, |d| {
         let l = sky_radiance(d);
         [l[0] as f32, l[1] as f32, l[2] as f32]

@@ -84,7 +84,11 @@ pub fn load_with_report(path: &Path) -> Result<(EnvMap, LoadReport)> {
 /// Negative components are written as 0; non-finite pixels are an error.
 pub fn write_hdr(path: &Path, env: &EnvMap) -> Result<()> {
     check_writable(path, env)?;
-    if let Some(i) = env.data.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+    if let Some(i) = env
+        .data
+        .iter()
+        .position(|p| p.iter().any(|c| !c.is_finite()))
+    {
         return Err(Error::output(
             path,
             format!(
@@ -112,8 +116,8 @@ pub fn write_hdr(path: &Path, env: &EnvMap) -> Result<()> {
 /// written to a temporary file, then renamed.
 pub fn write_exr(path: &Path, env: &EnvMap) -> Result<()> {
     use exr::prelude::{
-        Blocks, Compression, Encoding, Image, Layer, LayerAttributes, LineOrder,
-        SpecificChannels, Vec2, WritableImage,
+        Blocks, Compression, Encoding, Image, Layer, LayerAttributes, LineOrder, SpecificChannels,
+        Vec2, WritableImage,
     };
     check_writable(path, env)?;
     let (w, data) = (env.width, &env.data);
@@ -254,8 +258,9 @@ fn load_hdr(path: &Path) -> Result<EnvMap> {
         // Old files say "#?RGBE" (or another program name); only "#?RADIANCE" passes the
         // strict signature check, the rest is read leniently.
         let strict = bytes.starts_with(b"#?RADIANCE");
-        let mut decoder = image::codecs::hdr::HdrDecoder::with_strictness(Cursor::new(&bytes), strict)
-            .map_err(bad)?;
+        let mut decoder =
+            image::codecs::hdr::HdrDecoder::with_strictness(Cursor::new(&bytes), strict)
+                .map_err(bad)?;
         let (w, h) = decoder.dimensions();
         let (w, h) = (w as usize, h as usize);
         check_size(path, w, h)?;
@@ -293,10 +298,7 @@ fn find_rgb(names: &[String]) -> Option<(String, [usize; 3])> {
     if let (Some(r), Some(g), Some(b)) = (find("R"), find("G"), find("B")) {
         return Some((String::new(), [r, g, b]));
     }
-    let mut prefixes: Vec<&str> = names
-        .iter()
-        .filter_map(|n| n.strip_suffix(".R"))
-        .collect();
+    let mut prefixes: Vec<&str> = names.iter().filter_map(|n| n.strip_suffix(".R")).collect();
     prefixes.sort_unstable();
     prefixes.into_iter().find_map(|p| {
         let (r, g, b) = (
@@ -392,19 +394,16 @@ fn load_exr(path: &Path, notes: &mut Vec<String>) -> Result<EnvMap> {
             .from_file(path)
             .map_err(bad)
     })?;
-    let layer = image
-        .layer_data
-        .iter()
-        .find_map(|layer| {
-            let names: Vec<String> = layer
-                .channel_data
-                .list
-                .iter()
-                .map(|c| c.name.to_string())
-                .collect();
-            let (p, idx) = find_rgb(&names)?;
-            (p == prefix && layer.size == Vec2(w, h)).then_some((layer, idx))
-        });
+    let layer = image.layer_data.iter().find_map(|layer| {
+        let names: Vec<String> = layer
+            .channel_data
+            .list
+            .iter()
+            .map(|c| c.name.to_string())
+            .collect();
+        let (p, idx) = find_rgb(&names)?;
+        (p == prefix && layer.size == Vec2(w, h)).then_some((layer, idx))
+    });
     let Some((layer, idx)) = layer else {
         return Err(Error::invalid(
             path,

@@ -67,7 +67,11 @@ pub fn row_solid_angle(row: usize, width: usize, height: usize) -> f64 {
 pub fn project(env: &EnvMap, bands: usize, rotate_y_deg: f64) -> ShRgb {
     let basis = Basis::new(bands);
     let (w, h) = (env.width, env.height);
-    assert_eq!(env.data.len(), w * h, "EnvMap data length must be width·height");
+    assert_eq!(
+        env.data.len(),
+        w * h,
+        "EnvMap data length must be width·height"
+    );
     let mut coeffs = vec![[0.0_f64; 3]; num_coeffs(bands)];
     if w == 0 || h == 0 {
         return ShRgb { bands, coeffs };
@@ -92,17 +96,12 @@ pub fn project(env: &EnvMap, bands: usize, rotate_y_deg: f64) -> ShRgb {
     let moments: Vec<Vec<f64>> = env
         .data
         .par_chunks_exact(w)
-        .map(|row_px| {
-            let mut s = vec![0.0_f64; 3 * k];
-            for (px, t) in row_px.iter().zip(trig.chunks_exact(k)) {
-                let p = [f64::from(px[0]), f64::from(px[1]), f64::from(px[2])];
-                for (sj, &tj) in s.chunks_exact_mut(3).zip(t) {
-                    sj[0] += p[0] * tj;
-                    sj[1] += p[1] * tj;
-                    sj[2] += p[2] * tj;
-                }
-            }
-            s
+        .map(|row_px| match k {
+            1 => row_moments_fixed::<1>(row_px, &trig),
+            3 => row_moments_fixed::<3>(row_px, &trig),
+            5 => row_moments_fixed::<5>(row_px, &trig),
+            7 => row_moments_fixed::<7>(row_px, &trig),
+            _ => row_moments(row_px, &trig, k),
         })
         .collect();
 
@@ -129,6 +128,35 @@ pub fn project(env: &EnvMap, bands: usize, rotate_y_deg: f64) -> ShRgb {
         }
     }
     ShRgb { bands, coeffs }
+}
+
+/// Azimuthal moments of one row, S[3j + ch] = Σ_col L_ch(col)·trig_j(col), summed in column
+/// order (the same order as [`row_moments_fixed`], so both give identical bits).
+fn row_moments(row_px: &[[f32; 3]], trig: &[f64], k: usize) -> Vec<f64> {
+    let mut s = vec![0.0_f64; 3 * k];
+    for (px, t) in row_px.iter().zip(trig.chunks_exact(k)) {
+        let p = [f64::from(px[0]), f64::from(px[1]), f64::from(px[2])];
+        for (sj, &tj) in s.chunks_exact_mut(3).zip(t) {
+            sj[0] += p[0] * tj;
+            sj[1] += p[1] * tj;
+            sj[2] += p[2] * tj;
+        }
+    }
+    s
+}
+
+/// [`row_moments`] for a compile-time moment count, keeping the accumulators in registers.
+fn row_moments_fixed<const K: usize>(row_px: &[[f32; 3]], trig: &[f64]) -> Vec<f64> {
+    let mut s = [[0.0_f64; 3]; K];
+    for (px, t) in row_px.iter().zip(trig.chunks_exact(K)) {
+        let p = [f64::from(px[0]), f64::from(px[1]), f64::from(px[2])];
+        for (sj, &tj) in s.iter_mut().zip(t) {
+            sj[0] += p[0] * tj;
+            sj[1] += p[1] * tj;
+            sj[2] += p[2] * tj;
+        }
+    }
+    s.iter().flatten().copied().collect()
 }
 
 /// Radiance reconstructed from SH at the unit glTF direction `dir`: Σ_i L_i·y_i(dir).
@@ -207,6 +235,18 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn fixed_and_generic_row_kernels_agree_bitwise() {
+        let px: Vec<[f32; 3]> = (0..50)
+            .map(|i| [i as f32 * 0.37, (i as f32).sin(), 1.0 / (1.0 + i as f32)])
+            .collect();
+        let trig: Vec<f64> = (0..50 * 5).map(|i| (i as f64 * 0.11).cos()).collect();
+        let a = row_moments(&px, &trig, 5);
+        let b = row_moments_fixed::<5>(&px, &trig);
+        assert_eq!(a.len(), 15);
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
     }
 
     #[test]
