@@ -5,8 +5,8 @@
 
 use crate::env::{self, EnvMap};
 use crate::error::Result;
-use crate::extension::{self, Environment};
 use crate::export::{self, Baked, WriteSummary};
+use crate::extension::{self, Environment};
 use crate::pack::Packing;
 use crate::scene::{self, Skipped};
 use crate::transfer::{self, TransferOptions};

@@ -41,7 +41,11 @@ enum Command {
 #[derive(Debug, Args)]
 struct EnvSource {
     /// Rotate the environment about +Y before projecting, in degrees (counter-clockwise seen from above).
-    #[arg(long = "rotate-y", default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(
+        long = "rotate-y",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     rotate_y: f64,
 }
 
@@ -224,7 +228,11 @@ fn env_table(name: &str, map: &EnvMap, rotate_y: f64, sh: &ShRgb) -> String {
         "{name}: {}x{} equirectangular, rotated {rotate_y}° about +Y, {} bands",
         map.width, map.height, sh.bands
     );
-    let _ = writeln!(s, "{:>4} {:>3} {:>4} {:>13} {:>13} {:>13}", "i", "l", "m", "R", "G", "B");
+    let _ = writeln!(
+        s,
+        "{:>4} {:>3} {:>4} {:>13} {:>13} {:>13}",
+        "i", "l", "m", "R", "G", "B"
+    );
     for (i, c) in sh.coeffs.iter().enumerate() {
         let (l, m) = shbake::math::sh::band_order(i);
         let _ = writeln!(
@@ -254,29 +262,46 @@ fn env_input(file: Option<&Path>, rotate_y: f64) -> Result<shbake::bake::EnvInpu
     let (map, _) = load_env(file)?;
     let (name, source) = match file {
         Some(p) => (
-            p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
-            p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            p.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            p.file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
         ),
         None => ("default".into(), "default".into()),
     };
-    Ok(shbake::bake::EnvInput { name, source, map, rotate_y_deg: rotate_y })
+    Ok(shbake::bake::EnvInput {
+        name,
+        source,
+        map,
+        rotate_y_deg: rotate_y,
+    })
 }
 
 fn run_bake(args: &BakeArgs) -> Result<()> {
     use shbake::transfer::{TransferKind, TransferOptions};
     check_bands(args.bands)?;
     if args.samples == 0 || args.samples > 1 << 24 {
-        return Err(Error::Usage(format!("--samples {}: must be between 1 and 16777216", args.samples)));
+        return Err(Error::Usage(format!(
+            "--samples {}: must be between 1 and 16777216",
+            args.samples
+        )));
     }
     set_threads(args.threads)?;
     let output = match &args.output {
         Some(o) => o.clone(),
         None => {
-            let stem = args.input.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let stem = args
+                .input
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             args.input.with_file_name(format!("{stem}.baked.glb"))
         }
     };
     let env = env_input(args.env.as_deref(), args.source.rotate_y)?;
+    create_parent(&output)?;
     let opts = shbake::bake::BakeOptions {
         transfer: TransferOptions {
             kind: match args.transfer {
@@ -295,18 +320,29 @@ fn run_bake(args: &BakeArgs) -> Result<()> {
     };
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} baking [{bar:40}] {pos}/{len} vertices ({eta})")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{spinner} baking [{bar:40}] {pos}/{len} vertices ({eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
-    let report = shbake::bake::bake(&args.input, &output, std::slice::from_ref(&env), &opts, &|done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    });
+    let report = shbake::bake::bake(
+        &args.input,
+        &output,
+        std::slice::from_ref(&env),
+        &opts,
+        &|done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+    );
     bar.finish_and_clear();
     let report = report?;
-    eprint!("{}", summary(&args.input, &output, &report, started.elapsed()));
+    eprint!(
+        "{}",
+        summary(&args.input, &output, &report, started.elapsed())
+    );
     Ok(())
 }
 
@@ -320,7 +356,11 @@ fn summary(
     use std::fmt::Write;
     let mut s = String::new();
     let secs = r.transfer_time.as_secs_f64();
-    let mrays = if secs > 0.0 { r.rays as f64 / secs / 1e6 } else { 0.0 };
+    let mrays = if secs > 0.0 {
+        r.rays as f64 / secs / 1e6
+    } else {
+        0.0
+    };
     let _ = writeln!(
         s,
         "baked {} → {}: {} primitive placements, {} vertices, {} triangles; {} rays in {:.2} s ({:.1} Mrays/s); total {:.2} s (import {:.2}, transfer {:.2}, project {:.2}, write {:.2}).",
@@ -331,10 +371,18 @@ fn summary(
         let _ = writeln!(s, "{} meshes placed by several nodes were duplicated, one per placement (world-space transfer differs).", r.write.duplicated_meshes);
     }
     if r.write.deindexed_primitives > 0 {
-        let _ = writeln!(s, "{} primitives without NORMAL were unwelded (flat normals, as the glTF spec requires).", r.write.deindexed_primitives);
+        let _ = writeln!(
+            s,
+            "{} primitives without NORMAL were unwelded (flat normals, as the glTF spec requires).",
+            r.write.deindexed_primitives
+        );
     }
     for k in &r.skipped {
-        let _ = writeln!(s, "passed through untouched: mesh {} primitive {} ({})", k.mesh, k.primitive, k.mode);
+        let _ = writeln!(
+            s,
+            "passed through untouched: mesh {} primitive {} ({})",
+            k.mesh, k.primitive, k.mode
+        );
     }
     for w in &r.write.warnings {
         let _ = writeln!(s, "warning: {w}");
@@ -342,7 +390,18 @@ fn summary(
     s
 }
 
+/// Creates the folder an output file goes into, so `-o out/x.glb` works on a fresh checkout.
+fn create_parent(path: &Path) -> Result<()> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => {
+            std::fs::create_dir_all(dir).map_err(|e| Error::output(dir, e.to_string()))
+        }
+        _ => Ok(()),
+    }
+}
+
 fn run_render(args: &RenderArgs) -> Result<()> {
+    create_parent(&args.output)?;
     let env = match &args.env {
         Some(p) => Some(env_input(Some(p), args.source.rotate_y)?),
         None => None,

@@ -41,7 +41,13 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
         .pointer(&format!("/extensions/{}", extension::NAME))
         .map(|v| serde_json::from_value(v.clone()))
         .transpose()
-        .map_err(|e| Error::invalid_at(path, format!("/extensions/{}", extension::NAME), e.to_string()))?;
+        .map_err(|e| {
+            Error::invalid_at(
+                path,
+                format!("/extensions/{}", extension::NAME),
+                e.to_string(),
+            )
+        })?;
     let mut out = Vec::new();
     for p in &scene.placements {
         let pointer = format!("/meshes/{}/primitives/{}", p.mesh, p.primitive);
@@ -51,14 +57,11 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
         };
         let ext: extension::Primitive = serde_json::from_value(ext.clone())
             .map_err(|e| Error::invalid_at(path, &pointer, e.to_string()))?;
-        let (vertices, coeffs) = inspect::read_coefficients(
-            prim,
-            ext.bands,
-            &ext.packing,
-            &ext.attributes,
-            &|i| accessor::read_f32(&asset, i).map(|d| d.data),
-        )
-        .map_err(|m| Error::invalid_at(path, &pointer, m))?;
+        let (vertices, coeffs) =
+            inspect::read_coefficients(prim, ext.bands, &ext.packing, &ext.attributes, &|i| {
+                accessor::read_f32(&asset, i).map(|d| d.data)
+            })
+            .map_err(|m| Error::invalid_at(path, &pointer, m))?;
         if vertices != p.positions.len() {
             return Err(Error::invalid_at(
                 path,
@@ -73,7 +76,11 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
                     .as_ref()
                     .and_then(|r| r.environments.get(ext.environment))
                     .ok_or_else(|| {
-                        Error::invalid_at(path, &pointer, format!("environment {} not found", ext.environment))
+                        Error::invalid_at(
+                            path,
+                            &pointer,
+                            format!("environment {} not found", ext.environment),
+                        )
                     })?;
                 sh_of(e)
             }
@@ -106,7 +113,11 @@ fn sh_of(e: &Environment) -> ShRgb {
 /// The material's linear baseColorFactor RGB (white when absent).
 fn base_colour(json: &Value, material: Option<usize>) -> [f32; 3] {
     let f = material
-        .and_then(|m| json.pointer(&format!("/materials/{m}/pbrMetallicRoughness/baseColorFactor")))
+        .and_then(|m| {
+            json.pointer(&format!(
+                "/materials/{m}/pbrMetallicRoughness/baseColorFactor"
+            ))
+        })
         .and_then(Value::as_array);
     let mut c = [1.0f32; 3];
     if let Some(f) = f {
@@ -126,15 +137,19 @@ pub fn render_file(
 ) -> Result<()> {
     let shaded = shade_file(path, env)?;
     if shaded.is_empty() {
-        return Err(Error::invalid(path, "no baked primitive to render (bake it first)"));
+        return Err(Error::invalid(
+            path,
+            "no baked primitive to render (bake it first)",
+        ));
     }
     let (lo, hi) = shaded
         .iter()
         .flat_map(|s| s.positions.iter())
         .filter(|p| p.is_finite())
-        .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), p| {
-            (lo.min(*p), hi.max(*p))
-        });
+        .fold(
+            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
     let camera = Camera::framing(lo, hi, opts.width as f32 / opts.height as f32);
     let meshes: Vec<Mesh> = shaded
         .iter()

@@ -49,7 +49,11 @@ pub fn sphere(center: Vec3, radius: f32, rings: u32) -> MeshData {
         let theta = PI * r as f32 / rings as f32;
         for s in 0..=sectors {
             let phi = 2.0 * PI * s as f32 / sectors as f32;
-            let n = Vec3::new(theta.sin() * phi.sin(), theta.cos(), theta.sin() * phi.cos());
+            let n = Vec3::new(
+                theta.sin() * phi.sin(),
+                theta.cos(),
+                theta.sin() * phi.cos(),
+            );
             m.positions.push(center + radius * n);
             m.normals.push(n);
         }

@@ -448,11 +448,12 @@ fn default_environment_is_a_plausible_sky() {
         })
         .sum();
     assert!(((sun_only - lum_want * omega) / (lum_want * omega)).abs() < 0.02);
-    // The sky is about 1, bluer at the zenith, and the ground is darker and warm.
+    // The sky is about 0.4 (exposed so that an upward white surface reflects ≈ 1), bluer at the
+    // zenith, and the ground is darker and warm.
     assert!(sky_mean > 0.0);
     let zen = env.data[w / 3];
     assert!(
-        zen[2] > zen[0] * 2.0 && zen[2] > 0.5 && zen[2] < 2.0,
+        zen[2] > zen[0] * 2.0 && zen[2] > 0.2 && zen[2] < 0.8,
         "zenith {zen:?}"
     );
     let ground = env.data[(h - 10) * w + w / 3];

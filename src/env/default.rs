@@ -4,12 +4,15 @@
 //! For a unit direction d with up component y = d.y and angle γ to the sun:
 //!
 //! * sky (y ≥ 0): L = H + (Z − H)·(1 − (1 − y)³) + G·exp(−γ²/(2σ²)),
-//!   horizon H = (1.0, 1.05, 1.1), zenith Z = (0.25, 0.45, 1.0), glow G = (3.0, 2.5, 1.8),
+//!   horizon H = (0.4, 0.42, 0.44), zenith Z = (0.1, 0.18, 0.4), glow G = (1.2, 1.0, 0.72),
 //!   σ = 8°;
-//! * ground (y < 0): the warm grey (0.30, 0.26, 0.21), blended into the sky's horizon value by
+//! * ground (y < 0): the warm grey (0.12, 0.104, 0.084), blended into the sky's horizon value by
 //!   smoothstep(−0.02, 0, y) (about 1.1° below the horizon);
-//! * sun: a disc of angular radius 1.5° and radiance (5000, 4500, 3700) around [`SUN_DIR`]
+//! * sun: a disc of angular radius 1.5° and radiance (2000, 1800, 1480) around [`SUN_DIR`]
 //!   (elevation 35°, azimuth 30° from +X toward +Z), added to the sky.
+//!
+//! The magnitudes are chosen so that an upward-facing white Lambertian surface reflects a
+//! luminance of about 0.94 (tested), i.e. the sky is "correctly exposed" at exposure 1.
 
 use super::{load, project::pixel_dir, EnvMap};
 use crate::error::{Error, Result};
@@ -24,17 +27,17 @@ pub const SUN_AZIMUTH_DEG: f64 = 30.0;
 /// 512×256).
 pub const SUN_RADIUS_DEG: f64 = 1.5;
 /// Radiance inside the sun disc.
-pub const SUN_RADIANCE: [f64; 3] = [5000.0, 4500.0, 3700.0];
+pub const SUN_RADIANCE: [f64; 3] = [2000.0, 1800.0, 1480.0];
 /// Sky radiance at the horizon.
-pub const HORIZON: [f64; 3] = [1.0, 1.05, 1.1];
+pub const HORIZON: [f64; 3] = [0.4, 0.42, 0.44];
 /// Sky radiance at the zenith.
-pub const ZENITH: [f64; 3] = [0.25, 0.45, 1.0];
+pub const ZENITH: [f64; 3] = [0.1, 0.18, 0.4];
 /// Peak radiance of the glow around the sun.
-pub const GLOW: [f64; 3] = [3.0, 2.5, 1.8];
+pub const GLOW: [f64; 3] = [1.2, 1.0, 0.72];
 /// Angular width (standard deviation) of the glow, degrees.
 pub const GLOW_SIGMA_DEG: f64 = 8.0;
 /// Ground radiance.
-pub const GROUND: [f64; 3] = [0.30, 0.26, 0.21];
+pub const GROUND: [f64; 3] = [0.12, 0.104, 0.084];
 
 /// Unit direction towards the sun centre.
 pub const SUN_DIR: DVec3 = DVec3::new(
@@ -138,6 +141,27 @@ pub fn write_default_samples(dir: &Path) -> Result<()> {
 mod tests {
     use super::*;
 
+    /// Exit radiance of an upward white Lambertian surface, E/π, by direct integration of
+    /// max(y, 0)·L over a fine map (exact pixel solid angles).
+    #[test]
+    fn upward_white_surface_is_exposed_near_one() {
+        let (w, h) = (2048, 1024);
+        let env = default_env(w, h);
+        let mut e = [0.0f64; 3];
+        for row in 0..h {
+            let d_omega = super::super::project::row_solid_angle(row, w, h);
+            for col in 0..w {
+                let d = pixel_dir(col, row, w, h);
+                let px = env.data[row * w + col];
+                for c in 0..3 {
+                    e[c] += d.y.max(0.0) * f64::from(px[c]) * d_omega;
+                }
+            }
+        }
+        let lum = (0.2126 * e[0] + 0.7152 * e[1] + 0.0722 * e[2]) / std::f64::consts::PI;
+        assert!((0.85..1.05).contains(&lum), "upward luminance {lum}");
+    }
+
     #[test]
     fn sun_dir_matches_its_angles() {
         let (e, a) = (SUN_ELEVATION_DEG.to_radians(), SUN_AZIMUTH_DEG.to_radians());
@@ -145,10 +169,4 @@ mod tests {
         assert!((d - SUN_DIR).length() < 1e-14);
         assert!((SUN_DIR.length() - 1.0).abs() < 1e-15);
     }
-}
-
-/// Writes `default_env.hdr` and `default_env.exr` into `dir`.
-pub fn write_default_samples(dir: &std::path::Path) -> crate::error::Result<()> {
-    let _ = dir;
-    todo!("write_default_samples")
 }
