@@ -17,6 +17,7 @@ pub mod env;
 pub mod error;
 pub mod export;
 pub mod extension;
+pub mod fsutil;
 pub mod inspect;
 pub mod math;
 pub mod pack;

@@ -4,6 +4,7 @@
 //! [`write_sample_scene`] touches the file system.
 
 use crate::error::{Error, Result};
+use crate::fsutil::write_bytes_atomically;
 use glam::Vec3;
 use std::f32::consts::PI;
 use std::path::Path;
@@ -155,18 +156,8 @@ pub fn sample_scene() -> Vec<(&'static str, MeshData, [f32; 4])> {
 pub fn write_sample_scene(dir: &Path, stem: &str) -> Result<()> {
     let (json, bin) = scene_gltf(&sample_scene(), &format!("{stem}.bin"));
     std::fs::create_dir_all(dir).map_err(|e| Error::output(dir, e.to_string()))?;
-    write_atomic(&dir.join(format!("{stem}.bin")), &bin)?;
-    write_atomic(&dir.join(format!("{stem}.gltf")), json.as_bytes())
-}
-
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes)
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            Error::output(path, e.to_string())
-        })
+    write_bytes_atomically(&dir.join(format!("{stem}.bin")), &bin)?;
+    write_bytes_atomically(&dir.join(format!("{stem}.gltf")), json.as_bytes())
 }
 
 /// Builds glTF JSON text and the buffer bytes for `objects`, one node and mesh each.

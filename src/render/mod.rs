@@ -300,19 +300,9 @@ pub fn write_png(path: &Path, img: &Image) -> Result<()> {
             ),
         ));
     }
-    let name = path
-        .file_name()
-        .ok_or_else(|| Error::output(path, "not a file path"))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let result = write_png_to(&tmp, img)
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::output(path, e.to_string())));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    crate::fsutil::write_atomically(path, |tmp| {
+        write_png_to(tmp, img).map_err(|e| e.to_string())
+    })
 }
 
 fn write_png_to(tmp: &Path, img: &Image) -> Result<()> {
