@@ -1,0 +1,281 @@
+// EXT_sh_radiance_transfer for three.js: a GLTFLoader plugin that lights baked primitives with
+// their precomputed radiance transfer (../README.md, eq. 9):
+//
+//     L_out = baseColor · max(Σ_i L_i g_i, 0)  (+ emissive)
+//
+// Each baked primitive's material (MeshStandardMaterial / MeshPhysicalMaterial from GLTFLoader) is
+// cloned and patched with onBeforeCompile: the vertex shader evaluates Σ L_i g_i from the attributes
+// the extension lists (eq. 10), and the fragment shader replaces all of three.js's lighting (lights,
+// IBL, specular, ambient occlusion) by baseColor × that radiance. Base colour keeps its factor,
+// texture and COLOR_0; emissive is kept; tone mapping and output colour space are three.js's own.
+//
+//     const loader = new GLTFLoader().register((parser) => new SHRadianceTransferPlugin(parser));
+//     const gltf = await loader.loadAsync('scene.glb');
+//     scene.add(gltf.scene); // gltf.userData.shRadianceTransfer.setRotation(quaternion) etc.
+
+import { Box3, Matrix3, Quaternion, Vector3 } from 'three';
+import {
+  EXTENSION_NAME,
+  checkEnvironment,
+  planPrimitive,
+  quaternionToMatrix,
+  radianceExpression,
+  rotateCoefficients,
+} from './sh.js';
+
+export * from './sh.js';
+export { framing } from './framing.js';
+
+/** three.js names of glTF attributes (GLTFLoader's ATTRIBUTES table; others are lower-cased). */
+const THREE_ATTRIBUTE_NAMES = {
+  POSITION: 'position',
+  NORMAL: 'normal',
+  TANGENT: 'tangent',
+  TEXCOORD_0: 'uv',
+  TEXCOORD_1: 'uv1',
+  TEXCOORD_2: 'uv2',
+  TEXCOORD_3: 'uv3',
+  COLOR_0: 'color',
+  WEIGHTS_0: 'skinWeight',
+  JOINTS_0: 'skinIndex',
+};
+
+/** The name GLTFLoader gives a glTF attribute (TEXCOORD_4 → texcoord_4, _SH_TRANSFER_0 → _sh_transfer_0). */
+export function threeAttributeName(gltfName) {
+  return THREE_ATTRIBUTE_NAMES[gltfName] || gltfName.toLowerCase();
+}
+
+/** Converts a three.js Quaternion / Matrix3 / Matrix4, a [x, y, z, w] quaternion or a row-major 3×3 array to a row-major 3×3 array. */
+function toRowMajor3(r) {
+  if (r == null) return [1, 0, 0, 0, 1, 0, 0, 0, 1];
+  if (r.isQuaternion) return quaternionToMatrix([r.x, r.y, r.z, r.w]);
+  if (r.isMatrix4) r = new Matrix3().setFromMatrix4(r);
+  if (r.isMatrix3) {
+    const e = r.elements; // column-major
+    return [e[0], e[3], e[6], e[1], e[4], e[7], e[2], e[5], e[8]];
+  }
+  if (Array.isArray(r) && r.length === 4) return quaternionToMatrix(r);
+  if (Array.isArray(r) && r.length === 9) return r.slice();
+  throw new Error('rotation must be a Quaternion, Matrix3, Matrix4, [x,y,z,w] or row-major 3×3 array');
+}
+
+/**
+ * Run-time control of the SH lighting of one loaded asset: `gltf.userData.shRadianceTransfer`.
+ */
+export class SHRadianceTransfer {
+  constructor(root) {
+    /** The asset's environments (`extensions.EXT_sh_radiance_transfer.environments`). */
+    this.environments = (root?.environments ?? []).map((e) => ({ ...e, ...checkEnvironment(e) }));
+    /** Meshes lit by SH: `{ mesh, plan, material, original, uniform }`. */
+    this.entries = [];
+    /** Primitives the plugin could not use, with the reason: `{ mesh, primitive, error }`. */
+    this.skipped = [];
+    this._override = null; // { bands, coefficients } shown instead of each primitive's own
+    this._rotation = null; // row-major 3×3, or null for none
+    this._enabled = true;
+  }
+
+  /**
+   * Lights every baked primitive with `env`: an index into `environments`, an environment object,
+   * or `{ bands, coefficients }` (e.g. the JSON printed by `shbake env FILE --json`); `null`
+   * returns each primitive to the environment it names.
+   */
+  setEnvironment(env) {
+    if (env === null || env === undefined) this._override = null;
+    else if (Number.isInteger(env)) {
+      const e = this.environments[env];
+      if (!e) throw new RangeError(`environment ${env} not in 0..${this.environments.length - 1}`);
+      this._override = e;
+    } else this._override = checkEnvironment(env);
+    this.update();
+  }
+
+  /**
+   * Rotates the lighting: the environment is shown as L'(ω) = L(R⁻¹ω) (same convention as the
+   * extension's `rotation` and `shbake --rotate-y`). Accepts a three.js Quaternion, Matrix3 or
+   * Matrix4 (its rotation part), a [x, y, z, w] quaternion or a row-major 3×3 array; `null` resets.
+   * All bands are rotated exactly (per-band rotation matrices, see sh.js `bandRotation`).
+   */
+  setRotation(rotation) {
+    this._rotation = rotation == null ? null : toRowMajor3(rotation);
+    this.update();
+  }
+
+  /** Rotation about +Y by `degrees` (counter-clockwise seen from above), like `--rotate-y`. */
+  setRotationY(degrees) {
+    this.setRotation(new Quaternion().setFromAxisAngle(new Vector3(0, 1, 0), (degrees * Math.PI) / 180));
+  }
+
+  /** Switches between the SH materials (true) and the asset's original materials (false). */
+  setEnabled(enabled) {
+    this._enabled = !!enabled;
+    for (const e of this.entries) e.mesh.material = this._enabled ? e.material : e.original;
+  }
+
+  /** The coefficients currently shown for a primitive plan (after override and rotation). */
+  coefficientsFor(plan) {
+    const env = this._override ?? this.environments[plan.environment];
+    const key = this._override ? 'override' : plan.environment;
+    this._cache ??= new Map();
+    let c = this._cache.get(key);
+    if (!c) {
+      c = this._rotation ? rotateCoefficients(env.coefficients, env.bands, this._rotation) : env.coefficients;
+      this._cache.set(key, c);
+    }
+    return c;
+  }
+
+  /** Re-uploads the coefficients of every SH material (called by the setters). */
+  update() {
+    this._cache = new Map();
+    for (const e of this.entries) {
+      const c = this.coefficientsFor(e.plan);
+      e.uniform.value.forEach((v, i) => (c[i] ? v.set(c[i][0], c[i][1], c[i][2]) : v.set(0, 0, 0)));
+    }
+  }
+
+  /** World-space bounds of the SH-lit meshes' vertices (what `shbake render` frames). */
+  bounds(target = new Box3()) {
+    target.makeEmpty();
+    const v = new Vector3();
+    for (const { mesh } of this.entries) {
+      mesh.updateWorldMatrix(true, false);
+      const pos = mesh.geometry.getAttribute('position');
+      for (let i = 0; i < pos.count; i++) target.expandByPoint(v.fromBufferAttribute(pos, i).applyMatrix4(mesh.matrixWorld));
+    }
+    return target;
+  }
+}
+
+/**
+ * Makes the SH-lit copy of `original` for a primitive plan; `uniform.value` holds the n² vec3
+ * coefficients. Throws if three.js's shader chunks changed so the patch no longer applies.
+ */
+export function makeSHMaterial(original, plan, { clampNegative = true } = {}) {
+  const material = original.clone();
+  material.name = `${original.name || 'material'} (SH)`;
+  // Diffuse only: no IBL, no AO, no light map, no physical layers (README "Shading").
+  material.envMap = null;
+  material.aoMap = null;
+  material.lightMap = null;
+  if (material.isMeshPhysicalMaterial) {
+    for (const k of ['clearcoat', 'sheen', 'transmission', 'iridescence', 'anisotropy', 'dispersion']) {
+      if (k in material) material[k] = 0;
+    }
+  }
+  const n2 = plan.bands * plan.bands;
+  const uniform = { value: Array.from({ length: n2 }, () => new Vector3()) };
+  const type = plan.components === 2 ? 'vec2' : 'vec4';
+  const decls = plan.attributes.map((_, k) => `attribute ${type} shTransfer${k};`).join('\n');
+  const expr = radianceExpression(plan.bands, plan.components);
+  const clamp = clampNegative ? 'max( vSHRadiance, vec3( 0.0 ) )' : 'vSHRadiance';
+  const replace = (src, needle, text, what) => {
+    if (!src.includes(needle)) throw new Error(`${EXTENSION_NAME}: three.js ${what} has no ${needle}`);
+    return src.replace(needle, text);
+  };
+  material.onBeforeCompile = (shader) => {
+    shader.uniforms.shEnv = uniform;
+    let vs = shader.vertexShader;
+    vs = replace(vs, '#include <common>', `#include <common>\nuniform vec3 shEnv[ ${n2} ];\n${decls}\nvarying vec3 vSHRadiance;`, 'vertex shader');
+    vs = replace(vs, '#include <begin_vertex>', `#include <begin_vertex>\n\tvSHRadiance = ${expr};`, 'vertex shader');
+    shader.vertexShader = vs;
+    let fs = shader.fragmentShader;
+    fs = replace(fs, '#include <common>', '#include <common>\nvarying vec3 vSHRadiance;', 'fragment shader');
+    // After three.js's light accumulation: discard it and keep baseColor × Σ L_i g_i (eq. 9).
+    fs = replace(
+      fs,
+      '#include <aomap_fragment>',
+      [
+        'reflectedLight.directDiffuse = vec3( 0.0 );',
+        'reflectedLight.directSpecular = vec3( 0.0 );',
+        'reflectedLight.indirectSpecular = vec3( 0.0 );',
+        `reflectedLight.indirectDiffuse = diffuseColor.rgb * ${clamp};`,
+      ].join('\n\t'),
+      'fragment shader',
+    );
+    shader.fragmentShader = fs;
+  };
+  material.customProgramCacheKey = () => `${EXTENSION_NAME}:${plan.bands}:${plan.packing}:${clampNegative}`;
+  material.userData = { ...material.userData, shRadianceTransfer: { bands: plan.bands, packing: plan.packing } };
+  return { material, uniform };
+}
+
+/**
+ * GLTFLoader plugin: `loader.register((parser) => new SHRadianceTransferPlugin(parser, options))`.
+ * Options: `clampNegative` (default true: the fragment shader uses max(Σ L_i g_i, 0), README "Shading").
+ * After loading, `gltf.userData.shRadianceTransfer` is an {@link SHRadianceTransfer}.
+ */
+export class SHRadianceTransferPlugin {
+  constructor(parser, options = {}) {
+    this.parser = parser;
+    this.name = EXTENSION_NAME;
+    this.options = options;
+  }
+
+  async afterRoot(gltf) {
+    const parser = this.parser;
+    const json = parser.json;
+    const root = json.extensions?.[EXTENSION_NAME];
+    if (!root) return;
+    let control;
+    try {
+      control = new SHRadianceTransfer(root);
+    } catch (e) {
+      console.warn(`${EXTENSION_NAME}: ignoring the extension: ${e.message}`);
+      return;
+    }
+    gltf.userData.shRadianceTransfer = control;
+    const meshes = [];
+    for (const scene of gltf.scenes) scene.traverse((o) => o.isMesh && meshes.push(o));
+    const materials = new Map(); // original material uuid + plan key → { material, uniform }
+    for (const mesh of meshes) {
+      const assoc = parser.associations.get(mesh);
+      if (!assoc || assoc.meshes === undefined || assoc.primitives === undefined) continue;
+      const primitive = json.meshes?.[assoc.meshes]?.primitives?.[assoc.primitives];
+      const ext = primitive?.extensions?.[EXTENSION_NAME];
+      if (!ext) continue;
+      const where = `mesh ${assoc.meshes} primitive ${assoc.primitives}`;
+      const { plan, error } = planPrimitive(ext, root, primitive, json.accessors);
+      const skip = (msg) => {
+        control.skipped.push({ mesh, primitive: where, error: msg });
+        console.warn(`${EXTENSION_NAME}: ${where}: ${msg}; keeping its material`);
+      };
+      if (error) {
+        skip(error);
+        continue;
+      }
+      if (!mesh.material?.isMeshStandardMaterial || Array.isArray(mesh.material)) {
+        skip('material is not a MeshStandardMaterial (e.g. KHR_materials_unlit)');
+        continue;
+      }
+      // Bind by the extension's attribute list: find the geometry attribute GLTFLoader made from
+      // each accessor (by identity; by GLTFLoader's naming rule if a decoder replaced it).
+      const geometry = mesh.geometry;
+      let missing = null;
+      for (let k = 0; k < plan.attributes.length; k++) {
+        const accessor = await parser.getDependency('accessor', plan.accessors[k]);
+        let attr = Object.values(geometry.attributes).find((a) => a === accessor);
+        attr ??= geometry.getAttribute(threeAttributeName(plan.attributes[k]));
+        if (!attr || attr.itemSize !== plan.components || attr.count !== geometry.getAttribute('position')?.count) {
+          missing = plan.attributes[k];
+          break;
+        }
+        geometry.setAttribute(`shTransfer${k}`, attr);
+      }
+      if (missing) {
+        skip(`attribute ${missing} not found on the loaded geometry`);
+        continue;
+      }
+      const key = `${mesh.material.uuid}:${plan.bands}:${plan.packing}:${plan.environment}`;
+      let made = materials.get(key);
+      if (!made) {
+        made = makeSHMaterial(mesh.material, plan, this.options);
+        materials.set(key, made);
+      }
+      control.entries.push({ mesh, plan, material: made.material, original: mesh.material, uniform: made.uniform });
+      mesh.material = made.material;
+    }
+    control.update();
+  }
+}
+

@@ -1,0 +1,375 @@
+// Browser test of the three.js EXT_sh_radiance_transfer plugin (spec/EXT_sh_radiance_transfer/three):
+//
+//   node --test tests/browser/test.mjs        (after `npm ci` in tests/browser; run by tests/browser.rs)
+//
+// 1. Unit tests of the plugin's pure math (sh.js, framing.js) against closed forms and the spec's
+//    GLSL snippet.
+// 2. Bakes samples/scene.gltf with shbake (unshadowed, shadowed, shadowed with "custom" packing),
+//    runs the Khronos glTF-Validator on the outputs, renders each with shbake's CPU preview, loads
+//    each in headless Chromium (/usr/bin/chromium, SwiftShader WebGL) with the plugin on the example
+//    page (test mode: shbake's preview camera), and compares the pixels: mean |Δ| over the object's
+//    pixels (either image non-black) < 2 % of 255. Also checks run-time rotation and environment
+//    switching against CPU renders of rotated environments.
+//
+// Environment: SHBAKE_BIN (the shbake binary; default `cargo run --release --`), CHROMIUM
+// (default /usr/bin/chromium), CI=true turns a missing browser or validator into a failure,
+// UPDATE_SCREENSHOTS=1 rewrites the README images in spec/EXT_sh_radiance_transfer/three/.
+// Images of each comparison go to target/browser-test/.
+import { test, describe, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { execFileSync } from 'node:child_process';
+import { existsSync, mkdtempSync, mkdirSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+
+import { serve, repoRoot } from './serve.mjs';
+import { decodePng, encodePng, compareImages } from './png.mjs';
+import { shEval, bandRotation, rotateCoefficients, rotationY, quaternionToMatrix, planPrimitive, radianceExpression, checkEnvironment } from '../../spec/EXT_sh_radiance_transfer/three/sh.js';
+import { framing } from '../../spec/EXT_sh_radiance_transfer/three/framing.js';
+
+const here = path.dirname(fileURLToPath(import.meta.url));
+const pluginDir = path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/three');
+const CI = process.env.CI === 'true';
+const W = 480, H = 360;
+/** Mean |Δ| over the object's pixels, fraction of 255 (the task's acceptance bound). */
+const MEAN_LIMIT = 0.02;
+
+// ---------------------------------------------------------------------------------------------
+// Pure math
+
+/** Deterministic pseudo-random numbers (mulberry32). */
+function rng(seed) {
+  let a = seed >>> 0;
+  return () => {
+    a = (a + 0x6d2b79f5) >>> 0;
+    let t = a;
+    t = Math.imul(t ^ (t >>> 15), t | 1);
+    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
+    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
+  };
+}
+function randomDir(r) {
+  const y = 2 * r() - 1, a = 2 * Math.PI * r(), s = Math.sqrt(1 - y * y);
+  return [s * Math.cos(a), y, s * Math.sin(a)];
+}
+function randomRotation(r) {
+  const q = [r() - 0.5, r() - 0.5, r() - 0.5, r() - 0.5];
+  return quaternionToMatrix(q);
+}
+const apply = (R, [x, y, z]) => [R[0] * x + R[1] * y + R[2] * z, R[3] * x + R[4] * y + R[5] * z, R[6] * x + R[7] * y + R[8] * z];
+
+describe('sh.js', () => {
+  test('shEval reproduces the README polynomial table (bands 0–3)', () => {
+    const table = ([X, Y, Z]) => [
+      0.28209479177387814, -0.4886025119029199 * X, 0.4886025119029199 * Y, -0.4886025119029199 * Z,
+      1.0925484305920792 * X * Z, -1.0925484305920792 * X * Y, 0.31539156525252005 * (3 * Y * Y - 1),
+      -1.0925484305920792 * Y * Z, 0.5462742152960396 * (Z * Z - X * X),
+      -0.5900435899266435 * X * (3 * Z * Z - X * X), 2.890611442640554 * X * Y * Z,
+      -0.4570457994644658 * X * (5 * Y * Y - 1), 0.3731763325901154 * Y * (5 * Y * Y - 3),
+      -0.4570457994644658 * Z * (5 * Y * Y - 1), 1.445305721320277 * Y * (Z * Z - X * X),
+      -0.5900435899266435 * Z * (Z * Z - 3 * X * X),
+    ];
+    const r = rng(1);
+    for (let k = 0; k < 50; k++) {
+      const d = randomDir(r);
+      const got = shEval(4, ...d), want = table(d);
+      for (let i = 0; i < 16; i++) assert.ok(Math.abs(got[i] - want[i]) < 1e-12, `i=${i}: ${got[i]} vs ${want[i]}`);
+    }
+  });
+
+  test('spec basis-table.json functions match shEval', () => {
+    const t = JSON.parse(readFileSync(path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/basis-table.json'), 'utf8'));
+    assert.equal(t.functions.length, 16);
+    const r = rng(4);
+    for (let k = 0; k < 20; k++) {
+      const [X, Y, Z] = randomDir(r);
+      const got = shEval(4, X, Y, Z);
+      for (const f of t.functions) {
+        const want = f.normalization * f.terms.reduce((s, [c, px, py, pz]) => s + c * X ** px * Y ** py * Z ** pz, 0);
+        assert.ok(Math.abs(got[f.index] - want) < 1e-12, `i=${f.index}: ${got[f.index]} vs ${want}`);
+      }
+    }
+  });
+
+  test('bandRotation: y_i(R d) = Σ_j M_ij y_j(d), M orthogonal (bands 1–4)', () => {
+    const r = rng(2);
+    let worst = 0;
+    for (let trial = 0; trial < 5; trial++) {
+      const R = randomRotation(r);
+      for (let l = 1; l <= 4; l++) {
+        const M = bandRotation(l, R), n = 2 * l + 1, base = l * l;
+        for (let k = 0; k < 10; k++) {
+          const d = randomDir(r);
+          const y = shEval(l + 1, ...d), yr = shEval(l + 1, ...apply(R, d));
+          for (let i = 0; i < n; i++) {
+            let s = 0;
+            for (let j = 0; j < n; j++) s += M[i][j] * y[base + j];
+            worst = Math.max(worst, Math.abs(s - yr[base + i]));
+          }
+        }
+        for (let i = 0; i < n; i++) for (let j = 0; j < n; j++) {
+          let s = 0;
+          for (let k = 0; k < n; k++) s += M[i][k] * M[j][k];
+          worst = Math.max(worst, Math.abs(s - (i === j ? 1 : 0)));
+        }
+      }
+    }
+    assert.ok(worst < 1e-10, `worst error ${worst}`);
+  });
+
+  test('rotateCoefficients: +90° about +Y turns light from +Z into light from +X', () => {
+    // A band-1 lobe toward a: L_1,-1 = −c a_X, L_1,0 = c a_Y, L_1,1 = −c a_Z (README table).
+    const c = 0.5;
+    const coeffs = Array.from({ length: 9 }, () => [0, 0, 0]);
+    coeffs[0] = [1, 1, 1];
+    coeffs[3] = [-c, -c, -c]; // a = +Z
+    const out = rotateCoefficients(coeffs, 3, rotationY(90));
+    const close = (a, b) => Math.abs(a - b) < 1e-12;
+    assert.ok(close(out[0][0], 1));
+    assert.ok(close(out[1][0], -c), `L_1,-1 = ${out[1][0]}`); // a = +X
+    assert.ok(close(out[2][0], 0) && close(out[3][0], 0), `${out[2][0]} ${out[3][0]}`);
+    // Band 2 of a zonal lobe about +Z: y_2^0 axis turns with it; compare with the lobe about +X.
+    const zonal = (a) => {
+      const y = shEval(3, ...a);
+      return Array.from(y, (v) => [v, v, v]);
+    };
+    const rotated = rotateCoefficients(zonal([0, 0, 1]), 3, rotationY(90));
+    const want = zonal([1, 0, 0]);
+    for (let i = 0; i < 9; i++) assert.ok(close(rotated[i][0], want[i][0]), `i=${i}: ${rotated[i][0]} vs ${want[i][0]}`);
+  });
+
+  test('radianceExpression follows eq. (10) exactly as the spec GLSL snippet does', () => {
+    const glsl = readFileSync(path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/shaders/sh_transfer.glsl'), 'utf8');
+    const terms = (fn) => {
+      const body = glsl.slice(glsl.indexOf(fn), glsl.indexOf('}', glsl.indexOf(fn)));
+      return [...body.matchAll(/env\[(\d+)\] \* (\w)(\d)\.([xyzw])/g)].map((m) => `${m[1]}:${m[3]}.${m[4]}`);
+    };
+    const ours = (bands, c) => [...radianceExpression(bands, c).matchAll(/shEnv\[(\d+)\] \* shTransfer(\d+)\.([xyzw])/g)].map((m) => `${m[1]}:${m[2]}.${m[3]}`);
+    assert.deepEqual(ours(3, 2), terms('vec3 shRadianceTexcoord3('));
+    assert.deepEqual(ours(3, 4), terms('vec3 shRadianceCustom3('));
+    assert.equal(ours(3, 2).length, 9);
+  });
+
+  test('planPrimitive accepts valid primitives and names what is wrong otherwise', () => {
+    const root = { environments: [{ bands: 3, coefficients: Array(9).fill([0, 0, 0]) }] };
+    const acc = (type) => ({ componentType: 5126, type, count: 10 });
+    const accessors = [acc('VEC3'), acc('VEC2'), acc('VEC2'), acc('VEC2'), acc('VEC2'), acc('VEC2'), acc('VEC4'), acc('VEC4'), acc('VEC4')];
+    const tc = ['TEXCOORD_0', 'TEXCOORD_1', 'TEXCOORD_2', 'TEXCOORD_3', 'TEXCOORD_4'];
+    const prim = { attributes: { POSITION: 0, TEXCOORD_0: 1, TEXCOORD_1: 2, TEXCOORD_2: 3, TEXCOORD_3: 4, TEXCOORD_4: 5, _SH_TRANSFER_0: 6, _SH_TRANSFER_1: 7, _SH_TRANSFER_2: 8 } };
+    const ext = { transfer: 'shadowed', bands: 3, packing: 'texcoord', attributes: tc, environment: 0, samples: 64 };
+    const ok = planPrimitive(ext, root, prim, accessors);
+    assert.deepEqual(ok.plan.accessors, [1, 2, 3, 4, 5]);
+    const custom = planPrimitive({ ...ext, packing: 'custom', attributes: ['_SH_TRANSFER_0', '_SH_TRANSFER_1', '_SH_TRANSFER_2'] }, root, prim, accessors);
+    assert.deepEqual(custom.plan.accessors, [6, 7, 8]);
+    assert.equal(custom.plan.components, 4);
+    assert.match(planPrimitive({ ...ext, attributes: tc.slice(0, 4) }, root, prim, accessors).error, /need 5 attributes/);
+    assert.match(planPrimitive({ ...ext, attributes: [...tc.slice(0, 4), 'TEXCOORD_9'] }, root, prim, accessors).error, /TEXCOORD_9 is missing/);
+    assert.match(planPrimitive({ ...ext, packing: 'custom', attributes: ['TEXCOORD_0', 'TEXCOORD_1', 'TEXCOORD_2'] }, root, prim, accessors).error, /VEC4 FLOAT/);
+    assert.match(planPrimitive({ ...ext, environment: 3 }, root, prim, accessors).error, /environment 3/);
+    assert.match(planPrimitive({ ...ext, packing: 'zip' }, root, prim, accessors).error, /unknown packing/);
+    assert.throws(() => checkEnvironment({ bands: 3, coefficients: [[1, 2, 3]] }), /bands²/);
+  });
+
+  test('framing: every box corner inside the 1/1.05 margin, one on it (camera.rs closed form)', () => {
+    const r = rng(3);
+    for (let k = 0; k < 20; k++) {
+      const lo = [r() * 4 - 2, r() * 4 - 2, r() * 4 - 2];
+      const hi = lo.map((v) => v + 0.1 + 3 * r());
+      const aspect = 0.5 + 1.5 * r();
+      const f = framing(lo, hi, aspect);
+      // Camera frame as three.js lookAt builds it.
+      const zc = [f.eye[0] - f.target[0], f.eye[1] - f.target[1], f.eye[2] - f.target[2]];
+      const zl = Math.hypot(...zc), z = zc.map((v) => v / zl);
+      const xr = [z[2], 0, -z[0]], xl = Math.hypot(...xr), x = xr.map((v) => v / xl);
+      const y = [z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]];
+      const t = Math.tan((f.fov * Math.PI) / 360);
+      let edge = 0;
+      for (let c = 0; c < 8; c++) {
+        const p = [c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]];
+        const d = p.map((v, i) => v - f.eye[i]);
+        const cz = -(d[0] * z[0] + d[1] * z[1] + d[2] * z[2]);
+        assert.ok(cz > f.near && cz < f.far, `corner depth ${cz} outside [${f.near}, ${f.far}]`);
+        const nx = (d[0] * x[0] + d[1] * x[1] + d[2] * x[2]) / (cz * t * Math.fround(aspect));
+        const ny = (d[0] * y[0] + d[1] * y[1] + d[2] * y[2]) / (cz * t);
+        edge = Math.max(edge, Math.abs(nx), Math.abs(ny));
+      }
+      assert.ok(Math.abs(edge - 1 / 1.05) < 1e-5, `largest |ndc| ${edge}, want ${1 / 1.05}`);
+      // 35° azimuth from +Z toward +X, 25° elevation.
+      assert.ok(Math.abs(Math.atan2(z[0], z[2]) - (35 * Math.PI) / 180) < 1e-6);
+      assert.ok(Math.abs(Math.asin(z[1]) - (25 * Math.PI) / 180) < 1e-6);
+    }
+  });
+});
+
+// ---------------------------------------------------------------------------------------------
+// Headless Chromium vs shbake's CPU preview
+
+const chromium = process.env.CHROMIUM ?? '/usr/bin/chromium';
+const haveChromium = existsSync(chromium);
+const havePlaywright = existsSync(path.join(here, 'node_modules/playwright-core')) && existsSync(path.join(here, 'node_modules/three'));
+let skipReason = false;
+if (!haveChromium) skipReason = `${chromium} not found (apt-get install chromium)`;
+else if (!havePlaywright) skipReason = 'tests/browser/node_modules missing (npm ci in tests/browser)';
+if (skipReason) {
+  if (CI) {
+    test('browser prerequisites (CI=true: required)', () => assert.fail(skipReason));
+  } else {
+    console.log(`skipping the browser tests: ${skipReason}`);
+  }
+}
+
+function shbake(args) {
+  const bin = process.env.SHBAKE_BIN;
+  const [cmd, full] = bin ? [bin, args] : ['cargo', ['run', '--release', '--quiet', '--', ...args]];
+  return execFileSync(cmd, full, { cwd: repoRoot, encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe'], maxBuffer: 64 << 20 });
+}
+
+function validate(file) {
+  const dir = path.join(repoRoot, 'tests/validator');
+  if (!existsSync(path.join(dir, 'node_modules/gltf-validator'))) {
+    if (CI) assert.fail('tests/validator/node_modules missing (npm ci in tests/validator)');
+    console.log('skipping glTF-Validator: run `npm ci` in tests/validator');
+    return null;
+  }
+  let out;
+  try {
+    out = execFileSync(process.execPath, [path.join(dir, 'validate.mjs'), file], { encoding: 'utf8', maxBuffer: 64 << 20 });
+  } catch (e) {
+    out = e.stdout;
+  }
+  const report = JSON.parse(out);
+  const bad = report.issues.messages.filter((m) => m.severity === 0 || (m.severity === 1 && m.code !== 'UNSUPPORTED_EXTENSION'));
+  assert.equal(bad.length, 0, `${file}: ${bad.map((m) => `${m.code} ${m.pointer}: ${m.message}`).join('\n')}`);
+  return report.issues;
+}
+
+describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
+  let tmp, server, url, context, page;
+  const artifacts = path.join(repoRoot, 'target/browser-test');
+  const results = [];
+
+  before(async () => {
+    tmp = mkdtempSync(path.join(os.tmpdir(), 'shbake-browser-'));
+    mkdirSync(artifacts, { recursive: true });
+    const bake = (name, ...extra) => shbake(['bake', 'samples/scene.gltf', '-o', path.join(tmp, name), ...extra]);
+    bake('scene_u.glb', '--transfer', 'unshadowed');
+    bake('scene_s.glb', '--transfer', 'shadowed', '--samples', '256');
+    bake('scene_c.glb', '--transfer', 'shadowed', '--samples', '256', '--pack', 'custom');
+    bake('scene_hdr.glb', '--transfer', 'unshadowed', '--env', 'samples/default_env.hdr');
+    const render = (file, out, ...extra) => shbake(['render', path.join(tmp, file), '-o', path.join(tmp, out), '--width', `${W}`, '--height', `${H}`, ...extra]);
+    render('scene_u.glb', 'cpu_u.png');
+    render('scene_s.glb', 'cpu_s.png');
+    render('scene_c.glb', 'cpu_c.png');
+    render('scene_hdr.glb', 'cpu_hdr.png');
+    render('scene_hdr.glb', 'cpu_hdr_rot90.png', '--env', 'samples/default_env.hdr', '--rotate-y', '90');
+    render('scene_u.glb', 'cpu_u_env_m60.png', '--env', 'samples/default_env.hdr', '--rotate-y', '-60');
+    writeFileSync(path.join(tmp, 'env_m60.json'), shbake(['env', 'samples/default_env.hdr', '--rotate-y', '-60', '--json']));
+
+    ({ server, url } = await serve({ mounts: { '/data/': tmp } }));
+    const { chromium: pw } = await import('playwright-core');
+    context = await pw.launchPersistentContext(path.join(tmp, 'profile'), {
+      executablePath: chromium,
+      headless: true,
+      viewport: { width: W, height: H },
+      deviceScaleFactor: 1,
+      args: [
+        '--headless', '--no-sandbox', '--disable-gpu', '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
+        '--disable-background-networking', '--disable-component-update', '--disable-sync', '--no-first-run',
+        '--force-color-profile=srgb',
+      ],
+    });
+    page = context.pages()[0] ?? (await context.newPage());
+    page.on('pageerror', (e) => console.log(`page error: ${e.message}`));
+    page.on('console', (m) => m.type() !== 'debug' && console.log(`page ${m.type()}: ${m.text()}`));
+  });
+
+  after(async () => {
+    await context?.close();
+    server?.close();
+    if (tmp) rmSync(tmp, { recursive: true, force: true });
+    if (results.length) {
+      console.log('\n  case                         mean|Δ|   max|Δ|   object px');
+      for (const r of results) console.log(`  ${r.name.padEnd(28)} ${(100 * r.mean).toFixed(3).padStart(6)} %  ${(100 * r.max).toFixed(1).padStart(5)} %  ${r.maskPixels}`);
+    }
+  });
+
+  async function open(model, extra = '') {
+    await page.goto(`${url}/spec/EXT_sh_radiance_transfer/three/example.html?test=1&w=${W}&h=${H}&model=/data/${model}${extra}`);
+    await page.waitForFunction(() => window.shbakeReady || window.shbakeError, null, { timeout: 60000 });
+    const err = await page.evaluate(() => window.shbakeError);
+    assert.equal(err, undefined, `page failed: ${err}`);
+    const info = await page.evaluate(() => ({ primitives: window.shbake.primitives, skipped: window.shbake.skipped }));
+    assert.deepEqual(info.skipped, []);
+    assert.equal(info.primitives, 4, 'all four baked primitives are SH-lit');
+  }
+
+  async function shot() {
+    return decodePng(await page.screenshot({ clip: { x: 0, y: 0, width: W, height: H }, type: 'png' }));
+  }
+
+  function check(t, name, browser, cpuFile, { expectDifferent = false } = {}) {
+    const cpu = decodePng(readFileSync(path.join(tmp, cpuFile)));
+    const c = compareImages(browser, cpu);
+    writeFileSync(path.join(artifacts, `${name}.browser.png`), encodePng(browser));
+    writeFileSync(path.join(artifacts, `${name}.cpu.png`), encodePng(cpu));
+    writeFileSync(path.join(artifacts, `${name}.diff.png`), encodePng(c.diff));
+    const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} %, ${c.maskPixels} object pixels`;
+    t.diagnostic(msg);
+    if (!expectDifferent) results.push({ name, ...c });
+    assert.ok(c.maskPixels > 0.2 * W * H, `${name}: only ${c.maskPixels} object pixels`);
+    if (expectDifferent) assert.ok(c.mean > 2 * MEAN_LIMIT, `${msg}: a wrong lighting must not pass`);
+    else assert.ok(c.mean < MEAN_LIMIT, msg);
+    return c;
+  }
+
+  test('validator accepts the baked files', () => {
+    for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb']) validate(path.join(tmp, f));
+  });
+
+  test('unshadowed, texcoord packing (TEXCOORD_0..4 = uv, uv1, uv2, uv3, texcoord_4)', async (t) => {
+    await open('scene_u.glb');
+    check(t, 'unshadowed', await shot(), 'cpu_u.png');
+  });
+
+  test('shadowed, texcoord packing', async (t) => {
+    await open('scene_s.glb');
+    check(t, 'shadowed', await shot(), 'cpu_s.png');
+  });
+
+  test('shadowed, custom packing (_SH_TRANSFER_0..2)', async (t) => {
+    await open('scene_c.glb');
+    check(t, 'shadowed-custom', await shot(), 'cpu_c.png');
+  });
+
+  test('run-time rotation: setRotationY(90) matches `render --env … --rotate-y 90`', async (t) => {
+    await open('scene_hdr.glb');
+    const before = await shot();
+    check(t, 'hdr', before, 'cpu_hdr.png');
+    check(t, 'hdr-unrotated-vs-rot90', before, 'cpu_hdr_rot90.png', { expectDifferent: true });
+    await page.evaluate(() => window.shbake.setRotationY(90));
+    check(t, 'rotated-90', await shot(), 'cpu_hdr_rot90.png');
+    // Via the URL parameter too.
+    await open('scene_hdr.glb', '&rotateY=90');
+    check(t, 'rotated-90-url', await shot(), 'cpu_hdr_rot90.png');
+  });
+
+  test('environment switching: setEnvironment(shbake env --json) matches `render --env …`', async (t) => {
+    await open('scene_u.glb');
+    const env = JSON.parse(readFileSync(path.join(tmp, 'env_m60.json'), 'utf8'));
+    await page.evaluate((e) => window.shbake.setEnvironment(e), env);
+    check(t, 'env-switch', await shot(), 'cpu_u_env_m60.png');
+    await page.evaluate(() => window.shbake.setEnvironment(0));
+    check(t, 'env-switch-back', await shot(), 'cpu_u.png');
+  });
+
+  test('README images', { skip: process.env.UPDATE_SCREENSHOTS !== '1' && 'set UPDATE_SCREENSHOTS=1 to rewrite them' }, async () => {
+    writeFileSync(path.join(pluginDir, 'cpu-preview.png'), readFileSync(path.join(tmp, 'cpu_s.png')));
+    await page.setViewportSize({ width: 2 * W, height: H });
+    await page.goto(`${url}/spec/EXT_sh_radiance_transfer/three/example.html?model=/data/scene_s.glb`);
+    await page.waitForFunction(() => window.shbakeReady || window.shbakeError, null, { timeout: 60000 });
+    await page.waitForTimeout(500);
+    writeFileSync(path.join(pluginDir, 'example.png'), await page.screenshot({ type: 'png' }));
+    await page.setViewportSize({ width: W, height: H });
+  });
+});
