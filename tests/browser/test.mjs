@@ -12,7 +12,7 @@
 //    switching against CPU renders of rotated environments.
 //
 // Environment: SHBAKE_BIN (the shbake binary; default `cargo run --release --`), CHROMIUM
-// (default /usr/bin/chromium), CI=true turns a missing browser or validator into a failure,
+// (default /usr/bin/chromium), BROWSER_TEST_SAMPLES (shadowed rays per vertex, 512), CI=true turns a missing browser or validator into a failure,
 // UPDATE_SCREENSHOTS=1 rewrites the README images in spec/EXT_sh_radiance_transfer/three/.
 // Images of each comparison go to target/browser-test/.
 import { test, describe, before, after } from 'node:test';
@@ -34,6 +34,8 @@ const CI = process.env.CI === 'true';
 const W = 480, H = 360;
 /** Mean |Δ| over the object's pixels, fraction of 255 (the task's acceptance bound). */
 const MEAN_LIMIT = 0.02;
+/** Visibility rays per vertex for the shadowed bakes (tests/browser.rs lowers it for debug builds). */
+const SAMPLES = process.env.BROWSER_TEST_SAMPLES ?? '512';
 
 // ---------------------------------------------------------------------------------------------
 // Pure math
@@ -254,8 +256,8 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     mkdirSync(artifacts, { recursive: true });
     const bake = (name, ...extra) => shbake(['bake', 'samples/scene.gltf', '-o', path.join(tmp, name), ...extra]);
     bake('scene_u.glb', '--transfer', 'unshadowed');
-    bake('scene_s.glb', '--transfer', 'shadowed', '--samples', '256');
-    bake('scene_c.glb', '--transfer', 'shadowed', '--samples', '256', '--pack', 'custom');
+    bake('scene_s.glb', '--transfer', 'shadowed', '--samples', SAMPLES);
+    bake('scene_c.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--pack', 'custom');
     bake('scene_hdr.glb', '--transfer', 'unshadowed', '--env', 'samples/default_env.hdr');
     const render = (file, out, ...extra) => shbake(['render', path.join(tmp, file), '-o', path.join(tmp, out), '--width', `${W}`, '--height', `${H}`, ...extra]);
     render('scene_u.glb', 'cpu_u.png');
@@ -289,8 +291,8 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     server?.close();
     if (tmp) rmSync(tmp, { recursive: true, force: true });
     if (results.length) {
-      console.log('\n  case                         mean|Δ|   max|Δ|   object px');
-      for (const r of results) console.log(`  ${r.name.padEnd(28)} ${(100 * r.mean).toFixed(3).padStart(6)} %  ${(100 * r.max).toFixed(1).padStart(5)} %  ${r.maskPixels}`);
+      console.log('\n  case                         mean|Δ|   max|Δ|   px off by >2/255 of object px');
+      for (const r of results) console.log(`  ${r.name.padEnd(28)} ${(100 * r.mean).toFixed(3).padStart(6)} %  ${(100 * r.max).toFixed(1).padStart(5)} %  ${r.over2} / ${r.maskPixels}`);
     }
   });
 
@@ -314,7 +316,7 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     writeFileSync(path.join(artifacts, `${name}.browser.png`), encodePng(browser));
     writeFileSync(path.join(artifacts, `${name}.cpu.png`), encodePng(cpu));
     writeFileSync(path.join(artifacts, `${name}.diff.png`), encodePng(c.diff));
-    const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} %, ${c.maskPixels} object pixels`;
+    const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} %, ${c.over2} of ${c.maskPixels} object pixels off by > 2/255`;
     t.diagnostic(msg);
     if (!expectDifferent) results.push({ name, ...c });
     assert.ok(c.maskPixels > 0.2 * W * H, `${name}: only ${c.maskPixels} object pixels`);
@@ -349,6 +351,9 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     check(t, 'hdr-unrotated-vs-rot90', before, 'cpu_hdr_rot90.png', { expectDifferent: true });
     await page.evaluate(() => window.shbake.setRotationY(90));
     check(t, 'rotated-90', await shot(), 'cpu_hdr_rot90.png');
+    // The opposite sense of rotation must not pass.
+    await page.evaluate(() => window.shbake.setRotationY(-90));
+    check(t, 'rotated-minus-90-vs-rot90', await shot(), 'cpu_hdr_rot90.png', { expectDifferent: true });
     // Via the URL parameter too.
     await open('scene_hdr.glb', '&rotateY=90');
     check(t, 'rotated-90-url', await shot(), 'cpu_hdr_rot90.png');

@@ -1,0 +1,60 @@
+//! The three.js plugin (spec/EXT_sh_radiance_transfer/three) in headless Chromium, compared with
+//! shbake's CPU preview: runs `node --test tests/browser/test.mjs` with this build's `shbake`
+//! binary (see that file for what it checks; it prints the measured differences).
+//!
+//! Needs `node`, `npm ci` in tests/browser (three, playwright-core) and tests/validator, and
+//! `/usr/bin/chromium` (Debian's `chromium`). Without them the test skips with a message, unless
+//! `CI=true`, where it fails (the Node test itself fails on a missing browser under CI).
+
+use std::path::Path;
+use std::process::Command;
+
+fn ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true")
+}
+
+/// Skips (prints why and returns) outside CI; panics under CI=true.
+fn skip(why: &str) {
+    assert!(!ci(), "browser test prerequisites missing under CI=true: {why}");
+    eprintln!("skipping the three.js browser test: {why}");
+}
+
+#[test]
+fn three_plugin_matches_cpu_preview_in_headless_chromium() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = root.join("tests/browser");
+    if !dir.join("node_modules/playwright-core").exists() || !dir.join("node_modules/three").exists()
+    {
+        return skip("run `npm ci` in tests/browser");
+    }
+    let mut cmd = Command::new("node");
+    cmd.arg("--test")
+        .arg("--test-reporter=tap")
+        .arg(dir.join("test.mjs"))
+        .current_dir(root)
+        .env("SHBAKE_BIN", env!("CARGO_BIN_EXE_shbake"));
+    if cfg!(debug_assertions) {
+        // Unoptimised bakes are slow; the comparison does not need converged shadows.
+        cmd.env("BROWSER_TEST_SAMPLES", "64");
+    }
+    let out = match cmd.output() {
+        Ok(o) => o,
+        Err(e) => return skip(&format!("cannot run node ({e})")),
+    };
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // Shown with --nocapture, and on failure: the per-case differences and any skip reason.
+    println!("{stdout}");
+    eprintln!("{stderr}");
+    assert!(
+        out.status.success(),
+        "node --test tests/browser/test.mjs failed ({}):\n{stdout}\n{stderr}",
+        out.status
+    );
+    // The Node runner's summary must show passing tests, none failed.
+    assert!(
+        stdout.lines().any(|l| l.starts_with("# pass ") && l != "# pass 0"),
+        "no passing test in the Node run:\n{stdout}"
+    );
+    assert!(stdout.lines().any(|l| l == "# fail 0"), "{stdout}");
+}
