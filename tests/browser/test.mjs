@@ -12,8 +12,9 @@
 //    switching against CPU renders of rotated environments.
 //
 // Environment: SHBAKE_BIN (the shbake binary; default `cargo run --release --`), CHROMIUM
-// (default /usr/bin/chromium), BROWSER_TEST_SAMPLES (shadowed rays per vertex, 512), CI=true turns a missing browser or validator into a failure,
-// UPDATE_SCREENSHOTS=1 rewrites the README images in spec/EXT_sh_radiance_transfer/three/.
+// (default /usr/bin/chromium), BROWSER_TEST_SAMPLES (shadowed rays per vertex, default 512),
+// CI=true (a missing browser or validator fails instead of skipping), UPDATE_SCREENSHOTS=1
+// (rewrites the README images in spec/EXT_sh_radiance_transfer/three/).
 // Images of each comparison go to target/browser-test/.
 import { test, describe, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -25,7 +26,16 @@ import { fileURLToPath } from 'node:url';
 
 import { serve, repoRoot } from './serve.mjs';
 import { decodePng, encodePng, compareImages } from './png.mjs';
-import { shEval, bandRotation, rotateCoefficients, rotationY, quaternionToMatrix, planPrimitive, radianceExpression, checkEnvironment } from '../../spec/EXT_sh_radiance_transfer/three/sh.js';
+import {
+  shEval,
+  bandRotation,
+  rotateCoefficients,
+  rotationY,
+  quaternionToMatrix,
+  planPrimitive,
+  radianceExpression,
+  checkEnvironment,
+} from '../../spec/EXT_sh_radiance_transfer/three/sh.js';
 import { framing } from '../../spec/EXT_sh_radiance_transfer/three/framing.js';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
@@ -258,6 +268,7 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     bake('scene_u.glb', '--transfer', 'unshadowed');
     bake('scene_s.glb', '--transfer', 'shadowed', '--samples', SAMPLES);
     bake('scene_c.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--pack', 'custom');
+    bake('scene_g.gltf', '--transfer', 'unshadowed');
     bake('scene_hdr.glb', '--transfer', 'unshadowed', '--env', 'samples/default_env.hdr');
     const render = (file, out, ...extra) => shbake(['render', path.join(tmp, file), '-o', path.join(tmp, out), '--width', `${W}`, '--height', `${H}`, ...extra]);
     render('scene_u.glb', 'cpu_u.png');
@@ -296,14 +307,16 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     }
   });
 
-  async function open(model, extra = '') {
+  async function open(model, extra = '', { primitives = 4, skipped = [] } = {}) {
     await page.goto(`${url}/spec/EXT_sh_radiance_transfer/three/example.html?test=1&w=${W}&h=${H}&model=/data/${model}${extra}`);
     await page.waitForFunction(() => window.shbakeReady || window.shbakeError, null, { timeout: 60000 });
     const err = await page.evaluate(() => window.shbakeError);
     assert.equal(err, undefined, `page failed: ${err}`);
-    const info = await page.evaluate(() => ({ primitives: window.shbake.primitives, skipped: window.shbake.skipped }));
-    assert.deepEqual(info.skipped, []);
-    assert.equal(info.primitives, 4, 'all four baked primitives are SH-lit');
+    const info = await page.evaluate(() => ({ primitives: window.shbake.primitives, skipped: window.shbake.skipped, bound: window.shbake.bound }));
+    assert.equal(info.skipped.length, skipped.length, `skipped: ${info.skipped.join('; ')}`);
+    info.skipped.forEach((msg, k) => assert.match(msg, skipped[k]));
+    assert.equal(info.primitives, primitives, `${primitives} baked primitives are SH-lit`);
+    return info;
   }
 
   async function shot() {
@@ -330,7 +343,12 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
   });
 
   test('unshadowed, texcoord packing (TEXCOORD_0..4 = uv, uv1, uv2, uv3, texcoord_4)', async (t) => {
-    await open('scene_u.glb');
+    const { bound } = await open('scene_u.glb');
+    // GLTFLoader's names (ATTRIBUTES table, then lower-cased), found by accessor identity.
+    for (const b of bound) {
+      assert.deepEqual(b.map((x) => x.threeName), ['uv', 'uv1', 'uv2', 'uv3', 'texcoord_4']);
+      for (const x of b) assert.equal(x.threeName, x.expected);
+    }
     check(t, 'unshadowed', await shot(), 'cpu_u.png');
   });
 
@@ -340,7 +358,8 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
   });
 
   test('shadowed, custom packing (_SH_TRANSFER_0..2)', async (t) => {
-    await open('scene_c.glb');
+    const { bound } = await open('scene_c.glb');
+    for (const b of bound) assert.deepEqual(b.map((x) => x.threeName), ['_sh_transfer_0', '_sh_transfer_1', '_sh_transfer_2']);
     check(t, 'shadowed-custom', await shot(), 'cpu_c.png');
   });
 
@@ -366,6 +385,16 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     check(t, 'env-switch', await shot(), 'cpu_u_env_m60.png');
     await page.evaluate(() => window.shbake.setEnvironment(0));
     check(t, 'env-switch-back', await shot(), 'cpu_u.png');
+  });
+
+  test('a primitive whose extension names a missing attribute keeps its own material', async () => {
+    const gltf = JSON.parse(readFileSync(path.join(tmp, 'scene_g.gltf'), 'utf8'));
+    gltf.meshes[1].primitives[0].extensions.EXT_sh_radiance_transfer.attributes[4] = 'TEXCOORD_9';
+    writeFileSync(path.join(tmp, 'scene_bad.gltf'), JSON.stringify(gltf));
+    await open('scene_bad.gltf', '', { primitives: 3, skipped: [/mesh 1 primitive 0: attribute TEXCOORD_9 is missing/] });
+    // The sphere still renders (with its standard material, unlit here), the rest SH-lit.
+    const img = await shot();
+    assert.ok(compareImages(img, decodePng(readFileSync(path.join(tmp, 'cpu_u.png')))).maskPixels > 0.2 * W * H);
   });
 
   test('README images', { skip: process.env.UPDATE_SCREENSHOTS !== '1' && 'set UPDATE_SCREENSHOTS=1 to rewrite them' }, async () => {

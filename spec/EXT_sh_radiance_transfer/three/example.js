@@ -10,7 +10,7 @@ import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { HDRLoader } from 'three/addons/loaders/HDRLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
-import { SHRadianceTransferPlugin, framing } from './index.js';
+import { SHRadianceTransferPlugin, framing, threeAttributeName } from './index.js';
 
 const params = new URLSearchParams(location.search);
 const test = params.has('test');
@@ -71,6 +71,16 @@ async function main() {
       environments: sh.environments.map((e) => e.name),
       setRotationY: (deg) => (sh.setRotationY(deg), render()),
       setEnvironment: (env) => (sh.setEnvironment(env), render()),
+      // For each SH-lit mesh: the GLTFLoader attribute names the shTransferK aliases point at.
+      bound: sh.entries.map(({ mesh, plan }) =>
+        plan.attributes.map((gltfName, k) => ({
+          gltfName,
+          threeName: Object.entries(mesh.geometry.attributes).find(
+            ([n, a]) => n !== `shTransfer${k}` && a === mesh.geometry.getAttribute(`shTransfer${k}`),
+          )?.[0],
+          expected: threeAttributeName(gltfName),
+        })),
+      ),
       shown: () => sh.entries.map((e) => e.uniform.value.map((v) => v.toArray())),
     };
     window.shbakeReady = true;
