@@ -15,7 +15,10 @@ fn ci() -> bool {
 
 /// Skips (prints why and returns) outside CI; panics under CI=true.
 fn skip(why: &str) {
-    assert!(!ci(), "browser test prerequisites missing under CI=true: {why}");
+    assert!(
+        !ci(),
+        "browser test prerequisites missing under CI=true: {why}"
+    );
     eprintln!("skipping the three.js browser test: {why}");
 }
 
@@ -23,7 +26,8 @@ fn skip(why: &str) {
 fn three_plugin_matches_cpu_preview_in_headless_chromium() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = root.join("tests/browser");
-    if !dir.join("node_modules/playwright-core").exists() || !dir.join("node_modules/three").exists()
+    if !dir.join("node_modules/playwright-core").exists()
+        || !dir.join("node_modules/three").exists()
     {
         return skip("run `npm ci` in tests/browser");
     }
@@ -53,7 +57,9 @@ fn three_plugin_matches_cpu_preview_in_headless_chromium() {
     );
     // The Node runner's summary must show passing tests, none failed.
     assert!(
-        stdout.lines().any(|l| l.starts_with("# pass ") && l != "# pass 0"),
+        stdout
+            .lines()
+            .any(|l| l.starts_with("# pass ") && l != "# pass 0"),
         "no passing test in the Node run:\n{stdout}"
     );
     assert!(stdout.lines().any(|l| l == "# fail 0"), "{stdout}");

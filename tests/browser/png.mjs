@@ -92,16 +92,21 @@ export function encodePng({ width, height, rgb }) {
 /**
  * Compares two images over the object's pixels: mask = pixels where either image is not the
  * background (any channel > `threshold`). Returns { mean, max, maskPixels, over2 } with mean and max
- * the absolute channel difference as a fraction of 255, over2 the number of object pixels with a
+ * the absolute channel difference as a fraction of 255 (maxBoth: over pixels both images cover), over2 the number of object pixels with a
  * channel differing by more than 2/255, and a diff image (|a − b| × 4).
  */
 export function compareImages(a, b, threshold = 0) {
   if (a.width !== b.width || a.height !== b.height) throw new Error(`size ${a.width}x${a.height} vs ${b.width}x${b.height}`);
-  let sum = 0, max = 0, mask = 0, over = 0;
+  let sum = 0, max = 0, mask = 0, over = 0, maxBoth = 0;
   const diff = Buffer.alloc(a.rgb.length);
   for (let i = 0; i < a.width * a.height; i++) {
     let fg = false;
-    for (let k = 0; k < 3; k++) if (a.rgb[3 * i + k] > threshold || b.rgb[3 * i + k] > threshold) fg = true;
+    let fa = false, fb = false;
+    for (let k = 0; k < 3; k++) {
+      if (a.rgb[3 * i + k] > threshold) fa = true;
+      if (b.rgb[3 * i + k] > threshold) fb = true;
+    }
+    fg = fa || fb;
     if (!fg) continue;
     mask++;
     let worst = 0;
@@ -113,6 +118,7 @@ export function compareImages(a, b, threshold = 0) {
       diff[3 * i + k] = Math.min(255, 4 * d);
     }
     if (worst > 2) over++;
+    if (fa && fb) maxBoth = Math.max(maxBoth, worst);
   }
-  return { mean: mask ? sum / (3 * mask) / 255 : 0, max: max / 255, maskPixels: mask, over2: over, diff: { width: a.width, height: a.height, rgb: diff } };
+  return { mean: mask ? sum / (3 * mask) / 255 : 0, max: max / 255, maxBoth: maxBoth / 255, maskPixels: mask, over2: over, diff: { width: a.width, height: a.height, rgb: diff } };
 }

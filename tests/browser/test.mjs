@@ -302,8 +302,11 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     server?.close();
     if (tmp) rmSync(tmp, { recursive: true, force: true });
     if (results.length) {
-      console.log('\n  case                         mean|Δ|   max|Δ|   px off by >2/255 of object px');
-      for (const r of results) console.log(`  ${r.name.padEnd(28)} ${(100 * r.mean).toFixed(3).padStart(6)} %  ${(100 * r.max).toFixed(1).padStart(5)} %  ${r.over2} / ${r.maskPixels}`);
+      console.log('\n  case                  mean|Δ|    max|Δ|  max|Δ| where both cover  px off by >2/255 / object px');
+      for (const r of results) {
+        const pct = (v, d) => `${(100 * v).toFixed(d)} %`;
+        console.log(`  ${r.name.padEnd(20)} ${pct(r.mean, 3).padStart(8)} ${pct(r.max, 1).padStart(8)} ${pct(r.maxBoth, 1).padStart(10)}  ${r.over2} / ${r.maskPixels}`);
+      }
     }
   });
 
@@ -329,7 +332,7 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     writeFileSync(path.join(artifacts, `${name}.browser.png`), encodePng(browser));
     writeFileSync(path.join(artifacts, `${name}.cpu.png`), encodePng(cpu));
     writeFileSync(path.join(artifacts, `${name}.diff.png`), encodePng(c.diff));
-    const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} %, ${c.over2} of ${c.maskPixels} object pixels off by > 2/255`;
+    const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} % (${(100 * c.maxBoth).toFixed(1)} % where both cover), ${c.over2} of ${c.maskPixels} object pixels off by > 2/255`;
     t.diagnostic(msg);
     if (!expectDifferent) results.push({ name, ...c });
     assert.ok(c.maskPixels > 0.2 * W * H, `${name}: only ${c.maskPixels} object pixels`);
