@@ -291,6 +291,33 @@ fn load_hdr(path: &Path) -> Result<EnvMap> {
     })
 }
 
+/// Decodes a PNG or JPEG texture (for per-vertex albedo, `scene::albedo`) into `(width, height,
+/// RGBA)` with every channel the stored value mapped to [0, 1] (8-bit /255, 16-bit /65535; no
+/// colour-space conversion: sRGB decoding is the caller's). `path` names the asset in errors.
+/// Sizes are checked against [`MAX_SIDE`] and [`MAX_PIXELS`] before decoding.
+pub fn decode_texture(path: &Path, bytes: &[u8]) -> Result<(usize, usize, Vec<[f32; 4]>)> {
+    let bad = |e: image::ImageError| Error::invalid(path, format!("invalid texture image: {e}"));
+    guarded(path, "texture", || {
+        let mut reader = image::ImageReader::new(Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| Error::invalid(path, format!("invalid texture image: {e}")))?;
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(MAX_SIDE as u32);
+        limits.max_image_height = Some(MAX_SIDE as u32);
+        limits.max_alloc = Some((MAX_PIXELS as u64) * 16 + (1 << 20));
+        reader.limits(limits);
+        let img = reader.decode().map_err(bad)?;
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        check_size(path, w, h)?;
+        let data = img
+            .into_rgba32f()
+            .pixels()
+            .map(|p| [p.0[0], p.0[1], p.0[2], p.0[3]])
+            .collect();
+        Ok((w, h, data))
+    })
+}
+
 /// Finds the R, G, B channels among `names`: exactly "R", "G", "B", else the alphabetically
 /// first prefix P with "P.R", "P.G", "P.B". Returns (prefix, indices of R, G, B).
 fn find_rgb(names: &[String]) -> Option<(String, [usize; 3])> {

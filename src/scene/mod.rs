@@ -5,6 +5,7 @@
 //! `gltf` crates.
 
 pub mod accessor;
+pub mod albedo;
 pub mod asset;
 pub mod import;
 pub mod json;
