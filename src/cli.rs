@@ -311,6 +311,7 @@ fn run_bake(args: &BakeArgs) -> Result<()> {
             bands: args.bands,
             samples: args.samples,
             seed: args.seed,
+            ..TransferOptions::default()
         },
         packing: match args.pack {
             PackArg::Texcoord => shbake::pack::Packing::Texcoord,

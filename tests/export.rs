@@ -264,6 +264,8 @@ fn fake_transfer(bands: usize, vertices: &[usize], salt: f32) -> Transfer {
             })
             .collect(),
         rays: 0,
+        channels: 1,
+        interreflection: None,
     }
 }
 

@@ -155,6 +155,7 @@ fn opts(kind: TransferKind, bands: usize, samples: usize) -> TransferOptions {
         bands,
         samples,
         seed: 7,
+        ..TransferOptions::default()
     }
 }
 
@@ -587,7 +588,11 @@ fn degenerate_input_never_produces_nan() {
         triangles: vec![[0, 2, 1]],
     };
     let s = scene(vec![m, single, Mesh::default()]);
-    for kind in [TransferKind::Unshadowed, TransferKind::Shadowed] {
+    for kind in [
+        TransferKind::Unshadowed,
+        TransferKind::Shadowed,
+        TransferKind::Interreflected,
+    ] {
         let t = bake(&s, &opts(kind, 3, 64));
         assert_eq!(t.coeffs.len(), 3);
         assert_eq!(t.coeffs[0].len(), 7 * 9);
@@ -603,7 +608,7 @@ fn degenerate_input_never_produces_nan() {
         // Vertex 5 (NaN position): zero when shadowed, exact when unshadowed.
         let g5 = f64::from(c[5 * 9]);
         match kind {
-            TransferKind::Shadowed => assert_eq!(g5, 0.0),
+            TransferKind::Shadowed | TransferKind::Interreflected => assert_eq!(g5, 0.0),
             TransferKind::Unshadowed => assert!((g5 - Y00).abs() < 1e-7),
         }
         // The single triangle and the normalised normal are unoccluded upward.

@@ -9,6 +9,11 @@
 //!   the unit square are jittered-stratified (an nx × ny grid, nx the largest divisor of N not
 //!   above √N) before Malley's warp. Sums are kept in f64, stored as f32.
 //!
+//! * Interreflected: the shadowed transfer plus `bounces` diffuse interreflection bounces
+//!   (Sloan et al. 2002 §5, Green 2003 "Spherical Harmonic Lighting: The Gritty Details" §
+//!   "Diffuse Interreflected Transfer"): see [`bake_interreflected`] and the spec README,
+//!   "Interreflected transfer", eq. (11)–(14).
+//!
 //! A vertex whose normal is zero or not finite gets an all-zero transfer (it cannot be lit);
 //! so does a vertex with a non-finite position in the shadowed bake (visibility is undefined).
 
@@ -38,6 +43,8 @@ pub enum TransferKind {
     Unshadowed,
     /// V(ω)·(1/π)·max(n·ω, 0), V by occlusion rays against every triangle of the scene.
     Shadowed,
+    /// Shadowed plus diffuse interreflections ([`bake_interreflected`]).
+    Interreflected,
 }
 
 impl TransferKind {
@@ -47,6 +54,7 @@ impl TransferKind {
         match self {
             TransferKind::Unshadowed => "unshadowed",
             TransferKind::Shadowed => "shadowed",
+            TransferKind::Interreflected => "interreflected",
         }
     }
 }
@@ -56,20 +64,85 @@ impl TransferKind {
 pub struct TransferOptions {
     pub kind: TransferKind,
     pub bands: usize,
-    /// Rays per vertex (shadowed). 0 gives an all-zero shadowed transfer.
+    /// Rays per vertex (shadowed, interreflected). 0 gives an all-zero transfer.
     pub samples: usize,
     pub seed: u64,
+    /// Interreflected: most bounces added to the shadowed transfer (0 = shadowed only).
+    pub bounces: usize,
+    /// Interreflected: stop early after a bounce whose added radiance under a unit white
+    /// environment is below this at every vertex and channel (eq. 14). 0 disables.
+    pub tolerance: f64,
 }
 
-/// Transfer of every placement: `coeffs[p]` holds n² f32 per vertex of `scene.placements[p]`,
-/// vertex-major.
+/// Default of [`TransferOptions::bounces`].
+pub const DEFAULT_BOUNCES: usize = 3;
+/// Default of [`TransferOptions::tolerance`]: a quarter of an 8-bit display step of a white
+/// surface under a unit sky.
+pub const DEFAULT_TOLERANCE: f64 = 1.0 / 1024.0;
+
+impl Default for TransferOptions {
+    fn default() -> Self {
+        TransferOptions {
+            kind: TransferKind::Shadowed,
+            bands: 3,
+            samples: DEFAULT_SAMPLES,
+            seed: 0,
+            bounces: DEFAULT_BOUNCES,
+            tolerance: DEFAULT_TOLERANCE,
+        }
+    }
+}
+
+/// Transfer of every placement: `coeffs[p]` holds `channels`·n² f32 per vertex of
+/// `scene.placements[p]`, vertex-major. With `channels` = 3 a vertex's values are
+/// coefficient-major RGB triples: value 3·i + c is coefficient i of channel c (R, G, B).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Transfer {
     pub bands: usize,
+    /// 1 (the same transfer for R, G and B) or 3 (coloured interreflections).
+    pub channels: usize,
     pub coeffs: Vec<Vec<f32>>,
     /// Occlusion rays traced.
     pub rays: u64,
+    /// Interreflected bakes: what each bounce added and why the iteration stopped.
+    pub interreflection: Option<Interreflection>,
 }
+
+/// Why the bounce iteration stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// `bounces` bounces were added.
+    MaxBounces,
+    /// The last bounce added less than `tolerance` (eq. 14) before `bounces` was reached.
+    Tolerance,
+}
+
+/// Statistics of one bounce (bounce 0 = the shadowed transfer itself).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BounceStats {
+    /// Radiance this bounce adds under a unit white environment (√(4π)·g₀ of the bounce,
+    /// eq. 14), averaged over vertices and channels.
+    pub mean_added: f64,
+    /// The same, largest over vertices and channels.
+    pub max_added: f64,
+    /// Wall time of the bounce (bounce 0: tracing every ray and storing hits).
+    pub time: std::time::Duration,
+}
+
+/// What an interreflected bake did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Interreflection {
+    /// `bounces[0]` is the shadowed (direct) term, `bounces[b]` bounce b.
+    pub bounces: Vec<BounceStats>,
+    pub stop: StopReason,
+    /// Hits kept for the bounces (occluded rays whose hit surface can reflect).
+    pub stored_hits: u64,
+    /// Bytes of the hit store: [`HIT_BYTES`] per stored hit + 4 per vertex (+ 4 per chunk).
+    pub hit_bytes: u64,
+}
+
+/// Bytes per stored hit: triangle (u32) and barycentrics (u, v) as u16 (2⁻¹⁶ resolution).
+pub const HIT_BYTES: usize = std::mem::size_of::<StoredHit>();
 
 /// The shader's math: radiance (for ρ = 1) Σ_i L_i·g_i per channel, over the coefficients both
 /// vectors have (so a lower-band transfer or environment simply truncates the sum).
@@ -79,6 +152,22 @@ pub fn radiance(transfer: &[f32], env: &ShRgb) -> [f32; 3] {
     for (g, l) in transfer.iter().zip(&env.coeffs) {
         for c in 0..3 {
             acc[c] += f64::from(*g) * l[c];
+        }
+    }
+    acc.map(|x| x as f32)
+}
+
+/// [`radiance`] for a transfer of `channels` (1 or 3) values per coefficient: with 3, channel c
+/// uses `transfer[3·i + c]` (README eq. 13).
+#[must_use]
+pub fn radiance_channels(transfer: &[f32], channels: usize, env: &ShRgb) -> [f32; 3] {
+    if channels != 3 {
+        return radiance(transfer, env);
+    }
+    let mut acc = [0.0_f64; 3];
+    for (g, l) in transfer.chunks_exact(3).zip(&env.coeffs) {
+        for c in 0..3 {
+            acc[c] += f64::from(g[c]) * l[c];
         }
     }
     acc.map(|x| x as f32)
@@ -155,30 +244,19 @@ fn vertex_transfer(
 ///
 /// # Panics
 /// If `opts.bands` is 0 or above [`sh::MAX_BANDS`] (validated by the command line).
+///
+/// `TransferKind::Interreflected` is [`bake_interreflected`] with albedo 1 everywhere and every
+/// material single-sided (use that function to pass the materials' albedo).
 pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + Sync)) -> Transfer {
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
     let accel = match opts.kind {
         TransferKind::Unshadowed => None,
         TransferKind::Shadowed => {
-            let mut positions = Vec::new();
-            let mut triangles = Vec::new();
-            for pl in &scene.placements {
-                let base = positions.len() as u32;
-                positions.extend_from_slice(&pl.positions);
-                triangles.extend(pl.triangles.iter().map(|t| {
-                    // Out-of-range indices stay out of range after the shift (or saturate).
-                    t.map(|i| {
-                        if (i as usize) < pl.positions.len() {
-                            base + i
-                        } else {
-                            u32::MAX
-                        }
-                    })
-                }));
-            }
+            let (positions, triangles) = world_mesh(scene);
             Some(Accel::build(&positions, &triangles))
         }
+        TransferKind::Interreflected => return bake_interreflected(scene, None, opts, progress),
     };
 
     let mut coeffs = Vec::with_capacity(scene.placements.len());
@@ -222,7 +300,34 @@ pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + S
     }
     Transfer {
         bands: opts.bands,
+        channels: 1,
         coeffs,
         rays,
+        interreflection: None,
     }
 }
+
+/// Every placement's positions and triangles concatenated (vertices of earlier placements first);
+/// out-of-range indices become `u32::MAX`, which the ray tracer ignores.
+fn world_mesh(scene: &Scene) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let mut positions = Vec::new();
+    let mut triangles = Vec::new();
+    for pl in &scene.placements {
+        let base = positions.len() as u32;
+        positions.extend_from_slice(&pl.positions);
+        triangles.extend(pl.triangles.iter().map(|t| {
+            t.map(|i| {
+                if (i as usize) < pl.positions.len() {
+                    base + i
+                } else {
+                    u32::MAX
+                }
+            })
+        }));
+    }
+    (positions, triangles)
+}
+
+mod bounce;
+pub use bounce::{bake_interreflected, Surfaces};
+use bounce::StoredHit;
