@@ -94,7 +94,12 @@ impl Geometry<'_> {
         let Some(&[a, b, c]) = self.triangles.get(t) else {
             return false;
         };
-        let p = |i: u32| self.positions.get(i as usize).copied().unwrap_or(Vec3::ZERO);
+        let p = |i: u32| {
+            self.positions
+                .get(i as usize)
+                .copied()
+                .unwrap_or(Vec3::ZERO)
+        };
         let ng = (p(b) - p(a)).cross(p(c) - p(a));
         ng.dot(dir) < 0.0
     }
@@ -176,7 +181,9 @@ pub fn bake_interreflected(
     let normals: Vec<Vec3> = scene
         .placements
         .iter()
-        .flat_map(|pl| (0..pl.positions.len()).map(|v| pl.normals.get(v).copied().unwrap_or(Vec3::ZERO)))
+        .flat_map(|pl| {
+            (0..pl.positions.len()).map(|v| pl.normals.get(v).copied().unwrap_or(Vec3::ZERO))
+        })
         .collect();
     let nv = positions.len();
 
@@ -229,7 +236,8 @@ pub fn bake_interreflected(
                 for (k, o) in chunk.chunks_exact_mut(nc).enumerate() {
                     starts.push(s.hits.len() as u32);
                     let v = ci * CHUNK + k;
-                    rays += trace_vertex(&geo, &basis, opts, v as u64, positions[v], normals[v], s, o);
+                    rays +=
+                        trace_vertex(&geo, &basis, opts, v as u64, positions[v], normals[v], s, o);
                 }
                 starts.push(s.hits.len() as u32);
                 progress(verts);
@@ -243,7 +251,10 @@ pub fn bake_interreflected(
     let chunks: Vec<ChunkHits> = traced.into_iter().map(|(_, c)| c).collect();
     let stored_hits: u64 = chunks.iter().map(|c| c.hits.len() as u64).sum();
     let hit_bytes = stored_hits * HIT_BYTES as u64
-        + chunks.iter().map(|c| 4 * c.starts.len() as u64).sum::<u64>();
+        + chunks
+            .iter()
+            .map(|c| 4 * c.starts.len() as u64)
+            .sum::<u64>();
 
     // prev = g⁰ replicated per channel; total accumulates in f64.
     let mut prev = vec![0.0_f32; nv * stride];

@@ -329,5 +329,5 @@ fn world_mesh(scene: &Scene) -> (Vec<Vec3>, Vec<[u32; 3]>) {
 }
 
 mod bounce;
-pub use bounce::{bake_interreflected, Surfaces};
 use bounce::StoredHit;
+pub use bounce::{bake_interreflected, Surfaces};
