@@ -1283,6 +1283,8 @@ impl<'a> Doc<'a> {
                 attributes: packed.names,
                 environment: baked.default_environment,
                 samples: baked.samples,
+                channels: None,
+                bounces: None,
             };
             let ext = serde_json::to_value(&ext).map_err(|e| Error::Internal(e.to_string()))?;
             let mut wrapper = Value::Object(new_prim);

@@ -41,7 +41,7 @@ pub struct Environment {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "camelCase", deny_unknown_fields)]
 pub struct Primitive {
-    /// "unshadowed", "shadowed" (later "interreflected").
+    /// "unshadowed", "shadowed" or "interreflected".
     pub transfer: String,
     /// Band count n; the primitive stores n² coefficients per vertex.
     pub bands: usize,
@@ -54,4 +54,11 @@ pub struct Primitive {
     pub environment: usize,
     /// Visibility rays per vertex (0 for the exact unshadowed transfer).
     pub samples: usize,
+    /// Values per coefficient: `None` (= 1) or `Some(3)` for an RGB transfer stored as
+    /// coefficient-major triples (spec eq. 13); the packing rule then runs over 3n² values.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channels: Option<usize>,
+    /// "interreflected": bounces added (spec eq. 11). Informative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounces: Option<usize>,
 }

@@ -586,6 +586,8 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
             attributes: (1..=5).map(|k| format!("TEXCOORD_{k}")).collect(),
             environment: 0,
             samples: 0,
+            channels: None,
+            bounces: None,
         }
     );
     assert_eq!(

@@ -516,6 +516,8 @@ fn sample_primitive() -> Primitive {
         attributes: vec!["_SH_TRANSFER_0".into()],
         environment: 0,
         samples: 64,
+        channels: None,
+        bounces: None,
     }
 }
 
@@ -536,7 +538,20 @@ fn schemas_mirror_the_extension_types() {
             PRIM_SCHEMA,
             serde_json::to_value(sample_primitive()).expect("serialise"),
         ),
+        (
+            PRIM_SCHEMA,
+            serde_json::to_value(Primitive {
+                transfer: "interreflected".into(),
+                channels: Some(3),
+                bounces: Some(2),
+                ..sample_primitive()
+            })
+            .expect("serialise"),
+        ),
     ];
+    // Optional fields (serde `default` + `skip_serializing_if`) are in the schema's properties
+    // but not in `required`.
+    let optional: BTreeSet<&str> = ["channels", "bounces"].into();
     for (name, value) in &cases {
         let s = schema(name);
         assert_eq!(
@@ -566,10 +581,16 @@ fn schemas_mirror_the_extension_types() {
             .iter()
             .filter_map(Value::as_str)
             .collect();
-        assert_eq!(props, fields, "{name}: properties vs extension.rs fields");
+        let all: BTreeSet<&str> = if *name == PRIM_SCHEMA {
+            fields.union(&optional).copied().collect()
+        } else {
+            fields.clone()
+        };
+        assert_eq!(props, all, "{name}: properties vs extension.rs fields");
+        let non_optional: BTreeSet<&str> = fields.difference(&optional).copied().collect();
         assert_eq!(
-            required, fields,
-            "{name}: every field is non-optional in extension.rs"
+            required, non_optional,
+            "{name}: every non-optional field of extension.rs is required"
         );
         assert_eq!(
             errors_of(name, value),
@@ -606,6 +627,7 @@ fn schemas_mirror_the_extension_types() {
     let want: BTreeSet<&str> = [
         shbake::transfer::TransferKind::Unshadowed,
         shbake::transfer::TransferKind::Shadowed,
+        shbake::transfer::TransferKind::Interreflected,
     ]
     .iter()
     .map(|k| k.name())
