@@ -123,6 +123,9 @@ fn sphere_cavity(alpha: f64, rings: usize, segments: usize) -> Mesh {
     m
 }
 
+/// Per-placement albedo and doubleSided, as `Surfaces` borrows them.
+type Albedo = (Vec<Vec<[f32; 3]>>, Vec<bool>);
+
 fn scene(meshes: Vec<Mesh>) -> Scene {
     Scene {
         placements: meshes.into_iter().map(Mesh::placement).collect(),
@@ -141,7 +144,7 @@ fn opts(samples: usize, bounces: usize, tolerance: f64) -> TransferOptions {
     }
 }
 
-fn uniform(s: &Scene, rgb: [f32; 3]) -> (Vec<Vec<[f32; 3]>>, Vec<bool>) {
+fn uniform(s: &Scene, rgb: [f32; 3]) -> Albedo {
     (
         s.placements
             .iter()
@@ -151,7 +154,7 @@ fn uniform(s: &Scene, rgb: [f32; 3]) -> (Vec<Vec<[f32; 3]>>, Vec<bool>) {
     )
 }
 
-fn bake_with(s: &Scene, alb: &(Vec<Vec<[f32; 3]>>, Vec<bool>), o: &TransferOptions) -> Transfer {
+fn bake_with(s: &Scene, alb: &Albedo, o: &TransferOptions) -> Transfer {
     bake_interreflected(
         s,
         Some(Surfaces {
@@ -382,10 +385,7 @@ fn spherical_cavity_matches_the_geometric_series() {
 
 /// Floor y = 0 (x ∈ [0, 12], z ∈ [−2, 2], white) meeting a wall x = 0 (y ∈ [0, 2]) of albedo
 /// `wall` whose front faces +X when `facing`, else −X (away from the floor).
-fn floor_and_wall(
-    wall_double_sided: bool,
-    facing: bool,
-) -> (Scene, (Vec<Vec<[f32; 3]>>, Vec<bool>)) {
+fn floor_and_wall(wall_double_sided: bool, facing: bool) -> (Scene, Albedo) {
     let mut floor = Mesh::default();
     let (nx, nz) = (48u32, 8u32);
     for j in 0..=nz {
@@ -532,8 +532,10 @@ fn bounce_zero_is_the_shadowed_bake_and_threads_do_not_matter() {
 
 /// The hit store is HIT_BYTES = 8 bytes per kept hit (≤ samples per vertex) + 4 bytes per
 /// vertex (+4 per 64-vertex chunk); with the transfer arrays ((8 + 4 + 4)·3·n² bytes per
-/// vertex) the ReciprocatingSaw (110,800 vertices) at 1024 samples, 3 bands, RGB needs at most
-/// 110,800 · (1024·8 + 4 + 16·27) + … ≈ 0.96 GB < 4 GiB.
+/// vertex) the ReciprocatingSaw (156,254 vertices once imported: its 110,800 source vertices are
+/// partly unwelded) at 1024 samples, 3 bands, RGB needs at most
+/// 156,254 · (1024·8 + 4 + 16·27) + … ≈ 1.35 GB < 4 GiB. Measured (`SHBAKE_SAW_BAKE=1`, under
+/// /usr/bin/time -v): 109.2 M hits kept (874 MB), peak RSS 963 MB.
 #[test]
 fn hit_store_memory_bound() {
     assert_eq!(HIT_BYTES, 8);
@@ -551,7 +553,7 @@ fn hit_store_memory_bound() {
         ir.stored_hits * 8 + 4 * (nv as u64 + chunks),
         "hit bytes"
     );
-    let saw = 110_800_u64;
+    let saw = 156_254_u64;
     let bound = saw * (1024 * HIT_BYTES as u64 + 4) + 4 * saw.div_ceil(64) + saw * 16 * 27;
     eprintln!("ReciprocatingSaw bound: {:.3} GB", bound as f64 / 1e9);
     assert!(bound < 4 << 30);

@@ -110,10 +110,7 @@ fn placement_albedo(
         .pointer(&pptr)
         .ok_or_else(|| Error::invalid_at(path, pptr.as_str(), "no such primitive"))?;
     let prim = Obj::new(path, &pptr, prim)?;
-    let attrs = match prim.opt_obj("attributes")? {
-        Some((aptr, a)) => Some((aptr, a)),
-        None => None,
-    };
+    let attrs = prim.opt_obj("attributes")?;
 
     if let Some(m) = pl.material {
         let (mptr, mv) = element(
@@ -128,9 +125,7 @@ fn placement_albedo(
             let pbr = Obj::new(path, &pbr_ptr, pbr)?;
             if let Some(f) = pbr.opt_numbers("baseColorFactor", 4)? {
                 let f = [f[0] as f32, f[1] as f32, f[2] as f32];
-                for o in &mut out {
-                    *o = f;
-                }
+                out.fill(f);
             }
             if let Some((tptr, ti)) = pbr.opt_obj("baseColorTexture")? {
                 let ti = Obj::new(path, &tptr, ti)?;
