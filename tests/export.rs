@@ -264,6 +264,8 @@ fn fake_transfer(bands: usize, vertices: &[usize], salt: f32) -> Transfer {
             })
             .collect(),
         rays: 0,
+        channels: 1,
+        interreflection: None,
     }
 }
 
@@ -584,6 +586,8 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
             attributes: (1..=5).map(|k| format!("TEXCOORD_{k}")).collect(),
             environment: 0,
             samples: 0,
+            channels: None,
+            bounces: None,
         }
     );
     assert_eq!(
