@@ -12,7 +12,8 @@ use shbake::scene::asset::SourceAsset;
 use shbake::scene::Placement;
 use shbake::transfer::Transfer;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+mod common;
 
 // ---------------------------------------------------------------------------------------------
 // Fixture builder
@@ -432,59 +433,9 @@ fn raw_bytes(json: &Value, bin: &[u8], accessor: usize) -> Vec<u8> {
 // ---------------------------------------------------------------------------------------------
 // The Khronos glTF-Validator
 
-/// Runs tests/validator/validate.mjs on `path` and asserts zero errors (and no warnings besides
-/// unknown extensions); skips with a message when
-/// node or the npm package is missing.
-fn validate(path: &Path) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validator");
-    if !dir.join("node_modules/gltf-validator").exists() {
-        eprintln!("skipping glTF-Validator: run `npm install` in tests/validator");
-        return;
-    }
-    let out = match Command::new("node")
-        .arg(dir.join("validate.mjs"))
-        .arg(path)
-        .output()
-    {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("skipping glTF-Validator: cannot run node ({e})");
-            return;
-        }
-    };
-    let report: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "validator output for {}: {e}\n{}",
-            path.display(),
-            String::from_utf8_lossy(&out.stderr)
-        )
-    });
-    let errors = report["issues"]["numErrors"].as_u64().unwrap();
-    let messages: Vec<String> = report["issues"]["messages"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|m| {
-            format!(
-                "[{}] {} {}: {}",
-                m["severity"], m["code"], m["pointer"], m["message"]
-            )
-        })
-        .collect();
-    // Warnings (severity 1) other than "the validator does not know this extension" count too.
-    let warnings = report["issues"]["messages"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|m| m["severity"] == 1 && m["code"] != "UNSUPPORTED_EXTENSION")
-        .count();
-    assert!(
-        errors == 0 && warnings == 0 && out.status.success(),
-        "{}: {errors} validator errors, {warnings} warnings:\n{}",
-        path.display(),
-        messages.join("\n")
-    );
-}
+// The shared helper (tests/common): zero errors, no warnings besides unknown extensions; fails
+// instead of skipping under CI.
+use common::validate;
 
 fn tempdir() -> tempfile::TempDir {
     tempfile::tempdir().unwrap()

@@ -1,0 +1,427 @@
+//! Helpers shared by the end-to-end tests: running the `shbake` binary, locating the shared
+//! corpus, the Khronos glTF-Validator, and an independent reader of baked outputs (the test's
+//! own GLB/JSON/accessor decoding, not shbake's).
+//!
+//! CI policy: when the `CI` environment variable is set (and not "false"/"0"), a missing corpus
+//! or validator FAILS the test instead of skipping it, so CI can never pass by skipping.
+#![allow(dead_code)] // each test binary uses a different subset
+
+use base64::Engine as _;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// True when running under CI (`CI` set, not empty, not "false"/"0").
+pub fn ci() -> bool {
+    std::env::var("CI")
+        .map(|v| !v.is_empty() && v != "false" && v != "0")
+        .unwrap_or(false)
+}
+
+/// Skips (returns `None` after a one-line message) or, under CI, fails.
+pub fn skip_or_fail(what: &str) {
+    assert!(!ci(), "CI must not skip: {what}");
+    eprintln!("skipping: {what}");
+}
+
+/// The read-only shared corpus (`../shared/corpus` next to the worktree), if present.
+pub fn corpus() -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus");
+    if dir.join("models").is_dir() {
+        Some(dir)
+    } else {
+        skip_or_fail(&format!("corpus not found at {}", dir.display()));
+        None
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Running the binary
+
+/// Outcome of one `shbake` run.
+#[derive(Debug)]
+pub struct Run {
+    pub code: i32,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+/// Runs the `shbake` binary with `args` (no `CI`-dependent behaviour; progress bar hidden
+/// because stderr is not a terminal).
+pub fn shbake<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Run {
+    shbake_in(None, args)
+}
+
+/// [`shbake`] with a working directory.
+pub fn shbake_in<S: AsRef<std::ffi::OsStr>>(cwd: Option<&Path>, args: &[S]) -> Run {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_shbake"));
+    cmd.args(args);
+    if let Some(d) = cwd {
+        cmd.current_dir(d);
+    }
+    let out = cmd.output().expect("run shbake");
+    let run = Run {
+        // A signal (no code) is reported as -1.
+        code: out.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    };
+    assert_no_panic(&run, args);
+    run
+}
+
+/// A panic is always a bug: never exit code 101 (Rust's), 70 (shbake's internal error, which the
+/// binary's panic handler uses) or death by signal, and never "panicked" on stderr.
+pub fn assert_no_panic<S: AsRef<std::ffi::OsStr>>(run: &Run, args: &[S]) {
+    let args: Vec<String> = args
+        .iter()
+        .map(|a| a.as_ref().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        run.code != 101 && run.code != 70 && run.code != -1,
+        "shbake {args:?} exited {} (panic/internal error):\n{}",
+        run.code,
+        run.stderr
+    );
+    assert!(
+        !run.stderr.contains("panicked") && !run.stderr.contains("internal error"),
+        "shbake {args:?} panicked:\n{}",
+        run.stderr
+    );
+}
+
+/// Asserts a failure with exit code `code`, a one-line message on stderr that contains each of
+/// `needles` (e.g. the file name), and nothing on stdout.
+pub fn assert_fails<S: AsRef<std::ffi::OsStr>>(run: &Run, args: &[S], code: i32, needles: &[&str]) {
+    let args: Vec<String> = args
+        .iter()
+        .map(|a| a.as_ref().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        run.code, code,
+        "shbake {args:?}: expected exit {code}, got {}; stderr:\n{}",
+        run.code, run.stderr
+    );
+    let lines: Vec<&str> = run.stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert!(
+        !lines.is_empty(),
+        "shbake {args:?}: no message on stderr"
+    );
+    // clap's usage errors add a "For more information" hint; shbake's own errors are one line.
+    if code != 2 || lines[0].starts_with("shbake: error:") {
+        assert_eq!(
+            lines.len(),
+            1,
+            "shbake {args:?}: message is not one line:\n{}",
+            run.stderr
+        );
+    }
+    for n in needles {
+        assert!(
+            run.stderr.contains(n),
+            "shbake {args:?}: message does not mention {n:?}:\n{}",
+            run.stderr
+        );
+    }
+    assert!(
+        run.stdout.is_empty(),
+        "shbake {args:?}: stdout not empty on failure:\n{}",
+        run.stdout
+    );
+}
+
+/// Sorted file names in `dir` (recursively, as relative paths).
+pub fn list(dir: &Path) -> Vec<String> {
+    fn walk(base: &Path, d: &Path, out: &mut Vec<String>) {
+        let Ok(rd) = std::fs::read_dir(d) else { return };
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(base, &p, out);
+            } else {
+                out.push(
+                    p.strip_prefix(base)
+                        .unwrap_or(&p)
+                        .to_string_lossy()
+                        .into_owned(),
+                );
+            }
+        }
+    }
+    let mut v = Vec::new();
+    walk(dir, dir, &mut v);
+    v.sort();
+    v
+}
+
+// ---------------------------------------------------------------------------------------------
+// The Khronos glTF-Validator (tests/validator)
+
+/// Runs tests/validator/validate.mjs on `path` and returns its JSON report; `None` (after a
+/// one-line message, or a failure under CI) when node or the npm package is missing.
+pub fn validator_report(path: &Path) -> Option<Value> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validator");
+    if !dir.join("node_modules/gltf-validator").exists() {
+        skip_or_fail("glTF-Validator not installed: run `npm install` in tests/validator");
+        return None;
+    }
+    let out = match Command::new("node")
+        .arg(dir.join("validate.mjs"))
+        .arg(path)
+        .output()
+    {
+        Ok(o) => o,
+        Err(e) => {
+            skip_or_fail(&format!("glTF-Validator: cannot run node ({e})"));
+            return None;
+        }
+    };
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "validator output for {}: {e}\n{}",
+            path.display(),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    Some(report)
+}
+
+/// The report's messages of `severity` (0 error, 1 warning, 2 info, 3 hint) as
+/// "CODE pointer: message" lines.
+pub fn messages(report: &Value, severity: u64) -> Vec<(String, String)> {
+    report["issues"]["messages"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter(|m| m["severity"].as_u64() == Some(severity))
+                .map(|m| {
+                    (
+                        m["code"].as_str().unwrap_or("?").to_string(),
+                        format!("{} {}: {}", m["code"], m["pointer"], m["message"]),
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Asserts zero validator errors and no warnings besides unknown extensions; skips (or fails under
+/// CI) when the validator is missing.
+pub fn validate(path: &Path) {
+    let Some(report) = validator_report(path) else {
+        return;
+    };
+    let errors = report["issues"]["numErrors"].as_u64().unwrap_or(u64::MAX);
+    let warnings: Vec<String> = messages(&report, 1)
+        .into_iter()
+        .filter(|(code, _)| code != "UNSUPPORTED_EXTENSION")
+        .map(|(_, m)| m)
+        .collect();
+    let all: Vec<String> = (0..4)
+        .flat_map(|s| messages(&report, s))
+        .map(|(_, m)| m)
+        .collect();
+    assert!(
+        errors == 0 && warnings.is_empty(),
+        "{}: {errors} validator errors, {} warnings:\n{}",
+        path.display(),
+        warnings.len(),
+        all.join("\n")
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Independent reader of (baked) glTF files
+
+/// A glTF document with its buffers loaded (GLB BIN chunk, external files, data URIs).
+pub struct Doc {
+    pub json: Value,
+    pub buffers: Vec<Vec<u8>>,
+}
+
+fn u32_le(b: &[u8], o: usize) -> usize {
+    u32::from_le_bytes(b[o..o + 4].try_into().unwrap()) as usize
+}
+
+/// Reads `path` (.glb or .gltf) with the test's own minimal decoder.
+pub fn read_doc(path: &Path) -> Doc {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let (json_bytes, bin) = if bytes.starts_with(b"glTF") {
+        assert_eq!(u32_le(&bytes, 8), bytes.len(), "GLB length");
+        let jlen = u32_le(&bytes, 12);
+        assert_eq!(&bytes[16..20], b"JSON");
+        let json = bytes[20..20 + jlen].to_vec();
+        let bo = 20 + jlen;
+        let bin = if bo < bytes.len() {
+            let blen = u32_le(&bytes, bo);
+            assert_eq!(&bytes[bo + 4..bo + 8], b"BIN\0");
+            Some(bytes[bo + 8..bo + 8 + blen].to_vec())
+        } else {
+            None
+        };
+        (json, bin)
+    } else {
+        (bytes, None)
+    };
+    let json: Value = serde_json::from_slice(&json_bytes).expect("JSON");
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut bin = bin;
+    let buffers = json["buffers"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|b| match b["uri"].as_str() {
+                    None => bin.take().expect("GLB BIN chunk"),
+                    Some(uri) if uri.starts_with("data:") => {
+                        let (_, data) = uri.split_once(";base64,").expect("base64 data URI");
+                        base64::engine::general_purpose::STANDARD
+                            .decode(data)
+                            .expect("base64")
+                    }
+                    Some(uri) => std::fs::read(dir.join(uri))
+                        .unwrap_or_else(|e| panic!("{}: {uri}: {e}", path.display())),
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    Doc { json, buffers }
+}
+
+impl Doc {
+    /// Float accessor `index` as `count` elements of `comps` f32 (dense or strided, no sparse).
+    pub fn floats(&self, index: usize) -> (usize, Vec<f32>) {
+        let acc = &self.json["accessors"][index];
+        assert_eq!(acc["componentType"], 5126, "accessor {index} is not FLOAT");
+        assert!(acc.get("sparse").is_none(), "accessor {index} is sparse");
+        let comps = match acc["type"].as_str() {
+            Some("SCALAR") => 1,
+            Some("VEC2") => 2,
+            Some("VEC3") => 3,
+            Some("VEC4") => 4,
+            t => panic!("accessor {index}: type {t:?}"),
+        };
+        let count = acc["count"].as_u64().unwrap() as usize;
+        let view = &self.json["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+        let buf = &self.buffers[view["buffer"].as_u64().unwrap() as usize];
+        let start = view["byteOffset"].as_u64().unwrap_or(0) as usize
+            + acc["byteOffset"].as_u64().unwrap_or(0) as usize;
+        let stride = view["byteStride"].as_u64().map_or(comps * 4, |s| s as usize);
+        let mut out = Vec::with_capacity(count * comps);
+        for e in 0..count {
+            for c in 0..comps {
+                let o = start + e * stride + c * 4;
+                out.push(f32::from_le_bytes(buf[o..o + 4].try_into().unwrap()));
+            }
+        }
+        (comps, out)
+    }
+
+    /// The primitive at JSON pointer `/meshes/m/primitives/p`.
+    pub fn prim(&self, mesh: usize, prim: usize) -> &Value {
+        &self.json["meshes"][mesh]["primitives"][prim]
+    }
+
+    /// Vertex-major SH coefficients of a baked primitive, reassembled from the attributes its
+    /// `EXT_sh_radiance_transfer` object lists (n² per vertex; trailing padding must be zero).
+    pub fn coefficients(&self, mesh: usize, prim: usize) -> (usize, Vec<f32>) {
+        let p = self.prim(mesh, prim);
+        let ext = &p["extensions"]["EXT_sh_radiance_transfer"];
+        let bands = ext["bands"].as_u64().expect("bands") as usize;
+        let n2 = bands * bands;
+        let attrs: Vec<(usize, Vec<f32>)> = ext["attributes"]
+            .as_array()
+            .expect("attributes")
+            .iter()
+            .map(|a| {
+                let name = a.as_str().unwrap();
+                self.floats(p["attributes"][name].as_u64().expect("attribute") as usize)
+            })
+            .collect();
+        let c = attrs[0].0;
+        let vertices = attrs[0].1.len() / c;
+        let mut out = Vec::with_capacity(vertices * n2);
+        for v in 0..vertices {
+            for i in 0..n2 {
+                out.push(attrs[i / c].1[v * c + i % c]);
+            }
+            for i in n2..attrs.len() * c {
+                assert_eq!(attrs[i / c].1[v * c + i % c], 0.0, "padding component {i}");
+            }
+        }
+        (bands, out)
+    }
+
+    /// (mesh, primitive) of every primitive carrying the extension.
+    pub fn baked_primitives(&self) -> Vec<(usize, usize)> {
+        let mut v = Vec::new();
+        for (m, mesh) in self.json["meshes"].as_array().into_iter().flatten().enumerate() {
+            for (p, prim) in mesh["primitives"].as_array().into_iter().flatten().enumerate() {
+                if prim["extensions"].get("EXT_sh_radiance_transfer").is_some() {
+                    v.push((m, p));
+                }
+            }
+        }
+        v
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Writing small test assets
+
+/// Writes a one-mesh .gltf (buffer as a data URI) with float POSITION and NORMAL (optional) and
+/// u32 indices, as `path`.
+pub fn write_mesh_gltf(path: &Path, positions: &[[f32; 3]], normals: Option<&[[f32; 3]]>, indices: &[u32]) {
+    let mut bin = Vec::new();
+    for p in positions {
+        for c in p {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    let pos_len = bin.len();
+    if let Some(ns) = normals {
+        for n in ns {
+            for c in n {
+                bin.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+    }
+    let nrm_len = bin.len() - pos_len;
+    for i in indices {
+        bin.extend_from_slice(&i.to_le_bytes());
+    }
+    let idx_len = bin.len() - pos_len - nrm_len;
+    let mut min = [f32::INFINITY; 3];
+    let mut max = [f32::NEG_INFINITY; 3];
+    for p in positions {
+        for c in 0..3 {
+            min[c] = min[c].min(p[c]);
+            max[c] = max[c].max(p[c]);
+        }
+    }
+    let mut attributes = serde_json::json!({"POSITION": 0});
+    let mut views = vec![serde_json::json!({"buffer": 0, "byteOffset": 0, "byteLength": pos_len, "target": 34962})];
+    let mut accessors = vec![serde_json::json!({"bufferView": 0, "componentType": 5126,
+        "count": positions.len(), "type": "VEC3", "min": min, "max": max})];
+    if normals.is_some() {
+        attributes["NORMAL"] = 1.into();
+        views.push(serde_json::json!({"buffer": 0, "byteOffset": pos_len, "byteLength": nrm_len, "target": 34962}));
+        accessors.push(serde_json::json!({"bufferView": 1, "componentType": 5126,
+            "count": positions.len(), "type": "VEC3"}));
+    }
+    let iv = views.len();
+    views.push(serde_json::json!({"buffer": 0, "byteOffset": pos_len + nrm_len, "byteLength": idx_len, "target": 34963}));
+    accessors.push(serde_json::json!({"bufferView": iv, "componentType": 5125,
+        "count": indices.len(), "type": "SCALAR"}));
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0", "generator": "shbake tests"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": attributes, "indices": accessors.len() - 1, "mode": 4}]}],
+        "buffers": [{"byteLength": bin.len(), "uri": format!("data:application/octet-stream;base64,{}",
+            base64::engine::general_purpose::STANDARD.encode(&bin))}],
+        "bufferViews": views,
+        "accessors": accessors,
+    });
+    std::fs::write(path, serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
+}
