@@ -363,6 +363,7 @@ fn load_primitive(
     };
     let indices: Vec<u32> = match o.opt_usize("indices")? {
         Some(ii) => {
+            element(path, &asset.json, "accessors", ii, &format!("{}/indices", o.pointer))?;
             let idx = accessor::read_indices(asset, ii)?;
             if let Some((k, &bad)) = idx.iter().enumerate().find(|(_, &x)| x as usize >= vcount) {
                 return Err(o.err_key(
@@ -456,6 +457,8 @@ fn load_primitive(
 
 /// A VEC3 accessor as f64 vectors.
 fn read_vec3(asset: &SourceAsset, index: usize, referrer: &str) -> Result<Vec<DVec3>> {
+    // A dangling index is reported where it is written, not at `/accessors`.
+    element(&asset.path, &asset.json, "accessors", index, referrer)?;
     let Decoded {
         components, data, ..
     } = accessor::read_f32(asset, index)?;

@@ -1,0 +1,625 @@
+//! The `shbake` binary's behaviour on good and bad input, corpus-independent: every failure has
+//! its exit-code class (src/error.rs: Usage 2, Input 3, Unsupported 4, Output 5), a one-line
+//! message naming the file, nothing on stdout, no panic, and leaves no output or temporary file.
+//!
+//! Run: `cargo test --release --test cli`.
+
+mod common;
+
+use common::{assert_fails, list, read_doc, shbake, shbake_in, write_mesh_gltf};
+use serde_json::{json, Value};
+use shbake::env::EnvMap;
+use std::path::{Path, PathBuf};
+
+const USAGE: i32 = 2;
+const INPUT: i32 = 3;
+const UNSUPPORTED: i32 = 4;
+const OUTPUT: i32 = 5;
+
+fn tempdir() -> tempfile::TempDir {
+    tempfile::tempdir().unwrap()
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// Runs `args`, asserts the failure class and message, and that `dir` holds exactly the files it
+/// held before (no output, no temporary file).
+fn fails_cleanly(dir: &Path, args: &[String], code: i32, needles: &[&str]) -> String {
+    let before = list(dir);
+    let run = shbake(args);
+    assert_fails(&run, args, code, needles);
+    assert_eq!(list(dir), before, "shbake {args:?} left files behind");
+    run.stderr
+}
+
+fn args(a: &[&str]) -> Vec<String> {
+    a.iter().map(|x| x.to_string()).collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Test assets
+
+/// One triangle (normal +Z) as (JSON, BIN) with the buffer left for the caller to reference.
+fn triangle_parts() -> (Value, Vec<u8>) {
+    let mut bin = Vec::new();
+    for p in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for c in p {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for _ in 0..3 {
+        for c in [0.0f32, 0.0, 1.0] {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2, 0] {
+        bin.extend_from_slice(&i.to_le_bytes()); // 3 indices + 2 bytes padding
+    }
+    let json = json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2}]}],
+        "buffers": [{"byteLength": bin.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 36, "target": 34962},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 36, "target": 34962},
+            {"buffer": 0, "byteOffset": 72, "byteLength": 6, "target": 34963}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+             "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]},
+            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3"},
+            {"bufferView": 2, "componentType": 5123, "count": 3, "type": "SCALAR"}
+        ]
+    });
+    (json, bin)
+}
+
+/// A GLB container (glTF 2.0 §4.4) of `json` and `bin`.
+fn glb(json: &Value, bin: &[u8]) -> Vec<u8> {
+    let mut j = serde_json::to_vec(json).unwrap();
+    while j.len() % 4 != 0 {
+        j.push(b' ');
+    }
+    let mut b = bin.to_vec();
+    while b.len() % 4 != 0 {
+        b.push(0);
+    }
+    let total = 12 + 8 + j.len() + 8 + b.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&j);
+    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&b);
+    out
+}
+
+/// Writes a valid triangle .glb at `path`.
+fn write_triangle_glb(path: &Path) {
+    let (json, bin) = triangle_parts();
+    std::fs::write(path, glb(&json, &bin)).unwrap();
+}
+
+/// Writes a triangle .gltf at `dir/name` whose buffer URI is `uri`; writes the BIN to
+/// `dir/bin_at` when given.
+fn write_triangle_gltf(dir: &Path, name: &str, uri: &str, bin_at: Option<&str>) -> PathBuf {
+    let (mut json, bin) = triangle_parts();
+    json["buffers"][0]["uri"] = uri.into();
+    if let Some(b) = bin_at {
+        let p = dir.join(b);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, &bin).unwrap();
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, serde_json::to_vec_pretty(&json).unwrap()).unwrap();
+    path
+}
+
+// ---------------------------------------------------------------------------------------------
+// shbake env
+
+fn write_exr(path: &Path, map: &EnvMap) {
+    shbake::env::load::write_exr(path, map).unwrap();
+}
+
+#[test]
+fn env_missing_file() {
+    let d = tempdir();
+    let f = d.path().join("nowhere.hdr");
+    fails_cleanly(d.path(), &args(&["env", &s(&f)]), INPUT, &["nowhere.hdr"]);
+}
+
+#[test]
+fn env_truncated_hdr() {
+    let d = tempdir();
+    let good = d.path().join("good.hdr");
+    let map = EnvMap::from_fn(64, 32, |dir| [dir.y as f32 + 1.5, 0.5, 0.25]);
+    shbake::env::load::write_hdr(&good, &map).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    // Header only, half the pixels, and all but one byte.
+    let header_end = bytes.windows(2).position(|w| w == b"\n-").unwrap() + 10;
+    for (name, len) in [
+        ("header.hdr", header_end),
+        ("half.hdr", bytes.len() / 2),
+        ("minus1.hdr", bytes.len() - 1),
+    ] {
+        let f = d.path().join(name);
+        std::fs::write(&f, &bytes[..len]).unwrap();
+        fails_cleanly(d.path(), &args(&["env", &s(&f)]), INPUT, &[name]);
+    }
+    // The untruncated file works.
+    let run = shbake(&args(&["env", &s(&good)]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+}
+
+#[test]
+fn env_exr_without_rgb_channels() {
+    use exr::prelude::*;
+    let d = tempdir();
+    let f = d.path().join("depth.exr");
+    let z = AnyChannel::new("Z", FlatSamples::F32(vec![0.5f32; 8 * 4]));
+    let layer = Layer::new(
+        (8, 4),
+        LayerAttributes::default(),
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(SmallVec::from_vec(vec![z])),
+    );
+    Image::from_layer(layer).write().to_file(&f).unwrap();
+    let err = fails_cleanly(d.path(), &args(&["env", &s(&f)]), INPUT, &["depth.exr"]);
+    assert!(err.contains('Z') || err.contains("RGB") || err.contains("channel"), "{err}");
+}
+
+#[test]
+fn env_zero_sized_image() {
+    let d = tempdir();
+    let f = d.path().join("empty.hdr");
+    std::fs::write(&f, b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 0 +X 0\n").unwrap();
+    fails_cleanly(d.path(), &args(&["env", &s(&f)]), INPUT, &["empty.hdr"]);
+    let f = d.path().join("empty.exr");
+    std::fs::write(&f, []).unwrap();
+    fails_cleanly(d.path(), &args(&["env", &s(&f)]), INPUT, &["empty.exr"]);
+}
+
+#[test]
+fn env_nan_and_inf_pixels() {
+    let d = tempdir();
+    for (name, bad) in [("nan.exr", f32::NAN), ("inf.exr", f32::INFINITY), ("ninf.exr", f32::NEG_INFINITY)] {
+        let mut map = EnvMap::constant(16, 8, [1.0, 1.0, 1.0]);
+        map.data[8 * 16 + 3 - 16][1] = bad; // column 3, row 7
+        let f = d.path().join(name);
+        write_exr(&f, &map);
+        let err = fails_cleanly(d.path(), &args(&["env", &s(&f)]), INPUT, &[name]);
+        assert!(err.contains("column 3, row 7"), "{err}");
+    }
+}
+
+#[test]
+fn bands_out_of_range_is_usage() {
+    let d = tempdir();
+    for b in ["0", "99"] {
+        fails_cleanly(d.path(), &args(&["env", "--bands", b]), USAGE, &["--bands"]);
+    }
+    let input = d.path().join("t.glb");
+    write_triangle_glb(&input);
+    for b in ["0", "99"] {
+        let out = d.path().join("o.glb");
+        fails_cleanly(
+            d.path(),
+            &args(&["bake", &s(&input), "-o", &s(&out), "--bands", b]),
+            USAGE,
+            &["--bands"],
+        );
+    }
+}
+
+/// Checks every JSON number token of `text` is the shortest round-trip form of its f64.
+fn numbers_round_trip(v: &Value) {
+    match v {
+        Value::Number(n) => {
+            let text = n.to_string();
+            let x: f64 = text.parse().unwrap();
+            assert!(x.is_finite());
+            let back = serde_json::Number::from_f64(x).unwrap().to_string();
+            let back_int = n.as_u64().map(|u| u.to_string());
+            assert!(
+                back == text || back_int.as_deref() == Some(text.as_str()),
+                "{text} is not printed as its shortest round-trip form {back}"
+            );
+        }
+        Value::Array(a) => a.iter().for_each(numbers_round_trip),
+        Value::Object(o) => o.values().for_each(numbers_round_trip),
+        _ => {}
+    }
+}
+
+#[test]
+fn env_json_is_stable_and_correct() {
+    use std::f64::consts::PI;
+    let d = tempdir();
+    let f = d.path().join("const.exr");
+    let rgb = [0.25f32, 1.0, 4.0];
+    write_exr(&f, &EnvMap::constant(512, 256, rgb));
+    let run = shbake(&args(&["env", &s(&f), "--json", "--bands", "3"]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let v: Value = serde_json::from_str(&run.stdout).expect("valid JSON");
+    let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+    assert_eq!(
+        keys,
+        ["source", "width", "height", "rotateY", "basis", "bands", "coefficients"]
+    );
+    assert_eq!(v["width"], 512);
+    assert_eq!(v["height"], 256);
+    assert_eq!(v["bands"], 3);
+    assert_eq!(v["basis"], shbake::extension::BASIS);
+    numbers_round_trip(&v);
+    // Parse → re-serialize reproduces the output exactly (fixed key order, stable numbers).
+    assert_eq!(
+        serde_json::to_string_pretty(&v).unwrap(),
+        run.stdout.trim_end()
+    );
+    // A constant radiance c projects to L_0 = c·∫y_00 dω = 2√π·c and nothing else. (Each pixel's
+    // basis value is taken at its centre, so band 2 has an O(Δθ²) midpoint error: measured 9e-4
+    // of L_0 at 32 rows, so ≤ 2e-5 at 256 rows; 1e-4 of L_0 is the bound.)
+    let c = v["coefficients"].as_array().unwrap();
+    assert_eq!(c.len(), 9);
+    for (i, coeff) in c.iter().enumerate() {
+        for k in 0..3 {
+            let got = coeff[k].as_f64().unwrap();
+            let want = if i == 0 { 2.0 * PI.sqrt() * f64::from(rgb[k]) } else { 0.0 };
+            let l0 = 2.0 * PI.sqrt() * f64::from(rgb[k]);
+            let tol = if i == 0 { 1e-6 * l0 } else { 1e-4 * l0 };
+            assert!((got - want).abs() < tol, "L_{i}[{k}] = {got}, want {want}");
+        }
+    }
+    // Same run twice: identical bytes.
+    let again = shbake(&args(&["env", &s(&f), "--json", "--bands", "3"]));
+    assert_eq!(again.stdout, run.stdout);
+}
+
+#[test]
+fn env_text_prints_a_table() {
+    let d = tempdir();
+    let f = d.path().join("const.exr");
+    write_exr(&f, &EnvMap::constant(32, 16, [1.0, 1.0, 1.0]));
+    let run = shbake(&args(&["env", &s(&f), "--bands", "2"]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let lines: Vec<&str> = run.stdout.lines().collect();
+    assert!(lines[0].contains("const.exr") && lines[0].contains("32x16"), "{}", lines[0]);
+    let header: Vec<&str> = lines[1].split_whitespace().collect();
+    assert_eq!(header, ["i", "l", "m", "R", "G", "B"]);
+    assert_eq!(lines.len(), 2 + 4, "{}", run.stdout);
+    for (i, row) in lines[2..].iter().enumerate() {
+        let cells: Vec<&str> = row.split_whitespace().collect();
+        assert_eq!(cells.len(), 6, "{row}");
+        assert_eq!(cells[0], i.to_string());
+        for c in &cells[3..] {
+            c.parse::<f64>().unwrap_or_else(|e| panic!("{c}: {e}"));
+        }
+    }
+}
+
+#[test]
+fn env_without_file_uses_the_default_environment() {
+    let run = shbake(&args(&["env", "--json"]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let v: Value = serde_json::from_str(&run.stdout).unwrap();
+    assert_eq!(v["source"], "default");
+    // The sky is brighter above than below: L_1^0 (index 2, ∝ Y) is positive in every channel.
+    for k in 0..3 {
+        assert!(v["coefficients"][0][k].as_f64().unwrap() > 0.0);
+        assert!(v["coefficients"][2][k].as_f64().unwrap() > 0.0, "{}", v["coefficients"][2]);
+    }
+    let text = shbake(&args(&["env"]));
+    assert_eq!(text.code, 0);
+    assert!(text.stdout.starts_with("default: "), "{}", text.stdout);
+}
+
+// ---------------------------------------------------------------------------------------------
+// shbake bake: files and options
+
+#[test]
+fn bake_missing_input() {
+    let d = tempdir();
+    let out = d.path().join("o.glb");
+    fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&d.path().join("absent.gltf")), "-o", &s(&out)]),
+        INPUT,
+        &["absent.gltf"],
+    );
+}
+
+#[test]
+fn bake_bad_json() {
+    let d = tempdir();
+    for (name, content) in [
+        ("bad.gltf", &b"{\"asset\": "[..]),
+        ("array.gltf", &b"[1, 2]"[..]),
+        ("noversion.gltf", &b"{\"asset\": {}}"[..]),
+        ("empty.gltf", &b""[..]),
+    ] {
+        let f = d.path().join(name);
+        std::fs::write(&f, content).unwrap();
+        let out = d.path().join("o.glb");
+        fails_cleanly(
+            d.path(),
+            &args(&["bake", &s(&f), "-o", &s(&out)]),
+            INPUT,
+            &[name],
+        );
+    }
+}
+
+#[test]
+fn bake_refuses_to_overwrite_its_input() {
+    let d = tempdir();
+    let input = d.path().join("in.glb");
+    write_triangle_glb(&input);
+    let original = std::fs::read(&input).unwrap();
+    let sub = d.path().join("sub");
+    std::fs::create_dir(&sub).unwrap();
+    for spelled in [s(&input), "in.glb".into(), "./in.glb".into(), "sub/../in.glb".into()] {
+        let a = args(&["bake", "in.glb", "-o", &spelled]);
+        let before = list(d.path());
+        let run = shbake_in(Some(d.path()), &a);
+        assert_fails(&run, &a, OUTPUT, &["in.glb"]);
+        assert_eq!(list(d.path()), before);
+        assert_eq!(std::fs::read(&input).unwrap(), original, "input modified");
+    }
+    // A .gltf output whose .bin would replace the input's external buffer.
+    let g = write_triangle_gltf(d.path(), "m.gltf", "n.bin", Some("n.bin"));
+    let bin = std::fs::read(d.path().join("n.bin")).unwrap();
+    fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&g), "-o", &s(&d.path().join("n.gltf"))]),
+        OUTPUT,
+        &["n."],
+    );
+    assert_eq!(std::fs::read(d.path().join("n.bin")).unwrap(), bin);
+}
+
+#[test]
+fn bake_into_unwritable_locations() {
+    let d = tempdir();
+    let input = d.path().join("in.glb");
+    write_triangle_glb(&input);
+    let file = d.path().join("plain.txt");
+    std::fs::write(&file, b"x").unwrap();
+    let folder = d.path().join("folder.glb");
+    std::fs::create_dir(&folder).unwrap();
+    for (out, needle) in [
+        (file.join("o.glb"), "plain.txt"),   // parent is a file
+        (folder.clone(), "folder.glb"),       // output is a folder
+        (PathBuf::from("/proc/self/o.glb"), "o.glb"), // not writable even as root
+    ] {
+        fails_cleanly(
+            d.path(),
+            &args(&["bake", &s(&input), "-o", &s(&out)]),
+            OUTPUT,
+            &[needle],
+        );
+    }
+    assert!(folder.is_dir() && list(&folder).is_empty());
+    // An output name that is neither .gltf nor .glb is a usage error.
+    fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&input), "-o", &s(&d.path().join("o.obj"))]),
+        USAGE,
+        &["o.obj"],
+    );
+    assert_eq!(std::fs::read(&file).unwrap(), b"x");
+}
+
+#[test]
+fn bake_unknown_transfer_is_usage() {
+    let d = tempdir();
+    let input = d.path().join("in.glb");
+    write_triangle_glb(&input);
+    let out = d.path().join("o.glb");
+    fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&input), "-o", &s(&out), "--transfer", "glossy"]),
+        USAGE,
+        &["glossy", "--transfer"],
+    );
+    fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&input), "-o", &s(&out), "--samples", "0"]),
+        USAGE,
+        &["--samples"],
+    );
+}
+
+#[test]
+fn bake_with_bad_environment_fails_before_writing() {
+    let d = tempdir();
+    let input = d.path().join("in.glb");
+    write_triangle_glb(&input);
+    let env = d.path().join("bad.hdr");
+    std::fs::write(&env, b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 4 +X 8\n\x02\x02").unwrap();
+    let out = d.path().join("new").join("o.glb");
+    fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&input), "-o", &s(&out), "--env", &s(&env)]),
+        INPUT,
+        &["bad.hdr"],
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// shbake bake: malformed glTF
+
+#[test]
+fn truncated_and_wrong_magic_glb() {
+    let d = tempdir();
+    let (json, bin) = triangle_parts();
+    let good = glb(&json, &bin);
+    let out = d.path().join("o.glb");
+    let mut cases: Vec<(String, Vec<u8>)> = vec![
+        ("empty.glb".into(), Vec::new()),
+        ("header.glb".into(), good[..12].to_vec()),
+        ("half.glb".into(), good[..good.len() / 2].to_vec()),
+        ("minus1.glb".into(), good[..good.len() - 1].to_vec()),
+    ];
+    let mut magic = good.clone();
+    magic[..4].copy_from_slice(b"glTf");
+    cases.push(("magic.glb".into(), magic));
+    let mut version = good.clone();
+    version[4] = 1;
+    cases.push(("version1.glb".into(), version));
+    let mut chunk = good.clone();
+    chunk[12..16].copy_from_slice(&u32::MAX.to_le_bytes()); // JSON chunk longer than the file
+    cases.push(("chunklen.glb".into(), chunk));
+    for (name, bytes) in &cases {
+        let f = d.path().join(name);
+        std::fs::write(&f, bytes).unwrap();
+        fails_cleanly(d.path(), &args(&["bake", &s(&f), "-o", &s(&out)]), INPUT, &[name]);
+    }
+}
+
+/// Writes `json` (modified from the triangle) with its BIN as a GLB named `name`, bakes it and
+/// asserts an Input failure mentioning `needles`.
+fn malformed(d: &Path, name: &str, json: &Value, needles: &[&str]) {
+    let (_, bin) = triangle_parts();
+    let f = d.join(name);
+    std::fs::write(&f, glb(json, &bin)).unwrap();
+    let out = d.join("o.glb");
+    let mut n = vec![name];
+    n.extend_from_slice(needles);
+    fails_cleanly(d, &args(&["bake", &s(&f), "-o", &s(&out)]), INPUT, &n);
+}
+
+#[test]
+fn accessor_past_the_buffer() {
+    let d = tempdir();
+    let (mut json, _) = triangle_parts();
+    json["accessors"][0]["count"] = 1000.into();
+    malformed(d.path(), "count.glb", &json, &["/accessors/0"]);
+    let (mut json, _) = triangle_parts();
+    json["bufferViews"][1]["byteOffset"] = 4096.into();
+    malformed(d.path(), "view.glb", &json, &["/bufferViews/1"]);
+    let (mut json, _) = triangle_parts();
+    json["accessors"][1]["byteOffset"] = u64::MAX.into();
+    malformed(d.path(), "offset.glb", &json, &["/accessors/1"]);
+}
+
+#[test]
+fn index_out_of_range() {
+    let d = tempdir();
+    let (json, mut bin) = triangle_parts();
+    bin[72 + 2..72 + 4].copy_from_slice(&7u16.to_le_bytes()); // second index = 7 of 3 vertices
+    let f = d.path().join("index.glb");
+    std::fs::write(&f, glb(&json, &bin)).unwrap();
+    let out = d.path().join("o.glb");
+    let err = fails_cleanly(d.path(), &args(&["bake", &s(&f), "-o", &s(&out)]), INPUT, &["index.glb"]);
+    assert!(err.contains('7'), "{err}");
+    // A JSON index to a missing object.
+    let (mut json, _) = triangle_parts();
+    json["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = 9.into();
+    malformed(d.path(), "dangling.glb", &json, &["/meshes/0/primitives/0/attributes/NORMAL", "accessors[9]"]);
+    let (mut json, _) = triangle_parts();
+    json["meshes"][0]["primitives"][0]["indices"] = 5.into();
+    malformed(d.path(), "noindices.glb", &json, &["/meshes/0/primitives/0/indices", "accessors[5]"]);
+}
+
+#[test]
+fn cyclic_nodes() {
+    let d = tempdir();
+    let (mut json, _) = triangle_parts();
+    json["nodes"] = json!([{"mesh": 0, "children": [1]}, {"children": [0]}]);
+    malformed(d.path(), "cycle.glb", &json, &["/nodes/"]);
+    let (mut json, _) = triangle_parts();
+    json["nodes"] = json!([{"mesh": 0, "children": [0]}]);
+    malformed(d.path(), "self.glb", &json, &["/nodes/0"]);
+}
+
+#[test]
+fn path_traversal_uri_is_refused_and_not_read() {
+    let d = tempdir();
+    let deep = d.path().join("a").join("b");
+    std::fs::create_dir_all(&deep).unwrap();
+    // A valid buffer IS at ../../secret.bin: reading it would make the bake succeed.
+    let g = write_triangle_gltf(&deep, "in.gltf", "../../secret.bin", Some("../../secret.bin"));
+    assert!(d.path().join("secret.bin").is_file());
+    let out = deep.join("o.glb");
+    let err = fails_cleanly(d.path(), &args(&["bake", &s(&g), "-o", &s(&out)]), INPUT, &["in.gltf", "/buffers/0"]);
+    assert!(err.contains("../../secret.bin"), "{err}");
+    for uri in ["../../etc/passwd", "/etc/passwd", "file:///etc/passwd", "%2e%2e/%2e%2e/etc/passwd"] {
+        let g = write_triangle_gltf(&deep, "evil.gltf", uri, None);
+        fails_cleanly(d.path(), &args(&["bake", &s(&g), "-o", &s(&out)]), INPUT, &["evil.gltf", "/buffers/0"]);
+    }
+}
+
+#[test]
+fn missing_bin() {
+    let d = tempdir();
+    let g = write_triangle_gltf(d.path(), "in.gltf", "gone.bin", None);
+    let out = d.path().join("o.glb");
+    fails_cleanly(d.path(), &args(&["bake", &s(&g), "-o", &s(&out)]), INPUT, &["in.gltf", "gone.bin"]);
+    // A .bin shorter than its declared byteLength.
+    let g = write_triangle_gltf(d.path(), "short.gltf", "short.bin", None);
+    std::fs::write(d.path().join("short.bin"), [0u8; 10]).unwrap();
+    fails_cleanly(d.path(), &args(&["bake", &s(&g), "-o", &s(&out)]), INPUT, &["short.gltf", "/buffers/0"]);
+}
+
+#[test]
+fn compressed_extension_is_unsupported() {
+    let d = tempdir();
+    for ext in ["KHR_draco_mesh_compression", "EXT_meshopt_compression"] {
+        let (mut json, _) = triangle_parts();
+        json["extensionsUsed"] = json!([ext]);
+        json["extensionsRequired"] = json!([ext]);
+        let (_, bin) = triangle_parts();
+        let f = d.path().join("c.glb");
+        std::fs::write(&f, glb(&json, &bin)).unwrap();
+        let out = d.path().join("o.glb");
+        fails_cleanly(d.path(), &args(&["bake", &s(&f), "-o", &s(&out)]), UNSUPPORTED, &["c.glb", ext]);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// shbake bake: success
+
+#[test]
+fn bake_prints_a_summary_on_stderr_and_nothing_on_stdout() {
+    let d = tempdir();
+    let input = d.path().join("quad.gltf");
+    let p = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, -1.0], [0.0, 0.0, -1.0]];
+    write_mesh_gltf(&input, &p, Some(&[[0.0, 1.0, 0.0]; 4]), &[0, 1, 2, 0, 2, 3]);
+    let out = d.path().join("nested/dir/quad.glb");
+    let run = shbake(&args(&["bake", &s(&input), "-o", &s(&out), "--samples", "16"]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert!(run.stdout.is_empty(), "{}", run.stdout);
+    let para = run.stderr.trim_end();
+    assert!(!para.contains("\n\n"), "one paragraph: {para}");
+    for needle in [
+        "quad.gltf",
+        "quad.glb",
+        "1 primitive placements",
+        "4 vertices",
+        "2 triangles",
+        "64 rays in ",
+        " Mrays/s",
+        "total ",
+    ] {
+        assert!(para.contains(needle), "summary lacks {needle:?}: {para}");
+    }
+    // The default output name, beside the input.
+    let run = shbake(&args(&["bake", &s(&input), "--samples", "4"]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let default = d.path().join("quad.baked.glb");
+    assert!(default.is_file());
+    let doc = read_doc(&default);
+    assert_eq!(doc.baked_primitives(), [(0, 0)]);
+    // No temporary files anywhere.
+    assert!(list(d.path()).iter().all(|f| !f.contains(".tmp")), "{:?}", list(d.path()));
+}
