@@ -375,7 +375,13 @@ fn commit(files: &[(PathBuf, Vec<u8>)]) -> Result<()> {
             .write(true)
             .create_new(true)
             .open(&temp)
-            .map_err(|e| Error::output(&temp, e.to_string()))?;
+            .map_err(|e| {
+                // Name the file the user asked for; the temporary name is a detail.
+                Error::output(
+                    path,
+                    format!("cannot create a temporary file in {}: {e}", dir.display()),
+                )
+            })?;
         staged.temps.push(temp.clone());
         f.write_all(bytes)
             .and_then(|()| f.sync_all())

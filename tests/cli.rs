@@ -401,12 +401,14 @@ fn bake_into_unwritable_locations() {
         (folder.clone(), "folder.glb"),       // output is a folder
         (PathBuf::from("/proc/self/o.glb"), "o.glb"), // not writable even as root
     ] {
-        fails_cleanly(
+        let err = fails_cleanly(
             d.path(),
             &args(&["bake", &s(&input), "-o", &s(&out)]),
             OUTPUT,
             &[needle],
         );
+        // The message names the requested output, not a temporary file.
+        assert!(!err.contains(".shbake-"), "{err}");
     }
     assert!(folder.is_dir() && list(&folder).is_empty());
     // An output name that is neither .gltf nor .glb is a usage error.
