@@ -175,7 +175,10 @@ fn env_exr_without_rgb_channels() {
     );
     Image::from_layer(layer).write().to_file(&f).unwrap();
     let err = fails_cleanly(d.path(), &args(&["env", &s(&f)]), INPUT, &["depth.exr"]);
-    assert!(err.contains('Z') || err.contains("RGB") || err.contains("channel"), "{err}");
+    assert!(
+        err.contains('Z') || err.contains("RGB") || err.contains("channel"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -192,7 +195,11 @@ fn env_zero_sized_image() {
 #[test]
 fn env_nan_and_inf_pixels() {
     let d = tempdir();
-    for (name, bad) in [("nan.exr", f32::NAN), ("inf.exr", f32::INFINITY), ("ninf.exr", f32::NEG_INFINITY)] {
+    for (name, bad) in [
+        ("nan.exr", f32::NAN),
+        ("inf.exr", f32::INFINITY),
+        ("ninf.exr", f32::NEG_INFINITY),
+    ] {
         let mut map = EnvMap::constant(16, 8, [1.0, 1.0, 1.0]);
         map.data[8 * 16 + 3 - 16][1] = bad; // column 3, row 7
         let f = d.path().join(name);
@@ -254,7 +261,15 @@ fn env_json_is_stable_and_correct() {
     let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
     assert_eq!(
         keys,
-        ["source", "width", "height", "rotateY", "basis", "bands", "coefficients"]
+        [
+            "source",
+            "width",
+            "height",
+            "rotateY",
+            "basis",
+            "bands",
+            "coefficients"
+        ]
     );
     assert_eq!(v["width"], 512);
     assert_eq!(v["height"], 256);
@@ -274,7 +289,11 @@ fn env_json_is_stable_and_correct() {
     for (i, coeff) in c.iter().enumerate() {
         for k in 0..3 {
             let got = coeff[k].as_f64().unwrap();
-            let want = if i == 0 { 2.0 * PI.sqrt() * f64::from(rgb[k]) } else { 0.0 };
+            let want = if i == 0 {
+                2.0 * PI.sqrt() * f64::from(rgb[k])
+            } else {
+                0.0
+            };
             let l0 = 2.0 * PI.sqrt() * f64::from(rgb[k]);
             let tol = if i == 0 { 1e-6 * l0 } else { 1e-4 * l0 };
             assert!((got - want).abs() < tol, "L_{i}[{k}] = {got}, want {want}");
@@ -293,7 +312,11 @@ fn env_text_prints_a_table() {
     let run = shbake(&args(&["env", &s(&f), "--bands", "2"]));
     assert_eq!(run.code, 0, "{}", run.stderr);
     let lines: Vec<&str> = run.stdout.lines().collect();
-    assert!(lines[0].contains("const.exr") && lines[0].contains("32x16"), "{}", lines[0]);
+    assert!(
+        lines[0].contains("const.exr") && lines[0].contains("32x16"),
+        "{}",
+        lines[0]
+    );
     let header: Vec<&str> = lines[1].split_whitespace().collect();
     assert_eq!(header, ["i", "l", "m", "R", "G", "B"]);
     assert_eq!(lines.len(), 2 + 4, "{}", run.stdout);
@@ -316,7 +339,11 @@ fn env_without_file_uses_the_default_environment() {
     // The sky is brighter above than below: L_1^0 (index 2, ∝ Y) is positive in every channel.
     for k in 0..3 {
         assert!(v["coefficients"][0][k].as_f64().unwrap() > 0.0);
-        assert!(v["coefficients"][2][k].as_f64().unwrap() > 0.0, "{}", v["coefficients"][2]);
+        assert!(
+            v["coefficients"][2][k].as_f64().unwrap() > 0.0,
+            "{}",
+            v["coefficients"][2]
+        );
     }
     let text = shbake(&args(&["env"]));
     assert_eq!(text.code, 0);
@@ -367,7 +394,12 @@ fn bake_refuses_to_overwrite_its_input() {
     let original = std::fs::read(&input).unwrap();
     let sub = d.path().join("sub");
     std::fs::create_dir(&sub).unwrap();
-    for spelled in [s(&input), "in.glb".into(), "./in.glb".into(), "sub/../in.glb".into()] {
+    for spelled in [
+        s(&input),
+        "in.glb".into(),
+        "./in.glb".into(),
+        "sub/../in.glb".into(),
+    ] {
         let a = args(&["bake", "in.glb", "-o", &spelled]);
         let before = list(d.path());
         let run = shbake_in(Some(d.path()), &a);
@@ -397,8 +429,8 @@ fn bake_into_unwritable_locations() {
     let folder = d.path().join("folder.glb");
     std::fs::create_dir(&folder).unwrap();
     for (out, needle) in [
-        (file.join("o.glb"), "plain.txt"),   // parent is a file
-        (folder.clone(), "folder.glb"),       // output is a folder
+        (file.join("o.glb"), "plain.txt"),            // parent is a file
+        (folder.clone(), "folder.glb"),               // output is a folder
         (PathBuf::from("/proc/self/o.glb"), "o.glb"), // not writable even as root
     ] {
         let err = fails_cleanly(
@@ -447,7 +479,11 @@ fn bake_with_bad_environment_fails_before_writing() {
     let input = d.path().join("in.glb");
     write_triangle_glb(&input);
     let env = d.path().join("bad.hdr");
-    std::fs::write(&env, b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 4 +X 8\n\x02\x02").unwrap();
+    std::fs::write(
+        &env,
+        b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 4 +X 8\n\x02\x02",
+    )
+    .unwrap();
     let out = d.path().join("new").join("o.glb");
     fails_cleanly(
         d.path(),
@@ -484,7 +520,12 @@ fn truncated_and_wrong_magic_glb() {
     for (name, bytes) in &cases {
         let f = d.path().join(name);
         std::fs::write(&f, bytes).unwrap();
-        fails_cleanly(d.path(), &args(&["bake", &s(&f), "-o", &s(&out)]), INPUT, &[name]);
+        fails_cleanly(
+            d.path(),
+            &args(&["bake", &s(&f), "-o", &s(&out)]),
+            INPUT,
+            &[name],
+        );
     }
 }
 
@@ -522,15 +563,30 @@ fn index_out_of_range() {
     let f = d.path().join("index.glb");
     std::fs::write(&f, glb(&json, &bin)).unwrap();
     let out = d.path().join("o.glb");
-    let err = fails_cleanly(d.path(), &args(&["bake", &s(&f), "-o", &s(&out)]), INPUT, &["index.glb"]);
+    let err = fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&f), "-o", &s(&out)]),
+        INPUT,
+        &["index.glb"],
+    );
     assert!(err.contains('7'), "{err}");
     // A JSON index to a missing object.
     let (mut json, _) = triangle_parts();
     json["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = 9.into();
-    malformed(d.path(), "dangling.glb", &json, &["/meshes/0/primitives/0/attributes/NORMAL", "accessors[9]"]);
+    malformed(
+        d.path(),
+        "dangling.glb",
+        &json,
+        &["/meshes/0/primitives/0/attributes/NORMAL", "accessors[9]"],
+    );
     let (mut json, _) = triangle_parts();
     json["meshes"][0]["primitives"][0]["indices"] = 5.into();
-    malformed(d.path(), "noindices.glb", &json, &["/meshes/0/primitives/0/indices", "accessors[5]"]);
+    malformed(
+        d.path(),
+        "noindices.glb",
+        &json,
+        &["/meshes/0/primitives/0/indices", "accessors[5]"],
+    );
 }
 
 #[test]
@@ -550,14 +606,34 @@ fn path_traversal_uri_is_refused_and_not_read() {
     let deep = d.path().join("a").join("b");
     std::fs::create_dir_all(&deep).unwrap();
     // A valid buffer IS at ../../secret.bin: reading it would make the bake succeed.
-    let g = write_triangle_gltf(&deep, "in.gltf", "../../secret.bin", Some("../../secret.bin"));
+    let g = write_triangle_gltf(
+        &deep,
+        "in.gltf",
+        "../../secret.bin",
+        Some("../../secret.bin"),
+    );
     assert!(d.path().join("secret.bin").is_file());
     let out = deep.join("o.glb");
-    let err = fails_cleanly(d.path(), &args(&["bake", &s(&g), "-o", &s(&out)]), INPUT, &["in.gltf", "/buffers/0"]);
+    let err = fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&g), "-o", &s(&out)]),
+        INPUT,
+        &["in.gltf", "/buffers/0"],
+    );
     assert!(err.contains("../../secret.bin"), "{err}");
-    for uri in ["../../etc/passwd", "/etc/passwd", "file:///etc/passwd", "%2e%2e/%2e%2e/etc/passwd"] {
+    for uri in [
+        "../../etc/passwd",
+        "/etc/passwd",
+        "file:///etc/passwd",
+        "%2e%2e/%2e%2e/etc/passwd",
+    ] {
         let g = write_triangle_gltf(&deep, "evil.gltf", uri, None);
-        fails_cleanly(d.path(), &args(&["bake", &s(&g), "-o", &s(&out)]), INPUT, &["evil.gltf", "/buffers/0"]);
+        fails_cleanly(
+            d.path(),
+            &args(&["bake", &s(&g), "-o", &s(&out)]),
+            INPUT,
+            &["evil.gltf", "/buffers/0"],
+        );
     }
 }
 
@@ -566,11 +642,21 @@ fn missing_bin() {
     let d = tempdir();
     let g = write_triangle_gltf(d.path(), "in.gltf", "gone.bin", None);
     let out = d.path().join("o.glb");
-    fails_cleanly(d.path(), &args(&["bake", &s(&g), "-o", &s(&out)]), INPUT, &["in.gltf", "gone.bin"]);
+    fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&g), "-o", &s(&out)]),
+        INPUT,
+        &["in.gltf", "gone.bin"],
+    );
     // A .bin shorter than its declared byteLength.
     let g = write_triangle_gltf(d.path(), "short.gltf", "short.bin", None);
     std::fs::write(d.path().join("short.bin"), [0u8; 10]).unwrap();
-    fails_cleanly(d.path(), &args(&["bake", &s(&g), "-o", &s(&out)]), INPUT, &["short.gltf", "/buffers/0"]);
+    fails_cleanly(
+        d.path(),
+        &args(&["bake", &s(&g), "-o", &s(&out)]),
+        INPUT,
+        &["short.gltf", "/buffers/0"],
+    );
 }
 
 #[test]
@@ -584,7 +670,12 @@ fn compressed_extension_is_unsupported() {
         let f = d.path().join("c.glb");
         std::fs::write(&f, glb(&json, &bin)).unwrap();
         let out = d.path().join("o.glb");
-        fails_cleanly(d.path(), &args(&["bake", &s(&f), "-o", &s(&out)]), UNSUPPORTED, &["c.glb", ext]);
+        fails_cleanly(
+            d.path(),
+            &args(&["bake", &s(&f), "-o", &s(&out)]),
+            UNSUPPORTED,
+            &["c.glb", ext],
+        );
     }
 }
 
@@ -595,10 +686,22 @@ fn compressed_extension_is_unsupported() {
 fn bake_prints_a_summary_on_stderr_and_nothing_on_stdout() {
     let d = tempdir();
     let input = d.path().join("quad.gltf");
-    let p = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, -1.0], [0.0, 0.0, -1.0]];
+    let p = [
+        [0.0f32, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [1.0, 0.0, -1.0],
+        [0.0, 0.0, -1.0],
+    ];
     write_mesh_gltf(&input, &p, Some(&[[0.0, 1.0, 0.0]; 4]), &[0, 1, 2, 0, 2, 3]);
     let out = d.path().join("nested/dir/quad.glb");
-    let run = shbake(&args(&["bake", &s(&input), "-o", &s(&out), "--samples", "16"]));
+    let run = shbake(&args(&[
+        "bake",
+        &s(&input),
+        "-o",
+        &s(&out),
+        "--samples",
+        "16",
+    ]));
     assert_eq!(run.code, 0, "{}", run.stderr);
     assert!(run.stdout.is_empty(), "{}", run.stdout);
     let para = run.stderr.trim_end();
@@ -623,5 +726,9 @@ fn bake_prints_a_summary_on_stderr_and_nothing_on_stdout() {
     let doc = read_doc(&default);
     assert_eq!(doc.baked_primitives(), [(0, 0)]);
     // No temporary files anywhere.
-    assert!(list(d.path()).iter().all(|f| !f.contains(".tmp")), "{:?}", list(d.path()));
+    assert!(
+        list(d.path()).iter().all(|f| !f.contains(".tmp")),
+        "{:?}",
+        list(d.path())
+    );
 }

@@ -14,9 +14,10 @@ use std::collections::BTreeSet;
 use std::path::Path;
 use std::time::Instant;
 
-/// Rays per vertex of the corpus bakes: 64 in release (the product issue's setting); fewer in
-/// debug builds, where tracing is ~10x slower, so that `cargo test` stays within minutes.
-const SAMPLES: &str = if cfg!(debug_assertions) { "8" } else { "64" };
+/// Rays per vertex of the corpus bakes: 64 in release (the product issue's setting); 4 in debug
+/// builds, where tracing is ~40x slower (ReciprocatingSaw: 34 s at 8 rays), so that a debug
+/// `cargo test` stays within minutes.
+const SAMPLES: &str = if cfg!(debug_assertions) { "4" } else { "64" };
 
 const EXT: &str = "EXT_sh_radiance_transfer";
 /// 1/(2√π) = y_0^0: the largest possible band-0 transfer (∫ V·max(n·ω,0)/π dω · y_00 ≤ y_00).
@@ -98,10 +99,7 @@ fn assert_summary(stderr: &str) {
         " s (",
         " Mrays/s); total ",
     ] {
-        assert!(
-            first.contains(needle),
-            "summary lacks {needle:?}: {stderr}"
-        );
+        assert!(first.contains(needle), "summary lacks {needle:?}: {stderr}");
     }
     // The numbers are numbers.
     let after = first.split(": ").nth(1).unwrap_or("");
@@ -151,10 +149,11 @@ fn validate_output(input: &Path, output: &Path) -> Option<Vec<String>> {
             common::messages(&report, 1)
         );
     }
-    let images = json_of(output)["images"]
+    let images = json_of(output)["images"].as_array().map_or(0, Vec::len);
+    let resources = report["info"]["resources"]
         .as_array()
-        .map_or(0, Vec::len);
-    let resources = report["info"]["resources"].as_array().cloned().unwrap_or_default();
+        .cloned()
+        .unwrap_or_default();
     for i in 0..images {
         let pointer = format!("/images/{i}");
         let r = resources
@@ -194,7 +193,12 @@ fn check_coefficients(output: &Path) -> Doc {
         let n2 = bands * bands;
         let pos = doc.prim(m, p)["attributes"]["POSITION"].as_u64().unwrap() as usize;
         let count = doc.json["accessors"][pos]["count"].as_u64().unwrap() as usize;
-        assert_eq!(g.len(), count * n2, "{}: mesh {m} prim {p}", output.display());
+        assert_eq!(
+            g.len(),
+            count * n2,
+            "{}: mesh {m} prim {p}",
+            output.display()
+        );
         for (v, c) in g.chunks_exact(n2).enumerate() {
             assert!(
                 c.iter().all(|x| x.is_finite()),
@@ -230,7 +234,13 @@ fn check_inspect(output: &Path, baked_primitives: usize) {
         run.stdout
     );
     let run = shbake(&["inspect", "--json", &output.display().to_string()]);
-    assert_eq!(run.code, 0, "inspect --json {}: {}", output.display(), run.stderr);
+    assert_eq!(
+        run.code,
+        0,
+        "inspect --json {}: {}",
+        output.display(),
+        run.stderr
+    );
     let v: Value = serde_json::from_str(&run.stdout).expect("inspect --json is JSON");
     assert_eq!(v["extension"], EXT);
     assert_eq!(v["declared"], true);
@@ -321,7 +331,13 @@ fn every_corpus_model_bakes_validates_and_inspects() {
             "baked    {rel}: bake {:.2} s, checks {:.2} s; {}",
             bake_time.as_secs_f64(),
             (t.elapsed() - bake_time).as_secs_f64(),
-            stderr.lines().next().unwrap_or("").split(": ").nth(1).unwrap_or("")
+            stderr
+                .lines()
+                .next()
+                .unwrap_or("")
+                .split(": ")
+                .nth(1)
+                .unwrap_or("")
         );
     }
     let leftovers: Vec<String> = list(out.path())
@@ -330,7 +346,10 @@ fn every_corpus_model_bakes_validates_and_inspects() {
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
     compressed.sort();
-    assert_eq!(compressed, COMPRESSED, "compressed assets found in the corpus");
+    assert_eq!(
+        compressed, COMPRESSED,
+        "compressed assets found in the corpus"
+    );
     eprintln!(
         "corpus: {} models in {:.1} s; validator warnings seen ({}):",
         all.len(),
@@ -421,7 +440,7 @@ fn outputs_are_byte_identical_across_threads_and_runs() {
     let dir = corpus.join("models");
     let out = tempdir();
     for rel in [
-        "SimpleMeshes/glTF/SimpleMeshes.gltf",      // one mesh on two nodes
+        "SimpleMeshes/glTF/SimpleMeshes.gltf", // one mesh on two nodes
         "CesiumMilkTruck/glTF/CesiumMilkTruck.gltf", // instanced wheels, shadowing
         "OrientationTest/glTF-Binary/OrientationTest.glb", // 13 placements shadowing each other
         "Duck/glTF-Binary/Duck.glb",
@@ -443,7 +462,12 @@ fn outputs_are_byte_identical_across_threads_and_runs() {
             let files = list(o.parent().unwrap());
             let contents: Vec<(String, Vec<u8>)> = files
                 .iter()
-                .map(|f| (f.clone(), std::fs::read(o.parent().unwrap().join(f)).unwrap()))
+                .map(|f| {
+                    (
+                        f.clone(),
+                        std::fs::read(o.parent().unwrap().join(f)).unwrap(),
+                    )
+                })
                 .collect();
             gltfs.push(contents);
         }
@@ -457,7 +481,11 @@ fn outputs_are_byte_identical_across_threads_and_runs() {
             "{rel}: no .bin beside the .gltf"
         );
         for (a, b) in gltfs[0].iter().zip(&gltfs[1]) {
-            assert!(a.1 == b.1, "{rel}: {} differs between --threads 1 and 2", a.0);
+            assert!(
+                a.1 == b.1,
+                "{rel}: {} differs between --threads 1 and 2",
+                a.0
+            );
         }
     }
 }
@@ -496,7 +524,11 @@ fn rebake_gives_same_coefficients_without_stacking_attributes() {
         bake_ok(&dir.join(rel), &once, &opts);
         bake_ok(&once, &twice, &opts);
         let (a, b) = (check_coefficients(&once), check_coefficients(&twice));
-        assert_eq!(attribute_names(&a), attribute_names(&b), "{rel}: attributes changed");
+        assert_eq!(
+            attribute_names(&a),
+            attribute_names(&b),
+            "{rel}: attributes changed"
+        );
         assert_eq!(a.baked_primitives(), b.baked_primitives(), "{rel}");
         assert_eq!(
             a.json["accessors"].as_array().map(Vec::len),
@@ -504,12 +536,18 @@ fn rebake_gives_same_coefficients_without_stacking_attributes() {
             "{rel}: accessor count grew"
         );
         assert_eq!(
-            b.json["extensions"][EXT]["environments"].as_array().map(Vec::len),
+            b.json["extensions"][EXT]["environments"]
+                .as_array()
+                .map(Vec::len),
             Some(1),
             "{rel}: environments stacked"
         );
         for (m, p) in a.baked_primitives() {
-            assert_eq!(a.coefficients(m, p), b.coefficients(m, p), "{rel}: mesh {m} prim {p}");
+            assert_eq!(
+                a.coefficients(m, p),
+                b.coefficients(m, p),
+                "{rel}: mesh {m} prim {p}"
+            );
         }
         validate_output(&once, &twice);
     }
@@ -550,7 +588,12 @@ fn spec_test_vectors_through_the_cli() {
     assert_eq!(positions.len() / 3, expected.len());
     let mut worst = 0.0f64;
     for v in expected {
-        let p: Vec<f64> = v["position"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        let p: Vec<f64> = v["position"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
         let i = (0..positions.len() / 3)
             .find(|&i| (0..3).all(|k| (f64::from(positions[3 * i + k]) - p[k]).abs() < 1e-7))
             .unwrap_or_else(|| panic!("vertex at {p:?} not in the output"));
@@ -564,7 +607,10 @@ fn spec_test_vectors_through_the_cli() {
         for c in 0..3 {
             let r: f64 = (0..n2).map(|k| f64::from(got[k]) * env[k][c]).sum();
             let want = v["radiance"][c].as_f64().unwrap();
-            assert!((r - want).abs() < 1e-6, "vertex {i} radiance {c}: {r} vs {want}");
+            assert!(
+                (r - want).abs() < 1e-6,
+                "vertex {i} radiance {c}: {r} vs {want}"
+            );
         }
     }
     eprintln!("test vectors: max transfer error {worst:.2e}");
@@ -601,7 +647,13 @@ const AHAT_OVER_PI: [f64; 3] = [1.0, 2.0 / 3.0, 0.25];
 fn unshadowed_closed_form(n: [f64; 3]) -> [f64; 9] {
     let y = sh9(n);
     std::array::from_fn(|i| {
-        let l = if i == 0 { 0 } else if i < 4 { 1 } else { 2 };
+        let l = if i == 0 {
+            0
+        } else if i < 4 {
+            1
+        } else {
+            2
+        };
         AHAT_OVER_PI[l] * y[i]
     })
 }
@@ -624,7 +676,12 @@ fn uv_sphere(rings: u32, segments: u32) -> (Vec<[f32; 3]>, Vec<u32>) {
     let w = segments + 1;
     for r in 0..rings {
         for s in 0..segments {
-            let (a, b, c, d) = (r * w + s, r * w + s + 1, (r + 1) * w + s, (r + 1) * w + s + 1);
+            let (a, b, c, d) = (
+                r * w + s,
+                r * w + s + 1,
+                (r + 1) * w + s,
+                (r + 1) * w + s + 1,
+            );
             idx.extend_from_slice(&[a, b, c, b, d, c]);
         }
     }
@@ -659,7 +716,12 @@ fn unit_sphere_unshadowed_matches_the_closed_form() {
         for k in 0..9 {
             let d = (f64::from(g[9 * v + k]) - want[k]).abs();
             worst = worst.max(d);
-            assert!(d < 1e-6, "vertex {v} coefficient {k}: {} vs {}", g[9 * v + k], want[k]);
+            assert!(
+                d < 1e-6,
+                "vertex {v} coefficient {k}: {} vs {}",
+                g[9 * v + k],
+                want[k]
+            );
         }
     }
     eprintln!("sphere: max |g - Â_l/π y_lm(n)| = {worst:.2e}");
@@ -679,7 +741,12 @@ fn plane(h: f32, n: u32) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u32>) {
     let mut idx = Vec::new();
     for j in 0..n {
         for i in 0..n {
-            let (a, b, c, d) = (j * w + i, j * w + i + 1, (j + 1) * w + i, (j + 1) * w + i + 1);
+            let (a, b, c, d) = (
+                j * w + i,
+                j * w + i + 1,
+                (j + 1) * w + i,
+                (j + 1) * w + i + 1,
+            );
             idx.extend_from_slice(&[a, c, b, b, c, d]);
         }
     }
@@ -710,33 +777,75 @@ fn open_plane_shadowed_equals_unshadowed_within_noise() {
             mean[k] += d / p.len() as f64;
         }
         // Nothing occludes a plane: band 0 is exact (V = 1, y_00 constant), the rest is noise.
-        assert!((f64::from(gs[9 * v]) - Y00).abs() < 1e-6, "vertex {v}: {}", gs[9 * v]);
+        assert!(
+            (f64::from(gs[9 * v]) - Y00).abs() < 1e-6,
+            "vertex {v}: {}",
+            gs[9 * v]
+        );
     }
     // Measured at 256 stratified cosine-weighted rays: per-coefficient standard deviation over
     // vertices ≤ 0.0031 (bands 1-2), so 0.015 is ~5σ per value; the mean over the 25 independent
     // vertex streams must be unbiased (5σ/√25 = 0.003).
-    assert!(worst < 0.015, "shadowed vs unshadowed on an open plane: {worst}");
+    assert!(
+        worst < 0.015,
+        "shadowed vs unshadowed on an open plane: {worst}"
+    );
     for (k, m) in mean.iter().enumerate() {
-        assert!(m.abs() < 0.003, "coefficient {k}: mean shadowed - unshadowed = {m}");
+        assert!(
+            m.abs() < 0.003,
+            "coefficient {k}: mean shadowed - unshadowed = {m}"
+        );
     }
     eprintln!("plane: max |shadowed - unshadowed| = {worst:.2e} at 256 rays");
 }
 
+type V3 = [f32; 3];
+
 /// A closed box [-1,1]×[0,2]×[-1,1] seen from inside: six faces, each a 2×2-quad grid, normals
 /// pointing inwards. Returns (positions, normals, indices, index of the floor's centre vertex).
-fn closed_box_inside() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u32>, usize) {
+fn closed_box_inside() -> (Vec<V3>, Vec<V3>, Vec<u32>, usize) {
     let mut p = Vec::new();
     let mut nrm = Vec::new();
     let mut idx = Vec::new();
     let mut centre = 0;
     // (origin, u, v, inward normal), each face spans origin + s·u + t·v, s, t ∈ [0, 1].
-    let faces: [([f32; 3], [f32; 3], [f32; 3], [f32; 3]); 6] = [
-        ([-1.0, 0.0, -1.0], [2.0, 0.0, 0.0], [0.0, 0.0, 2.0], [0.0, 1.0, 0.0]), // floor
-        ([-1.0, 2.0, -1.0], [2.0, 0.0, 0.0], [0.0, 0.0, 2.0], [0.0, -1.0, 0.0]), // ceiling
-        ([-1.0, 0.0, -1.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0], [1.0, 0.0, 0.0]), // x = -1
-        ([1.0, 0.0, -1.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0], [-1.0, 0.0, 0.0]), // x = +1
-        ([-1.0, 0.0, -1.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]), // z = -1
-        ([-1.0, 0.0, 1.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, -1.0]), // z = +1
+    let faces: [(V3, V3, V3, V3); 6] = [
+        (
+            [-1.0, 0.0, -1.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 0.0, 2.0],
+            [0.0, 1.0, 0.0],
+        ), // floor
+        (
+            [-1.0, 2.0, -1.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 0.0, 2.0],
+            [0.0, -1.0, 0.0],
+        ), // ceiling
+        (
+            [-1.0, 0.0, -1.0],
+            [0.0, 2.0, 0.0],
+            [0.0, 0.0, 2.0],
+            [1.0, 0.0, 0.0],
+        ), // x = -1
+        (
+            [1.0, 0.0, -1.0],
+            [0.0, 2.0, 0.0],
+            [0.0, 0.0, 2.0],
+            [-1.0, 0.0, 0.0],
+        ), // x = +1
+        (
+            [-1.0, 0.0, -1.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 2.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ), // z = -1
+        (
+            [-1.0, 0.0, 1.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 2.0, 0.0],
+            [0.0, 0.0, -1.0],
+        ), // z = +1
     ];
     for (f, (o, u, v, n)) in faces.iter().enumerate() {
         let base = p.len() as u32;
@@ -774,7 +883,10 @@ fn closed_box_floor_centre_gets_zero_shadowed_transfer() {
     let (_, gs) = read_doc(&sh).coefficients(0, 0);
     let (_, gu) = read_doc(&un).coefficients(0, 0);
     let c = &gs[9 * centre..9 * centre + 9];
-    assert!(c.iter().all(|&x| x == 0.0), "floor centre shadowed transfer {c:?}");
+    assert!(
+        c.iter().all(|&x| x == 0.0),
+        "floor centre shadowed transfer {c:?}"
+    );
     // The same vertex is lit without visibility, so the zero above is the occlusion's doing.
     assert!((f64::from(gu[9 * centre]) - Y00).abs() < 1e-6);
     // The centre vertex of every face (9 vertices a face, centre = 4th) sees only the box.
@@ -786,4 +898,3 @@ fn closed_box_floor_centre_gets_zero_shadowed_transfer() {
         assert!(c.iter().all(|&x| x == 0.0), "face {f} centre: {c:?}");
     }
 }
-

@@ -363,7 +363,13 @@ fn load_primitive(
     };
     let indices: Vec<u32> = match o.opt_usize("indices")? {
         Some(ii) => {
-            element(path, &asset.json, "accessors", ii, &format!("{}/indices", o.pointer))?;
+            element(
+                path,
+                &asset.json,
+                "accessors",
+                ii,
+                &format!("{}/indices", o.pointer),
+            )?;
             let idx = accessor::read_indices(asset, ii)?;
             if let Some((k, &bad)) = idx.iter().enumerate().find(|(_, &x)| x as usize >= vcount) {
                 return Err(o.err_key(

@@ -102,11 +102,12 @@ pub fn assert_fails<S: AsRef<std::ffi::OsStr>>(run: &Run, args: &[S], code: i32,
         "shbake {args:?}: expected exit {code}, got {}; stderr:\n{}",
         run.code, run.stderr
     );
-    let lines: Vec<&str> = run.stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-    assert!(
-        !lines.is_empty(),
-        "shbake {args:?}: no message on stderr"
-    );
+    let lines: Vec<&str> = run
+        .stderr
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .collect();
+    assert!(!lines.is_empty(), "shbake {args:?}: no message on stderr");
     // clap's usage errors add a "For more information" hint; shbake's own errors are one line.
     if code != 2 || lines[0].starts_with("shbake: error:") {
         assert_eq!(
@@ -305,7 +306,9 @@ impl Doc {
         let buf = &self.buffers[view["buffer"].as_u64().unwrap() as usize];
         let start = view["byteOffset"].as_u64().unwrap_or(0) as usize
             + acc["byteOffset"].as_u64().unwrap_or(0) as usize;
-        let stride = view["byteStride"].as_u64().map_or(comps * 4, |s| s as usize);
+        let stride = view["byteStride"]
+            .as_u64()
+            .map_or(comps * 4, |s| s as usize);
         let mut out = Vec::with_capacity(count * comps);
         for e in 0..count {
             for c in 0..comps {
@@ -354,8 +357,18 @@ impl Doc {
     /// (mesh, primitive) of every primitive carrying the extension.
     pub fn baked_primitives(&self) -> Vec<(usize, usize)> {
         let mut v = Vec::new();
-        for (m, mesh) in self.json["meshes"].as_array().into_iter().flatten().enumerate() {
-            for (p, prim) in mesh["primitives"].as_array().into_iter().flatten().enumerate() {
+        for (m, mesh) in self.json["meshes"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .enumerate()
+        {
+            for (p, prim) in mesh["primitives"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .enumerate()
+            {
                 if prim["extensions"].get("EXT_sh_radiance_transfer").is_some() {
                     v.push((m, p));
                 }
@@ -370,7 +383,12 @@ impl Doc {
 
 /// Writes a one-mesh .gltf (buffer as a data URI) with float POSITION and NORMAL (optional) and
 /// u32 indices, as `path`.
-pub fn write_mesh_gltf(path: &Path, positions: &[[f32; 3]], normals: Option<&[[f32; 3]]>, indices: &[u32]) {
+pub fn write_mesh_gltf(
+    path: &Path,
+    positions: &[[f32; 3]],
+    normals: Option<&[[f32; 3]]>,
+    indices: &[u32],
+) {
     let mut bin = Vec::new();
     for p in positions {
         for c in p {
@@ -399,7 +417,9 @@ pub fn write_mesh_gltf(path: &Path, positions: &[[f32; 3]], normals: Option<&[[f
         }
     }
     let mut attributes = serde_json::json!({"POSITION": 0});
-    let mut views = vec![serde_json::json!({"buffer": 0, "byteOffset": 0, "byteLength": pos_len, "target": 34962})];
+    let mut views = vec![
+        serde_json::json!({"buffer": 0, "byteOffset": 0, "byteLength": pos_len, "target": 34962}),
+    ];
     let mut accessors = vec![serde_json::json!({"bufferView": 0, "componentType": 5126,
         "count": positions.len(), "type": "VEC3", "min": min, "max": max})];
     if normals.is_some() {
