@@ -870,7 +870,7 @@ fn closed_box_inside() -> (Vec<V3>, Vec<V3>, Vec<u32>, usize) {
 }
 
 #[test]
-fn closed_box_floor_centre_gets_zero_shadowed_transfer() {
+fn closed_box_interior_gets_zero_shadowed_transfer_even_at_edges() {
     let dir = tempdir();
     let (p, n, idx, centre) = closed_box_inside();
     assert_eq!(p[centre], [0.0, 0.0, 0.0]);
@@ -889,12 +889,9 @@ fn closed_box_floor_centre_gets_zero_shadowed_transfer() {
     );
     // The same vertex is lit without visibility, so the zero above is the occlusion's doing.
     assert!((f64::from(gu[9 * centre]) - Y00).abs() < 1e-6);
-    // The centre vertex of every face (9 vertices a face, centre = 4th) sees only the box.
-    // (Vertices ON an edge or corner are not checked: their rays into the adjacent face start on
-    // that face's plane and escape; see the report of the corpus tier.)
-    for f in 0..6 {
-        let v = 9 * f + 4;
-        let c = &gs[9 * v..9 * v + 9];
-        assert!(c.iter().all(|&x| x == 0.0), "face {f} centre: {c:?}");
+    // Every vertex of every face sees only the box — including those ON an edge or corner,
+    // which lie in the adjacent face's plane (regression: their rays used to escape there).
+    for (v, c) in gs.chunks(9).enumerate() {
+        assert!(c.iter().all(|&x| x == 0.0), "vertex {v}: {c:?}");
     }
 }

@@ -249,12 +249,13 @@ fn furnace(label: &str, s: &Scene, samples: usize, bounces: usize) -> (Vec<f64>,
 #[test]
 fn white_furnace_open_box() {
     let s = scene(box_interior(6, &[Vec3::Y], |_, _| false));
-    let (r, q) = furnace("open box", &s, 128, 16);
-    // The direct term alone is far from 1 (a bottom corner sees 1/16 of the sky); the ratio is
-    // ≈ 0.71 at the worst vertex, so 16 bounces get within ~0.5%.
+    let (r, q) = furnace("open box", &s, 128, 32);
+    // The direct term alone is far from 1 (a bottom corner sees little of the sky); the late
+    // ratio, the share of light that stays inside per bounce, is ≈ 0.84 for a cube with one open
+    // face, so 32 bounces get within ~0.5%.
     assert!(r[0] > 0.3, "{r:?}");
     assert!(*r.last().unwrap() < 0.01, "{r:?}");
-    assert!(q < 0.8);
+    assert!(q > 0.75 && q < 0.9, "{q}");
 }
 
 #[test]
@@ -312,24 +313,22 @@ fn a_closed_cavity_stays_black() {
     assert_eq!(ir.bounces.len(), 2);
     assert!(ir.stored_hits == (64 * s.placements[0].positions.len()) as u64);
 
-    // A closed box made of six separate faces leaks at its edges: an edge vertex's ray origin
-    // lies in the adjacent face's plane, so rays toward that face hit it at t ≈ 0 and escape
-    // (half the rays on an edge, 3/4 at a corner). Offsetting along the vertex normal only
-    // cannot avoid this; documented here (not fixed): only edge vertices see light directly.
+    // A closed box made of six separate faces: edge and corner vertices lie in their
+    // neighbouring faces' planes. Their rays start nudged into their own triangles, so no ray
+    // slips out through the seams (regression: half the rays of an edge vertex, 3/4 at a corner,
+    // used to escape).
     let s = scene(box_interior(4, &[], |_, _| false));
     let alb = uniform(&s, [1.0; 3]);
     let t = bake_with(&s, &alb, &opts(64, 0, 0.0));
-    let mut leaky = 0;
     for (pl, c) in s.placements.iter().zip(&t.coeffs) {
-        for (p, g) in pl.positions.iter().zip(c) {
-            if p.abs().cmpeq(Vec3::ONE).bitmask().count_ones() >= 2 {
-                leaky += usize::from(*g != 0.0);
-            } else {
-                assert_eq!(*g, 0.0, "interior vertex {p} is lit");
-            }
+        for (p, g) in pl
+            .positions
+            .iter()
+            .zip(c.chunks(c.len() / pl.positions.len()))
+        {
+            assert!(g.iter().all(|&x| x == 0.0), "vertex {p} is lit: {g:?}");
         }
     }
-    eprintln!("closed box: {leaky} edge vertices see the sky through the seams");
 }
 
 /// Inside a sphere of radius R, the form factor between two surface elements is

@@ -16,8 +16,8 @@
 //! vertex of offsets; the transfer arrays add (8 + 4 + 4)·channels·n² bytes per vertex.
 
 use super::{
-    unit_normal, world_mesh, BounceStats, Interreflection, StopReason, Transfer, TransferOptions,
-    CHUNK, HIT_BYTES,
+    ray_starts, unit_normal, world_mesh, BounceStats, Interreflection, StopReason, Transfer,
+    TransferOptions, CHUNK, HIT_BYTES,
 };
 use crate::accel::Accel;
 use crate::math::sampling::{cosine_hemisphere, frame, to_world};
@@ -178,6 +178,7 @@ pub fn bake_interreflected(
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
     let (positions, triangles) = world_mesh(scene);
+    let origins = ray_starts(&positions, &triangles);
     let normals: Vec<Vec3> = scene
         .placements
         .iter()
@@ -237,7 +238,7 @@ pub fn bake_interreflected(
                     starts.push(s.hits.len() as u32);
                     let v = ci * CHUNK + k;
                     rays +=
-                        trace_vertex(&geo, &basis, opts, v as u64, positions[v], normals[v], s, o);
+                        trace_vertex(&geo, &basis, opts, v as u64, origins[v], normals[v], s, o);
                 }
                 starts.push(s.hits.len() as u32);
                 progress(verts);

@@ -250,11 +250,12 @@ fn vertex_transfer(
 pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + Sync)) -> Transfer {
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
-    let accel = match opts.kind {
-        TransferKind::Unshadowed => None,
+    let (accel, starts) = match opts.kind {
+        TransferKind::Unshadowed => (None, Vec::new()),
         TransferKind::Shadowed => {
             let (positions, triangles) = world_mesh(scene);
-            Some(Accel::build(&positions, &triangles))
+            let starts = ray_starts(&positions, &triangles);
+            (Some(Accel::build(&positions, &triangles)), starts)
         }
         TransferKind::Interreflected => return bake_interreflected(scene, None, opts, progress),
     };
@@ -278,17 +279,10 @@ pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + S
                     let verts = chunk.len() / nc;
                     for (k, o) in chunk.chunks_exact_mut(nc).enumerate() {
                         let v = ci * CHUNK + k;
+                        let g = first_vertex + v as u64;
                         let n = pl.normals.get(v).copied().unwrap_or(Vec3::ZERO);
-                        chunk_rays += vertex_transfer(
-                            accel.as_ref(),
-                            &basis,
-                            opts,
-                            first_vertex + v as u64,
-                            pl.positions[v],
-                            n,
-                            s,
-                            o,
-                        );
+                        let p = starts.get(g as usize).copied().unwrap_or(pl.positions[v]);
+                        chunk_rays += vertex_transfer(accel.as_ref(), &basis, opts, g, p, n, s, o);
                     }
                     progress(verts);
                     chunk_rays
@@ -305,6 +299,56 @@ pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + S
         rays,
         interreflection: None,
     }
+}
+
+/// Fraction of the way from a vertex toward the mean centroid of its triangles by which its rays
+/// start (see [`ray_starts`]).
+const CREASE_NUDGE: f32 = 1e-3;
+
+/// Where each vertex's rays start before the normal offset: the vertex moved a fraction
+/// [`CREASE_NUDGE`] of the way toward the mean centroid of the triangles that use it.
+///
+/// Offsetting along the normal alone is not enough at concave creases: a vertex on the edge
+/// between a floor and a wall that are separate faces lies in the wall's plane, so rays toward
+/// the wall start on it and escape (half the rays on an edge, 3/4 in a corner — light leaks).
+/// Moving the start into the interior of the vertex's own triangles puts it strictly in front of
+/// every neighbouring face while changing the sampled point by 0.1% of the local triangle size.
+/// Vertices used by no (finite) triangle keep their position.
+fn ray_starts(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+    let mut sum = vec![Vec3::ZERO; positions.len()];
+    let mut count = vec![0_u32; positions.len()];
+    for t in triangles {
+        let (Some(&a), Some(&b), Some(&c)) = (
+            positions.get(t[0] as usize),
+            positions.get(t[1] as usize),
+            positions.get(t[2] as usize),
+        ) else {
+            continue;
+        };
+        let centroid = (a + b + c) / 3.0;
+        if !centroid.is_finite() || (b - a).cross(c - a) == Vec3::ZERO {
+            continue;
+        }
+        for &v in t {
+            sum[v as usize] += centroid;
+            count[v as usize] += 1;
+        }
+    }
+    positions
+        .iter()
+        .zip(sum.iter().zip(&count))
+        .map(|(&p, (&s, &k))| {
+            if k == 0 {
+                return p;
+            }
+            let q = p + CREASE_NUDGE * (s / k as f32 - p);
+            if q.is_finite() {
+                q
+            } else {
+                p
+            }
+        })
+        .collect()
 }
 
 /// Every placement's positions and triangles concatenated (vertices of earlier placements first);

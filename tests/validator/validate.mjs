@@ -24,5 +24,6 @@ const report = await validator.validateBytes(bytes, {
   externalResourceFunction: async (uri) =>
     new Uint8Array(await readFile(path.resolve(path.dirname(full), decodeURIComponent(uri)))),
 });
-console.log(JSON.stringify(report, null, 2));
-process.exit(report.issues.numErrors > 0 ? 1 : 0);
+// exitCode, not process.exit(): exit() would cut a large report short when stdout is a pipe.
+process.exitCode = report.issues.numErrors > 0 ? 1 : 0;
+process.stdout.write(JSON.stringify(report, null, 2) + '\n');
