@@ -11,7 +11,8 @@ pub mod project;
 pub use default::{default_env, default_radiance, write_default_samples};
 pub use load::{load, load_with_report, write_exr, write_hdr, Format, LoadReport};
 pub use project::{
-    dir_to_uv, pixel_dir, project, reconstruct, reconstruct_into, row_solid_angle, uv_to_dir,
+    dir_to_uv, pixel_dir, project, project_quat, reconstruct, reconstruct_into, rotate_sh,
+    row_solid_angle, uv_to_dir, LatitudeRule,
 };
 
 use glam::DVec3;

@@ -1,20 +1,24 @@
-//! Projection of an equirectangular map onto SH by exact per-pixel solid angle
-//! (spec/environment.md, "Quadrature"):
+//! Projection of an equirectangular map onto SH by exact pixel-patch integration
+//! (spec/environment.md, "Quadrature"): each pixel is a patch of constant radiance and the basis
+//! is integrated exactly over it,
 //!
-//! L_i = Σ_pixels L(p)·y_i(R·ω_p)·ΔΩ_p,  ΔΩ_p = Δφ·(sin lat1 − sin lat0),  Δφ = 2π/width,
+//! L_i = Σ_pixels L(p)·∫_patch(p) y_i(R·ω) dω,
 //!
-//! with ω_p the pixel-centre direction and R the rotation about +Y by `rotate_y_deg`
-//! (a rotated environment L'(ω) = L(R⁻¹ω)).
+//! with R the rotation about +Y by `rotate_y_deg` (a rotated environment L'(ω) = L(R⁻¹ω)).
 //!
-//! The basis is separable, y_l^m(θ, φ) = F_l^|m|(θ)·{1, cos mφ, sin |m|φ}, so each row is
-//! reduced to 2n−1 azimuthal moments S_j = Σ_col L·trig_j(φ_col) (per-column trig precomputed),
-//! and the Legendre factor F is evaluated once per row with [`Basis::eval`] at azimuth φ = 0.
-//! Rows are reduced in parallel; the row results are then accumulated sequentially in row
-//! order, so the result is bit-identical at any thread count.
+//! The basis is separable, y_l^m(θ, φ) = F_l^|m|(cos θ)·{1, cos mφ, sin |m|φ}, and a pixel is a
+//! product of a z-interval (z = cos θ, dω = dz dφ) and a φ-interval, so the patch integral is the
+//! product of a latitude integral ∫F dz ([`LatitudeRule`]: exact Gauss–Legendre for even m,
+//! converged Gauss–Legendre in θ for odd m) and a closed-form azimuth integral. Each row is
+//! reduced to 2n−1 azimuthal moments S_j = Σ_col L·∫_col trig_j(φ) dφ (per-column table),
+//! rows in parallel; the row results are then accumulated sequentially in row order, so the
+//! result is bit-identical at any thread count. A constant map gives exactly zero (to rounding)
+//! in every non-DC coefficient.
 
 use super::{EnvMap, ShRgb};
+use crate::math::quadrature::gauss_legendre;
 use crate::math::sh::{index, num_coeffs, Basis};
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
@@ -58,7 +62,8 @@ pub fn row_solid_angle(row: usize, width: usize, height: usize) -> f64 {
 
 /// Projects `env` onto `bands` bands after rotating it by `rotate_y_deg` about +Y
 /// (counter-clockwise seen from above: +X turns toward −Z, R·(1,0,0) = (cos a, 0, −sin a)).
-/// An empty map projects to zero.
+/// Each pixel is a constant-radiance patch and the basis is integrated exactly over it (see
+/// the module docs). An empty map projects to zero.
 ///
 /// # Panics
 /// If `bands` is outside `1..=MAX_BANDS` (see [`Basis::new`]) or `env.data.len()` is not
@@ -76,20 +81,33 @@ pub fn project(env: &EnvMap, bands: usize, rotate_y_deg: f64) -> ShRgb {
     if w == 0 || h == 0 {
         return ShRgb { bands, coeffs };
     }
-    // Moments per column: j = 0 → 1, j = 2m−1 → cos(mφ), j = 2m → sin(mφ), m = 1..n−1.
+    // Moments per column: j = 0 → 1, j = 2m−1 → cos(mφ), j = 2m → sin(mφ), m = 1..n−1, each
+    // integrated exactly over the column's azimuth interval [φc − Δ/2, φc + Δ/2]:
+    // ∫ cos mφ dφ = (2/m)·sin(mΔ/2)·cos mφc, ∫ sin mφ dφ = (2/m)·sin(mΔ/2)·sin mφc, ∫ 1 = Δ.
     let k = 2 * bands - 1;
     let a = rotate_y_deg.to_radians();
+    let dphi = TAU / w as f64;
+    let azimuth_factor: Vec<f64> = (0..bands)
+        .map(|m| {
+            if m == 0 {
+                dphi
+            } else {
+                2.0 / m as f64 * (m as f64 * dphi * 0.5).sin()
+            }
+        })
+        .collect();
     let mut trig = vec![0.0_f64; w * k];
     for (col, t) in trig.chunks_exact_mut(k).enumerate() {
         // Equirect azimuth ψ of the pixel centre; rotated ψ' = ψ − a; basis azimuth
-        // φ = atan2(X, Z) = π/2 − ψ'.
+        // φ = atan2(X, Z) = π/2 − ψ'. (φ decreases as ψ increases: the column's φ-interval is
+        // still centred on φc with width Δ.)
         let psi = ((col as f64 + 0.5) / w as f64 - 0.5) * TAU;
         let phi = FRAC_PI_2 - psi + a;
-        t[0] = 1.0;
+        t[0] = azimuth_factor[0];
         for m in 1..bands {
             let (s, c) = (m as f64 * phi).sin_cos();
-            t[2 * m - 1] = c;
-            t[2 * m] = s;
+            t[2 * m - 1] = c * azimuth_factor[m];
+            t[2 * m] = s * azimuth_factor[m];
         }
     }
 
@@ -105,16 +123,15 @@ pub fn project(env: &EnvMap, bands: usize, rotate_y_deg: f64) -> ShRgb {
         })
         .collect();
 
+    let rule = LatitudeRule::new(bands, h);
     let mut f = vec![0.0_f64; basis.len()];
+    let mut scratch = vec![0.0_f64; basis.len()];
     for (row, s) in moments.iter().enumerate() {
-        // Legendre factor at the row's centre latitude, azimuth φ = 0 (glTF X = 0, Z > 0).
-        let lat = FRAC_PI_2 - (row as f64 + 0.5) * PI / h as f64;
-        basis.eval(DVec3::new(0.0, lat.sin(), lat.cos()), &mut f);
-        let d_omega = row_solid_angle(row, w, h);
+        rule.row_integrals(&basis, row, &mut f, &mut scratch);
         for l in 0..bands {
             for m in -(l as i64)..=(l as i64) {
                 let am = m.unsigned_abs() as usize;
-                let fl = f[index(l, am as i64)] * d_omega;
+                let fl = f[index(l, am as i64)];
                 let j = match m {
                     0 => 0,
                     m if m > 0 => 2 * am - 1,
@@ -128,6 +145,112 @@ pub fn project(env: &EnvMap, bands: usize, rotate_y_deg: f64) -> ShRgb {
         }
     }
     ShRgb { bands, coeffs }
+}
+
+/// [`project`] with a general rotation: the coefficients of L'(ω) = L(R⁻¹ω), R the rotation of
+/// the unit quaternion `q` in glTF axes. Computed as the exact projection of the unrotated map
+/// followed by the SH rotation [`crate::math::rotate::rotate`] (rotation commutes with the
+/// exact pixel-patch integration, so nothing is lost). A pure rotation about +Y by a agrees
+/// with `project(env, bands, a)` to rounding.
+#[must_use]
+pub fn project_quat(env: &EnvMap, bands: usize, q: DQuat) -> ShRgb {
+    rotate_sh(&project(env, bands, 0.0), q)
+}
+
+/// Rotates projected coefficients: the result represents L'(ω) = L(R⁻¹ω) (see
+/// [`crate::math::rotate`] for the convention).
+#[must_use]
+pub fn rotate_sh(sh: &ShRgb, q: DQuat) -> ShRgb {
+    ShRgb {
+        bands: sh.bands,
+        coeffs: crate::math::rotate::rotate(&sh.coeffs, q),
+    }
+}
+
+/// Per-row latitude integrals of the basis, ∫_row F_l^m(θ) sin θ dθ = ∫_row F_l^m dz, where
+/// F_l^m is the latitude factor of y_l^m (K·P_l^m, with √2 for m > 0; the azimuth factor
+/// cos mφ / sin mφ is integrated separately in closed form).
+///
+/// * Even m: F is a polynomial in z = cos θ of degree ≤ l, integrated **exactly** by
+///   Gauss–Legendre in z with ⌈n/2⌉ + 1 nodes over the row's z-interval.
+/// * Odd m: F = (1 − z²)^{m/2}·poly(z) has a square-root branch at the poles, so it is
+///   integrated in θ instead, where F(cos θ)·sin θ is a trigonometric polynomial of degree
+///   ≤ l + 1 (entire, no branch): Gauss–Legendre in θ with ⌈n/2⌉ + 2 + ⌈n·Δθ⌉ nodes, whose error
+///   is far below rounding for every row height (the θ-width Δθ = π/H; checked against
+///   twice the nodes in tests/env_layouts.rs).
+#[derive(Debug, Clone)]
+pub struct LatitudeRule {
+    height: usize,
+    /// Gauss–Legendre nodes and weights on [−1, 1] for the z rule (even m) and θ rule (odd m).
+    even: (Vec<f64>, Vec<f64>),
+    odd: (Vec<f64>, Vec<f64>),
+}
+
+impl LatitudeRule {
+    /// The rule for rows of a `height`-row equirect map and a `bands`-band basis.
+    #[must_use]
+    pub fn new(bands: usize, height: usize) -> Self {
+        Self::with_nodes(
+            bands.div_ceil(2) + 1,
+            bands.div_ceil(2) + 2 + (bands as f64 * PI / height.max(1) as f64).ceil() as usize,
+            height,
+        )
+    }
+
+    /// A rule with explicit node counts (for convergence checks).
+    #[must_use]
+    pub fn with_nodes(even_nodes: usize, odd_nodes: usize, height: usize) -> Self {
+        LatitudeRule {
+            height,
+            even: gauss_legendre(even_nodes.max(1)),
+            odd: gauss_legendre(odd_nodes.max(1)),
+        }
+    }
+
+    /// Writes ∫_row F_l^m dz into `out[index(l, m)]` for m ≥ 0 (entries for m < 0 are left 0):
+    /// row `row` spans θ ∈ [row·π/H, (row+1)·π/H]. `scratch` needs n² entries.
+    ///
+    /// # Panics
+    /// If `out` or `scratch` is shorter than the basis.
+    pub fn row_integrals(&self, basis: &Basis, row: usize, out: &mut [f64], scratch: &mut [f64]) {
+        let n = basis.bands();
+        let out = &mut out[..basis.len()];
+        out.fill(0.0);
+        let h = self.height as f64;
+        let dtheta = PI / h;
+        let theta_c = (row as f64 + 0.5) * dtheta;
+        let half = 0.5 * dtheta;
+        // z-interval [cos θ1, cos θ0]: centre cos θc·cos(Δθ/2), half-width sin θc·sin(Δθ/2).
+        let (zc, zh) = (theta_c.cos() * half.cos(), theta_c.sin() * half.sin());
+        let (xs, ws) = &self.even;
+        for (&x, &wk) in xs.iter().zip(ws) {
+            let z = zc + zh * x;
+            let s = ((1.0 - z) * (1.0 + z)).max(0.0).sqrt();
+            basis.eval(DVec3::new(0.0, z, s), scratch);
+            let wz = wk * zh;
+            for l in 0..n {
+                for m in (0..=l).step_by(2) {
+                    let i = index(l, m as i64);
+                    out[i] += wz * scratch[i];
+                }
+            }
+        }
+        if n < 2 {
+            return;
+        }
+        let (xs, ws) = &self.odd;
+        for (&x, &wk) in xs.iter().zip(ws) {
+            let (s, z) = (theta_c + half * x).sin_cos();
+            basis.eval(DVec3::new(0.0, z, s), scratch);
+            let wt = wk * half * s;
+            for l in 1..n {
+                for m in (1..=l).step_by(2) {
+                    let i = index(l, m as i64);
+                    out[i] += wt * scratch[i];
+                }
+            }
+        }
+    }
 }
 
 /// Azimuthal moments of one row, S[3j + ch] = Σ_col L_ch(col)·trig_j(col), summed in column
@@ -188,23 +311,33 @@ pub fn reconstruct_into(basis: &Basis, sh: &ShRgb, dir: DVec3, scratch: &mut [f6
 mod tests {
     use super::*;
 
-    /// Straightforward reference: y_i evaluated at every rotated pixel-centre direction.
+    /// Independent reference: y_i(R·ω) integrated over every pixel patch by a 12×12
+    /// Gauss–Legendre product rule in (θ, ψ) with the sin θ Jacobian.
     fn project_brute(env: &EnvMap, bands: usize, rotate_y_deg: f64) -> Vec<[f64; 3]> {
         let basis = Basis::new(bands);
         let (sa, ca) = rotate_y_deg.to_radians().sin_cos();
+        let (xs, ws) = gauss_legendre(12);
         let mut y = vec![0.0; basis.len()];
         let mut out = vec![[0.0; 3]; basis.len()];
+        let (w, h) = (env.width as f64, env.height as f64);
         for row in 0..env.height {
-            let dw = row_solid_angle(row, env.width, env.height);
             for col in 0..env.width {
-                let d = pixel_dir(col, row, env.width, env.height);
-                // R about +Y by a: (x cos a + z sin a, y, −x sin a + z cos a).
-                let r = DVec3::new(d.x * ca + d.z * sa, d.y, -d.x * sa + d.z * ca);
-                basis.eval(r, &mut y);
                 let p = env.data[row * env.width + col];
-                for (o, yi) in out.iter_mut().zip(&y) {
-                    for ch in 0..3 {
-                        o[ch] += f64::from(p[ch]) * yi * dw;
+                for (&xt, &wt) in xs.iter().zip(&ws) {
+                    let theta = (row as f64 + 0.5 + 0.5 * xt) * PI / h;
+                    for (&xp, &wp) in xs.iter().zip(&ws) {
+                        let psi = ((col as f64 + 0.5 + 0.5 * xp) / w - 0.5) * TAU;
+                        let (st, ct) = theta.sin_cos();
+                        let d = DVec3::new(st * psi.cos(), ct, st * psi.sin());
+                        let dw = 0.25 * wt * wp * (PI / h) * (TAU / w) * st;
+                        // R about +Y by a: (x cos a + z sin a, y, −x sin a + z cos a).
+                        let r = DVec3::new(d.x * ca + d.z * sa, d.y, -d.x * sa + d.z * ca);
+                        basis.eval(r, &mut y);
+                        for (o, yi) in out.iter_mut().zip(&y) {
+                            for ch in 0..3 {
+                                o[ch] += f64::from(p[ch]) * yi * dw;
+                            }
+                        }
                     }
                 }
             }

@@ -1,8 +1,11 @@
 //! Pure math: the SH basis and its convention, sphere sampling warps, sample sequences and
-//! quadrature. Nothing here reads files or knows about glTF; everything depends only on `glam`
-//! and `std`.
+//! quadrature, SH rotation, windowing and analytic lights. Nothing here reads files or knows
+//! about glTF; everything depends only on `glam` and `std`.
 
+pub mod lights;
 pub mod quadrature;
+pub mod rotate;
 pub mod sampling;
 pub mod sequence;
 pub mod sh;
+pub mod window;
