@@ -108,37 +108,27 @@ fn equirect_landmarks() {
 #[test]
 fn constant_environment_projects_to_dc_only() {
     let c = [0.5_f32, 1.0, 2.0];
-    // Non-zonal terms vanish by the discrete orthogonality of the column trig sums (any width
-    // above 2(n−1)); zonal terms carry the midpoint-rule bias of centre-sampled y_i in
-    // latitude, L_20/c ≈ 3.3/h², which depends on the height only. A tall map brings it under
-    // 1e-6·c cheaply.
-    for (w, h, zonal_tol) in [(2048, 1024, 3.5e-6), (64, 4096, 1e-6)] {
-        let sh = project(&EnvMap::constant(w, h, c), 3, 0.0);
-        let (mut worst_zonal, mut worst_other) = (0.0_f64, 0.0_f64);
+    // Exact pixel-patch integration: every non-DC coefficient of a constant map vanishes to
+    // rounding (the row integrals of even-m latitude factors are exact and telescope; the
+    // column integrals of cos mφ, sin mφ sum to zero exactly), at any size.
+    for (w, h, bands) in [(2048, 1024, 3), (64, 4096, 3), (37, 19, 9), (8, 4, 5), (3, 1, 2)] {
+        let sh = project(&EnvMap::constant(w, h, c), bands, 0.0);
+        let mut worst = 0.0_f64;
         for (i, v) in sh.coeffs.iter().enumerate() {
             for ch in 0..3 {
                 let cc = f64::from(c[ch]);
                 if i == 0 {
                     let want = cc * (4.0 * PI).sqrt();
                     assert!((v[ch] - want).abs() < 1e-12 * want, "{} vs {want}", v[ch]);
-                } else if shbake::math::sh::band_order(i).1 == 0 {
-                    worst_zonal = worst_zonal.max(v[ch].abs() / cc);
                 } else {
-                    worst_other = worst_other.max(v[ch].abs() / cc);
+                    worst = worst.max(v[ch].abs() / cc);
                 }
             }
         }
-        eprintln!("constant {w}x{h}: zonal {worst_zonal:.3e}·c, other {worst_other:.3e}·c");
-        assert!(worst_zonal < zonal_tol, "{w}x{h}: zonal {worst_zonal:e}·c");
-        assert!(worst_other < 1e-12, "{w}x{h}: non-zonal {worst_other:e}·c");
+        eprintln!("constant {w}x{h}, {bands} bands: worst non-DC {worst:.3e}·c");
+        assert!(worst < 1e-6, "{w}x{h}: non-DC {worst:e}·c");
+        assert!(worst < 1e-13, "{w}x{h}: non-DC {worst:e}·c (should be rounding only)");
     }
-
-    // ... and that bias is second order: halving the row height quarters it.
-    let bias = |h: usize| {
-        project(&EnvMap::constant(2 * h, h, [1.0; 3]), 3, 0.0).coeffs[index(2, 0)][0].abs()
-    };
-    let ratio = bias(64) / bias(128);
-    assert!((3.8..4.2).contains(&ratio), "bias ratio {ratio}");
 }
 
 #[test]
@@ -146,9 +136,9 @@ fn single_basis_function_projects_to_unit_vector() {
     let bands = 3;
     let (w, h) = (256, 128);
     let basis = Basis::new(bands);
-    // The only error is the midpoint rule in latitude for centre-sampled y_i, O(1/h²): for the
-    // constant map L_20/c ≈ 3.3/h², and products of band ≤ 2 functions have curvature of the
-    // same order, so 5/h² (3.1e-4 at h = 128) bounds it; the measured worst case is printed.
+    // The basis is integrated exactly over each pixel; the only error is that the map holds
+    // y_k at pixel centres, not its pixel average: O(1/h²) (a midpoint-rule error), bounded by
+    // 5/h² (3.1e-4 at h = 128); the measured worst case is printed.
     let tol = 5.0 / (h * h) as f64;
     let mut worst = 0.0_f64;
     for k in 0..basis.len() {
@@ -509,7 +499,9 @@ fn corpus_hdr_maps_load() {
 
 #[test]
 fn corpus_spot_light_is_a_single_pixel() {
-    // spot1Lux.hdr: one non-zero pixel, so L_i = L_p·ΔΩ_p·y_i(ω_p) exactly.
+    // spot1Lux.hdr: one non-zero pixel, so L_i = L_p·∫_patch y_i exactly (pixel-patch
+    // integration); the reference integrates y_i over the patch by a 12×12 Gauss–Legendre rule
+    // in (θ, ψ). The centre-sampled L_p·ΔΩ_p·y_i(ω_p) differs from it by O(Δ²) only.
     let Some(root) = corpus_env() else { return };
     let env = load(&root.join("hdr_polyhaven_1k/spot1Lux.hdr")).unwrap_or_else(|e| panic!("{e}"));
     let nz: Vec<usize> = (0..env.data.len())
@@ -518,11 +510,29 @@ fn corpus_spot_light_is_a_single_pixel() {
     assert_eq!(nz.len(), 1);
     let (col, row) = (nz[0] % env.width, nz[0] / env.width);
     let sh = project(&env, 3, 0.0);
-    let y = Basis::new(3).eval_vec(pixel_dir(col, row, env.width, env.height));
+    let basis = Basis::new(3);
+    let (xs, ws) = shbake::math::quadrature::gauss_legendre(12);
+    let (w, h) = (env.width as f64, env.height as f64);
+    let mut y = vec![0.0; 9];
+    let mut yv = vec![0.0; 9];
+    for (&xt, &wt) in xs.iter().zip(&ws) {
+        let th = (row as f64 + 0.5 + 0.5 * xt) * PI / h;
+        for (&xp, &wp) in xs.iter().zip(&ws) {
+            let psi = ((col as f64 + 0.5 + 0.5 * xp) / w - 0.5) * 2.0 * PI;
+            let d = DVec3::new(th.sin() * psi.cos(), th.cos(), th.sin() * psi.sin());
+            basis.eval(d, &mut yv);
+            let dw = 0.25 * wt * wp * (PI / h) * (2.0 * PI / w) * th.sin();
+            for (a, b) in y.iter_mut().zip(&yv) {
+                *a += b * dw;
+            }
+        }
+    }
     let p = env.data[nz[0]];
-    let dw = row_solid_angle(row, env.width, env.height);
+    let centre = basis.eval_vec(pixel_dir(col, row, env.width, env.height));
+    let d_omega = row_solid_angle(row, env.width, env.height);
+    assert!((centre[0] * d_omega - y[0]).abs() < 1e-12 * y[0]);
     for (i, c) in sh.coeffs.iter().enumerate() {
-        let want = f64::from(p[0]) * dw * y[i];
+        let want = f64::from(p[0]) * y[i];
         assert!(
             (c[0] - want).abs() <= 1e-12 * want.abs().max(1e-3),
             "coeff {i}"

@@ -175,9 +175,9 @@ pub fn rotate_sh(sh: &ShRgb, q: DQuat) -> ShRgb {
 ///   Gauss–Legendre in z with ⌈n/2⌉ + 1 nodes over the row's z-interval.
 /// * Odd m: F = (1 − z²)^{m/2}·poly(z) has a square-root branch at the poles, so it is
 ///   integrated in θ instead, where F(cos θ)·sin θ is a trigonometric polynomial of degree
-///   ≤ l + 1 (entire, no branch): Gauss–Legendre in θ with ⌈n/2⌉ + 2 + ⌈n·Δθ⌉ nodes, whose error
-///   is far below rounding for every row height (the θ-width Δθ = π/H; checked against
-///   twice the nodes in tests/env_layouts.rs).
+///   ≤ l + 1 (entire, no branch): Gauss–Legendre in θ with max(⌈n/2⌉ + 2, 8) + ⌈3.4·ω⌉ nodes,
+///   ω = n·Δθ/2, Δθ = π/H, whose error is far below rounding for every row height (checked
+///   against many more nodes in tests/env_layouts.rs).
 #[derive(Debug, Clone)]
 pub struct LatitudeRule {
     height: usize,
@@ -190,9 +190,12 @@ impl LatitudeRule {
     /// The rule for rows of a `height`-row equirect map and a `bands`-band basis.
     #[must_use]
     pub fn new(bands: usize, height: usize) -> Self {
+        // Odd m: the n-node Gauss–Legendre error for cos(ωx) on [−1, 1] behaves like
+        // (e·ω/(8n))^{2n}; ω ≤ n_bands·Δθ/2 here, so n ≥ 8 and n ≥ 3.4·ω keep it ≲ 1e-22.
+        let omega = bands as f64 * PI / (2.0 * height.max(1) as f64);
         Self::with_nodes(
             bands.div_ceil(2) + 1,
-            bands.div_ceil(2) + 2 + (bands as f64 * PI / height.max(1) as f64).ceil() as usize,
+            (bands.div_ceil(2) + 2).max(8) + (3.4 * omega).ceil() as usize,
             height,
         )
     }
