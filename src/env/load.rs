@@ -8,7 +8,8 @@
 //! malformed file becomes an `Error::Invalid` naming the file (the default panic hook may still
 //! print the panic message to stderr).
 
-use super::EnvMap;
+use super::layout::{Layout, LayoutChoice};
+use super::{EnvMap, LayoutMap};
 use crate::error::{Error, Result};
 use std::io::Cursor;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -26,6 +27,29 @@ pub enum Format {
     Hdr,
     /// OpenEXR (.exr).
     Exr,
+    /// PNG, decoded as sRGB-encoded LDR (8 or 16 bits) to linear.
+    Png,
+    /// JPEG, decoded as sRGB-encoded LDR to linear.
+    Jpeg,
+}
+
+/// Options of [`load_env`] (the `--env-layout` and `--env-layer` flags).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LoadOptions {
+    /// Layout choice; `Auto` detects it (see [`Layout::detect`]).
+    pub layout: LayoutChoice,
+    /// OpenEXR layer to read (`--env-layer NAME`): the part whose layer name is NAME, or the
+    /// channels NAME.R, NAME.G, NAME.B. `None`: the first layer with R, G, B.
+    pub layer: Option<String>,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        LoadOptions {
+            layout: LayoutChoice::Auto,
+            layer: None,
+        }
+    }
 }
 
 /// What [`load_with_report`] did to the pixels besides decoding them.
@@ -56,7 +80,18 @@ pub fn load_with_report(path: &Path) -> Result<(EnvMap, LoadReport)> {
     let mut notes = Vec::new();
     let mut env = match format {
         Format::Hdr => load_hdr(path)?,
-        Format::Exr => load_exr(path, &mut notes)?,
+        Format::Exr => {
+            let (env, cube) = load_exr(path, &mut notes, None)?;
+            if cube == Some(true) {
+                return Err(Error::unsupported(
+                    path,
+                    "cube-face environment map (envmap=cube); env::load reads only \
+                     latitude-longitude maps (use env::load_env for other layouts)",
+                ));
+            }
+            env
+        }
+        Format::Png | Format::Jpeg => load_ldr(path)?,
     };
     let (negative_pixels, first_negative) = sanitize(path, &mut env)?;
     if let Some((c, r)) = first_negative {
@@ -78,6 +113,136 @@ pub fn load_with_report(path: &Path) -> Result<(EnvMap, LoadReport)> {
         notes,
     };
     Ok((env, report))
+}
+
+/// Loads an environment map of any layout and format (.hdr, .exr, .png, .jpg): the layout is
+/// `options.layout`, or detected (OpenEXR `envmap` attribute, else aspect ratio). Same pixel
+/// policy as [`load_with_report`]; 8-bit/16-bit PNG and JPEG are sRGB-decoded to linear.
+pub fn load_env(path: &Path, options: &LoadOptions) -> Result<(LayoutMap, LoadReport)> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() {
+        return Err(Error::invalid(path, "not a regular file"));
+    }
+    let format = detect_format(path)?;
+    let mut notes = Vec::new();
+    if options.layer.is_some() && format != Format::Exr {
+        return Err(Error::invalid(
+            path,
+            "--env-layer applies to OpenEXR files only",
+        ));
+    }
+    let (mut env, cube) = match format {
+        Format::Hdr => (load_hdr(path)?, None),
+        Format::Exr => load_exr(path, &mut notes, options.layer.as_deref())?,
+        Format::Png | Format::Jpeg => (load_ldr(path)?, None),
+    };
+    let (negative_pixels, first_negative) = sanitize(path, &mut env)?;
+    if let Some((c, r)) = first_negative {
+        notes.push(format!(
+            "clamped {negative_pixels} pixel(s) with negative components to 0 \
+             (first at column {c}, row {r})"
+        ));
+    }
+    let layout = Layout::resolve(options.layout, env.width, env.height, cube)
+        .map_err(|m| Error::invalid(path, m))?;
+    if layout == Layout::Equirect && env.width != 2 * env.height {
+        notes.push(format!(
+            "image is {}x{}, not 2:1; it is still read as a full equirectangular sphere",
+            env.width, env.height
+        ));
+    }
+    if options.layout == LayoutChoice::Auto {
+        notes.push(format!("layout detected as {layout:?}"));
+    }
+    let report = LoadReport {
+        format,
+        negative_pixels,
+        first_negative,
+        notes,
+    };
+    Ok((LayoutMap { layout, image: env }, report))
+}
+
+/// Loads six square face images (+X, −X, +Y, −Y, +Z, −Z in glTF axes, oriented as
+/// [`super::layout::strip_from_faces`] describes) as one [`Layout::StripVertical`] map
+/// (repeated `--env` with `--env-layout faces`).
+pub fn load_faces(paths: &[&Path; 6]) -> Result<(LayoutMap, LoadReport)> {
+    let mut faces = Vec::with_capacity(6);
+    let mut report = None;
+    for p in paths {
+        let (m, r) = load_env(
+            p,
+            &LoadOptions {
+                layout: LayoutChoice::Equirect,
+                layer: None,
+            },
+        )?;
+        if m.image.width != m.image.height {
+            return Err(Error::invalid(
+                p,
+                format!("cube face is {}x{}, not square", m.image.width, m.image.height),
+            ));
+        }
+        faces.push(m.image);
+        report.get_or_insert(r);
+    }
+    let faces: [EnvMap; 6] = faces
+        .try_into()
+        .map_err(|_| Error::invalid(paths[0], "expected six cube faces"))?;
+    let strip = super::layout::strip_from_faces(&faces).map_err(|m| Error::invalid(paths[0], m))?;
+    let mut report = report.ok_or_else(|| Error::invalid(paths[0], "no faces"))?;
+    report.notes = vec!["six cube faces +X, -X, +Y, -Y, +Z, -Z".into()];
+    Ok((
+        LayoutMap {
+            layout: Layout::StripVertical,
+            image: strip,
+        },
+        report,
+    ))
+}
+
+/// sRGB electro-optical transfer function (IEC 61966-2-1): encoded [0, 1] → linear.
+#[must_use]
+pub fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.040_45 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+fn load_ldr(path: &Path) -> Result<EnvMap> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    guarded(path, "PNG/JPEG", || {
+        let reader = image::ImageReader::new(Cursor::new(&bytes))
+            .with_guessed_format()
+            .map_err(|e| Error::io(path, e))?;
+        let (w, h) = reader
+            .into_dimensions()
+            .map_err(|e| Error::invalid(path, format!("invalid image: {e}")))?;
+        check_size(path, w as usize, h as usize)?;
+        let mut reader = image::ImageReader::new(Cursor::new(&bytes))
+            .with_guessed_format()
+            .map_err(|e| Error::io(path, e))?;
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(MAX_SIDE as u32);
+        limits.max_image_height = Some(MAX_SIDE as u32);
+        limits.max_alloc = Some((MAX_PIXELS as u64) * 16 + (1 << 20));
+        reader.limits(limits);
+        let img = reader
+            .decode()
+            .map_err(|e| Error::invalid(path, format!("invalid or truncated image: {e}")))?;
+        let rgb = img.to_rgb32f();
+        let data = rgb
+            .pixels()
+            .map(|p| [srgb_to_linear(p[0]), srgb_to_linear(p[1]), srgb_to_linear(p[2])])
+            .collect();
+        Ok(EnvMap {
+            width: w as usize,
+            height: h as usize,
+            data,
+        })
+    })
 }
 
 /// Writes `env` as Radiance RGBE .hdr (written to a temporary file, then renamed).
@@ -190,6 +355,8 @@ fn detect_format(path: &Path) -> Result<Format> {
     match ext.as_deref() {
         Some("hdr" | "rgbe" | "pic") => return Ok(Format::Hdr),
         Some("exr") => return Ok(Format::Exr),
+        Some("png") => return Ok(Format::Png),
+        Some("jpg" | "jpeg") => return Ok(Format::Jpeg),
         _ => {}
     }
     let mut head = [0u8; 4];
@@ -212,10 +379,14 @@ fn detect_format(path: &Path) -> Result<Format> {
         Ok(Format::Hdr)
     } else if head == EXR_MAGIC {
         Ok(Format::Exr)
+    } else if head == [0x89, b'P', b'N', b'G'] {
+        Ok(Format::Png)
+    } else if head.starts_with(&[0xff, 0xd8, 0xff]) {
+        Ok(Format::Jpeg)
     } else {
         Err(Error::unsupported(
             path,
-            "unknown environment map format (expected Radiance .hdr or OpenEXR .exr)",
+            "unknown environment map format (expected Radiance .hdr, OpenEXR .exr, PNG or JPEG)",
         ))
     }
 }
@@ -310,7 +481,17 @@ fn find_rgb(names: &[String]) -> Option<(String, [usize; 3])> {
     })
 }
 
-fn load_exr(path: &Path, notes: &mut Vec<String>) -> Result<EnvMap> {
+/// The channels `{prefix}R`, `{prefix}G`, `{prefix}B`, if all present.
+fn find_rgb_with_prefix(names: &[String], prefix: &str) -> Option<(String, [usize; 3])> {
+    let find = |c: &str| names.iter().position(|x| *x == format!("{prefix}{c}"));
+    Some((prefix.to_string(), [find("R")?, find("G")?, find("B")?]))
+}
+
+fn load_exr(
+    path: &Path,
+    notes: &mut Vec<String>,
+    layer: Option<&str>,
+) -> Result<(EnvMap, Option<bool>)> {
     use exr::meta::attribute::EnvironmentMap;
     use exr::prelude::{read, FlatSamples, ReadChannels, ReadLayers, Vec2};
     let bad = |e: exr::error::Error| Error::invalid(path, format!("invalid OpenEXR: {e}"));
@@ -331,11 +512,40 @@ fn load_exr(path: &Path, notes: &mut Vec<String>) -> Result<EnvMap> {
         if header.deep {
             continue;
         }
-        if let Some((prefix, idx)) = find_rgb(&names) {
+        let found = match layer {
+            None => find_rgb(&names),
+            Some(want) => {
+                let part_named = header
+                    .own_attributes
+                    .layer_name
+                    .as_ref()
+                    .is_some_and(|n| n.to_string() == want);
+                let prefixed = find_rgb_with_prefix(&names, &format!("{want}."));
+                prefixed.or_else(|| if part_named { find_rgb(&names) } else { None })
+            }
+        };
+        if let Some((prefix, idx)) = found {
             chosen = Some((i, prefix, idx));
             break;
         }
-        all_channels.extend(names);
+        let layer_name = header.own_attributes.layer_name.as_ref().map(ToString::to_string);
+        all_channels.extend(names.into_iter().map(|n| match &layer_name {
+            Some(l) => format!("{l}:{n}"),
+            None => n,
+        }));
+    }
+    if let (None, Some(want)) = (&chosen, layer) {
+        return Err(Error::invalid(
+            path,
+            format!(
+                "OpenEXR file has no layer \"{want}\" with R, G, B channels (channels: {})",
+                if all_channels.is_empty() {
+                    "none".to_string()
+                } else {
+                    all_channels.join(", ")
+                }
+            ),
+        ));
     }
     let Some((layer_index, prefix, idx)) = chosen else {
         return Err(Error::invalid(
@@ -351,12 +561,10 @@ fn load_exr(path: &Path, notes: &mut Vec<String>) -> Result<EnvMap> {
         ));
     };
     let header = &meta.headers[layer_index];
-    if header.own_attributes.environment_map == Some(EnvironmentMap::Cube) {
-        return Err(Error::unsupported(
-            path,
-            "cube-face environment map (envmap=cube); only latitude-longitude maps are supported",
-        ));
-    }
+    let cube = header
+        .own_attributes
+        .environment_map
+        .map(|e| e == EnvironmentMap::Cube);
     for &c in &idx {
         let s = header.channels.list[c].sampling;
         if s != Vec2(1, 1) {
@@ -383,6 +591,7 @@ fn load_exr(path: &Path, notes: &mut Vec<String>) -> Result<EnvMap> {
         check_size(path, other.layer_size.x(), other.layer_size.y())?;
     }
 
+    let chosen_name = header.own_attributes.layer_name.clone();
     // Pass 2: decode the full-resolution level of every flat layer, then take the chosen one.
     let image = guarded(path, "OpenEXR", || {
         read()
@@ -401,8 +610,9 @@ fn load_exr(path: &Path, notes: &mut Vec<String>) -> Result<EnvMap> {
             .iter()
             .map(|c| c.name.to_string())
             .collect();
-        let (p, idx) = find_rgb(&names)?;
-        (p == prefix && layer.size == Vec2(w, h)).then_some((layer, idx))
+        let (_, idx) = find_rgb_with_prefix(&names, &prefix)?;
+        (layer.size == Vec2(w, h) && layer.attributes.layer_name == chosen_name)
+            .then_some((layer, idx))
     });
     let Some((layer, idx)) = layer else {
         return Err(Error::invalid(
@@ -433,11 +643,14 @@ fn load_exr(path: &Path, notes: &mut Vec<String>) -> Result<EnvMap> {
     let data = (0..n)
         .map(|i| [planes[0][i], planes[1][i], planes[2][i]])
         .collect();
-    Ok(EnvMap {
-        width: w,
-        height: h,
-        data,
-    })
+    Ok((
+        EnvMap {
+            width: w,
+            height: h,
+            data,
+        },
+        cube,
+    ))
 }
 
 /// Rejects NaN/±Inf pixels (one line: how many and the first one's coordinates) and clamps

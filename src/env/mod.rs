@@ -5,17 +5,22 @@
 //! `spec/environment.md`.
 
 pub mod default;
+pub mod layout;
 pub mod load;
 pub mod project;
 
 pub use default::{default_env, default_radiance, write_default_samples};
-pub use load::{load, load_with_report, write_exr, write_hdr, Format, LoadReport};
+pub use layout::{project_layout, Layout, LayoutChoice};
+pub use load::{
+    load, load_env, load_faces, load_with_report, write_exr, write_hdr, Format, LoadOptions,
+    LoadReport,
+};
 pub use project::{
     dir_to_uv, pixel_dir, project, project_quat, reconstruct, reconstruct_into, rotate_sh,
     row_solid_angle, uv_to_dir, LatitudeRule,
 };
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 
 /// A linear-radiance RGB environment map in three.js's equirectangular layout
 /// (spec: "Environment mapping"): row 0 is the top (v = 1), `data[row * width + col]`.
@@ -69,4 +74,46 @@ pub struct ShRgb {
     pub bands: usize,
     /// n² entries of [r, g, b], in [`crate::math::sh::index`] order.
     pub coeffs: Vec<[f64; 3]>,
+}
+
+impl ShRgb {
+    /// Multiplies every coefficient by `factor` (projection is linear, so this equals scaling
+    /// the map).
+    pub fn scale(&mut self, factor: f64) {
+        for c in &mut self.coeffs {
+            for v in c.iter_mut() {
+                *v *= factor;
+            }
+        }
+    }
+}
+
+/// The radiance scale of `--env-intensity X --env-exposure EV`: X·2^EV.
+#[must_use]
+pub fn intensity_scale(intensity: f64, exposure_ev: f64) -> f64 {
+    intensity * exposure_ev.exp2()
+}
+
+/// An image together with its layout (what [`load_env`] returns).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LayoutMap {
+    pub layout: Layout,
+    pub image: EnvMap,
+}
+
+impl LayoutMap {
+    /// Projects the map onto `bands` bands, rotated by `q` (glTF axes, L'(ω) = L(R⁻¹ω)): the
+    /// equirect exact pixel-patch path for [`Layout::Equirect`], [`project_layout`] otherwise,
+    /// followed by the SH rotation.
+    ///
+    /// # Errors
+    /// When the image does not fit its layout (cannot happen for maps from [`load_env`]).
+    pub fn project(&self, bands: usize, q: DQuat) -> std::result::Result<ShRgb, String> {
+        let sh = project_layout(&self.image, self.layout, bands)?;
+        Ok(if q == DQuat::IDENTITY {
+            sh
+        } else {
+            rotate_sh(&sh, q)
+        })
+    }
 }

@@ -320,7 +320,8 @@ pub fn min_reconstruction_windowed(coeffs: &[[f64; 3]], window: &Window) -> (f64
 
 /// The weakest window of `kind` (largest width W for hann/lanczos, smallest λ for gauss/sloan)
 /// whose radiance reconstruction of `coeffs` is non-negative in every channel (Sloan 2017's
-/// criterion), found by geometric bisection on the strength to a relative 1e-6, checked on a
+/// criterion), found by a ×1.5 geometric scan of the strength from 1e-7 and bisection to a
+/// relative 1e-6 (the first feasible strength of the scan: feasibility need not be monotonic), checked on a
 /// dense direction set with local refinement (see [`min_reconstruction`]). Returns
 /// [`Window::NONE`] when the unwindowed reconstruction is already non-negative or `kind` is
 /// `None`, and the strongest window tried (≈ DC only) when no window helps (negative DC).
@@ -340,12 +341,14 @@ pub fn dering(kind: WindowKind, coeffs: &[[f64; 3]]) -> Window {
     }
     let mut hi = 1e-9;
     for _round in 0..6 {
-        // Bracket: grow the strength until the set minimum is non-negative.
+        // Bracket: grow the strength on a fine geometric grid (×1.5: non-negativity need not
+        // be monotonic in the strength, so the first feasible grid point is taken) until the
+        // set minimum is non-negative.
         let mut lo = 0.0;
-        hi = 1e-9;
+        hi = 1e-7;
         while !feasible_set(&p, hi) && hi < 1e15 {
             lo = hi;
-            hi *= 4.0;
+            hi *= 1.5;
         }
         if lo == 0.0 {
             lo = hi * 1e-3;
