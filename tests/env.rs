@@ -111,7 +111,13 @@ fn constant_environment_projects_to_dc_only() {
     // Exact pixel-patch integration: every non-DC coefficient of a constant map vanishes to
     // rounding (the row integrals of even-m latitude factors are exact and telescope; the
     // column integrals of cos mφ, sin mφ sum to zero exactly), at any size.
-    for (w, h, bands) in [(2048, 1024, 3), (64, 4096, 3), (37, 19, 9), (8, 4, 5), (3, 1, 2)] {
+    for (w, h, bands) in [
+        (2048, 1024, 3),
+        (64, 4096, 3),
+        (37, 19, 9),
+        (8, 4, 5),
+        (3, 1, 2),
+    ] {
         let sh = project(&EnvMap::constant(w, h, c), bands, 0.0);
         let mut worst = 0.0_f64;
         for (i, v) in sh.coeffs.iter().enumerate() {
@@ -127,7 +133,10 @@ fn constant_environment_projects_to_dc_only() {
         }
         eprintln!("constant {w}x{h}, {bands} bands: worst non-DC {worst:.3e}·c");
         assert!(worst < 1e-6, "{w}x{h}: non-DC {worst:e}·c");
-        assert!(worst < 1e-13, "{w}x{h}: non-DC {worst:e}·c (should be rounding only)");
+        assert!(
+            worst < 1e-13,
+            "{w}x{h}: non-DC {worst:e}·c (should be rounding only)"
+        );
     }
 }
 
@@ -513,7 +522,7 @@ fn corpus_spot_light_is_a_single_pixel() {
     let basis = Basis::new(3);
     let (xs, ws) = shbake::math::quadrature::gauss_legendre(12);
     let (w, h) = (env.width as f64, env.height as f64);
-    let mut y = vec![0.0; 9];
+    let mut y = [0.0; 9];
     let mut yv = vec![0.0; 9];
     for (&xt, &wt) in xs.iter().zip(&ws) {
         let th = (row as f64 + 0.5 + 0.5 * xt) * PI / h;

@@ -100,7 +100,11 @@ fn texel_solid_angles_sum_to_4pi() {
 #[test]
 fn face_texel_solid_angle_matches_quadrature() {
     let (xs, ws) = gauss_legendre(20);
-    for (x0, x1, y0, y1) in [(-1.0, -0.75, 0.75, 1.0), (-0.1, 0.2, -0.05, 0.3), (0.9, 1.0, 0.0, 0.1)] {
+    for (x0, x1, y0, y1) in [
+        (-1.0, -0.75, 0.75, 1.0),
+        (-0.1, 0.2, -0.05, 0.3),
+        (0.9, 1.0, 0.0, 0.1),
+    ] {
         let mut q = 0.0;
         for (&a, &wa) in xs.iter().zip(&ws) {
             let x = 0.5 * (x0 + x1) + 0.5 * (x1 - x0) * a;
@@ -119,7 +123,9 @@ fn face_texel_solid_angle_matches_quadrature() {
 #[test]
 fn cube_cells_look_along_the_documented_axes() {
     let cell_dir = |layout: Layout, w: usize, h: usize, cx: usize, cy: usize, s: usize| {
-        layout.texel(w, h, cx * s + s / 2, cy * s + s / 2).map(|t| t.0)
+        layout
+            .texel(w, h, cx * s + s / 2, cy * s + s / 2)
+            .map(|t| t.0)
     };
     let near = |a: Option<DVec3>, b: DVec3| a.is_some_and(|a| (a - b).length() < 0.1);
     let (w, h, s) = (64, 48, 16);
@@ -139,11 +145,23 @@ fn cube_cells_look_along_the_documented_axes() {
     let (w, h) = (48, 64);
     assert!(near(cell_dir(vc, w, h, 1, 3, s), -DVec3::Z));
     // The −Z cell of the vertical cross is upside down: its top row borders −Y.
-    assert!(vc.texel(w, h, s + s / 2, 3 * s).is_some_and(|t| t.0.y < -0.6));
-    let axes = [DVec3::X, -DVec3::X, DVec3::Y, -DVec3::Y, DVec3::Z, -DVec3::Z];
+    assert!(vc
+        .texel(w, h, s + s / 2, 3 * s)
+        .is_some_and(|t| t.0.y < -0.6));
+    let axes = [
+        DVec3::X,
+        -DVec3::X,
+        DVec3::Y,
+        -DVec3::Y,
+        DVec3::Z,
+        -DVec3::Z,
+    ];
     for (f, axis) in STRIP_FACES.iter().zip(axes) {
         assert_eq!(f.forward, axis);
-        assert!((f.forward.cross(f.up) - f.right).length() < 1e-15, "mirrored face {f:?}");
+        assert!(
+            (f.forward.cross(f.up) - f.right).length() < 1e-15,
+            "mirrored face {f:?}"
+        );
         let (d, _) = face_texel(f, 8, 4, 4);
         assert!(d.dot(axis) > 0.9);
     }
@@ -152,7 +170,9 @@ fn cube_cells_look_along_the_documented_axes() {
     assert!(d.y > 0.0 && d.z < 0.0);
     // Angular map: centre −Z, right +X, top +Y, rim +Z.
     let a = Layout::Angular;
-    assert!(a.texel(65, 65, 32, 32).is_some_and(|t| (t.0 + DVec3::Z).length() < 1e-12));
+    assert!(a
+        .texel(65, 65, 32, 32)
+        .is_some_and(|t| (t.0 + DVec3::Z).length() < 1e-12));
     assert!(a.texel(64, 64, 48, 32).is_some_and(|t| t.0.x > 0.9));
     assert!(a.texel(64, 64, 32, 16).is_some_and(|t| t.0.y > 0.9));
     assert!(a.texel(64, 64, 63, 32).is_some_and(|t| t.0.z > 0.9));
@@ -224,7 +244,9 @@ fn every_layout_projects_a_smooth_map_like_the_exact_integral() {
 }
 
 fn corpus_exr(name: &str) -> Option<std::path::PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus/env/exr").join(name);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/corpus/env/exr")
+        .join(name);
     if p.is_file() {
         Some(p)
     } else {
@@ -251,11 +273,15 @@ fn kerner_cube_and_latlong_agree() {
     assert_eq!(cm.layout, Layout::StripVertical);
     assert_eq!(lm.layout, Layout::Equirect);
     let bands = 4;
-    let a = cm.project(bands, DQuat::IDENTITY).unwrap_or_else(|e| panic!("{e}"));
+    let a = cm
+        .project(bands, DQuat::IDENTITY)
+        .unwrap_or_else(|e| panic!("{e}"));
     let b = lm
         .project(bands, DQuat::from_rotation_y(-PI / 2.0))
         .unwrap_or_else(|e| panic!("{e}"));
-    let unrotated = lm.project(bands, DQuat::IDENTITY).unwrap_or_else(|e| panic!("{e}"));
+    let unrotated = lm
+        .project(bands, DQuat::IDENTITY)
+        .unwrap_or_else(|e| panic!("{e}"));
     let diff = |x: &shbake::env::ShRgb| {
         x.coeffs
             .iter()
@@ -297,7 +323,11 @@ fn png_and_jpeg_are_srgb_decoded() {
         }
     };
     assert!((f64::from(p[0]) - lin(90.0 / 255.0)).abs() < 1e-6);
-    assert!((f64::from(p[1]) - 0.215_860_5).abs() < 1e-6, "sRGB 128 → 0.2159, got {}", p[1]);
+    assert!(
+        (f64::from(p[1]) - 0.215_860_5).abs() < 1e-6,
+        "sRGB 128 → 0.2159, got {}",
+        p[1]
+    );
     assert!((p[2] - 1.0).abs() < 1e-6);
     let jpg = dir.path().join("ldr.jpg");
     image::RgbImage::from_pixel(16, 8, image::Rgb([128, 128, 128]))
@@ -351,7 +381,10 @@ fn exr_layer_selection() {
     let sky = get(Some("sky")).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(sky.0.image.data[5], [3.0; 3]);
     let e = get(Some("nope")).expect_err("unknown layer");
-    assert!(e.to_string().contains("nope") && e.to_string().contains("layers.exr"), "{e}");
+    assert!(
+        e.to_string().contains("nope") && e.to_string().contains("layers.exr"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -93,7 +93,10 @@ fn spherical_light_is_the_subtended_cap() {
     let y = basis.eval_vec(dir());
     let first: f64 = (1..4).map(|i| got[i][0] * y[i]).sum();
     let want_first = 3.0 / (4.0 * PI) * PI * rgb[0] * alpha.sin().powi(2);
-    assert!((first - want_first).abs() < 1e-12, "{first} vs {want_first}");
+    assert!(
+        (first - want_first).abs() < 1e-12,
+        "{first} vs {want_first}"
+    );
 }
 
 #[test]

@@ -34,9 +34,13 @@ fn table(name: &str, env: &EnvMap) {
     let max_bands = 8;
     let full = project(env, max_bands, 0.0);
     // Mean radiance (DC reconstruction): the scale for "non-negative to rounding".
-    let mean = full.coeffs[0][0].min(full.coeffs[0][1]).min(full.coeffs[0][2])
+    let mean = full.coeffs[0][0]
+        .min(full.coeffs[0][1])
+        .min(full.coeffs[0][2])
         * 0.282_094_791_773_878_14;
-    eprintln!("\n{name}: min radiance / min irradiance of the reconstruction (mean radiance {mean:.3})");
+    eprintln!(
+        "\n{name}: min radiance / min irradiance of the reconstruction (mean radiance {mean:.3})"
+    );
     eprint!("bands");
     for k in WindowKind::ALL {
         eprint!(" | {:>26}", k.name());
@@ -53,7 +57,10 @@ fn table(name: &str, env: &EnvMap) {
         eprintln!();
 
         let (r0, _) = min_reconstruction(c);
-        assert!(r0 < 0.0, "{name}, {bands} bands: unwindowed min {r0} should ring negative");
+        assert!(
+            r0 < 0.0,
+            "{name}, {bands} bands: unwindowed min {r0} should ring negative"
+        );
         let sloan = dering(WindowKind::Sloan, c);
         assert_eq!(sloan.kind, WindowKind::Sloan);
         assert!(sloan.parameter > 0.0);
@@ -70,13 +77,19 @@ fn table(name: &str, env: &EnvMap) {
             parameter: 0.5 * sloan.parameter,
         };
         let (rh, _) = min_reconstruction_windowed(c, &half);
-        assert!(rh < 0.0, "{name}, {bands} bands: λ/2 gives min {rh}, not minimal");
+        assert!(
+            rh < 0.0,
+            "{name}, {bands} bands: λ/2 gives min {rh}, not minimal"
+        );
         if bands == max_bands {
             let f = sloan.factors(bands);
             eprintln!(
                 "Sloan λ = {:.4e} at {bands} bands, attenuation per band: {}",
                 sloan.parameter,
-                f.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" ")
+                f.iter()
+                    .map(|x| format!("{x:.4}"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
             );
         }
     }
@@ -93,7 +106,10 @@ fn sun_dominated_maps_ring_and_sloan_window_derings() {
             Err(e) => panic!("{e}"),
         }
     } else {
-        eprintln!("skipping pedestrian_overpass: corpus not found at {}", p.display());
+        eprintln!(
+            "skipping pedestrian_overpass: corpus not found at {}",
+            p.display()
+        );
     }
 }
 

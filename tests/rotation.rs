@@ -58,7 +58,10 @@ fn identity_and_composition() {
         for i in -l..=l {
             for j in -l..=l {
                 let want = if i == j { 1.0 } else { 0.0 };
-                assert!((m.get(i, j) - want).abs() < 1e-14, "identity l={l} ({i},{j})");
+                assert!(
+                    (m.get(i, j) - want).abs() < 1e-14,
+                    "identity l={l} ({i},{j})"
+                );
             }
         }
     }
@@ -113,7 +116,10 @@ fn matrices_rotate_the_basis_functions() {
             }
         }
     }
-    eprintln!("max |M y(ω) − y(Rω)| over l ≤ {}: {worst:.2e}", MAX_BANDS - 1);
+    eprintln!(
+        "max |M y(ω) − y(Rω)| over l ≤ {}: {worst:.2e}",
+        MAX_BANDS - 1
+    );
     assert!(worst < 1e-12, "{worst:e}");
 }
 
@@ -142,7 +148,9 @@ fn euler_order_is_x_then_y_then_z() {
 
 /// A smooth test radiance (degree ≤ 4 in the direction plus a broad lobe).
 fn smooth(d: DVec3) -> [f32; 3] {
-    let lobe = (d.dot(DVec3::new(0.3, 0.8, -0.52).normalize())).max(0.0).powi(2);
+    let lobe = (d.dot(DVec3::new(0.3, 0.8, -0.52).normalize()))
+        .max(0.0)
+        .powi(2);
     [
         (1.0 + 0.5 * d.x + 0.3 * d.y * d.z + lobe) as f32,
         (0.7 + d.z * d.z - 0.2 * d.x * d.y) as f32,
@@ -181,7 +189,12 @@ fn reprojection_agrees_with_rotation() {
         let general = project_quat(&map, bands, DQuat::from_rotation_y(f64::to_radians(deg)));
         for (a, b) in fast.coeffs.iter().zip(&general.coeffs) {
             for ch in 0..3 {
-                assert!((a[ch] - b[ch]).abs() < 1e-12, "{deg}°: {} vs {}", a[ch], b[ch]);
+                assert!(
+                    (a[ch] - b[ch]).abs() < 1e-12,
+                    "{deg}°: {} vs {}",
+                    a[ch],
+                    b[ch]
+                );
             }
         }
     }

@@ -93,12 +93,12 @@ const NZ: DVec3 = DVec3::NEG_Z;
 /// OpenEXR's cube faces in strip order (ImfEnvmap.cpp, `CubeMap::direction` and
 /// `pixelPosition`), which are read directly as glTF axes.
 pub const STRIP_FACES: [Face; 6] = [
-    face(X, Z, Y),    // +X
-    face(NX, NZ, Y),  // −X
-    face(Y, X, Z),    // +Y (image top towards +Z)
-    face(NY, X, NZ),  // −Y (image top towards −Z)
-    face(Z, NX, Y),   // +Z
-    face(NZ, X, Y),   // −Z
+    face(X, Z, Y),   // +X
+    face(NX, NZ, Y), // −X
+    face(Y, X, Z),   // +Y (image top towards +Z)
+    face(NY, X, NZ), // −Y (image top towards −Z)
+    face(Z, NX, Y),  // +Z
+    face(NZ, X, Y),  // −Z
 ];
 
 /// Cells (column, row, face) of the horizontal cross, in face units.
@@ -222,7 +222,13 @@ impl Layout {
     /// `width`×`height` image, or `None` for texels outside the map (unused cross cells, the
     /// corners outside an angular map's disc). The size must fit (see [`Layout::face_size`]).
     #[must_use]
-    pub fn texel(self, width: usize, height: usize, col: usize, row: usize) -> Option<(DVec3, f64)> {
+    pub fn texel(
+        self,
+        width: usize,
+        height: usize,
+        col: usize,
+        row: usize,
+    ) -> Option<(DVec3, f64)> {
         match self {
             Layout::Equirect => Some((
                 super::pixel_dir(col, row, width, height),
@@ -346,7 +352,11 @@ pub fn project_layout(
     }
     let (w, h) = (image.width, image.height);
     layout.face_size(w, h)?;
-    assert_eq!(image.data.len(), w * h, "EnvMap data length must be width·height");
+    assert_eq!(
+        image.data.len(),
+        w * h,
+        "EnvMap data length must be width·height"
+    );
     let basis = Basis::new(bands);
     let n = num_coeffs(bands);
     let rows: Vec<Vec<[f64; 3]>> = image

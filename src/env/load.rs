@@ -180,7 +180,10 @@ pub fn load_faces(paths: &[&Path; 6]) -> Result<(LayoutMap, LoadReport)> {
         if m.image.width != m.image.height {
             return Err(Error::invalid(
                 p,
-                format!("cube face is {}x{}, not square", m.image.width, m.image.height),
+                format!(
+                    "cube face is {}x{}, not square",
+                    m.image.width, m.image.height
+                ),
             ));
         }
         faces.push(m.image);
@@ -235,7 +238,13 @@ fn load_ldr(path: &Path) -> Result<EnvMap> {
         let rgb = img.to_rgb32f();
         let data = rgb
             .pixels()
-            .map(|p| [srgb_to_linear(p[0]), srgb_to_linear(p[1]), srgb_to_linear(p[2])])
+            .map(|p| {
+                [
+                    srgb_to_linear(p[0]),
+                    srgb_to_linear(p[1]),
+                    srgb_to_linear(p[2]),
+                ]
+            })
             .collect();
         Ok(EnvMap {
             width: w as usize,
@@ -519,7 +528,7 @@ fn load_exr(
                     .own_attributes
                     .layer_name
                     .as_ref()
-                    .is_some_and(|n| n.to_string() == want);
+                    .is_some_and(|n| n == want);
                 let prefixed = find_rgb_with_prefix(&names, &format!("{want}."));
                 prefixed.or_else(|| if part_named { find_rgb(&names) } else { None })
             }
@@ -528,7 +537,11 @@ fn load_exr(
             chosen = Some((i, prefix, idx));
             break;
         }
-        let layer_name = header.own_attributes.layer_name.as_ref().map(ToString::to_string);
+        let layer_name = header
+            .own_attributes
+            .layer_name
+            .as_ref()
+            .map(ToString::to_string);
         all_channels.extend(names.into_iter().map(|n| match &layer_name {
             Some(l) => format!("{l}:{n}"),
             None => n,

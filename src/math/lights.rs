@@ -128,13 +128,7 @@ pub fn cone(dir: DVec3, half_angle: f64, radiance: [f64; 3], bands: usize) -> Ve
 /// A soft-edged spot: radiance `radiance` within `inner` radians of `dir`, falling off as
 /// smoothstep in cos θ to 0 at `outer`.
 #[must_use]
-pub fn spot(
-    dir: DVec3,
-    inner: f64,
-    outer: f64,
-    radiance: [f64; 3],
-    bands: usize,
-) -> Vec<[f64; 3]> {
+pub fn spot(dir: DVec3, inner: f64, outer: f64, radiance: [f64; 3], bands: usize) -> Vec<[f64; 3]> {
     zonal_to_direction(&spot_zonal(inner, outer, bands), dir, radiance)
 }
 

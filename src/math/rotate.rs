@@ -47,7 +47,10 @@ impl BandMatrix {
     #[must_use]
     pub fn get(&self, m: i64, n: i64) -> f64 {
         let l = self.l as i64;
-        assert!(m.abs() <= l && n.abs() <= l, "index ({m}, {n}) outside band {l}");
+        assert!(
+            m.abs() <= l && n.abs() <= l,
+            "index ({m}, {n}) outside band {l}"
+        );
         self.data[((m + l) * (2 * l + 1) + (n + l)) as usize]
     }
 

@@ -163,11 +163,12 @@ impl Probe {
     fn partial_sums(&self, d: DVec3, y: &mut [f64], out: &mut [[f64; 3]]) {
         self.basis.eval(d, y);
         for (l, o) in out.iter_mut().enumerate().take(self.bands) {
+            let band = l * l..(l + 1) * (l + 1);
             let mut acc = [0.0; 3];
-            for i in l * l..(l + 1) * (l + 1) {
-                for ch in 0..3 {
-                    acc[ch] += self.coeffs[i][ch] * y[i];
-                }
+            for (c, yi) in self.coeffs[band.clone()].iter().zip(&y[band]) {
+                acc[0] += c[0] * yi;
+                acc[1] += c[1] * yi;
+                acc[2] += c[2] * yi;
             }
             *o = acc;
         }
