@@ -348,13 +348,17 @@ fn bad_inputs_are_errors_naming_the_file() {
     check(&nan, ErrorClass::Input, "column 3, row 2");
 
     // Not an environment map at all.
-    let junk = dir.path().join("junk.png");
-    std::fs::write(&junk, b"\x89PNG\r\n\x1a\nnot really").expect("write");
+    let junk = dir.path().join("junk.txt");
+    std::fs::write(&junk, b"GIF89a not really").expect("write");
     check(
         &junk,
         ErrorClass::Unsupported,
         "unknown environment map format",
     );
+    // PNG is an LDR map format now: a corrupt one is invalid input.
+    let junk = dir.path().join("junk.png");
+    std::fs::write(&junk, b"\x89PNG\r\n\x1a\nnot really").expect("write");
+    check(&junk, ErrorClass::Input, "invalid image");
     let bad_exr = dir.path().join("bad.exr");
     std::fs::write(&bad_exr, b"v/1\x01garbage garbage garbage").expect("write");
     check(&bad_exr, ErrorClass::Input, "OpenEXR");
