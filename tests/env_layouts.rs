@@ -21,6 +21,25 @@ fn projection_throughput_2048x1024_3_bands() {
         secs * 1e3,
         (w * h) as f64 / secs / 1e6
     );
+    // The part the exact integration added: the per-row latitude integrals.
+    let basis = shbake::math::sh::Basis::new(3);
+    let rule = shbake::env::LatitudeRule::new(3, h);
+    let (mut f, mut s) = (vec![0.0; 9], vec![0.0; 9]);
+    let t = Instant::now();
+    let mut acc = 0.0;
+    for row in 0..h {
+        rule.row_integrals(&basis, row, &mut f, &mut s);
+        acc += f[0];
+    }
+    eprintln!(
+        "  of which latitude integrals ({h} rows): {:.3} ms",
+        t.elapsed().as_secs_f64() * 1e3
+    );
+    // Σ_rows ∫ y_0 dz = 2·K_0 (times 2π per row of azimuth, applied elsewhere).
+    assert!(
+        (acc - 2.0 * 0.282_094_791_773_878_14).abs() < 1e-14,
+        "{acc}"
+    );
     // 0.5 constant in blue: L_0 = 0.5·√(4π) per repetition.
     let want = 0.5 * (4.0 * std::f64::consts::PI).sqrt() * f64::from(reps);
     assert!((dc - want).abs() < 1e-6 * want, "{dc} vs {want}");
