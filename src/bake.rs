@@ -74,6 +74,10 @@ pub struct BakeReport {
     /// Non-triangle primitives passed through untouched.
     pub skipped: Vec<Skipped>,
     pub rays: u64,
+    /// Per-bounce statistics of an interreflected bake.
+    pub interreflection: Option<transfer::Interreflection>,
+    /// 1, or 3 when the transfer is RGB (coloured interreflection).
+    pub channels: usize,
     /// Time spent reading + importing, tracing transfer, projecting environments, writing.
     pub import_time: Duration,
     pub transfer_time: Duration,
@@ -99,10 +103,23 @@ pub fn bake(
     let total: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
     let done = std::sync::atomic::AtomicUsize::new(0);
     let t1 = Instant::now();
-    let transfer = transfer::bake(&scene, &opts.transfer, &|n| {
+    let report_progress = |n: usize| {
         let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
         progress(d, total);
-    });
+    };
+    let transfer = match opts.transfer.kind {
+        // Bounced light carries the albedo of the surfaces it bounced from (spec eq. 11–14).
+        transfer::TransferKind::Interreflected => {
+            let albedo = scene::albedo::scene_albedo(&asset, &scene)?;
+            transfer::bake_interreflected(
+                &scene,
+                Some((&albedo).into()),
+                &opts.transfer,
+                &report_progress,
+            )
+        }
+        _ => transfer::bake(&scene, &opts.transfer, &report_progress),
+    };
     let transfer_time = t1.elapsed();
 
     let t2 = Instant::now();
@@ -132,6 +149,8 @@ pub fn bake(
         triangles: scene.placements.iter().map(|p| p.triangles.len()).sum(),
         skipped: scene.skipped,
         rays: transfer.rays,
+        interreflection: transfer.interreflection.clone(),
+        channels: transfer.channels,
         import_time,
         transfer_time,
         project_time,

@@ -65,8 +65,12 @@ struct EnvArgs {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum TransferArg {
+    /// (1/π)·max(n·ω, 0), exact (no rays).
     Unshadowed,
+    /// Times ray-traced visibility: every object shadows every other.
     Shadowed,
+    /// Shadowed plus light bounced off the scene, coloured by its albedo.
+    Interreflected,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -96,6 +100,13 @@ struct BakeArgs {
     /// Visibility rays per vertex (shadowed transfer).
     #[arg(long, default_value_t = shbake::transfer::DEFAULT_SAMPLES)]
     samples: usize,
+    /// Interreflected: maximum bounces.
+    #[arg(long, default_value_t = 3)]
+    bounces: usize,
+    /// Interreflected: stop early when a bounce adds less than this (per vertex and channel,
+    /// under a unit white sky).
+    #[arg(long = "bounce-tolerance", default_value_t = 1.0 / 1024.0)]
+    bounce_tolerance: f64,
     /// Seed of the per-vertex sample streams.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -307,11 +318,13 @@ fn run_bake(args: &BakeArgs) -> Result<()> {
             kind: match args.transfer {
                 TransferArg::Unshadowed => TransferKind::Unshadowed,
                 TransferArg::Shadowed => TransferKind::Shadowed,
+                TransferArg::Interreflected => TransferKind::Interreflected,
             },
             bands: args.bands,
             samples: args.samples,
             seed: args.seed,
-            ..TransferOptions::default()
+            bounces: args.bounces,
+            tolerance: args.bounce_tolerance,
         },
         packing: match args.pack {
             PackArg::Texcoord => shbake::pack::Packing::Texcoord,
@@ -368,6 +381,23 @@ fn summary(
         input.display(), output.display(), r.placements, r.vertices, r.triangles, r.rays, secs, mrays,
         elapsed.as_secs_f64(), r.import_time.as_secs_f64(), secs, r.project_time.as_secs_f64(), r.write_time.as_secs_f64()
     );
+    if let Some(ir) = &r.interreflection {
+        let added: Vec<String> = ir
+            .bounces
+            .iter()
+            .map(|b| format!("{:.2e} ({:.2} s)", b.mean_added, b.time.as_secs_f64()))
+            .collect();
+        let _ = writeln!(
+            s,
+            "interreflection: {} bounces, stopped by {:?}; mean light added per bounce {}; {} hits kept ({:.1} MB){}.",
+            ir.bounces.len().saturating_sub(1),
+            ir.stop,
+            added.join(", "),
+            ir.stored_hits,
+            ir.hit_bytes as f64 / 1e6,
+            if r.channels == 3 { "; RGB transfer (coloured albedo)" } else { "" },
+        );
+    }
     if r.write.duplicated_meshes > 0 {
         let _ = writeln!(s, "{} meshes placed by several nodes were duplicated, one per placement (world-space transfer differs).", r.write.duplicated_meshes);
     }

@@ -1045,9 +1045,13 @@ impl<'a> Doc<'a> {
     fn bake(&mut self, baked: &Baked, summary: &mut WriteSummary) -> Result<()> {
         let path = self.asset.path.clone();
         let n = baked.transfer.bands;
-        let n2 = n * n;
-        if n == 0 {
-            return Err(Error::Internal("transfer with 0 bands".into()));
+        let channels = baked.transfer.channels;
+        // Values per vertex: n² coefficients, times 3 for an RGB transfer (spec eq. 13).
+        let n2 = n * n * channels;
+        if n == 0 || !(channels == 1 || channels == 3) {
+            return Err(Error::Internal(format!(
+                "transfer with {n} bands and {channels} channels"
+            )));
         }
         if baked.transfer.coeffs.len() != baked.placements.len() {
             return Err(Error::Internal(format!(
@@ -1289,8 +1293,12 @@ impl<'a> Doc<'a> {
                 attributes: packed.names,
                 environment: baked.default_environment,
                 samples: baked.samples,
-                channels: None,
-                bounces: None,
+                channels: (channels == 3).then_some(3),
+                bounces: baked
+                    .transfer
+                    .interreflection
+                    .as_ref()
+                    .map(|ir| ir.bounces.len().saturating_sub(1)),
             };
             let ext = serde_json::to_value(&ext).map_err(|e| Error::Internal(e.to_string()))?;
             let mut wrapper = Value::Object(new_prim);

@@ -40,6 +40,8 @@ pub struct PrimitiveSummary {
     pub primitive: usize,
     pub transfer: String,
     pub bands: usize,
+    /// Values per coefficient: 1, or 3 for an RGB (interreflected, coloured) transfer.
+    pub channels: usize,
     pub packing: String,
     pub attributes: Vec<String>,
     pub environment: Option<usize>,
@@ -114,6 +116,7 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
                 primitive: p,
                 transfer: as_string(ext.get("transfer")),
                 bands: as_usize(ext.get("bands")).unwrap_or(0),
+                channels: as_usize(ext.get("channels")).unwrap_or(1),
                 packing: as_string(ext.get("packing")),
                 attributes: ext
                     .get("attributes")
@@ -145,12 +148,13 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
     }
 }
 
-/// Reads the SH coefficients a primitive's extension object lists (`bands`, `packing`,
-/// `attributes`) back into vertex-major n² f32 per vertex — the inverse of [`crate::pack::pack`].
-/// Returns (vertex count, coefficients).
+/// Reads the SH coefficients a primitive's extension object lists (`bands`, `channels`,
+/// `packing`, `attributes`) back into vertex-major `channels`·n² f32 per vertex — the inverse of
+/// [`crate::pack::pack`]. Returns (vertex count, coefficients).
 pub fn read_coefficients(
     prim: &Value,
     bands: usize,
+    channels: usize,
     packing: &str,
     attributes: &[String],
     read_accessor: &impl Fn(usize) -> Result<Vec<f32>>,
@@ -158,10 +162,14 @@ pub fn read_coefficients(
     let packing =
         Packing::from_name(packing).ok_or_else(|| format!("unknown packing {packing:?}"))?;
     let c = packing.components();
-    let n2 = sh::num_coeffs(bands);
+    if !(channels == 1 || channels == 3) {
+        return Err(format!("channels must be 1 or 3, not {channels}"));
+    }
+    let n2 = sh::num_coeffs(bands) * channels;
     if n2 == 0 || packing.attribute_count(n2) != attributes.len() {
+        let rgb = if channels == 3 { " × 3 channels" } else { "" };
         return Err(format!(
-            "{bands} bands need {} {} attributes, the extension lists {}",
+            "{bands} bands{rgb} need {} {} attributes, the extension lists {}",
             packing.attribute_count(n2),
             packing.name(),
             attributes.len()
@@ -204,9 +212,15 @@ fn statistics(
     s: &PrimitiveSummary,
     read_accessor: &impl Fn(usize) -> Result<Vec<f32>>,
 ) -> std::result::Result<(usize, Vec<CoefficientStats>), String> {
-    let n2 = sh::num_coeffs(s.bands);
-    let (vertices, coeffs) =
-        read_coefficients(prim, s.bands, &s.packing, &s.attributes, read_accessor)?;
+    let n2 = sh::num_coeffs(s.bands) * s.channels;
+    let (vertices, coeffs) = read_coefficients(
+        prim,
+        s.bands,
+        s.channels,
+        &s.packing,
+        &s.attributes,
+        read_accessor,
+    )?;
     let stats = (0..n2)
         .map(|i| {
             let mut st = CoefficientStats {
@@ -290,8 +304,9 @@ impl Summary {
                 .map(|n| format!(" {n:?}"))
                 .unwrap_or_default();
             let opt = |v: Option<usize>| v.map_or_else(|| "?".to_string(), |x| x.to_string());
+            let rgb = if p.channels == 3 { " × RGB" } else { "" };
             out.push_str(&format!(
-                "  mesh {}{name} primitive {}: {}, {} bands, {} [{}], {} vertices, environment {}, samples {}\n",
+                "  mesh {}{name} primitive {}: {}, {} bands{rgb}, {} [{}], {} vertices, environment {}, samples {}\n",
                 p.mesh,
                 p.primitive,
                 p.transfer,
@@ -311,10 +326,16 @@ impl Summary {
                 "    {:>4} {:>3} {:>4} {:>w$} {:>w$} {:>w$}\n",
                 "i", "l", "m", "min", "max", "mean"
             ));
-            for (i, st) in p.coefficients.iter().enumerate() {
+            for (k, st) in p.coefficients.iter().enumerate() {
+                // RGB transfers are coefficient-major triples: value k is coefficient k/3, channel k%3.
+                let (i, ch) = if p.channels == 3 {
+                    (k / 3, [" r", " g", " b"][k % 3])
+                } else {
+                    (k, "")
+                };
                 let (l, m) = sh::band_order(i);
                 out.push_str(&format!(
-                    "    {i:>4} {l:>3} {m:>4} {:>w$} {:>w$} {:>w$}\n",
+                    "    {i:>4} {l:>3} {m:>4}{ch} {:>w$} {:>w$} {:>w$}\n",
                     fixed(st.min),
                     fixed(st.max),
                     fixed(st.mean)
@@ -362,6 +383,7 @@ impl Summary {
                 o.insert("primitive".into(), Value::from(p.primitive));
                 o.insert("transfer".into(), Value::from(p.transfer.clone()));
                 o.insert("bands".into(), Value::from(p.bands));
+                o.insert("channels".into(), Value::from(p.channels));
                 o.insert("packing".into(), Value::from(p.packing.clone()));
                 o.insert("attributes".into(), Value::from(p.attributes.clone()));
                 o.insert(

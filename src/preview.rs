@@ -57,11 +57,16 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
         };
         let ext: extension::Primitive = serde_json::from_value(ext.clone())
             .map_err(|e| Error::invalid_at(path, &pointer, e.to_string()))?;
-        let (vertices, coeffs) =
-            inspect::read_coefficients(prim, ext.bands, &ext.packing, &ext.attributes, &|i| {
-                accessor::read_f32(&asset, i).map(|d| d.data)
-            })
-            .map_err(|m| Error::invalid_at(path, &pointer, m))?;
+        let channels = ext.channels.unwrap_or(1);
+        let (vertices, coeffs) = inspect::read_coefficients(
+            prim,
+            ext.bands,
+            channels,
+            &ext.packing,
+            &ext.attributes,
+            &|i| accessor::read_f32(&asset, i).map(|d| d.data),
+        )
+        .map_err(|m| Error::invalid_at(path, &pointer, m))?;
         if vertices != p.positions.len() {
             return Err(Error::invalid_at(
                 path,
@@ -86,11 +91,11 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
             }
         };
         let base = base_colour(&asset.json, p.material);
-        let n2 = ext.bands * ext.bands;
+        let per_vertex = ext.bands * ext.bands * channels;
         let radiance = coeffs
-            .chunks_exact(n2)
+            .chunks_exact(per_vertex)
             .map(|g| {
-                let l = crate::transfer::radiance(g, &sh);
+                let l = crate::transfer::radiance_channels(g, channels, &sh);
                 [l[0] * base[0], l[1] * base[1], l[2] * base[2]]
             })
             .collect();

@@ -582,8 +582,11 @@ fn degenerate_input_never_produces_nan() {
             [7, 8, 9],
         ],
     };
+    // Far from `m`: at the origin its corner would touch m's vertical triangle (0, X, Y), which
+    // really does shadow it once its rays start inside the triangle.
+    let far = Vec3::new(10.0, 0.0, 10.0);
     let single = Mesh {
-        positions: vec![Vec3::ZERO, Vec3::X, Vec3::Z],
+        positions: vec![far, far + Vec3::X, far + Vec3::Z],
         normals: vec![Vec3::Y; 3],
         triangles: vec![[0, 2, 1]],
     };
@@ -770,4 +773,37 @@ fn throughput_report() {
             .sum::<usize>()
             * 64) as u64
     );
+}
+
+/// Regression: ray starts nudged toward triangle centroids used to sink below a curved surface
+/// (the centroids lie under the tangent plane) and the vertex shadowed itself — dark speckles on
+/// the sample torus. The torus's outer equator and top ring see no part of the torus (it lies
+/// within the cylinder of radius R + r and below y = r), so every ray escapes and band 0 equals
+/// y_0^0 exactly.
+#[test]
+fn torus_rims_do_not_shadow_themselves() {
+    let (major, minor) = (64, 24);
+    for scale in [1e-3_f32, 1.0, 1e3] {
+        let m = shbake::samples::torus(Vec3::ZERO, 0.4 * scale, 0.18 * scale, major, minor);
+        let mesh = Mesh {
+            positions: m.positions,
+            normals: m.normals,
+            triangles: m.indices.chunks(3).map(|t| [t[0], t[1], t[2]]).collect(),
+        };
+        let s = scene(vec![mesh]);
+        let t = bake(&s, &opts(TransferKind::Shadowed, 2, 64));
+        let y00 = 0.5 / PI.sqrt();
+        let w = (minor + 1) as usize;
+        for i in 0..=major as usize {
+            for j in [0, minor as usize / 4] {
+                let v = i * w + j;
+                let g0 = f64::from(t.coeffs[0][4 * v]);
+                assert!(
+                    (g0 - y00).abs() < 1e-6,
+                    "scale {scale}, ring {i}, {}: band 0 {g0} (unoccluded: {y00})",
+                    if j == 0 { "outer equator" } else { "top" }
+                );
+            }
+        }
+    }
 }

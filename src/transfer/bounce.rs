@@ -16,8 +16,8 @@
 //! vertex of offsets; the transfer arrays add (8 + 4 + 4)·channels·n² bytes per vertex.
 
 use super::{
-    ray_starts, unit_normal, world_mesh, BounceStats, Interreflection, StopReason, Transfer,
-    TransferOptions, CHUNK, HIT_BYTES,
+    ray_starts, unit_normal, world_mesh, world_normals, BounceStats, Interreflection, StopReason,
+    Transfer, TransferOptions, CHUNK, HIT_BYTES,
 };
 use crate::accel::Accel;
 use crate::math::sampling::{cosine_hemisphere, frame, to_world};
@@ -178,14 +178,8 @@ pub fn bake_interreflected(
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
     let (positions, triangles) = world_mesh(scene);
-    let origins = ray_starts(&positions, &triangles);
-    let normals: Vec<Vec3> = scene
-        .placements
-        .iter()
-        .flat_map(|pl| {
-            (0..pl.positions.len()).map(|v| pl.normals.get(v).copied().unwrap_or(Vec3::ZERO))
-        })
-        .collect();
+    let normals = world_normals(scene);
+    let origins = ray_starts(&positions, &normals, &triangles);
     let nv = positions.len();
 
     // Per-vertex albedo (clamped to [0, 1]) and per-triangle doubleSided.

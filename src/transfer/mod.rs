@@ -254,7 +254,7 @@ pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + S
         TransferKind::Unshadowed => (None, Vec::new()),
         TransferKind::Shadowed => {
             let (positions, triangles) = world_mesh(scene);
-            let starts = ray_starts(&positions, &triangles);
+            let starts = ray_starts(&positions, &world_normals(scene), &triangles);
             (Some(Accel::build(&positions, &triangles)), starts)
         }
         TransferKind::Interreflected => return bake_interreflected(scene, None, opts, progress),
@@ -305,16 +305,30 @@ pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + S
 /// start (see [`ray_starts`]).
 const CREASE_NUDGE: f32 = 1e-3;
 
-/// Where each vertex's rays start before the normal offset: the vertex moved a fraction
-/// [`CREASE_NUDGE`] of the way toward the mean centroid of the triangles that use it.
+/// |cos| between a face normal and a vertex normal below which [`ray_starts`] ignores the face
+/// (within ~0.6° of edge-on).
+const EDGE_ON_COS: f32 = 0.01;
+
+/// Where each vertex's rays start before the normal offset. With d the vector from the vertex p
+/// to the mean centroid of the triangles that use it and n the unit vertex normal,
+///
+/// p' = p + ε·(d − (d·n)·n + |d·n|·n),  ε = [`CREASE_NUDGE`]:
+///
+/// the tangential part of d, and its normal part always on the front side.
 ///
 /// Offsetting along the normal alone is not enough at concave creases: a vertex on the edge
 /// between a floor and a wall that are separate faces lies in the wall's plane, so rays toward
 /// the wall start on it and escape (half the rays on an edge, 3/4 in a corner — light leaks).
-/// Moving the start into the interior of the vertex's own triangles puts it strictly in front of
-/// every neighbouring face while changing the sampled point by 0.1% of the local triangle size.
-/// Vertices used by no (finite) triangle keep their position.
-fn ray_starts(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+/// The tangential move carries the start into the vertex's own triangles, strictly in front of
+/// every neighbouring face, changing the sampled point by 0.1% of the local triangle size.
+/// The normal part matters on curved meshes: a convex fan's centroids lie under the tangent
+/// plane, so moving toward them would sink the start under the surface (regression: a torus
+/// shadowed itself); mirrored to the front, it keeps the start above the tangent plane and so
+/// above every facet of a convex fan, and a concave fan's centroids (a coarse cavity) already
+/// lie in front (regression: a pure tangent move left the facets and leaked light into a closed
+/// cavity). Triangles seen edge-on from the vertex normal (|cos| ≤ [`EDGE_ON_COS`]) do not
+/// count. Vertices with no usable normal or no other triangle keep their position.
+fn ray_starts(positions: &[Vec3], normals: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
     let mut sum = vec![Vec3::ZERO; positions.len()];
     let mut count = vec![0_u32; positions.len()];
     for t in triangles {
@@ -326,27 +340,49 @@ fn ray_starts(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
             continue;
         };
         let centroid = (a + b + c) / 3.0;
-        if !centroid.is_finite() || (b - a).cross(c - a) == Vec3::ZERO {
+        let face = (b - a).cross(c - a).normalize_or_zero();
+        if !centroid.is_finite() || face == Vec3::ZERO {
             continue;
         }
         for &v in t {
-            sum[v as usize] += centroid;
-            count[v as usize] += 1;
+            // A facet seen edge-on from the vertex normal is not the surface the vertex shades
+            // (either winding counts: normals and winding disagree in some assets).
+            let n = normals.get(v as usize).and_then(|&n| unit_normal(n));
+            if n.is_some_and(|n| face.dot(n.as_vec3()).abs() > EDGE_ON_COS) {
+                sum[v as usize] += centroid;
+                count[v as usize] += 1;
+            }
         }
     }
     positions
         .iter()
-        .zip(sum.iter().zip(&count))
-        .map(|(&p, (&s, &k))| {
-            if k == 0 {
+        .enumerate()
+        .map(|(v, &p)| {
+            let n = normals.get(v).and_then(|&n| unit_normal(n));
+            let (Some(n), k @ 1..) = (n, count[v]) else {
                 return p;
-            }
-            let q = p + CREASE_NUDGE * (s / k as f32 - p);
+            };
+            let n = n.as_vec3();
+            let d = sum[v] / k as f32 - p;
+            let dn = d.dot(n);
+            let q = p + CREASE_NUDGE * (d - dn * n + dn.abs() * n);
             if q.is_finite() {
                 q
             } else {
                 p
             }
+        })
+        .collect()
+}
+
+/// Every placement's vertex normals concatenated like [`world_mesh`]'s positions (zero where a
+/// placement has fewer normals than positions).
+fn world_normals(scene: &Scene) -> Vec<Vec3> {
+    scene
+        .placements
+        .iter()
+        .flat_map(|pl| {
+            (0..pl.positions.len()).map(|v| pl.normals.get(v).copied().unwrap_or(Vec3::ZERO))
         })
         .collect()
 }
