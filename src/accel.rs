@@ -6,6 +6,16 @@
 //! box tests ignore `tmin` and are conservative, so near hits are never lost; obvhs' CWBVH node
 //! test would drop hits closer than 1e-4 world units).
 //!
+//! Traversal: the BVH2 is collapsed into an 8-wide BVH (Wald, Benthin & Boulos 2008, "Getting
+//! rid of packets"; the greedy largest-area-child collapse of Pinto 2010) whose child boxes are
+//! stored as structure-of-arrays, so one node is a single 8-lane slab test (AVX2 when the CPU has
+//! it, detected at run time; the same arithmetic lane by lane otherwise). Leaves are the BVH2
+//! leaves and are tested with the same scalar Möller–Trumbore, so the fast path and the simple
+//! obvhs traversal ([`Accel::occluded_reference`], [`Accel::closest_hit_reference`], kept for
+//! tests) answer identically whenever both box tests are conservative, which the padding below
+//! ensures. The slab test uses the same sub-then-multiply arithmetic in both branches (no FMA),
+//! so results do not depend on the CPU.
+//!
 //! Robustness:
 //! * triangles with a non-finite vertex, an out-of-range index or zero area (cross product of
 //!   the edges is zero in f32) are left out of the BVH and never hit;
@@ -51,10 +61,134 @@ const OFFSET_ULPS: f32 = 16.0;
 /// [`OFFSET_ULPS`] ULPs would be too small to clear the rounding error of the triangle test.
 const OFFSET_ABS_REL: f32 = 1.0 / (1 << 20) as f32;
 
+/// Tag of a leaf in [`Node8::child`]; the low bits are the first triangle in `Accel::tris`.
+const LEAF: u32 = 1 << 31;
+
+/// Traversal stack depth of the wide BVH. Each node pushes at most 7 more entries than it pops,
+/// so trees deeper than (STACK − 1)/7 levels fall back to the reference traversal (never seen:
+/// a balanced 8-wide tree over 2³¹ triangles is 11 levels deep).
+const STACK: usize = 256;
+
+/// One node of the 8-wide BVH: child boxes as structure of arrays (`b[0..3]` the x, y, z minima,
+/// `b[3..6]` the maxima; unused slots are the empty box +∞..−∞, which no ray hits), and per
+/// child either an inner node index or `LEAF | first triangle` with `count` triangles.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Node8 {
+    b: [[f32; 8]; 6],
+    child: [u32; 8],
+    count: [u32; 8],
+}
+
+impl Node8 {
+    const EMPTY: Node8 = Node8 {
+        b: [
+            [f32::INFINITY; 8],
+            [f32::INFINITY; 8],
+            [f32::INFINITY; 8],
+            [f32::NEG_INFINITY; 8],
+            [f32::NEG_INFINITY; 8],
+            [f32::NEG_INFINITY; 8],
+        ],
+        child: [0; 8],
+        count: [0; 8],
+    };
+}
+
+/// A ray prepared for slab tests: origin, a safe reciprocal direction, and for each axis the
+/// index into [`Node8::b`] of the near (entry) and far (exit) plane.
+#[derive(Clone, Copy)]
+struct SlabRay {
+    o: [f32; 3],
+    inv: [f32; 3],
+    near: [usize; 3],
+    far: [usize; 3],
+}
+
+impl SlabRay {
+    /// Directions with |d_c| below 2⁻⁶⁴ are treated as ±2⁻⁶⁴ (sign kept) so 1/d stays finite:
+    /// then (plane − o)·(1/d) is never NaN, and the ray moves by at most 2⁻⁶⁴·t sideways, far
+    /// inside the box padding.
+    #[inline(always)]
+    fn new(o: Vec3A, d: Vec3A) -> Self {
+        const TINY: f32 = 1.0 / (1u64 << 63) as f32 / 2.0;
+        let inv = |x: f32| {
+            if x.abs() < TINY {
+                1.0 / TINY.copysign(x)
+            } else {
+                1.0 / x
+            }
+        };
+        let inv = [inv(d.x), inv(d.y), inv(d.z)];
+        let near = [0, 1, 2].map(|c| if inv[c] >= 0.0 { c } else { c + 3 });
+        SlabRay {
+            o: [o.x, o.y, o.z],
+            inv,
+            near,
+            far: near.map(|k| if k < 3 { k + 3 } else { k - 3 }),
+        }
+    }
+}
+
+/// The slab test of one ray against the 8 boxes of a node, lane by lane: entry distance
+/// tn = max(0, max_c (near_c − o_c)/d_c), exit tf = min(tmax, min_c (far_c − o_c)/d_c), hit when
+/// tn ≤ tf. Returns the hit mask and tn.
+#[inline(always)]
+fn slab8_scalar(n: &Node8, r: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
+    let mut mask = 0;
+    let mut tn = [0.0_f32; 8];
+    for i in 0..8 {
+        let t = |k: usize, c: usize| (n.b[k][i] - r.o[c]) * r.inv[c];
+        let near = t(r.near[0], 0).max(t(r.near[1], 1)).max(t(r.near[2], 2).max(0.0));
+        let far = t(r.far[0], 0).min(t(r.far[1], 1)).min(t(r.far[2], 2).min(tmax));
+        tn[i] = near;
+        mask |= u32::from(near <= far) << i;
+    }
+    (mask, tn)
+}
+
+/// [`slab8_scalar`] with AVX2 (identical arithmetic: sub, mul, min, max, no FMA).
+///
+/// # Safety
+/// The CPU must support AVX (checked by the caller with `is_x86_feature_detected!`).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn slab8_avx(n: &Node8, r: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX is available (caller's contract); the loads read 8 f32 of 32-byte aligned rows
+    // (`Node8` is 64-byte aligned and every row is 32 bytes).
+    unsafe {
+        let t = |k: usize, c: usize| {
+            let plane = _mm256_load_ps(n.b[k].as_ptr());
+            _mm256_mul_ps(
+                _mm256_sub_ps(plane, _mm256_set1_ps(r.o[c])),
+                _mm256_set1_ps(r.inv[c]),
+            )
+        };
+        let near = _mm256_max_ps(
+            _mm256_max_ps(t(r.near[0], 0), t(r.near[1], 1)),
+            _mm256_max_ps(t(r.near[2], 2), _mm256_setzero_ps()),
+        );
+        let far = _mm256_min_ps(
+            _mm256_min_ps(t(r.far[0], 0), t(r.far[1], 1)),
+            _mm256_min_ps(t(r.far[2], 2), _mm256_set1_ps(tmax)),
+        );
+        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(near, far)) as u32;
+        let mut tn = [0.0_f32; 8];
+        _mm256_storeu_ps(tn.as_mut_ptr(), near);
+        (mask, tn)
+    }
+}
+
 /// A BVH over world-space triangles.
 pub struct Accel {
     /// `None` when no triangle is valid.
     bvh: Option<Bvh2>,
+    /// The 8-wide BVH collapsed from `bvh` (root at 0); empty when `bvh` is `None` or when the
+    /// tree is too deep for [`STACK`] (then queries use the reference traversal).
+    nodes: Vec<Node8>,
+    /// The CPU has AVX (for the 8-lane slab test).
+    avx: bool,
     /// Triangles in `bvh.primitive_indices` order (the single place the reordering happens).
     tris: Vec<Tri>,
     /// Input index of each entry of `tris`.
@@ -113,6 +247,8 @@ impl Accel {
         if tris.is_empty() {
             return Accel {
                 bvh: None,
+                nodes: Vec::new(),
+                avx: false,
                 tris,
                 original,
                 offset_abs,
@@ -142,8 +278,11 @@ impl Accel {
             .iter()
             .map(|&k| (tris[k as usize], original[k as usize]))
             .unzip();
+        let nodes = collapse(&bvh);
         Accel {
             bvh: Some(bvh),
+            nodes,
+            avx: has_avx(),
             tris,
             original,
             offset_abs,
@@ -228,6 +367,86 @@ impl Accel {
     /// be unit (t is in units of |dir|); a non-finite origin or direction never hits.
     #[must_use]
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
+        if self.nodes.is_empty() {
+            return self.occluded_reference(origin, dir, tmax);
+        }
+        let Some(ray) = Self::ray(origin, dir, tmax) else {
+            return false;
+        };
+        let (o, d) = (ray.origin, ray.direction);
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: `avx` was set from `is_x86_feature_detected!("avx")`.
+            return unsafe { self.occluded_avx(o, d, tmax) };
+        }
+        self.occluded_wide(o, d, tmax, slab8_scalar)
+    }
+
+    /// [`Accel::occluded`] for rays sharing one origin (e.g. all rays of a vertex):
+    /// `out[k] = occluded(origin, dirs[k], tmax)` for k < min(dirs.len(), out.len()).
+    pub fn occluded_bundle(&self, origin: Vec3, dirs: &[Vec3], tmax: f32, out: &mut [bool]) {
+        for (o, d) in out.iter_mut().zip(dirs) {
+            *o = self.occluded(origin, *d, tmax);
+        }
+    }
+
+    /// [`Accel::occluded_wide`] compiled with AVX enabled.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn occluded_avx(&self, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
+        // SAFETY: AVX is enabled in this function (caller's contract).
+        self.occluded_wide(o, d, tmax, |n, r, t| unsafe { slab8_avx(n, r, t) })
+    }
+
+    /// Any-hit traversal of the wide BVH; `slab` tests one node's 8 boxes.
+    #[inline(always)]
+    fn occluded_wide(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmax: f32,
+        slab: impl Fn(&Node8, &SlabRay, f32) -> (u32, [f32; 8]),
+    ) -> bool {
+        let r = SlabRay::new(o, d);
+        let mut stack = [0_u32; STACK];
+        let mut sp = 0;
+        let mut node = 0_u32;
+        loop {
+            let n = &self.nodes[node as usize];
+            let (mut mask, _) = slab(n, &r, tmax);
+            while mask != 0 {
+                let i = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let c = n.child[i];
+                if c & LEAF != 0 {
+                    let first = (c & !LEAF) as usize;
+                    let leaf = &self.tris[first..first + n.count[i] as usize];
+                    if leaf
+                        .iter()
+                        .any(|tri| Self::intersect(tri, o, d, tmax).is_some())
+                    {
+                        return true;
+                    }
+                } else {
+                    stack[sp] = c;
+                    sp += 1;
+                }
+            }
+            if sp == 0 {
+                return false;
+            }
+            sp -= 1;
+            node = stack[sp];
+        }
+    }
+
+    /// The simple traversal [`Accel::occluded`] is checked against: obvhs' BVH2 `ray_traverse_miss`
+    /// with the same leaf test. Slower; kept for tests and benchmarks.
+    #[must_use]
+    pub fn occluded_reference(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
         let (Some(bvh), Some(ray)) = (&self.bvh, Self::ray(origin, dir, tmax)) else {
             return false;
         };
@@ -239,9 +458,105 @@ impl Accel {
         })
     }
 
-    /// The closest hit along origin + t·dir, t ∈ (0, tmax).
+    /// The closest hit along origin + t·dir, t ∈ (0, tmax). When two triangles are hit at the
+    /// same t (a shared edge), either may be reported.
     #[must_use]
     pub fn closest_hit(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
+        if self.nodes.is_empty() {
+            return self.closest_hit_reference(origin, dir, tmax);
+        }
+        let ray = Self::ray(origin, dir, tmax)?;
+        let (o, d) = (ray.origin, ray.direction);
+        #[cfg(target_arch = "x86_64")]
+        let best = if self.avx {
+            // SAFETY: `avx` was set from `is_x86_feature_detected!("avx")`.
+            unsafe { self.closest_avx(o, d, tmax) }
+        } else {
+            self.closest_wide(o, d, tmax, slab8_scalar)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let best = self.closest_wide(o, d, tmax, slab8_scalar);
+        best.map(|(id, t, u, v)| self.hit(id, t, u, v))
+    }
+
+    /// [`Accel::closest_wide`] compiled with AVX enabled.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn closest_avx(&self, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(usize, f32, f32, f32)> {
+        // SAFETY: AVX is enabled in this function (caller's contract).
+        self.closest_wide(o, d, tmax, |n, r, t| unsafe { slab8_avx(n, r, t) })
+    }
+
+    /// Closest-hit traversal of the wide BVH: children are visited nearest entry first and a
+    /// popped node is skipped when its entry distance is beyond the closest hit so far.
+    #[inline(always)]
+    fn closest_wide(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmax: f32,
+        slab: impl Fn(&Node8, &SlabRay, f32) -> (u32, [f32; 8]),
+    ) -> Option<(usize, f32, f32, f32)> {
+        let r = SlabRay::new(o, d);
+        let mut stack = [(0_u32, 0.0_f32); STACK];
+        let mut sp = 1;
+        let mut tmax = tmax;
+        let mut best = None;
+        while sp > 0 {
+            sp -= 1;
+            let (node, tn) = stack[sp];
+            if tn > tmax {
+                continue;
+            }
+            let n = &self.nodes[node as usize];
+            let (mut mask, tnear) = slab(n, &r, tmax);
+            let base = sp;
+            while mask != 0 {
+                let i = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let c = n.child[i];
+                if c & LEAF != 0 {
+                    let first = (c & !LEAF) as usize;
+                    for id in first..first + n.count[i] as usize {
+                        if let Some((t, u, v)) = Self::intersect(&self.tris[id], o, d, tmax) {
+                            tmax = t;
+                            best = Some((id, t, u, v));
+                        }
+                    }
+                } else {
+                    // Insert keeping [base, sp) sorted by decreasing entry distance, so the
+                    // nearest child is popped first.
+                    let e = (c, tnear[i]);
+                    let mut j = sp;
+                    while j > base && stack[j - 1].1 < e.1 {
+                        stack[j] = stack[j - 1];
+                        j -= 1;
+                    }
+                    stack[j] = e;
+                    sp += 1;
+                }
+            }
+        }
+        best
+    }
+
+    /// The input-indexed [`Hit`] of entry `id` of `tris`.
+    fn hit(&self, id: usize, t: f32, u: f32, v: f32) -> Hit {
+        Hit {
+            triangle: self.original[id],
+            t,
+            u: u.clamp(0.0, 1.0),
+            v: v.clamp(0.0, 1.0 - u.clamp(0.0, 1.0)),
+        }
+    }
+
+    /// The simple traversal [`Accel::closest_hit`] is checked against: obvhs' BVH2 `ray_traverse`
+    /// with the same leaf test. Slower; kept for tests and benchmarks.
+    #[must_use]
+    pub fn closest_hit_reference(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
         let (Some(bvh), Some(ray)) = (&self.bvh, Self::ray(origin, dir, tmax)) else {
             return None;
         };
@@ -258,11 +573,87 @@ impl Accel {
                 None => f32::INFINITY,
             }
         });
-        best.map(|(id, t, u, v)| Hit {
-            triangle: self.original[id],
-            t,
-            u: u.clamp(0.0, 1.0),
-            v: v.clamp(0.0, 1.0 - u.clamp(0.0, 1.0)),
-        })
+        best.map(|(id, t, u, v)| self.hit(id, t, u, v))
     }
+}
+
+/// True when the 8-lane slab test may use AVX.
+fn has_avx() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Collapses `bvh` into an 8-wide BVH: each wide node takes a BVH2 inner node's two children and
+/// repeatedly replaces the inner child of largest surface area by its two children until it has
+/// 8 or only leaves. BVH2 leaves stay leaves (their triangles are already contiguous in
+/// `Accel::tris`, which is in `primitive_indices` order). Returns no nodes (use the reference
+/// traversal) if the tree is too deep for the fixed traversal stack.
+fn collapse(bvh: &Bvh2) -> Vec<Node8> {
+    let bnodes = &bvh.nodes;
+    let Some(root) = bnodes.first() else {
+        return Vec::new();
+    };
+    let half_area = |k: u32| {
+        let a = &bnodes[k as usize].aabb;
+        let e = a.max - a.min;
+        e.x * e.y + e.y * e.z + e.z * e.x
+    };
+    let mut nodes = vec![Node8::EMPTY];
+    // (BVH2 node, wide node, depth)
+    let mut work = vec![(0_u32, 0_u32, 1_usize)];
+    let mut max_depth = 1;
+    while let Some((n2, n8, depth)) = work.pop() {
+        max_depth = max_depth.max(depth);
+        let mut kids = [0_u32; 8];
+        let mut len;
+        if bnodes[n2 as usize].prim_count > 0 {
+            // Only a leaf root gets here.
+            kids[0] = n2;
+            len = 1;
+        } else {
+            let first = bnodes[n2 as usize].first_index;
+            kids[0] = first;
+            kids[1] = first + 1;
+            len = 2;
+            while len < 8 {
+                let pick = (0..len)
+                    .filter(|&i| bnodes[kids[i] as usize].prim_count == 0)
+                    .max_by(|&a, &b| half_area(kids[a]).total_cmp(&half_area(kids[b])));
+                let Some(pick) = pick else { break };
+                let first = bnodes[kids[pick] as usize].first_index;
+                kids[pick] = first;
+                kids[len] = first + 1;
+                len += 1;
+            }
+        }
+        let mut node = Node8::EMPTY;
+        for (slot, &k) in kids[..len].iter().enumerate() {
+            let b = &bnodes[k as usize];
+            let (mn, mx) = (b.aabb.min, b.aabb.max);
+            for c in 0..3 {
+                node.b[c][slot] = mn[c];
+                node.b[c + 3][slot] = mx[c];
+            }
+            if b.prim_count > 0 {
+                node.child[slot] = LEAF | b.first_index;
+                node.count[slot] = b.prim_count;
+            } else {
+                node.child[slot] = nodes.len() as u32;
+                work.push((k, nodes.len() as u32, depth + 1));
+                nodes.push(Node8::EMPTY);
+            }
+        }
+        nodes[n8 as usize] = node;
+    }
+    let _ = root;
+    if 7 * max_depth + 8 > STACK || bvh.primitive_indices.len() >= LEAF as usize {
+        return Vec::new();
+    }
+    nodes
 }
