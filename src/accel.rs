@@ -290,6 +290,19 @@ impl Accel {
         }
     }
 
+    /// Lets the wide traversal use AVX when `on` and the CPU has it; `false` forces the portable
+    /// lane-by-lane slab test (same arithmetic, same answers). For tests and benchmarks.
+    pub fn set_simd(&mut self, on: bool) {
+        self.avx = on && has_avx();
+    }
+
+    /// True when queries use the 8-wide BVH (false only for an empty scene or a tree too deep
+    /// for the fixed stack, which then use the reference traversal).
+    #[must_use]
+    pub fn is_wide(&self) -> bool {
+        !self.nodes.is_empty()
+    }
+
     /// Number of triangles that can be hit (after dropping degenerate ones; counts repeats of
     /// split triangles).
     #[must_use]
@@ -596,9 +609,9 @@ fn has_avx() -> bool {
 /// traversal) if the tree is too deep for the fixed traversal stack.
 fn collapse(bvh: &Bvh2) -> Vec<Node8> {
     let bnodes = &bvh.nodes;
-    let Some(root) = bnodes.first() else {
+    if bnodes.is_empty() {
         return Vec::new();
-    };
+    }
     let half_area = |k: u32| {
         let a = &bnodes[k as usize].aabb;
         let e = a.max - a.min;
@@ -651,7 +664,6 @@ fn collapse(bvh: &Bvh2) -> Vec<Node8> {
         }
         nodes[n8 as usize] = node;
     }
-    let _ = root;
     if 7 * max_depth + 8 > STACK || bvh.primitive_indices.len() >= LEAF as usize {
         return Vec::new();
     }

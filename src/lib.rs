@@ -13,6 +13,7 @@
 
 pub mod accel;
 pub mod bake;
+pub mod bench;
 pub mod env;
 pub mod error;
 pub mod export;

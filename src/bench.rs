@@ -1,0 +1,579 @@
+//! Library side of `shbake bench`: BVH build time and occlusion-ray throughput of [`Accel`] for
+//! the rays a shadowed bake really traces (per vertex: origin [`Accel::offset_origin`], `k`
+//! cosine-weighted directions from the stratified point set of [`Rng::for_element`]`(seed,
+//! vertex)`, exactly as `transfer::bake`), on glTF files and on generated torus knots, optionally
+//! next to Intel Embree 3 traced by `shared/tools/embree_rays/run.sh` in the same run.
+//!
+//! Timed region: only the visibility loop (rays are generated beforehand, in batches of at most
+//! [`BATCH_RAYS`]), like the Embree harness; build time is reported separately. Every
+//! configuration runs `reps` times and the median and best are reported.
+
+use crate::accel::Accel;
+use crate::error::{Error, Result};
+use crate::math::sampling::{cosine_hemisphere, frame, to_world};
+use crate::math::sequence::{unit_square, PointSet, Rng};
+use crate::scene::{asset, import};
+use glam::{DVec2, DVec3, Vec3};
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Rays generated and traced per batch (≈ 50 MB of directions).
+pub const BATCH_RAYS: usize = 1 << 22;
+
+/// A triangle soup plus the bake vertices (position, normal) of a scene.
+#[derive(Debug, Clone)]
+pub struct BenchMesh {
+    pub name: String,
+    pub positions: Vec<Vec3>,
+    pub triangles: Vec<[u32; 3]>,
+    pub normals: Vec<Vec3>,
+}
+
+/// Loads every placement of the default scene of a glTF/GLB file, flattened the way
+/// `transfer::bake` flattens it (one bake vertex per placement vertex).
+pub fn load(path: &Path) -> Result<BenchMesh> {
+    let scene = import::import(&asset::read(path)?, None)?;
+    let mut m = BenchMesh {
+        name: path
+            .file_stem()
+            .map_or_else(|| "mesh".into(), |s| s.to_string_lossy().into_owned()),
+        positions: Vec::new(),
+        triangles: Vec::new(),
+        normals: Vec::new(),
+    };
+    for pl in &scene.placements {
+        let base = m.positions.len() as u32;
+        let n = pl.positions.len();
+        m.positions.extend_from_slice(&pl.positions);
+        m.normals
+            .extend((0..n).map(|v| pl.normals.get(v).copied().unwrap_or(Vec3::ZERO)));
+        m.triangles.extend(
+            pl.triangles
+                .iter()
+                .map(|t| t.map(|i| if (i as usize) < n { base + i } else { u32::MAX })),
+        );
+    }
+    Ok(m)
+}
+
+/// A (2,3) torus knot tube with about `triangles` triangles (a self-shadowing closed surface;
+/// Mrays/s of a convex mesh would only measure misses). Vertices are welded along the tube
+/// grid; normals are the analytic tube normals.
+#[must_use]
+pub fn torus_knot(triangles: usize) -> BenchMesh {
+    let nv = ((triangles as f64 / 16.0).sqrt().round() as usize).max(3);
+    let nu = (triangles / (2 * nv)).max(3);
+    let curve = |t: f64| {
+        let (p, q) = (2.0, 3.0);
+        let r = 2.0 + (q * t).cos();
+        DVec3::new(r * (p * t).cos(), (q * t).sin(), r * (p * t).sin())
+    };
+    let radius = 0.45;
+    let mut positions = Vec::with_capacity(nu * nv);
+    let mut normals = Vec::with_capacity(nu * nv);
+    let h = 1e-4;
+    for i in 0..nu {
+        let t = std::f64::consts::TAU * i as f64 / nu as f64;
+        let c = curve(t);
+        let tan = curve(t + h) - curve(t - h);
+        let acc = curve(t + h) + curve(t - h) - 2.0 * c;
+        let b = tan.cross(acc).normalize();
+        let n = b.cross(tan).normalize();
+        for j in 0..nv {
+            let a = std::f64::consts::TAU * j as f64 / nv as f64;
+            let dir = n * a.cos() + b * a.sin();
+            positions.push((c + dir * radius).as_vec3());
+            normals.push(dir.as_vec3());
+        }
+    }
+    let idx = |i: usize, j: usize| ((i % nu) * nv + (j % nv)) as u32;
+    let mut tris = Vec::with_capacity(2 * nu * nv);
+    for i in 0..nu {
+        for j in 0..nv {
+            tris.push([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)]);
+            tris.push([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)]);
+        }
+    }
+    // Make the winding counter-clockwise seen from outside (the normals' side).
+    let [a, b, c] = tris[0].map(|k| positions[k as usize]);
+    if (b - a).cross(c - a).dot(normals[tris[0][0] as usize]) < 0.0 {
+        for t in &mut tris {
+            t.swap(1, 2);
+        }
+    }
+    BenchMesh {
+        name: format!("torusknot-{}", human(tris.len())),
+        positions,
+        triangles: tris,
+        normals,
+    }
+}
+
+/// 10k, 100k, 1M style counts.
+fn human(n: usize) -> String {
+    if n >= 1_000_000 && n % 1000 == 0 {
+        format!("{:.0}M", n as f64 / 1e6)
+    } else if n >= 1000 {
+        format!("{:.0}k", n as f64 / 1e3)
+    } else {
+        n.to_string()
+    }
+}
+
+/// Writes `mesh` as a minimal GLB (one node, one primitive with POSITION, NORMAL and u32
+/// indices) so other tools (the Embree harness) trace the same geometry.
+pub fn write_glb(mesh: &BenchMesh, path: &Path) -> Result<()> {
+    let mut bin = Vec::new();
+    for p in &mesh.positions {
+        for c in p.to_array() {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for n in &mesh.normals {
+        for c in n.to_array() {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    let idx_off = bin.len();
+    for t in &mesh.triangles {
+        for i in t {
+            bin.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    let nv = mesh.positions.len();
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for p in &mesh.positions {
+        lo = lo.min(*p);
+        hi = hi.max(*p);
+    }
+    let json = serde_json::json!({
+        "asset": {"version": "2.0", "generator": "shbake bench"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2}]}],
+        "buffers": [{"byteLength": bin.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": nv * 12},
+            {"buffer": 0, "byteOffset": nv * 12, "byteLength": nv * 12},
+            {"buffer": 0, "byteOffset": idx_off, "byteLength": bin.len() - idx_off},
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": nv, "type": "VEC3",
+             "min": lo.to_array(), "max": hi.to_array()},
+            {"bufferView": 1, "componentType": 5126, "count": nv, "type": "VEC3"},
+            {"bufferView": 2, "componentType": 5125, "count": mesh.triangles.len() * 3, "type": "SCALAR"},
+        ],
+    });
+    let mut js = serde_json::to_vec(&json).map_err(|e| Error::output(path, e.to_string()))?;
+    while js.len() % 4 != 0 {
+        js.push(b' ');
+    }
+    let total = 12 + 8 + js.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(js.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&js);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    std::fs::write(path, out).map_err(|e| Error::io(path, e))
+}
+
+/// The rays of bake vertices `range`: per vertex an origin and `k` directions (vertices that a
+/// bake skips — zero or non-finite normal or position — get an empty direction list).
+pub struct RayBatch {
+    pub origins: Vec<Vec3>,
+    /// `starts[v]..starts[v + 1]` indexes `dirs` for vertex v of the batch.
+    pub starts: Vec<usize>,
+    pub dirs: Vec<Vec3>,
+}
+
+impl RayBatch {
+    /// Generates the rays of `transfer::bake` for vertices `range` (global indices).
+    #[must_use]
+    pub fn generate(
+        accel: &Accel,
+        mesh: &BenchMesh,
+        range: std::ops::Range<usize>,
+        k: usize,
+        seed: u64,
+    ) -> Self {
+        let mut b = RayBatch {
+            origins: Vec::with_capacity(range.len()),
+            starts: Vec::with_capacity(range.len() + 1),
+            dirs: Vec::with_capacity(range.len() * k),
+        };
+        let mut points: Vec<DVec2> = Vec::with_capacity(k);
+        b.starts.push(0);
+        for v in range {
+            let p = mesh.positions[v];
+            let n = mesh.normals[v].as_dvec3();
+            let len2 = n.length_squared();
+            if len2.is_finite() && len2 > 1e-24 && p.is_finite() {
+                let (t, bt, n) = frame(n / len2.sqrt());
+                b.origins.push(accel.offset_origin(p, n.as_vec3()));
+                let mut rng = Rng::for_element(seed, v as u64);
+                unit_square(PointSet::Stratified, k, &mut rng, &mut points);
+                b.dirs.extend(
+                    points
+                        .iter()
+                        .map(|&u| to_world(cosine_hemisphere(u), t, bt, n).as_vec3()),
+                );
+            } else {
+                b.origins.push(Vec3::ZERO);
+            }
+            b.starts.push(b.dirs.len());
+        }
+        b
+    }
+
+    /// Number of vertices.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.origins.len()
+    }
+
+    /// True when there are no vertices.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.origins.is_empty()
+    }
+}
+
+/// Which traversal to time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Traversal {
+    /// [`Accel::occluded`] (the bake's path).
+    Fast,
+    /// [`Accel::occluded_reference`] (stock obvhs BVH2 traversal).
+    Reference,
+}
+
+/// Traces every ray of `batch` (vertices in parallel chunks of 64 on the current rayon pool) and
+/// returns the number occluded.
+#[must_use]
+pub fn trace(accel: &Accel, batch: &RayBatch, traversal: Traversal) -> u64 {
+    (0..batch.len())
+        .into_par_iter()
+        .with_min_len(64)
+        .map(|v| {
+            let o = batch.origins[v];
+            let dirs = &batch.dirs[batch.starts[v]..batch.starts[v + 1]];
+            let occ = |d: &&Vec3| match traversal {
+                Traversal::Fast => accel.occluded(o, **d, f32::INFINITY),
+                Traversal::Reference => accel.occluded_reference(o, **d, f32::INFINITY),
+            };
+            dirs.iter().filter(occ).count() as u64
+        })
+        .sum()
+}
+
+/// Median and best of a list of rates.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Rate {
+    pub median: f64,
+    pub best: f64,
+}
+
+impl Rate {
+    fn of(mut xs: Vec<f64>) -> Self {
+        xs.sort_by(f64::total_cmp);
+        let median = xs.get(xs.len() / 2).copied().unwrap_or(0.0);
+        Rate {
+            median,
+            best: xs.last().copied().unwrap_or(0.0),
+        }
+    }
+}
+
+/// Embree 3 figures of the same mesh and K from the harness (Mrays/s, median over its reps).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EmbreeRates {
+    /// `single` (`rtcOccluded1`) at 1 and at T threads.
+    pub single: [f64; 2],
+    /// `stream` (`rtcOccluded1M`) at 1 and at T threads.
+    pub stream: [f64; 2],
+    /// The best mode at 1 and at T threads (name, Mrays/s).
+    pub best: [(String, f64); 2],
+    /// Occluded fraction of the `single` 1-thread run.
+    pub occluded_fraction: f64,
+    pub verts: u64,
+    pub build_ms: f64,
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, Default)]
+pub struct Row {
+    pub mesh: String,
+    pub triangles: usize,
+    pub verts: usize,
+    pub rays: u64,
+    pub build_ms: f64,
+    /// [`Traversal::Reference`] at 1 thread.
+    pub reference_1: Rate,
+    /// [`Traversal::Fast`] at 1 and at T threads.
+    pub fast: [Rate; 2],
+    pub occluded_fraction: f64,
+    pub embree: Option<EmbreeRates>,
+}
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// glTF/GLB files.
+    pub files: Vec<PathBuf>,
+    /// Generated torus knots of about these many triangles.
+    pub generated: Vec<usize>,
+    /// Rays per vertex.
+    pub k: usize,
+    /// The all-thread count (the other column is 1 thread).
+    pub threads: usize,
+    /// Repetitions of each configuration (median and best are reported).
+    pub reps: usize,
+    pub seed: u64,
+    /// Also time the stock obvhs traversal at 1 thread.
+    pub reference: bool,
+    /// `embree_rays/run.sh`, to run Embree on the same meshes in the same run.
+    pub embree: Option<PathBuf>,
+    /// Where generated meshes are written as GLB (for Embree).
+    pub work_dir: PathBuf,
+}
+
+/// Times `traversal` over all rays of `mesh` on a pool of `threads` threads, `reps` times;
+/// returns the rates (Mrays/s) and (rays, occluded).
+fn time_trace(
+    accel: &Accel,
+    mesh: &BenchMesh,
+    opts: &BenchOptions,
+    threads: usize,
+    traversal: Traversal,
+) -> Result<(Rate, u64, u64)> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| Error::invalid(&mesh.name, format!("thread pool: {e}")))?;
+    let nverts = mesh.positions.len();
+    let per_batch = (BATCH_RAYS / opts.k.max(1)).max(1);
+    let mut secs = vec![0.0_f64; opts.reps.max(1)];
+    let (mut rays, mut occluded) = (0_u64, 0_u64);
+    let mut start = 0;
+    while start < nverts {
+        let end = (start + per_batch).min(nverts);
+        let batch = RayBatch::generate(accel, mesh, start..end, opts.k, opts.seed);
+        rays += batch.dirs.len() as u64;
+        for (rep, s) in secs.iter_mut().enumerate() {
+            let t0 = Instant::now();
+            let occ = pool.install(|| trace(accel, &batch, traversal));
+            *s += t0.elapsed().as_secs_f64();
+            if rep == 0 {
+                occluded += occ;
+            }
+        }
+        start = end;
+    }
+    let rates = secs
+        .iter()
+        .map(|s| rays as f64 / s.max(1e-12) / 1e6)
+        .collect();
+    Ok((Rate::of(rates), rays, occluded))
+}
+
+/// Runs the Embree harness on `file` and parses its JSON lines.
+pub fn embree(
+    script: &Path,
+    file: &Path,
+    k: usize,
+    threads: usize,
+    reps: usize,
+) -> Result<EmbreeRates> {
+    let json = std::env::temp_dir().join(format!("shbake-embree-{}.jsonl", std::process::id()));
+    let out = std::process::Command::new(script)
+        .arg(file)
+        .arg(k.to_string())
+        .arg(threads.to_string())
+        .env("JSON_OUT", &json)
+        .env("REPS", reps.max(1).to_string())
+        .output()
+        .map_err(|e| Error::io(script, e))?;
+    if !out.status.success() {
+        let tail = String::from_utf8_lossy(&out.stderr);
+        let tail: String = tail.lines().rev().take(5).collect::<Vec<_>>().join(" | ");
+        return Err(Error::invalid(script, format!("Embree harness failed: {tail}")));
+    }
+    let text = std::fs::read_to_string(&json).map_err(|e| Error::io(&json, e))?;
+    let _ = std::fs::remove_file(&json);
+    parse_embree(&text, threads).ok_or_else(|| Error::invalid(&json, "no Embree trace lines"))
+}
+
+/// Parses the harness' JSON lines (`kind` = `trace` with `mode`, `threads`, `mrays_median`;
+/// `kind` = `build`).
+#[must_use]
+pub fn parse_embree(text: &str, threads: usize) -> Option<EmbreeRates> {
+    let mut r = EmbreeRates::default();
+    let mut any = false;
+    for line in text.lines() {
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
+            continue;
+        };
+        let num = |k: &str| v.get(k).and_then(serde_json::Value::as_f64);
+        match v.get("kind").and_then(|k| k.as_str()) {
+            Some("trace") => {
+                let (Some(t), Some(m)) = (num("threads"), num("mrays_median")) else {
+                    continue;
+                };
+                let slot = if t as usize == 1 {
+                    0
+                } else if t as usize == threads {
+                    1
+                } else {
+                    continue;
+                };
+                let mode = v.get("mode").and_then(|k| k.as_str()).unwrap_or("");
+                any = true;
+                match mode {
+                    "single" => {
+                        r.single[slot] = m;
+                        if slot == 0 {
+                            r.occluded_fraction = num("occluded_fraction").unwrap_or(0.0);
+                            r.verts = num("verts").unwrap_or(0.0) as u64;
+                        }
+                    }
+                    "stream" => r.stream[slot] = m,
+                    _ => {}
+                }
+                if m > r.best[slot].1 {
+                    r.best[slot] = (mode.to_string(), m);
+                }
+            }
+            Some("build") => {
+                let q = v.get("quality").and_then(|k| k.as_str()).unwrap_or("");
+                if q.eq_ignore_ascii_case("high") || r.build_ms == 0.0 {
+                    let ms = num("build_ms")
+                        .or_else(|| num("build_s_median").map(|s| s * 1e3))
+                        .or_else(|| num("build_s").map(|s| s * 1e3));
+                    if let Some(ms) = ms {
+                        r.build_ms = ms;
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    any.then_some(r)
+}
+
+/// Measures one mesh (its GLB at `file` is what Embree traces).
+pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<Row> {
+    let mut builds = Vec::new();
+    let mut accel = None;
+    for _ in 0..opts.reps.max(1) {
+        drop(accel.take());
+        let t0 = Instant::now();
+        accel = Some(Accel::build(&mesh.positions, &mesh.triangles));
+        builds.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    let accel = accel.ok_or_else(|| Error::invalid(file, "no build"))?;
+    let mut row = Row {
+        mesh: mesh.name.clone(),
+        triangles: mesh.triangles.len(),
+        verts: mesh.positions.len(),
+        build_ms: Rate::of(builds).median,
+        ..Row::default()
+    };
+    if opts.reference {
+        row.reference_1 = time_trace(&accel, mesh, opts, 1, Traversal::Reference)?.0;
+    }
+    let (r1, rays, occ) = time_trace(&accel, mesh, opts, 1, Traversal::Fast)?;
+    row.fast[0] = r1;
+    row.rays = rays;
+    row.occluded_fraction = occ as f64 / rays.max(1) as f64;
+    row.fast[1] = time_trace(&accel, mesh, opts, opts.threads, Traversal::Fast)?.0;
+    drop(accel);
+    if let Some(script) = &opts.embree {
+        row.embree = Some(embree(script, file, opts.k, opts.threads, opts.reps)?);
+    }
+    Ok(row)
+}
+
+/// Runs every mesh of `opts`, printing each row to `log` as it finishes.
+pub fn run(opts: &BenchOptions, log: &mut dyn std::io::Write) -> Result<Vec<Row>> {
+    let mut rows = Vec::new();
+    for f in &opts.files {
+        let mesh = load(f)?;
+        let row = bench_mesh(&mesh, f, opts)?;
+        let _ = writeln!(log, "{}", row_line(&row, opts.threads));
+        rows.push(row);
+    }
+    for &n in &opts.generated {
+        let mesh = torus_knot(n);
+        std::fs::create_dir_all(&opts.work_dir).map_err(|e| Error::io(&opts.work_dir, e))?;
+        let file = opts.work_dir.join(format!("{}.glb", mesh.name));
+        write_glb(&mesh, &file)?;
+        let row = bench_mesh(&mesh, &file, opts)?;
+        let _ = writeln!(log, "{}", row_line(&row, opts.threads));
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+fn row_line(r: &Row, threads: usize) -> String {
+    format!(
+        "{}: {} tris, {} verts, {} rays, build {:.0} ms, fast {:.2} Mrays/s (1T) {:.2} ({threads}T), reference {:.2} (1T), occluded {:.4}",
+        r.mesh, r.triangles, r.verts, r.rays, r.build_ms, r.fast[0].median, r.fast[1].median,
+        r.reference_1.median, r.occluded_fraction
+    )
+}
+
+/// A Markdown table of `rows` (medians; T = `threads`).
+#[must_use]
+pub fn table(rows: &[Row], threads: usize) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| mesh | tris | verts | build ms | obvhs 1T | shbake 1T | shbake {threads}T | occl. | Embree single 1T / {threads}T | Embree stream 1T / {threads}T | Embree best {threads}T | Embree occl. | ×single 1T | ×single {threads}T | ×best {threads}T |"
+    );
+    let _ = writeln!(s, "|{}", "---|".repeat(15));
+    for r in rows {
+        let _ = write!(
+            s,
+            "| {} | {} | {} | {:.0} | {:.2} | {:.2} | {:.2} | {:.4} ",
+            r.mesh,
+            r.triangles,
+            r.verts,
+            r.build_ms,
+            r.reference_1.median,
+            r.fast[0].median,
+            r.fast[1].median,
+            r.occluded_fraction
+        );
+        match &r.embree {
+            Some(e) => {
+                let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
+                let _ = writeln!(
+                    s,
+                    "| {:.2} / {:.2} | {:.2} / {:.2} | {:.2} ({}) | {:.4} | {:.2} | {:.2} | {:.2} |",
+                    e.single[0],
+                    e.single[1],
+                    e.stream[0],
+                    e.stream[1],
+                    e.best[1].1,
+                    e.best[1].0,
+                    e.occluded_fraction,
+                    ratio(r.fast[0].median, e.single[0]),
+                    ratio(r.fast[1].median, e.single[1]),
+                    ratio(r.fast[1].median, e.best[1].1),
+                );
+            }
+            None => {
+                let _ = writeln!(s, "| – | – | – | – | – | – | – |");
+            }
+        }
+    }
+    s
+}

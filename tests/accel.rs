@@ -1,0 +1,250 @@
+//! The fast 8-wide traversal of `Accel` against the simple obvhs BVH2 traversal it replaced
+//! (`occluded_reference`, `closest_hit_reference`), on the bake's own rays and on random rays,
+//! over a generated self-shadowing mesh and (when `../shared` is present) real corpus meshes.
+//! Both traversals share the leaf test, so the answers must be identical: the only tolerated
+//! difference is which of two triangles hit at the same t (a shared edge) `closest_hit` reports.
+
+use glam::Vec3;
+use shbake::accel::{Accel, Hit};
+use shbake::bench::{self, BenchMesh, RayBatch};
+use shbake::math::sequence::Rng;
+use std::path::{Path, PathBuf};
+
+fn corpus_model(rel: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/corpus/models")
+        .join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipping: {} not found", p.display());
+        None
+    }
+}
+
+/// The three traversals: AVX wide (when available), portable wide, reference.
+struct Three {
+    simd: Accel,
+    portable: Accel,
+}
+
+impl Three {
+    fn new(m: &BenchMesh) -> Self {
+        let simd = Accel::build(&m.positions, &m.triangles);
+        let mut portable = Accel::build(&m.positions, &m.triangles);
+        portable.set_simd(false);
+        assert!(simd.is_wide() && portable.is_wide());
+        Three { simd, portable }
+    }
+
+    /// Asserts all occlusion answers agree; returns whether occluded.
+    fn occluded(&self, o: Vec3, d: Vec3, tmax: f32) -> bool {
+        let r = self.simd.occluded_reference(o, d, tmax);
+        let f = self.simd.occluded(o, d, tmax);
+        let p = self.portable.occluded(o, d, tmax);
+        assert_eq!(
+            (f, p),
+            (r, r),
+            "fast/portable/reference disagree: o {o:?} d {d:?} tmax {tmax}"
+        );
+        r
+    }
+
+    /// Asserts the closest hits agree; returns 1 for a tie between different triangles.
+    fn closest(&self, o: Vec3, d: Vec3, tmax: f32) -> u32 {
+        let r = self.simd.closest_hit_reference(o, d, tmax);
+        let mut ties = 0;
+        for acc in [&self.simd, &self.portable] {
+            let f = acc.closest_hit(o, d, tmax);
+            match (f, r) {
+                (None, None) => {}
+                (Some(f), Some(r)) if f == r => {}
+                (Some(f), Some(r)) => {
+                    // Only a tie at a shared edge/vertex may differ: same t up to rounding.
+                    assert!(
+                        (f.t - r.t).abs() <= 1e-6 * r.t.max(1.0),
+                        "closest t differs: {f:?} vs {r:?} (o {o:?} d {d:?})"
+                    );
+                    ties = 1;
+                }
+                (f, r) => panic!("closest hit fast {f:?} reference {r:?} (o {o:?} d {d:?})"),
+            }
+        }
+        ties
+    }
+}
+
+/// The bake's rays (offset origins, cosine-weighted stratified directions) of every `stride`-th
+/// vertex: occlusion must agree ray by ray, and the occluded fraction is returned.
+fn check_bake_rays(m: &BenchMesh, t: &Three, stride: usize, k: usize) -> f64 {
+    let (mut n, mut occ) = (0_u64, 0_u64);
+    for v in (0..m.positions.len()).step_by(stride) {
+        let b = RayBatch::generate(&t.simd, m, v..v + 1, k, 7);
+        let o = b.origins[0];
+        let mut bundle = vec![false; b.dirs.len()];
+        t.simd.occluded_bundle(o, &b.dirs, f32::INFINITY, &mut bundle);
+        for (d, got) in b.dirs.iter().zip(&bundle) {
+            let r = t.occluded(o, *d, f32::INFINITY);
+            assert_eq!(*got, r, "bundle differs from single ray");
+            occ += u64::from(r);
+            n += 1;
+        }
+    }
+    assert!(n > 0);
+    occ as f64 / n as f64
+}
+
+/// Random rays from inside a box around the mesh, random directions, finite and infinite tmax.
+fn check_random_rays(m: &BenchMesh, t: &Three, count: usize) -> (usize, usize, u32) {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for p in &m.positions {
+        lo = lo.min(*p);
+        hi = hi.max(*p);
+    }
+    let ext = hi - lo;
+    let mut rng = Rng::for_element(3, m.triangles.len() as u64);
+    let mut u = || rng.next_f64() as f32;
+    let (mut occ, mut hits, mut ties) = (0, 0, 0);
+    for i in 0..count {
+        let o = lo - 0.1 * ext + Vec3::new(u(), u(), u()) * 1.2 * ext;
+        let d = Vec3::new(u() - 0.5, u() - 0.5, u() - 0.5);
+        // Axis-aligned directions exercise the 1/d clamp.
+        let d = if i % 17 == 0 { Vec3::new(0.0, d.y, 0.0) } else { d };
+        let tmax = if i % 3 == 0 {
+            u() * ext.length()
+        } else {
+            f32::INFINITY
+        };
+        occ += usize::from(t.occluded(o, d, tmax));
+        ties += t.closest(o, d, tmax);
+        hits += usize::from(t.simd.closest_hit(o, d, tmax).is_some());
+    }
+    (occ, hits, ties)
+}
+
+#[test]
+fn fast_traversal_matches_reference_on_a_torus_knot() {
+    let m = bench::torus_knot(20_000);
+    let t = Three::new(&m);
+    let frac = check_bake_rays(&m, &t, 97, 64);
+    // A torus knot shadows itself: neither all-miss nor all-hit (a test that could not fail
+    // would be meaningless).
+    assert!(frac > 0.05 && frac < 0.95, "occluded fraction {frac}");
+    let (occ, hits, ties) = check_random_rays(&m, &t, 4000);
+    eprintln!("torus knot: bake rays occluded {frac:.4}; random: {occ} occluded, {hits} hits, {ties} ties");
+    assert!(occ > 400 && hits > 400 && ties < 20);
+}
+
+#[test]
+fn fast_traversal_matches_reference_on_damaged_helmet() {
+    let Some(p) = corpus_model("DamagedHelmet/glTF-Binary/DamagedHelmet.glb") else {
+        return;
+    };
+    let m = bench::load(&p).expect("load helmet");
+    let t = Three::new(&m);
+    let frac = check_bake_rays(&m, &t, 61, 64);
+    let (occ, hits, ties) = check_random_rays(&m, &t, 3000);
+    eprintln!("helmet: bake rays occluded {frac:.4}; random: {occ} occluded, {hits} hits, {ties} ties");
+    assert!(frac > 0.05 && frac < 0.95 && occ > 100 && ties < 20);
+}
+
+#[test]
+fn fast_traversal_matches_reference_on_reciprocating_saw_subset() {
+    let Some(p) = corpus_model("ReciprocatingSaw/glTF-Binary/ReciprocatingSaw.glb") else {
+        return;
+    };
+    let m = bench::load(&p).expect("load saw");
+    let t = Three::new(&m);
+    let frac = check_bake_rays(&m, &t, 1999, 64);
+    let (occ, _, ties) = check_random_rays(&m, &t, 1500);
+    eprintln!("saw: bake rays occluded {frac:.4}; random: {occ} occluded, {ties} ties");
+    assert!(frac > 0.05 && ties < 20);
+}
+
+/// A mesh big enough for several wide levels plus extra triangles appended at `extra`.
+fn knot_with(extra_pos: &[Vec3], extra_tris: &[[u32; 3]]) -> (Accel, usize) {
+    let m = bench::torus_knot(5_000);
+    let base = m.positions.len() as u32;
+    let mut pos = m.positions.clone();
+    pos.extend_from_slice(extra_pos);
+    let mut tris = m.triangles.clone();
+    tris.extend(extra_tris.iter().map(|t| t.map(|i| i.saturating_add(base))));
+    let a = Accel::build(&pos, &tris);
+    assert!(a.is_wide());
+    (a, m.triangles.len())
+}
+
+#[test]
+fn near_hits_are_not_lost_in_the_wide_traversal() {
+    // A small triangle far from the knot, 1e-6 below ray origins (CWBVH would drop t < 1e-4).
+    let c = Vec3::new(20.0, 0.0, 0.0);
+    let s = 1e-3;
+    let extra = [c, c + Vec3::new(s, 0.0, 0.0), c + Vec3::new(0.0, s, 0.0)];
+    let (a, n) = knot_with(&extra, &[[0, 1, 2]]);
+    for gap in [1e-6_f32, 1e-5, 5e-5] {
+        let o = c + Vec3::new(s * 0.25, s * 0.25, gap);
+        let h: Hit = a.closest_hit(o, -Vec3::Z, 1.0).expect("near hit");
+        assert_eq!(h.triangle as usize, n);
+        assert!((h.t - gap).abs() <= 1e-6 * 20.0, "t {} gap {gap}", h.t);
+        assert!(a.occluded(o, -Vec3::Z, 1.0));
+        assert!(a.occluded(o, -Vec3::Z, f32::INFINITY));
+        // The segment stops short of it.
+        assert!(!a.occluded(o, -Vec3::Z, gap * 0.5));
+        assert_eq!(a.occluded(o, -Vec3::Z, 1.0), a.occluded_reference(o, -Vec3::Z, 1.0));
+    }
+}
+
+#[test]
+fn degenerate_triangles_are_never_hit_by_the_wide_traversal() {
+    let c = Vec3::new(0.0, 0.0, 30.0);
+    let e = Vec3::new(0.01, 0.0, 0.0);
+    let extra = [
+        c,
+        c + e,
+        c + 2.0 * e,           // collinear
+        Vec3::new(f32::NAN, 0.0, 30.0), // non-finite
+        c + Vec3::new(0.0, 0.01, 0.0),
+    ];
+    // Collinear, repeated vertex, NaN vertex, out-of-range index (saturates past the end).
+    let tris = [[0, 1, 2], [0, 0, 4], [3, 0, 4], [0, 4, u32::MAX - 10_000]];
+    let (a, _) = knot_with(&extra, &tris);
+    for k in 0..50 {
+        // Rays through points of the segment, along ±y and ±z (the knot lies far below).
+        let p = c + e * (2.0 * k as f32 / 49.0);
+        for d in [Vec3::Y, -Vec3::Y, Vec3::Z] {
+            let o = p - d;
+            assert!(!a.occluded(o, d, f32::INFINITY), "hit a degenerate triangle at {p:?}");
+            assert!(a.closest_hit(o, d, f32::INFINITY).is_none());
+        }
+    }
+    // Non-finite rays never hit in the wide path either.
+    assert!(!a.occluded(Vec3::NAN, Vec3::Z, 1.0));
+    assert!(a.closest_hit(Vec3::ZERO, Vec3::ZERO, 1.0).is_none());
+}
+
+#[test]
+fn occlusion_is_a_pure_function_of_the_ray() {
+    // Two builds of the same mesh answer identically, in any order of queries.
+    let m = bench::torus_knot(3_000);
+    let a = Accel::build(&m.positions, &m.triangles);
+    let b = Accel::build(&m.positions, &m.triangles);
+    let batch = RayBatch::generate(&a, &m, 0..200, 32, 11);
+    let fwd: Vec<bool> = (0..batch.len())
+        .flat_map(|v| {
+            let o = batch.origins[v];
+            batch.dirs[batch.starts[v]..batch.starts[v + 1]]
+                .iter()
+                .map(move |d| (o, *d))
+        })
+        .map(|(o, d)| a.occluded(o, d, f32::INFINITY))
+        .collect();
+    let mut rev = Vec::new();
+    for v in (0..batch.len()).rev() {
+        let o = batch.origins[v];
+        for d in batch.dirs[batch.starts[v]..batch.starts[v + 1]].iter().rev() {
+            rev.push(b.occluded(o, *d, f32::INFINITY));
+        }
+    }
+    rev.reverse();
+    assert_eq!(fwd, rev);
+}
