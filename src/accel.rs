@@ -95,6 +95,83 @@ impl Node8 {
     };
 }
 
+/// Up to 8 triangles of one leaf as structure of arrays for an 8-lane Möller–Trumbore test:
+/// `c[0..3]` v0, `c[3..6]` e1, `c[6..9]` e2 (x, y, z each). Unused lanes are all zero: their
+/// determinant is 0, so they never hit.
+#[derive(Clone, Copy)]
+#[repr(C, align(32))]
+struct TriPack {
+    c: [[f32; 8]; 9],
+}
+
+/// Bits of [`Node8::count`] holding a leaf's triangle count; the bits above hold its first
+/// [`TriPack`].
+const COUNT_BITS: u32 = 8;
+
+/// The 8-lane Möller–Trumbore any-hit test of one [`TriPack`], with exactly the operations and
+/// operation order of [`Accel::intersect`] (glam's `cross` and `dot` on `Vec3A`, no FMA), so each
+/// lane answers bit for bit like the scalar test of the same triangle.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn pack_hit_avx(p: &TriPack, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX is available (caller's contract); rows are 32-byte aligned.
+    unsafe {
+        let ld = |k: usize| _mm256_load_ps(p.c[k].as_ptr());
+        let (mul, sub, add) = (_mm256_mul_ps, _mm256_sub_ps, _mm256_add_ps);
+        let dot = |ax, ay, az, bx, by, bz| add(add(mul(ax, bx), mul(ay, by)), mul(az, bz));
+        let (dx, dy, dz) = (
+            _mm256_set1_ps(d.x),
+            _mm256_set1_ps(d.y),
+            _mm256_set1_ps(d.z),
+        );
+        let (e1x, e1y, e1z) = (ld(3), ld(4), ld(5));
+        let (e2x, e2y, e2z) = (ld(6), ld(7), ld(8));
+        // pvec = d × e2
+        let px = sub(mul(dy, e2z), mul(dz, e2y));
+        let py = sub(mul(dz, e2x), mul(dx, e2z));
+        let pz = sub(mul(dx, e2y), mul(dy, e2x));
+        let det = dot(e1x, e1y, e1z, px, py, pz);
+        let inv = _mm256_div_ps(_mm256_set1_ps(1.0), det);
+        let tx = sub(_mm256_set1_ps(o.x), ld(0));
+        let ty = sub(_mm256_set1_ps(o.y), ld(1));
+        let tz = sub(_mm256_set1_ps(o.z), ld(2));
+        let u = mul(dot(tx, ty, tz, px, py, pz), inv);
+        // qvec = tvec × e1
+        let qx = sub(mul(ty, e1z), mul(tz, e1y));
+        let qy = sub(mul(tz, e1x), mul(tx, e1z));
+        let qz = sub(mul(tx, e1y), mul(ty, e1x));
+        let v = mul(dot(dx, dy, dz, qx, qy, qz), inv);
+        let t = mul(dot(e2x, e2y, e2z, qx, qy, qz), inv);
+        let lo = _mm256_set1_ps(-BARY_SLACK);
+        let hi = _mm256_set1_ps(1.0 + BARY_SLACK);
+        let and = _mm256_and_ps;
+        let m = and(
+            and(
+                _mm256_cmp_ps::<_CMP_NEQ_OQ>(det, _mm256_setzero_ps()),
+                and(
+                    _mm256_cmp_ps::<_CMP_GE_OQ>(u, lo),
+                    _mm256_cmp_ps::<_CMP_LE_OQ>(u, hi),
+                ),
+            ),
+            and(
+                and(
+                    _mm256_cmp_ps::<_CMP_GE_OQ>(v, lo),
+                    _mm256_cmp_ps::<_CMP_LE_OQ>(add(u, v), hi),
+                ),
+                and(
+                    _mm256_cmp_ps::<_CMP_GT_OQ>(t, _mm256_setzero_ps()),
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax)),
+                ),
+            ),
+        );
+        _mm256_movemask_ps(m) != 0
+    }
+}
+
 /// A ray prepared for slab tests: origin, a safe reciprocal direction, and for each axis the
 /// index into [`Node8::b`] of the near (entry) and far (exit) plane.
 #[derive(Clone, Copy)]
@@ -187,6 +264,8 @@ pub struct Accel {
     /// The 8-wide BVH collapsed from `bvh` (root at 0); empty when `bvh` is `None` or when the
     /// tree is too deep for [`STACK`] (then queries use the reference traversal).
     nodes: Vec<Node8>,
+    /// Leaf triangles of the wide BVH packed 8 at a time (for the AVX any-hit test).
+    packs: Vec<TriPack>,
     /// The CPU has AVX (for the 8-lane slab test).
     avx: bool,
     /// Triangles in `bvh.primitive_indices` order (the single place the reordering happens).
@@ -248,6 +327,7 @@ impl Accel {
             return Accel {
                 bvh: None,
                 nodes: Vec::new(),
+                packs: Vec::new(),
                 avx: false,
                 tris,
                 original,
@@ -273,15 +353,16 @@ impl Accel {
         );
         // Reorder once so leaves index `tris` directly. `primitive_indices` may repeat entries
         // (spatial splits), so the reordered arrays take its length.
-        let (tris, original) = bvh
+        let (tris, original): (Vec<Tri>, Vec<u32>) = bvh
             .primitive_indices
             .iter()
             .map(|&k| (tris[k as usize], original[k as usize]))
             .unzip();
-        let nodes = collapse(&bvh);
+        let (nodes, packs) = collapse(&bvh, &tris);
         Accel {
             bvh: Some(bvh),
             nodes,
+            packs,
             avx: has_avx(),
             tris,
             original,
@@ -392,7 +473,12 @@ impl Accel {
             // SAFETY: `avx` was set from `is_x86_feature_detected!("avx")`.
             return unsafe { self.occluded_avx(o, d, tmax) };
         }
-        self.occluded_wide(o, d, tmax, slab8_scalar)
+        self.occluded_wide(o, d, tmax, slab8_scalar, |first, count| {
+            let n = (count & ((1 << COUNT_BITS) - 1)) as usize;
+            self.tris[first..first + n]
+                .iter()
+                .any(|tri| Self::intersect(tri, o, d, tmax).is_some())
+        })
     }
 
     /// [`Accel::occluded`] for rays sharing one origin (e.g. all rays of a vertex):
@@ -411,10 +497,22 @@ impl Accel {
     #[target_feature(enable = "avx")]
     unsafe fn occluded_avx(&self, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
         // SAFETY: AVX is enabled in this function (caller's contract).
-        self.occluded_wide(o, d, tmax, |n, r, t| unsafe { slab8_avx(n, r, t) })
+        self.occluded_wide(
+            o,
+            d,
+            tmax,
+            |n, r, t| unsafe { slab8_avx(n, r, t) },
+            |_, count| {
+                let (first, n) = ((count >> COUNT_BITS) as usize, count & ((1 << COUNT_BITS) - 1));
+                self.packs[first..first + n.div_ceil(8) as usize]
+                    .iter()
+                    .any(|p| unsafe { pack_hit_avx(p, o, d, tmax) })
+            },
+        )
     }
 
-    /// Any-hit traversal of the wide BVH; `slab` tests one node's 8 boxes.
+    /// Any-hit traversal of the wide BVH; `slab` tests one node's 8 boxes, `leaf(first, count)`
+    /// a leaf's triangles (`first` into `tris`, `count` as in [`Node8::count`]).
     #[inline(always)]
     fn occluded_wide(
         &self,
@@ -422,6 +520,7 @@ impl Accel {
         d: Vec3A,
         tmax: f32,
         slab: impl Fn(&Node8, &SlabRay, f32) -> (u32, [f32; 8]),
+        leaf: impl Fn(usize, u32) -> bool,
     ) -> bool {
         let r = SlabRay::new(o, d);
         let mut stack = [0_u32; STACK];
@@ -435,12 +534,7 @@ impl Accel {
                 mask &= mask - 1;
                 let c = n.child[i];
                 if c & LEAF != 0 {
-                    let first = (c & !LEAF) as usize;
-                    let leaf = &self.tris[first..first + n.count[i] as usize];
-                    if leaf
-                        .iter()
-                        .any(|tri| Self::intersect(tri, o, d, tmax).is_some())
-                    {
+                    if leaf((c & !LEAF) as usize, n.count[i]) {
                         return true;
                     }
                 } else {
@@ -533,7 +627,8 @@ impl Accel {
                 let c = n.child[i];
                 if c & LEAF != 0 {
                     let first = (c & !LEAF) as usize;
-                    for id in first..first + n.count[i] as usize {
+                    let count = (n.count[i] & ((1 << COUNT_BITS) - 1)) as usize;
+                    for id in first..first + count {
                         if let Some((t, u, v)) = Self::intersect(&self.tris[id], o, d, tmax) {
                             tmax = t;
                             best = Some((id, t, u, v));
@@ -607,11 +702,12 @@ fn has_avx() -> bool {
 /// 8 or only leaves. BVH2 leaves stay leaves (their triangles are already contiguous in
 /// `Accel::tris`, which is in `primitive_indices` order). Returns no nodes (use the reference
 /// traversal) if the tree is too deep for the fixed traversal stack.
-fn collapse(bvh: &Bvh2) -> Vec<Node8> {
+fn collapse(bvh: &Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>) {
     let bnodes = &bvh.nodes;
     if bnodes.is_empty() {
-        return Vec::new();
+        return (Vec::new(), Vec::new());
     }
+    let mut packs: Vec<TriPack> = Vec::new();
     let half_area = |k: u32| {
         let a = &bnodes[k as usize].aabb;
         let e = a.max - a.min;
@@ -655,7 +751,22 @@ fn collapse(bvh: &Bvh2) -> Vec<Node8> {
             }
             if b.prim_count > 0 {
                 node.child[slot] = LEAF | b.first_index;
-                node.count[slot] = b.prim_count;
+                node.count[slot] = ((packs.len() as u32) << COUNT_BITS) | b.prim_count;
+                let first = b.first_index as usize;
+                let leaf = tris
+                    .get(first..first + b.prim_count as usize)
+                    .unwrap_or_default();
+                for chunk in leaf.chunks(8) {
+                    let mut p = TriPack { c: [[0.0; 8]; 9] };
+                    for (lane, t) in chunk.iter().enumerate() {
+                        for (k, v) in [t.v0, t.e1, t.e2].iter().enumerate() {
+                            for c in 0..3 {
+                                p.c[3 * k + c][lane] = v[c];
+                            }
+                        }
+                    }
+                    packs.push(p);
+                }
             } else {
                 node.child[slot] = nodes.len() as u32;
                 work.push((k, nodes.len() as u32, depth + 1));
@@ -664,8 +775,11 @@ fn collapse(bvh: &Bvh2) -> Vec<Node8> {
         }
         nodes[n8 as usize] = node;
     }
-    if 7 * max_depth + 8 > STACK || bvh.primitive_indices.len() >= LEAF as usize {
-        return Vec::new();
+    let too_many = bvh.primitive_indices.len() >= LEAF as usize
+        || packs.len() >= 1 << (32 - COUNT_BITS)
+        || bnodes.iter().any(|b| b.prim_count >= 1 << COUNT_BITS);
+    if 7 * max_depth + 8 > STACK || too_many {
+        return (Vec::new(), Vec::new());
     }
-    nodes
+    (nodes, packs)
 }

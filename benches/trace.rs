@@ -1,0 +1,49 @@
+//! Criterion micro-benchmarks of `Accel`: build, and occlusion of one vertex's 256 bake rays
+//! (fast wide traversal vs the stock obvhs one) on a generated 100k-triangle torus knot.
+//! `cargo bench --bench trace`.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use shbake::accel::Accel;
+use shbake::bench::{torus_knot, RayBatch};
+use std::hint::black_box;
+
+fn benches(c: &mut Criterion) {
+    let m = torus_knot(100_000);
+    let accel = Accel::build(&m.positions, &m.triangles);
+    let step = (m.positions.len() / 64).max(1);
+    let batches: Vec<RayBatch> = (0..64)
+        .map(|i| RayBatch::generate(&accel, &m, i * step..i * step + 1, 256, 0))
+        .collect();
+    let rays: usize = batches.iter().map(|b| b.dirs.len()).sum();
+    let mut g = c.benchmark_group("occlusion_torusknot100k_k256");
+    g.throughput(Throughput::Elements(rays as u64));
+    let mut out = vec![false; 256];
+    g.bench_function("wide", |b| {
+        b.iter(|| {
+            for bt in &batches {
+                accel.occluded_bundle(bt.origins[0], &bt.dirs, f32::INFINITY, &mut out);
+                black_box(&out);
+            }
+        })
+    });
+    g.bench_function("obvhs_reference", |b| {
+        b.iter(|| {
+            for bt in &batches {
+                for d in &bt.dirs {
+                    black_box(accel.occluded_reference(bt.origins[0], *d, f32::INFINITY));
+                }
+            }
+        })
+    });
+    g.finish();
+    let small = torus_knot(10_000);
+    let mut g = c.benchmark_group("build");
+    g.sample_size(10);
+    g.bench_function("torusknot10k", |b| {
+        b.iter(|| black_box(Accel::build(&small.positions, &small.triangles)))
+    });
+    g.finish();
+}
+
+criterion_group!(trace, benches);
+criterion_main!(trace);
