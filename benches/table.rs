@@ -34,19 +34,16 @@ fn main() {
         })
         .collect(),
     };
-    let num = |name: &str, default: usize| {
-        var(name)
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(default)
-    };
+    let num =
+        |name: &str, default: usize| var(name).and_then(|s| s.parse().ok()).unwrap_or(default);
     let generated = var("SHBAKE_BENCH_GEN")
         .unwrap_or_else(|| "10000,100000,1000000".into())
         .split(',')
         .filter_map(|s| s.trim().parse().ok())
         .collect();
     let script = shared.join("tools/embree_rays/run.sh");
-    let embree = (var("SHBAKE_BENCH_EMBREE").as_deref() != Some("0") && script.exists())
-        .then_some(script);
+    let embree =
+        (var("SHBAKE_BENCH_EMBREE").as_deref() != Some("0") && script.exists()).then_some(script);
     let threads = num(
         "SHBAKE_BENCH_THREADS",
         std::thread::available_parallelism().map_or(1, |n| n.get()),

@@ -214,11 +214,15 @@ impl SlabRay {
 fn slab8_scalar(n: &Node8, r: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
     let mut mask = 0;
     let mut tn = [0.0_f32; 8];
-    for i in 0..8 {
+    for (i, tn) in tn.iter_mut().enumerate() {
         let t = |k: usize, c: usize| (n.b[k][i] - r.o[c]) * r.inv[c];
-        let near = t(r.near[0], 0).max(t(r.near[1], 1)).max(t(r.near[2], 2).max(0.0));
-        let far = t(r.far[0], 0).min(t(r.far[1], 1)).min(t(r.far[2], 2).min(tmax));
-        tn[i] = near;
+        let near = t(r.near[0], 0)
+            .max(t(r.near[1], 1))
+            .max(t(r.near[2], 2).max(0.0));
+        let far = t(r.far[0], 0)
+            .min(t(r.far[1], 1))
+            .min(t(r.far[2], 2).min(tmax));
+        *tn = near;
         mask |= u32::from(near <= far) << i;
     }
     (mask, tn)
@@ -503,7 +507,10 @@ impl Accel {
             tmax,
             |n, r, t| unsafe { slab8_avx(n, r, t) },
             |_, count| {
-                let (first, n) = ((count >> COUNT_BITS) as usize, count & ((1 << COUNT_BITS) - 1));
+                let (first, n) = (
+                    (count >> COUNT_BITS) as usize,
+                    count & ((1 << COUNT_BITS) - 1),
+                );
                 self.packs[first..first + n.div_ceil(8) as usize]
                     .iter()
                     .any(|p| unsafe { pack_hit_avx(p, o, d, tmax) })

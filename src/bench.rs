@@ -404,7 +404,10 @@ pub fn embree(
     if !out.status.success() {
         let tail = String::from_utf8_lossy(&out.stderr);
         let tail: String = tail.lines().rev().take(5).collect::<Vec<_>>().join(" | ");
-        return Err(Error::invalid(script, format!("Embree harness failed: {tail}")));
+        return Err(Error::invalid(
+            script,
+            format!("Embree harness failed: {tail}"),
+        ));
     }
     let text = std::fs::read_to_string(&json).map_err(|e| Error::io(&json, e))?;
     let _ = std::fs::remove_file(&json);

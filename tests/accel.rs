@@ -82,7 +82,8 @@ fn check_bake_rays(m: &BenchMesh, t: &Three, stride: usize, k: usize) -> f64 {
         let b = RayBatch::generate(&t.simd, m, v..v + 1, k, 7);
         let o = b.origins[0];
         let mut bundle = vec![false; b.dirs.len()];
-        t.simd.occluded_bundle(o, &b.dirs, f32::INFINITY, &mut bundle);
+        t.simd
+            .occluded_bundle(o, &b.dirs, f32::INFINITY, &mut bundle);
         for (d, got) in b.dirs.iter().zip(&bundle) {
             let r = t.occluded(o, *d, f32::INFINITY);
             assert_eq!(*got, r, "bundle differs from single ray");
@@ -109,7 +110,11 @@ fn check_random_rays(m: &BenchMesh, t: &Three, count: usize) -> (usize, usize, u
         let o = lo - 0.1 * ext + Vec3::new(u(), u(), u()) * 1.2 * ext;
         let d = Vec3::new(u() - 0.5, u() - 0.5, u() - 0.5);
         // Axis-aligned directions exercise the 1/d clamp.
-        let d = if i % 17 == 0 { Vec3::new(0.0, d.y, 0.0) } else { d };
+        let d = if i % 17 == 0 {
+            Vec3::new(0.0, d.y, 0.0)
+        } else {
+            d
+        };
         let tmax = if i % 3 == 0 {
             u() * ext.length()
         } else {
@@ -144,7 +149,9 @@ fn fast_traversal_matches_reference_on_damaged_helmet() {
     let t = Three::new(&m);
     let frac = check_bake_rays(&m, &t, 61, 64);
     let (occ, hits, ties) = check_random_rays(&m, &t, 3000);
-    eprintln!("helmet: bake rays occluded {frac:.4}; random: {occ} occluded, {hits} hits, {ties} ties");
+    eprintln!(
+        "helmet: bake rays occluded {frac:.4}; random: {occ} occluded, {hits} hits, {ties} ties"
+    );
     assert!(frac > 0.05 && frac < 0.95 && occ > 100 && ties < 20);
 }
 
@@ -190,7 +197,10 @@ fn near_hits_are_not_lost_in_the_wide_traversal() {
         assert!(a.occluded(o, -Vec3::Z, f32::INFINITY));
         // The segment stops short of it.
         assert!(!a.occluded(o, -Vec3::Z, gap * 0.5));
-        assert_eq!(a.occluded(o, -Vec3::Z, 1.0), a.occluded_reference(o, -Vec3::Z, 1.0));
+        assert_eq!(
+            a.occluded(o, -Vec3::Z, 1.0),
+            a.occluded_reference(o, -Vec3::Z, 1.0)
+        );
     }
 }
 
@@ -201,7 +211,7 @@ fn degenerate_triangles_are_never_hit_by_the_wide_traversal() {
     let extra = [
         c,
         c + e,
-        c + 2.0 * e,           // collinear
+        c + 2.0 * e,                    // collinear
         Vec3::new(f32::NAN, 0.0, 30.0), // non-finite
         c + Vec3::new(0.0, 0.01, 0.0),
     ];
@@ -213,7 +223,10 @@ fn degenerate_triangles_are_never_hit_by_the_wide_traversal() {
         let p = c + e * (2.0 * k as f32 / 49.0);
         for d in [Vec3::Y, -Vec3::Y, Vec3::Z] {
             let o = p - d;
-            assert!(!a.occluded(o, d, f32::INFINITY), "hit a degenerate triangle at {p:?}");
+            assert!(
+                !a.occluded(o, d, f32::INFINITY),
+                "hit a degenerate triangle at {p:?}"
+            );
             assert!(a.closest_hit(o, d, f32::INFINITY).is_none());
         }
     }
@@ -241,7 +254,10 @@ fn occlusion_is_a_pure_function_of_the_ray() {
     let mut rev = Vec::new();
     for v in (0..batch.len()).rev() {
         let o = batch.origins[v];
-        for d in batch.dirs[batch.starts[v]..batch.starts[v + 1]].iter().rev() {
+        for d in batch.dirs[batch.starts[v]..batch.starts[v + 1]]
+            .iter()
+            .rev()
+        {
             rev.push(b.occluded(o, *d, f32::INFINITY));
         }
     }
