@@ -8,10 +8,12 @@
 //!
 //! Traversal: the BVH2 is collapsed into an 8-wide BVH (Wald, Benthin & Boulos 2008, "Getting
 //! rid of packets"; the greedy largest-area-child collapse of Pinto 2010) whose child boxes are
-//! stored as structure-of-arrays, so one node is a single 8-lane slab test (AVX2 when the CPU has
+//! stored as structure-of-arrays, so one node is a single 8-lane slab test (AVX when the CPU has
 //! it, detected at run time; the same arithmetic lane by lane otherwise). Leaves are the BVH2
-//! leaves and are tested with the same scalar Möller–Trumbore, so the fast path and the simple
-//! obvhs traversal ([`Accel::occluded_reference`], [`Accel::closest_hit_reference`], kept for
+//! leaves; for occlusion with AVX their triangles are also packed 8 to a structure-of-arrays
+//! block and tested 8 lanes at once with the operations, in the order, of the scalar
+//! Möller–Trumbore (bit-identical per lane). Otherwise they use that scalar test. So the fast
+//! path and the simple obvhs traversal ([`Accel::occluded_reference`], [`Accel::closest_hit_reference`], kept for
 //! tests) answer identically whenever both box tests are conservative, which the padding below
 //! ensures. The slab test uses the same sub-then-multiply arithmetic in both branches (no FMA),
 //! so results do not depend on the CPU.
