@@ -431,6 +431,65 @@ fn render_writes_png_for_a_few_outputs() {
     }
 }
 
+/// Interreflected bakes of textured corpus assets: valid output, inspect and render work, the
+/// transfer is RGB where the texture is coloured, and bounced light only ever adds: band 0 of
+/// every channel is ≥ the shadowed band 0 of the same rays (same seed) and ≤ y_0^0 (albedo ≤ 1
+/// under a unit white sky cannot reflect more than arrives).
+#[test]
+fn interreflected_textured_models_validate_and_render() {
+    let Some(corpus) = corpus() else { return };
+    let dir = corpus.join("models");
+    let out = tempdir();
+    for (rel, rgb) in [
+        ("Duck/glTF-Binary/Duck.glb", true),
+        // The texture sampled at the box's corners is grey: a mono transfer is right there.
+        ("BoxTextured/glTF/BoxTextured.gltf", false),
+        ("CesiumMilkTruck/glTF/CesiumMilkTruck.gltf", true),
+    ] {
+        let input = dir.join(rel);
+        let ir = out.path().join(format!("{}.ir.glb", flat_name(rel)));
+        let sh = out.path().join(format!("{}.sh.glb", flat_name(rel)));
+        let common = ["--samples", "32", "--pack", "custom"];
+        let mut args = common.to_vec();
+        args.extend(["--transfer", "interreflected", "--bounces", "2"]);
+        let stderr = bake_ok(&input, &ir, &args);
+        assert!(stderr.contains("interreflection: "), "{stderr}");
+        bake_ok(&input, &sh, &common);
+        validate_output(&input, &ir);
+        let doc = read_doc(&ir);
+        let baked = doc.baked_primitives();
+        check_inspect(&ir, baked.len());
+        check_render(&ir, &out.path().join(format!("{}.png", flat_name(rel))));
+        let shadowed = read_doc(&sh);
+        for &(m, p) in &baked {
+            let ext = &doc.prim(m, p)["extensions"][EXT];
+            assert_eq!(ext["transfer"], "interreflected");
+            let ch = ext["channels"].as_u64().unwrap_or(1) as usize;
+            if rgb {
+                assert_eq!(ch, 3, "{rel}: mesh {m} prim {p} should be RGB");
+            }
+            let (bands, g) = doc.coefficients(m, p);
+            let (_, s) = shadowed.coefficients(m, p);
+            let per = bands * bands * ch;
+            for (v, (gv, sv)) in g
+                .chunks_exact(per)
+                .zip(s.chunks_exact(bands * bands))
+                .enumerate()
+            {
+                for c in 0..ch {
+                    let g0 = f64::from(gv[c]);
+                    assert!(g0.is_finite() && g0 <= Y00 + 1e-6, "{rel} v{v} c{c}: {g0}");
+                    assert!(
+                        g0 >= f64::from(sv[0]) - 1e-7,
+                        "{rel} v{v} c{c}: {g0} < shadowed {}",
+                        sv[0]
+                    );
+                }
+            }
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // 2. Determinism across thread counts and runs
 

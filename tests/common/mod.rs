@@ -326,11 +326,14 @@ impl Doc {
 
     /// Vertex-major SH coefficients of a baked primitive, reassembled from the attributes its
     /// `EXT_sh_radiance_transfer` object lists (n² per vertex; trailing padding must be zero).
+    /// (bands, values): `channels`·n² values per vertex, vertex-major, unpacked per the spec.
     pub fn coefficients(&self, mesh: usize, prim: usize) -> (usize, Vec<f32>) {
         let p = self.prim(mesh, prim);
         let ext = &p["extensions"]["EXT_sh_radiance_transfer"];
         let bands = ext["bands"].as_u64().expect("bands") as usize;
-        let n2 = bands * bands;
+        // RGB transfers store 3 values per coefficient (coefficient-major triples).
+        let channels = ext["channels"].as_u64().unwrap_or(1) as usize;
+        let n2 = bands * bands * channels;
         let attrs: Vec<(usize, Vec<f32>)> = ext["attributes"]
             .as_array()
             .expect("attributes")
