@@ -476,8 +476,8 @@ fn interreflected_textured_models_validate_and_render() {
                 .zip(s.chunks_exact(bands * bands))
                 .enumerate()
             {
-                for c in 0..ch {
-                    let g0 = f64::from(gv[c]);
+                for (c, &g0) in gv.iter().take(ch).enumerate() {
+                    let g0 = f64::from(g0);
                     assert!(g0.is_finite() && g0 <= Y00 + 1e-6, "{rel} v{v} c{c}: {g0}");
                     assert!(
                         g0 >= f64::from(sv[0]) - 1e-7,
