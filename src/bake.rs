@@ -3,13 +3,15 @@
 //! read asset → import scene → transfer (BVH + sampling) ─┐
 //! environment maps → project to SH ──────────────────────┴→ export (edit JSON, write atomically)
 
-use crate::env::{self, EnvMap};
-use crate::error::Result;
+use crate::env::{self, Layout, LayoutMap};
+use crate::error::{Error, Result};
 use crate::export::{self, Baked, WriteSummary};
 use crate::extension::{self, Environment};
+use crate::math::window::{self, WindowKind};
 use crate::pack::Packing;
 use crate::scene::{self, Skipped};
 use crate::transfer::{self, TransferOptions};
+use glam::DQuat;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -20,38 +22,63 @@ pub struct EnvInput {
     pub name: String,
     /// Source file name (no directories) or "default".
     pub source: String,
-    /// The map.
-    pub map: EnvMap,
-    /// Rotation about +Y before projection, degrees, counter-clockwise seen from above.
-    pub rotate_y_deg: f64,
+    /// The map and its layout.
+    pub map: LayoutMap,
+    /// Rotation applied before projection, glTF axes: L'(ω) = L(R⁻¹ω).
+    pub rotation: DQuat,
+    /// Radiance scale (`--env-intensity X --env-exposure EV`: X·2^EV).
+    pub scale: f64,
+    /// Deringing window family; its parameter is chosen per environment and band count
+    /// (Sloan 2017: the weakest window that makes the reconstruction non-negative).
+    pub window: WindowKind,
 }
 
 impl EnvInput {
-    /// The embedded default environment at `width`×`height`.
+    /// The embedded default environment at `width`×`height`, unrotated and unwindowed.
     #[must_use]
     pub fn default_env(width: usize, height: usize) -> Self {
         EnvInput {
             name: "default".into(),
             source: "default".into(),
-            map: env::default::default_env(width, height),
-            rotate_y_deg: 0.0,
+            map: LayoutMap {
+                layout: Layout::Equirect,
+                image: env::default::default_env(width, height),
+            },
+            rotation: DQuat::IDENTITY,
+            scale: 1.0,
+            window: WindowKind::None,
         }
     }
 
-    /// Projects the map onto `bands` bands as an extension environment object.
+    /// The rotation of `--rotate-y DEGREES` (counter-clockwise seen from above).
     #[must_use]
-    pub fn project(&self, bands: usize) -> Environment {
-        let sh = env::project::project(&self.map, bands, self.rotate_y_deg);
-        // Rotation about +Y by a: q = (0, sin(a/2), 0, cos(a/2)).
-        let half = self.rotate_y_deg.to_radians() * 0.5;
-        Environment {
+    pub fn rotation_y(degrees: f64) -> DQuat {
+        DQuat::from_rotation_y(degrees.to_radians())
+    }
+
+    /// Projects the map onto `bands` bands (rotated, scaled, windowed) as an extension
+    /// environment object. The window actually applied is recorded in it.
+    pub fn project(&self, bands: usize) -> Result<Environment> {
+        let mut sh = self
+            .map
+            .project(bands, self.rotation)
+            .map_err(|m| Error::invalid(&self.source, m))?;
+        sh.scale(self.scale);
+        let window = window::dering(self.window, &sh.coeffs);
+        window.apply(&mut sh.coeffs);
+        let q = self.rotation;
+        Ok(Environment {
             name: self.name.clone(),
             source: self.source.clone(),
             basis: extension::BASIS.into(),
             bands,
             coefficients: sh.coeffs,
-            rotation: [0.0, half.sin(), 0.0, half.cos()],
-        }
+            rotation: [q.x, q.y, q.z, q.w],
+            window: (window.kind != WindowKind::None).then(|| extension::Window {
+                kind: window.kind.name().into(),
+                parameter: window.parameter,
+            }),
+        })
     }
 }
 
@@ -126,7 +153,7 @@ pub fn bake(
     let envs: Vec<Environment> = environments
         .iter()
         .map(|e| e.project(opts.transfer.bands))
-        .collect();
+        .collect::<Result<_>>()?;
     let project_time = t2.elapsed();
 
     let t3 = Instant::now();

@@ -1,7 +1,7 @@
 //! Command-line arguments → library calls. The only module that prints.
 
 use clap::{Args, Parser, Subcommand};
-use shbake::env::{self, EnvMap, ShRgb};
+use shbake::env;
 use shbake::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -37,16 +37,152 @@ enum Command {
     },
 }
 
-/// Environment selection shared by `env` and `bake`.
+/// How environment maps are read and oriented; shared by `env`, `bake` and `render`.
 #[derive(Debug, Args)]
 struct EnvSource {
-    /// Rotate the environment about +Y before projecting, in degrees (counter-clockwise seen from above).
+    /// Rotate the environment about +Y before projecting, degrees (counter-clockwise seen from
+    /// above); a shorthand for --env-rotate 0,DEGREES,0.
+    #[arg(long = "rotate-y", allow_negative_numbers = true, conflicts_with_all = ["env_rotate", "env_rotate_quat"])]
+    rotate_y: Option<f64>,
+    /// Rotate the environment by RX,RY,RZ degrees about glTF's X, Y, Z axes (right-handed,
+    /// applied X then Y then Z).
     #[arg(
-        long = "rotate-y",
+        long = "env-rotate",
+        value_name = "RX,RY,RZ",
+        allow_hyphen_values = true,
+        conflicts_with = "env_rotate_quat"
+    )]
+    env_rotate: Option<String>,
+    /// Rotate the environment by the unit quaternion X,Y,Z,W (glTF axes).
+    #[arg(
+        long = "env-rotate-quat",
+        value_name = "X,Y,Z,W",
+        allow_hyphen_values = true
+    )]
+    env_rotate_quat: Option<String>,
+    /// Map layout: auto (from the aspect ratio and OpenEXR's envmap attribute), equirect,
+    /// angular, cross (horizontal or vertical by aspect ratio), faces (a six-face strip).
+    #[arg(long = "env-layout", default_value = "auto")]
+    env_layout: String,
+    /// OpenEXR layer to read (default: the first with R, G, B channels).
+    #[arg(long = "env-layer")]
+    env_layer: Option<String>,
+    /// Linear radiance scale.
+    #[arg(long = "env-intensity", default_value_t = 1.0)]
+    env_intensity: f64,
+    /// Exposure in stops (radiance × 2^EV).
+    #[arg(
+        long = "env-exposure",
         default_value_t = 0.0,
         allow_negative_numbers = true
     )]
-    rotate_y: f64,
+    env_exposure: f64,
+    /// Deringing window (Sloan 2017): none, hann, lanczos, gauss or sloan; the weakest window of
+    /// that kind that makes the reconstruction non-negative is applied and recorded.
+    #[arg(long, default_value = "none")]
+    window: String,
+}
+
+/// Parses `N` comma-separated finite numbers of option `flag`.
+fn numbers<const N: usize>(flag: &str, text: &str) -> Result<[f64; N]> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let bad = || {
+        Error::Usage(format!(
+            "{flag} {text}: expected {N} comma-separated numbers"
+        ))
+    };
+    if parts.len() != N {
+        return Err(bad());
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(bad)?;
+    }
+    Ok(out)
+}
+
+impl EnvSource {
+    /// The rotation the options ask for (identity when none).
+    fn rotation(&self) -> Result<glam::DQuat> {
+        if let Some(deg) = self.rotate_y {
+            if !deg.is_finite() {
+                return Err(Error::Usage("--rotate-y must be a finite number".into()));
+            }
+            return Ok(shbake::bake::EnvInput::rotation_y(deg));
+        }
+        if let Some(t) = &self.env_rotate {
+            let [x, y, z] = numbers::<3>("--env-rotate", t)?;
+            return Ok(shbake::math::rotate::quat_from_euler_xyz_deg(x, y, z));
+        }
+        if let Some(t) = &self.env_rotate_quat {
+            let [x, y, z, w] = numbers::<4>("--env-rotate-quat", t)?;
+            let q = glam::DQuat::from_xyzw(x, y, z, w);
+            if q.length() < 1e-9 {
+                return Err(Error::Usage(format!(
+                    "--env-rotate-quat {t}: zero quaternion"
+                )));
+            }
+            return Ok(q.normalize());
+        }
+        Ok(glam::DQuat::IDENTITY)
+    }
+
+    /// The environment at `file` (the embedded default when `None`) as the library's input.
+    fn input(&self, file: Option<&Path>) -> Result<shbake::bake::EnvInput> {
+        let rotation = self.rotation()?;
+        let window =
+            shbake::math::window::WindowKind::from_name(&self.window).ok_or_else(|| {
+                Error::Usage(format!(
+                    "--window {}: expected none, hann, lanczos, gauss or sloan",
+                    self.window
+                ))
+            })?;
+        let scale = env::intensity_scale(self.env_intensity, self.env_exposure);
+        if !scale.is_finite() || scale < 0.0 {
+            return Err(Error::Usage(
+                "--env-intensity and --env-exposure must give a finite, non-negative scale".into(),
+            ));
+        }
+        let mut input = match file {
+            None => shbake::bake::EnvInput::default_env(DEFAULT_ENV_SIZE.0, DEFAULT_ENV_SIZE.1),
+            Some(path) => {
+                let layout = env::LayoutChoice::from_name(&self.env_layout).ok_or_else(|| {
+                    Error::Usage(format!(
+                        "--env-layout {}: expected auto, equirect, angular, cross or faces",
+                        self.env_layout
+                    ))
+                })?;
+                let options = env::LoadOptions {
+                    layout,
+                    layer: self.env_layer.clone(),
+                };
+                let (map, report) = env::load_env(path, &options)?;
+                for note in &report.notes {
+                    eprintln!("shbake: {}: {note}", path.display());
+                }
+                let text = |s: Option<&std::ffi::OsStr>| {
+                    s.map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_default()
+                };
+                shbake::bake::EnvInput {
+                    name: text(path.file_stem()),
+                    source: text(path.file_name()),
+                    map,
+                    rotation: glam::DQuat::IDENTITY,
+                    scale: 1.0,
+                    window: shbake::math::window::WindowKind::None,
+                }
+            }
+        };
+        input.rotation = rotation;
+        input.scale = scale;
+        input.window = window;
+        Ok(input)
+    }
 }
 
 #[derive(Debug, Args)]
@@ -85,9 +221,10 @@ enum PackArg {
 struct BakeArgs {
     /// Input .gltf or .glb.
     input: PathBuf,
-    /// Environment map (.hdr or .exr); the embedded default environment when absent.
+    /// Environment map (.hdr, .exr, .png, .jpg); repeat to store several (the first is the
+    /// default). The embedded default environment when absent.
     #[arg(long = "env")]
-    env: Option<PathBuf>,
+    env: Vec<PathBuf>,
     /// Output .gltf (writes a .bin beside it) or .glb; default: INPUT's stem + ".baked.glb".
     #[arg(short, long)]
     output: Option<PathBuf>,
@@ -187,64 +324,70 @@ fn check_bands(bands: usize) -> Result<()> {
     }
 }
 
-/// Loads the map at `file`, or generates the default environment.
-fn load_env(file: Option<&Path>) -> Result<(EnvMap, String)> {
-    match file {
-        Some(path) => Ok((env::load::load(path)?, path.display().to_string())),
-        None => Ok((
-            env::default::default_env(DEFAULT_ENV_SIZE.0, DEFAULT_ENV_SIZE.1),
-            "default".to_string(),
-        )),
-    }
-}
-
 fn run_env(args: &EnvArgs) -> Result<()> {
     check_bands(args.bands)?;
-    if !args.source.rotate_y.is_finite() {
-        return Err(Error::Usage("--rotate-y must be a finite number".into()));
-    }
-    let (map, name) = load_env(args.file.as_deref())?;
-    let sh = env::project::project(&map, args.bands, args.source.rotate_y);
+    let input = args.source.input(args.file.as_deref())?;
+    let env = input.project(args.bands)?;
     if args.json {
-        println!("{}", env_json(&name, &map, args.source.rotate_y, &sh));
+        println!("{}", env_json(&input, &env));
     } else {
-        print!("{}", env_table(&name, &map, args.source.rotate_y, &sh));
+        print!("{}", env_table(&input, &env));
     }
     Ok(())
 }
 
 /// Stable JSON: keys in fixed order, shortest round-trip numbers.
-fn env_json(name: &str, map: &EnvMap, rotate_y: f64, sh: &ShRgb) -> String {
-    let coeffs: Vec<serde_json::Value> = sh
-        .coeffs
+fn env_json(input: &shbake::bake::EnvInput, env: &shbake::extension::Environment) -> String {
+    let coeffs: Vec<serde_json::Value> = env
+        .coefficients
         .iter()
         .map(|c| serde_json::json!([c[0], c[1], c[2]]))
         .collect();
     let mut obj = serde_json::Map::new();
-    obj.insert("source".into(), name.into());
-    obj.insert("width".into(), map.width.into());
-    obj.insert("height".into(), map.height.into());
-    obj.insert("rotateY".into(), rotate_y.into());
+    obj.insert("source".into(), env.source.clone().into());
+    obj.insert("width".into(), input.map.image.width.into());
+    obj.insert("height".into(), input.map.image.height.into());
+    obj.insert("layout".into(), input.map.layout.name().into());
+    obj.insert("rotation".into(), serde_json::json!(env.rotation));
+    obj.insert("scale".into(), input.scale.into());
+    obj.insert(
+        "window".into(),
+        serde_json::to_value(&env.window).unwrap_or_default(),
+    );
     obj.insert("basis".into(), shbake::extension::BASIS.into());
-    obj.insert("bands".into(), sh.bands.into());
+    obj.insert("bands".into(), env.bands.into());
     obj.insert("coefficients".into(), coeffs.into());
     serde_json::to_string_pretty(&serde_json::Value::Object(obj)).unwrap_or_default()
 }
 
-fn env_table(name: &str, map: &EnvMap, rotate_y: f64, sh: &ShRgb) -> String {
+fn env_table(input: &shbake::bake::EnvInput, env: &shbake::extension::Environment) -> String {
     use std::fmt::Write;
     let mut s = String::new();
+    let q = env.rotation;
+    let window = env.window.as_ref().map_or_else(
+        || "no window".to_string(),
+        |w| format!("{} window {:.6}", w.kind, w.parameter),
+    );
     let _ = writeln!(
         s,
-        "{name}: {}x{} equirectangular, rotated {rotate_y}° about +Y, {} bands",
-        map.width, map.height, sh.bands
+        "{}: {}x{} {}, rotation (x y z w) {} {} {} {}, scale {}, {window}, {} bands",
+        env.source,
+        input.map.image.width,
+        input.map.image.height,
+        input.map.layout.name(),
+        q[0],
+        q[1],
+        q[2],
+        q[3],
+        input.scale,
+        env.bands
     );
     let _ = writeln!(
         s,
         "{:>4} {:>3} {:>4} {:>13} {:>13} {:>13}",
         "i", "l", "m", "R", "G", "B"
     );
-    for (i, c) in sh.coeffs.iter().enumerate() {
+    for (i, c) in env.coefficients.iter().enumerate() {
         let (l, m) = shbake::math::sh::band_order(i);
         let _ = writeln!(
             s,
@@ -263,31 +406,6 @@ fn set_threads(threads: usize) -> Result<()> {
             .map_err(|e| Error::Internal(format!("thread pool: {e}")))?;
     }
     Ok(())
-}
-
-/// The environment to bake with, as the library's input.
-fn env_input(file: Option<&Path>, rotate_y: f64) -> Result<shbake::bake::EnvInput> {
-    if !rotate_y.is_finite() {
-        return Err(Error::Usage("--rotate-y must be a finite number".into()));
-    }
-    let (map, _) = load_env(file)?;
-    let (name, source) = match file {
-        Some(p) => (
-            p.file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            p.file_name()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-        ),
-        None => ("default".into(), "default".into()),
-    };
-    Ok(shbake::bake::EnvInput {
-        name,
-        source,
-        map,
-        rotate_y_deg: rotate_y,
-    })
 }
 
 fn run_bake(args: &BakeArgs) -> Result<()> {
@@ -311,7 +429,14 @@ fn run_bake(args: &BakeArgs) -> Result<()> {
             args.input.with_file_name(format!("{stem}.baked.glb"))
         }
     };
-    let env = env_input(args.env.as_deref(), args.source.rotate_y)?;
+    let envs = if args.env.is_empty() {
+        vec![args.source.input(None)?]
+    } else {
+        args.env
+            .iter()
+            .map(|p| args.source.input(Some(p)))
+            .collect::<Result<Vec<_>>>()?
+    };
     create_parent(&output)?;
     let opts = shbake::bake::BakeOptions {
         transfer: TransferOptions {
@@ -341,16 +466,10 @@ fn run_bake(args: &BakeArgs) -> Result<()> {
         .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
-    let report = shbake::bake::bake(
-        &args.input,
-        &output,
-        std::slice::from_ref(&env),
-        &opts,
-        &|done, total| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        },
-    );
+    let report = shbake::bake::bake(&args.input, &output, &envs, &opts, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
     bar.finish_and_clear();
     let report = report?;
     eprint!(
@@ -434,7 +553,7 @@ fn create_parent(path: &Path) -> Result<()> {
 fn run_render(args: &RenderArgs) -> Result<()> {
     create_parent(&args.output)?;
     let env = match &args.env {
-        Some(p) => Some(env_input(Some(p), args.source.rotate_y)?),
+        Some(p) => Some(args.source.input(Some(p))?),
         None => None,
     };
     let opts = shbake::render::Options {

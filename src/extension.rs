@@ -35,6 +35,20 @@ pub struct Environment {
     /// Rotation applied to the map before projection, as a unit quaternion [x, y, z, w] in glTF
     /// axes (already contained in `coefficients`).
     pub rotation: [f64; 4],
+    /// Deringing window already applied to `coefficients` (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<Window>,
+}
+
+/// A deringing window: σ_l multiplies band l of the coefficients (spec/environment.md,
+/// "Windowing").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct Window {
+    /// "hann", "lanczos", "gauss" or "sloan".
+    pub kind: String,
+    /// The family's strength parameter (spec/environment.md).
+    pub parameter: f64,
 }
 
 /// Primitive object: `primitives[i].extensions.EXT_sh_radiance_transfer`.

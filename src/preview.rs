@@ -75,7 +75,7 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
             ));
         }
         let sh = match env {
-            Some(e) => sh_of(&e.project(ext.bands)),
+            Some(e) => sh_of(&e.project(ext.bands)?),
             None => {
                 let e = root
                     .as_ref()

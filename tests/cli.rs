@@ -265,7 +265,10 @@ fn env_json_is_stable_and_correct() {
             "source",
             "width",
             "height",
-            "rotateY",
+            "layout",
+            "rotation",
+            "scale",
+            "window",
             "basis",
             "bands",
             "coefficients"

@@ -280,6 +280,7 @@ fn environments(bands: usize) -> Vec<Environment> {
             .map(|i| [1.0 + i as f64, 0.5, 0.25])
             .collect(),
         rotation: [0.0, 0.0, 0.0, 1.0],
+        window: None,
     }]
 }
 

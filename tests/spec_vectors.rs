@@ -505,6 +505,7 @@ fn sample_environment() -> Environment {
             [-0.1, 0.0, 0.1],
         ],
         rotation: [0.0, 0.0, 0.0, 1.0],
+        window: None,
     }
 }
 
@@ -535,6 +536,17 @@ fn schemas_mirror_the_extension_types() {
             serde_json::to_value(sample_environment()).expect("serialise"),
         ),
         (
+            ENV_SCHEMA,
+            serde_json::to_value(Environment {
+                window: Some(extension::Window {
+                    kind: "sloan".into(),
+                    parameter: 0.07,
+                }),
+                ..sample_environment()
+            })
+            .expect("serialise"),
+        ),
+        (
             PRIM_SCHEMA,
             serde_json::to_value(sample_primitive()).expect("serialise"),
         ),
@@ -551,7 +563,7 @@ fn schemas_mirror_the_extension_types() {
     ];
     // Optional fields (serde `default` + `skip_serializing_if`) are in the schema's properties
     // but not in `required`.
-    let optional: BTreeSet<&str> = ["channels", "bounces"].into();
+    let optional: BTreeSet<&str> = ["channels", "bounces", "window"].into();
     for (name, value) in &cases {
         let s = schema(name);
         assert_eq!(
@@ -581,10 +593,13 @@ fn schemas_mirror_the_extension_types() {
             .iter()
             .filter_map(Value::as_str)
             .collect();
-        let all: BTreeSet<&str> = if *name == PRIM_SCHEMA {
-            fields.union(&optional).copied().collect()
-        } else {
-            fields.clone()
+        let all: BTreeSet<&str> = match *name {
+            PRIM_SCHEMA => fields
+                .union(&["channels", "bounces"].into())
+                .copied()
+                .collect(),
+            ENV_SCHEMA => fields.union(&["window"].into()).copied().collect(),
+            _ => fields.clone(),
         };
         assert_eq!(props, all, "{name}: properties vs extension.rs fields");
         let non_optional: BTreeSet<&str> = fields.difference(&optional).copied().collect();

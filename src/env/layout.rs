@@ -45,6 +45,21 @@ pub enum Layout {
     StripHorizontal,
 }
 
+impl Layout {
+    /// A short stable name (reports, `shbake env --json`).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::Equirect => "equirect",
+            Layout::Angular => "angular",
+            Layout::CrossHorizontal => "cross-horizontal",
+            Layout::CrossVertical => "cross-vertical",
+            Layout::StripVertical => "strip-vertical",
+            Layout::StripHorizontal => "strip-horizontal",
+        }
+    }
+}
+
 /// The `--env-layout` choice: `auto` or a layout family (`cross` picks the horizontal or
 /// vertical cross by aspect ratio; `faces` is six separate images, see [`strip_from_faces`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
