@@ -1,6 +1,8 @@
 //! The reference shader snippets of spec/EXT_sh_radiance_transfer/shaders parse and validate with
 //! naga, compute exactly Σ L_i g_i (spec eq. 9) and unpack coefficients by the packing rule
-//! (spec eq. 10): coefficient i is component i mod c of attributes[i / c].
+//! (spec eq. 10): coefficient i is component i mod c of attributes[i / c]. The RGB variants
+//! ("channels": 3, spec eq. 13) compute Σ L_i ⊙ (g_3i, g_3i+1, g_3i+2), value k = 3i + c being
+//! component k mod c of attributes[k / c].
 //!
 //! The coefficient → (attribute, component) mapping is read from naga's IR of each function (the
 //! returned expression must be a sum of products `env[i] * attribute_k.component`), so a swapped
@@ -104,10 +106,13 @@ fn function<'m>(module: &'m Module, name: &str) -> (Handle<Function>, &'m Functi
         .unwrap_or_else(|| panic!("function {name} not found"))
 }
 
-/// One product `env[coeff] * argument_{attr + 1}[component]` of a snippet's sum.
+/// One product `env[coeff] * argument_{attr + 1}[component]` of a snippet's sum; `channel` is
+/// `None` when the scalar multiplies all of env[coeff] (mono transfer), `Some(c)` when it is
+/// component c of a `vec3(…)` multiplied component-wise with env[coeff] (RGB transfer).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 struct Term {
     coeff: usize,
+    channel: Option<usize>,
     attr: usize,
     component: usize,
 }
@@ -168,16 +173,34 @@ fn collect_terms(f: &Function, h: Handle<Expression>, out: &mut Vec<Term>) {
                 "left factor must index argument 0 (env)"
             );
             let right = unsplat(right);
-            let (attr, component) = constant_access(f, right)
-                .unwrap_or_else(|| panic!("right factor is not t.c: {:?}", f.expressions[right]));
-            let attr = argument_index(f, attr)
-                .and_then(|a| a.checked_sub(1))
-                .expect("right factor must be a component of an attribute argument");
-            out.push(Term {
-                coeff,
-                attr,
-                component,
-            });
+            let attr_component = |h: Handle<Expression>| {
+                let (attr, component) = constant_access(f, h)
+                    .unwrap_or_else(|| panic!("factor is not t.c: {:?}", f.expressions[h]));
+                let attr = argument_index(f, attr)
+                    .and_then(|a| a.checked_sub(1))
+                    .expect("factor must be a component of an attribute argument");
+                (attr, component)
+            };
+            if let Expression::Compose { ref components, .. } = f.expressions[right] {
+                assert_eq!(components.len(), 3, "vec3(…) of one value per channel");
+                for (c, &h) in components.iter().enumerate() {
+                    let (attr, component) = attr_component(h);
+                    out.push(Term {
+                        coeff,
+                        channel: Some(c),
+                        attr,
+                        component,
+                    });
+                }
+            } else {
+                let (attr, component) = attr_component(right);
+                out.push(Term {
+                    coeff,
+                    channel: None,
+                    attr,
+                    component,
+                });
+            }
         }
         ref e => panic!("unexpected expression in the radiance sum: {e:?}"),
     }
@@ -208,6 +231,7 @@ fn assert_spec_mapping(terms: &[Term], packing: Packing, what: &str) {
     let want: Vec<Term> = (0..N)
         .map(|i| Term {
             coeff: i,
+            channel: None,
             attr: i / c,
             component: i % c,
         })
@@ -215,6 +239,28 @@ fn assert_spec_mapping(terms: &[Term], packing: Packing, what: &str) {
     assert_eq!(
         got, want,
         "{what}: coefficient → attribute mapping differs from the spec"
+    );
+}
+
+/// Asserts the terms are exactly {env[i]_c · attributes[k / c][k mod c]}, k = 3i + ch, for i < n²
+/// and ch < 3, each once (spec eq. 13 with eq. 10 applied to k).
+fn assert_spec_mapping_rgb(terms: &[Term], packing: Packing, what: &str) {
+    let c = packing.components();
+    let mut got = terms.to_vec();
+    got.sort();
+    let want: Vec<Term> = (0..N)
+        .flat_map(|i| {
+            (0..3).map(move |ch| Term {
+                coeff: i,
+                channel: Some(ch),
+                attr: (3 * i + ch) / c,
+                component: (3 * i + ch) % c,
+            })
+        })
+        .collect();
+    assert_eq!(
+        got, want,
+        "{what}: RGB coefficient → attribute mapping differs from the spec"
     );
 }
 
@@ -297,7 +343,9 @@ fn mirror(terms: &[Term], env: &[[f32; 3]], attrs: &[Vec<f32>]) -> [f32; 3] {
     for t in terms {
         let g = attrs[t.attr][t.component];
         for ch in 0..3 {
-            r[ch] += env[t.coeff][ch] * g;
+            if t.channel.is_none_or(|c| c == ch) {
+                r[ch] += env[t.coeff][ch] * g;
+            }
         }
     }
     r
@@ -360,6 +408,40 @@ fn check_numerics(terms: &[Term], packing: Packing, what: &str) -> f64 {
     max_err
 }
 
+/// RGB version of [`check_numerics`]: channel c of each test vertex gets its own transfer (the
+/// unshadowed transfer of a different normal, scaled by 1 − 0.3c), packed coefficient-major
+/// (value 3i + c), and the mirror is compared with Σ_i L_i,c g_i,c (spec eq. 13).
+fn check_numerics_rgb(terms: &[Term], packing: Packing, what: &str) -> f64 {
+    let basis = Basis::new(BANDS);
+    let env = test_env();
+    let env32: Vec<[f32; 3]> = env
+        .iter()
+        .map(|c| [c[0] as f32, c[1] as f32, c[2] as f32])
+        .collect();
+    let normals = test_normals();
+    let mut per_channel = vec![vec![0.0; N]; 3];
+    let mut max_err = 0.0_f64;
+    for k in 0..normals.len() {
+        for (ch, g) in per_channel.iter_mut().enumerate() {
+            unshadowed_transfer(&basis, normals[(k + ch) % normals.len()], g);
+            g.iter_mut().for_each(|v| *v *= 1.0 - 0.3 * ch as f64);
+        }
+        let interleaved: Vec<f64> = (0..3 * N).map(|v| per_channel[v % 3][v / 3]).collect();
+        let shaded = mirror(terms, &env32, &pack(&interleaved, packing));
+        for ch in 0..3 {
+            let direct: f64 = (0..N).map(|i| env[i][ch] * per_channel[ch][i]).sum();
+            let err = (f64::from(shaded[ch]) - direct).abs();
+            max_err = max_err.max(err);
+            assert!(
+                err < 1e-5,
+                "{what}: vertex {k} channel {ch}: shader {} vs direct {direct}",
+                shaded[ch]
+            );
+        }
+    }
+    max_err
+}
+
 #[test]
 fn glsl_texcoord_variant_validates_and_unpacks_by_the_spec_rule() {
     let m = parse_glsl(false);
@@ -390,6 +472,55 @@ fn glsl_custom_variant_validates_and_unpacks_by_the_spec_rule() {
     eprintln!("GLSL custom: max |shader − direct| = {err:.3e}");
 }
 
+fn parse_glsl_rgb(src: &str) -> Module {
+    let glsl = es300_to_vulkan_glsl(src);
+    let mut opts = naga::front::glsl::Options::from(naga::ShaderStage::Vertex);
+    opts.defines
+        .insert("SH_CHANNELS_RGB".to_string(), "1".to_string());
+    let module = naga::front::glsl::Frontend::default()
+        .parse(&opts, &glsl)
+        .unwrap_or_else(|e| panic!("sh_transfer.glsl (RGB): {}", e.emit_to_string(&glsl)));
+    validate(&module, "sh_transfer.glsl (RGB)");
+    module
+}
+
+#[test]
+fn glsl_rgb_variant_validates_and_unpacks_by_the_spec_rule() {
+    let m = parse_glsl_rgb(&read_shader("sh_transfer.glsl"));
+    let terms = terms_of(&m, "shRadianceCustom3RGB");
+    assert_spec_mapping_rgb(&terms, Packing::Custom, "GLSL custom RGB");
+    assert_eq!(
+        call_argument_names(&m, "shRadianceCustom3RGB"),
+        vec![vec![
+            "uSHEnv", "aSHc0", "aSHc1", "aSHc2", "aSHc3", "aSHc4", "aSHc5", "aSHc6"
+        ]],
+        "main must pass the environment and attributes[0..7] in order"
+    );
+    let err = check_numerics_rgb(&terms, Packing::Custom, "GLSL custom RGB");
+    eprintln!("GLSL custom RGB: max |shader − direct| = {err:.3e}");
+}
+
+/// The RGB checks are not vacuous: swapping two channels of one coefficient, or reading a mono
+/// transfer's terms as RGB, is rejected.
+#[test]
+fn rgb_mutations_are_detected() {
+    let src = read_shader("sh_transfer.glsl");
+    let swapped = src.replacen(
+        "env[1] * vec3(s0.w, s1.x, s1.y)",
+        "env[1] * vec3(s1.x, s0.w, s1.y)",
+        1,
+    );
+    assert_ne!(swapped, src);
+    let terms = terms_of(&parse_glsl_rgb(&swapped), "shRadianceCustom3RGB");
+    let r = std::panic::catch_unwind(|| assert_spec_mapping_rgb(&terms, Packing::Custom, "mutant"));
+    assert!(r.is_err(), "swapped channels must fail the mapping check");
+    let r = std::panic::catch_unwind(|| check_numerics_rgb(&terms, Packing::Custom, "mutant"));
+    assert!(r.is_err(), "swapped channels must fail the numeric check");
+    let mono = terms_of(&parse_glsl(true), "shRadianceCustom3");
+    let r = std::panic::catch_unwind(|| check_numerics_rgb(&mono, Packing::Custom, "mono as RGB"));
+    assert!(r.is_err(), "a mono sum must not pass as RGB");
+}
+
 #[test]
 fn wgsl_validates_and_unpacks_by_the_spec_rule() {
     let m = parse_wgsl();
@@ -402,9 +533,21 @@ fn wgsl_validates_and_unpacks_by_the_spec_rule() {
         stages,
         vec![
             ("vs_texcoord", naga::ShaderStage::Vertex),
-            ("vs_custom", naga::ShaderStage::Vertex)
+            ("vs_custom", naga::ShaderStage::Vertex),
+            ("vs_custom_rgb", naga::ShaderStage::Vertex)
         ]
     );
+    let terms = terms_of(&m, "sh_radiance_custom3_rgb");
+    assert_spec_mapping_rgb(&terms, Packing::Custom, "sh_radiance_custom3_rgb");
+    assert_eq!(
+        call_argument_names(&m, "sh_radiance_custom3_rgb"),
+        vec![vec![
+            "env", "shc0", "shc1", "shc2", "shc3", "shc4", "shc5", "shc6"
+        ]],
+        "sh_radiance_custom3_rgb call arguments"
+    );
+    let err = check_numerics_rgb(&terms, Packing::Custom, "sh_radiance_custom3_rgb");
+    eprintln!("WGSL sh_radiance_custom3_rgb: max |shader − direct| = {err:.3e}");
     for (func, packing, args) in [
         (
             "sh_radiance_texcoord3",
@@ -492,7 +635,16 @@ fn glsl_is_valid_es300_for_glslang() {
         "#version 300 es\n#define SH_PACKING_CUSTOM\n",
         1,
     );
-    for (what, text) in [("texcoord", src.clone()), ("custom", custom)] {
+    let rgb = src.replacen(
+        "#version 300 es\n",
+        "#version 300 es\n#define SH_CHANNELS_RGB\n",
+        1,
+    );
+    for (what, text) in [
+        ("texcoord", src.clone()),
+        ("custom", custom),
+        ("custom RGB", rgb),
+    ] {
         let child = Command::new("glslangValidator")
             .args(["--stdin", "-S", "vert"])
             .stdin(Stdio::piped())

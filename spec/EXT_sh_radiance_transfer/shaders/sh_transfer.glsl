@@ -11,7 +11,8 @@
 // (baseColorFactor * baseColorTexture * COLOR_0) and may clamp it at 0 (ringing).
 //
 // Default: "texcoord" packing. Insert `#define SH_PACKING_CUSTOM` after the #version line for
-// "custom" packing. Attribute names are placeholders: bind aSH0..aSH4 to the accessors named by the
+// "custom" packing, or `#define SH_CHANNELS_RGB` for "custom" packing of an RGB transfer
+// ("channels": 3, spec README eq. 13: radiance_c = sum_i L_i,c * g_{3i+c}, 7 vec4 attributes). Attribute names are placeholders: bind aSH0..aSH4 to the accessors named by the
 // primitive's extension `attributes` array, in that order (e.g. TEXCOORD_1..TEXCOORD_5).
 //
 // Only constant array indices are used (GLSL ES 3.00 section 4.1.9 / Appendix A rules hold trivially).
@@ -29,6 +30,16 @@ uniform mat4 uModelViewProjection;
 uniform vec3 uSHEnv[9];
 
 layout(location = 0) in vec3 aPosition;
+#ifdef SH_CHANNELS_RGB
+// "custom" packing with "channels": 3: value k = 3i + c (coefficient i, channel c).
+layout(location = 1) in vec4 aSHc0; // attributes[0] (_SH_TRANSFER_0): g0r g0g g0b g1r
+layout(location = 2) in vec4 aSHc1; // attributes[1]: g1g g1b g2r g2g
+layout(location = 3) in vec4 aSHc2; // attributes[2]: g2b g3r g3g g3b
+layout(location = 4) in vec4 aSHc3; // attributes[3]: g4r g4g g4b g5r
+layout(location = 5) in vec4 aSHc4; // attributes[4]: g5g g5b g6r g6g
+layout(location = 6) in vec4 aSHc5; // attributes[5]: g6b g7r g7g g7b
+layout(location = 7) in vec4 aSHc6; // attributes[6] (_SH_TRANSFER_6): g8r g8g g8b 0
+#else
 #ifdef SH_PACKING_CUSTOM
 layout(location = 1) in vec4 aSHc0; // attributes[0] (_SH_TRANSFER_0): g0 g1 g2 g3
 layout(location = 2) in vec4 aSHc1; // attributes[1] (_SH_TRANSFER_1): g4 g5 g6 g7
@@ -39,6 +50,7 @@ layout(location = 2) in vec2 aSH1; // attributes[1]: g2 g3
 layout(location = 3) in vec2 aSH2; // attributes[2]: g4 g5
 layout(location = 4) in vec2 aSH3; // attributes[3]: g6 g7
 layout(location = 5) in vec2 aSH4; // attributes[4]: g8 0
+#endif
 #endif
 
 out vec3 vRadiance;
@@ -60,11 +72,31 @@ vec3 shRadianceCustom3(const vec3 env[9], const vec4 s0, const vec4 s1, const ve
          + env[8] * s2.x;
 }
 
+// sum_i L_i (*) g_i for "custom" packing, 3 bands, "channels": 3 (spec README, eq. 13): each vertex
+// stores 27 values, value k = 3i + c is coefficient i of channel c, at s[k/4][k%4] (eq. 10 with
+// k in place of i); L_i is multiplied component-wise with (g_3i, g_3i+1, g_3i+2).
+vec3 shRadianceCustom3RGB(const vec3 env[9], const vec4 s0, const vec4 s1, const vec4 s2,
+                          const vec4 s3, const vec4 s4, const vec4 s5, const vec4 s6) {
+    return env[0] * vec3(s0.x, s0.y, s0.z)
+         + env[1] * vec3(s0.w, s1.x, s1.y)
+         + env[2] * vec3(s1.z, s1.w, s2.x)
+         + env[3] * vec3(s2.y, s2.z, s2.w)
+         + env[4] * vec3(s3.x, s3.y, s3.z)
+         + env[5] * vec3(s3.w, s4.x, s4.y)
+         + env[6] * vec3(s4.z, s4.w, s5.x)
+         + env[7] * vec3(s5.y, s5.z, s5.w)
+         + env[8] * vec3(s6.x, s6.y, s6.z);
+}
+
 void main() {
+#ifdef SH_CHANNELS_RGB
+    vRadiance = shRadianceCustom3RGB(uSHEnv, aSHc0, aSHc1, aSHc2, aSHc3, aSHc4, aSHc5, aSHc6);
+#else
 #ifdef SH_PACKING_CUSTOM
     vRadiance = shRadianceCustom3(uSHEnv, aSHc0, aSHc1, aSHc2);
 #else
     vRadiance = shRadianceTexcoord3(uSHEnv, aSH0, aSH1, aSH2, aSH3, aSH4);
+#endif
 #endif
     gl_Position = uModelViewProjection * vec4(aPosition, 1.0);
 }

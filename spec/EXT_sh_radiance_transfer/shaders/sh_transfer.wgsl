@@ -3,7 +3,9 @@
 //     radiance = sum_i L_i * g_i,   index i = l(l+1)+m
 //     "texcoord" packing: g_i = component (i mod 2) of attributes[i / 2]   (VEC2 float TEXCOORD_k)
 //     "custom"   packing: g_i = component (i mod 4) of attributes[i / 4]   (VEC4 float _SH_TRANSFER_k)
-// Two entry points: vs_texcoord and vs_custom. Bind the vertex buffers of the accessors named by the
+// Three entry points: vs_texcoord, vs_custom and vs_custom_rgb ("custom" packing of an RGB
+// transfer, "channels": 3, eq. 13: radiance_c = sum_i L_i,c * g_{3i+c}, value k = 3i + c at
+// component k mod 4 of attributes[k / 4]). Bind the vertex buffers of the accessors named by the
 // primitive's extension `attributes` array, in that order, to the @location slots below. The
 // fragment stage multiplies the interpolated radiance by the material's base colour
 // (baseColorFactor * baseColorTexture * COLOR_0) and may clamp it at 0 (ringing).
@@ -42,6 +44,22 @@ fn sh_radiance_custom3(env: array<vec3<f32>, 9>, s0: vec4<f32>, s1: vec4<f32>,
          + env[8] * s2.x;
 }
 
+// sum_i L_i (*) g_i for "custom" packing, 3 bands, "channels": 3 (spec README, eq. 13): value
+// k = 3i + c is coefficient i of channel c, at s[k/4][k%4]; L_i times (g_3i, g_3i+1, g_3i+2)
+// component-wise.
+fn sh_radiance_custom3_rgb(env: array<vec3<f32>, 9>, s0: vec4<f32>, s1: vec4<f32>, s2: vec4<f32>,
+                           s3: vec4<f32>, s4: vec4<f32>, s5: vec4<f32>, s6: vec4<f32>) -> vec3<f32> {
+    return env[0] * vec3<f32>(s0.x, s0.y, s0.z)
+         + env[1] * vec3<f32>(s0.w, s1.x, s1.y)
+         + env[2] * vec3<f32>(s1.z, s1.w, s2.x)
+         + env[3] * vec3<f32>(s2.y, s2.z, s2.w)
+         + env[4] * vec3<f32>(s3.x, s3.y, s3.z)
+         + env[5] * vec3<f32>(s3.w, s4.x, s4.y)
+         + env[6] * vec3<f32>(s4.z, s4.w, s5.x)
+         + env[7] * vec3<f32>(s5.y, s5.z, s5.w)
+         + env[8] * vec3<f32>(s6.x, s6.y, s6.z);
+}
+
 @vertex
 fn vs_texcoord(
     @location(0) position: vec3<f32>,
@@ -67,5 +85,22 @@ fn vs_custom(
     var out: VertexOutput;
     out.position = u.model_view_projection * vec4<f32>(position, 1.0);
     out.radiance = sh_radiance_custom3(u.env, shc0, shc1, shc2);
+    return out;
+}
+
+@vertex
+fn vs_custom_rgb(
+    @location(0) position: vec3<f32>,
+    @location(1) shc0: vec4<f32>, // attributes[0] (_SH_TRANSFER_0): g0r g0g g0b g1r
+    @location(2) shc1: vec4<f32>, // attributes[1]: g1g g1b g2r g2g
+    @location(3) shc2: vec4<f32>, // attributes[2]: g2b g3r g3g g3b
+    @location(4) shc3: vec4<f32>, // attributes[3]: g4r g4g g4b g5r
+    @location(5) shc4: vec4<f32>, // attributes[4]: g5g g5b g6r g6g
+    @location(6) shc5: vec4<f32>, // attributes[5]: g6b g7r g7g g7b
+    @location(7) shc6: vec4<f32>, // attributes[6] (_SH_TRANSFER_6): g8r g8g g8b 0
+) -> VertexOutput {
+    var out: VertexOutput;
+    out.position = u.model_view_projection * vec4<f32>(position, 1.0);
+    out.radiance = sh_radiance_custom3_rgb(u.env, shc0, shc1, shc2, shc3, shc4, shc5, shc6);
     return out;
 }

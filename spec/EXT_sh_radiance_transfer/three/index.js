@@ -3,6 +3,9 @@
 //
 //     L_out = baseColor · max(Σ_i L_i g_i, 0)  (+ emissive)
 //
+// or, for an RGB transfer ("channels": 3, e.g. interreflected with coloured albedo; eq. 13), per
+// channel c: L_out,c = baseColor_c · max(Σ_i L_i,c g_{3i+c}, 0).
+//
 // Each baked primitive's material (MeshStandardMaterial / MeshPhysicalMaterial from GLTFLoader) is
 // cloned and patched with onBeforeCompile: the vertex shader evaluates Σ L_i g_i from the attributes
 // the extension lists (eq. 10), and the fragment shader replaces all of three.js's lighting (lights,
@@ -167,7 +170,7 @@ export function makeSHMaterial(original, plan, { clampNegative = true } = {}) {
   const uniform = { value: Array.from({ length: n2 }, () => new Vector3()) };
   const type = plan.components === 2 ? 'vec2' : 'vec4';
   const decls = plan.attributes.map((_, k) => `attribute ${type} shTransfer${k};`).join('\n');
-  const expr = radianceExpression(plan.bands, plan.components);
+  const expr = radianceExpression(plan.bands, plan.components, plan.channels);
   const clamp = clampNegative ? 'max( vSHRadiance, vec3( 0.0 ) )' : 'vSHRadiance';
   const replace = (src, needle, text, what) => {
     if (!src.includes(needle)) throw new Error(`${EXTENSION_NAME}: three.js ${what} has no ${needle}`);
@@ -181,7 +184,7 @@ export function makeSHMaterial(original, plan, { clampNegative = true } = {}) {
     shader.vertexShader = vs;
     let fs = shader.fragmentShader;
     fs = replace(fs, '#include <common>', '#include <common>\nvarying vec3 vSHRadiance;', 'fragment shader');
-    // After three.js's light accumulation: discard it and keep baseColor × Σ L_i g_i (eq. 9).
+    // After three.js's light accumulation: discard it and keep baseColor × Σ L_i g_i (eq. 9 / 13).
     fs = replace(
       fs,
       '#include <aomap_fragment>',
@@ -195,8 +198,8 @@ export function makeSHMaterial(original, plan, { clampNegative = true } = {}) {
     );
     shader.fragmentShader = fs;
   };
-  material.customProgramCacheKey = () => `${EXTENSION_NAME}:${plan.bands}:${plan.packing}:${clampNegative}`;
-  material.userData = { ...material.userData, shRadianceTransfer: { bands: plan.bands, packing: plan.packing } };
+  material.customProgramCacheKey = () => `${EXTENSION_NAME}:${plan.bands}:${plan.channels}:${plan.packing}:${clampNegative}`;
+  material.userData = { ...material.userData, shRadianceTransfer: { bands: plan.bands, channels: plan.channels, packing: plan.packing } };
   return { material, uniform };
 }
 
@@ -266,7 +269,7 @@ export class SHRadianceTransferPlugin {
         skip(`attribute ${missing} not found on the loaded geometry`);
         continue;
       }
-      const key = `${mesh.material.uuid}:${plan.bands}:${plan.packing}:${plan.environment}`;
+      const key = `${mesh.material.uuid}:${plan.bands}:${plan.channels}:${plan.packing}:${plan.environment}`;
       let made = materials.get(key);
       if (!made) {
         made = makeSHMaterial(mesh.material, plan, this.options);

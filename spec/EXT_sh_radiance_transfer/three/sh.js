@@ -191,10 +191,15 @@ export function planPrimitive(ext, root, primitive, accessors) {
   if (!Number.isInteger(bands) || bands < 1) return { error: `bands ${bands} must be an integer ≥ 1` };
   const packing = PACKINGS[ext.packing];
   if (!packing) return { error: `unknown packing ${JSON.stringify(ext.packing)}` };
+  // "channels" (README "Interreflected transfer"): 1 (absent) = one transfer for R, G and B;
+  // 3 = coefficient-major RGB triples, value 3i + c is coefficient i of channel c (eq. 13).
+  const channels = ext.channels ?? 1;
+  if (channels !== 1 && channels !== 3) return { error: `channels ${JSON.stringify(ext.channels)} must be 1 or 3` };
   const n2 = bands * bands;
-  const need = Math.ceil(n2 / packing.components);
+  const need = Math.ceil((channels * n2) / packing.components);
   if (!Array.isArray(ext.attributes) || ext.attributes.length !== need) {
-    return { error: `${bands} bands with "${ext.packing}" packing need ${need} attributes, got ${ext.attributes?.length}` };
+    const what = channels === 3 ? ` and 3 channels` : '';
+    return { error: `${bands} bands${what} with "${ext.packing}" packing need ${need} attributes, got ${ext.attributes?.length}` };
   }
   const envs = root?.environments;
   if (!Array.isArray(envs) || envs.length === 0) return { error: 'root extension has no environments' };
@@ -217,6 +222,7 @@ export function planPrimitive(ext, root, primitive, accessors) {
   return {
     plan: {
       bands,
+      channels,
       packing: ext.packing,
       components: packing.components,
       attributes: ext.attributes.slice(),
@@ -248,12 +254,20 @@ export function checkEnvironment(env) {
   return { bands, coefficients };
 }
 
-/** GLSL ES expression Σ_{i<n²} shEnv[i] * shTransfer{⌊i/c⌋}.{x,y,z,w}[i mod c], eq. (9)–(10). */
-export function radianceExpression(bands, components) {
+/**
+ * GLSL ES expression of the vertex radiance for albedo 1 (vec3), with value k of the vertex's
+ * transfer read as component k mod c of shTransfer{⌊k/c⌋} (eq. 10, c = `components`):
+ * - `channels` 1: Σ_{i<n²} shEnv[i] * g_i (eq. 9), g_i = value i;
+ * - `channels` 3: Σ_{i<n²} shEnv[i] * vec3(g_{3i}, g_{3i+1}, g_{3i+2}) (eq. 13: channel c of
+ *   coefficient i is value 3i + c, multiplied component-wise with L_i).
+ */
+export function radianceExpression(bands, components, channels = 1) {
   const sw = 'xyzw';
+  const value = (k) => `shTransfer${Math.floor(k / components)}.${sw[k % components]}`;
   const terms = [];
   for (let i = 0; i < bands * bands; i++) {
-    terms.push(`shEnv[${i}] * shTransfer${Math.floor(i / components)}.${sw[i % components]}`);
+    if (channels === 3) terms.push(`shEnv[${i}] * vec3( ${value(3 * i)}, ${value(3 * i + 1)}, ${value(3 * i + 2)} )`);
+    else terms.push(`shEnv[${i}] * ${value(i)}`);
   }
   return terms.join(' + ');
 }
