@@ -4,7 +4,8 @@
 //
 // 1. Unit tests of the plugin's pure math (sh.js, framing.js) against closed forms and the spec's
 //    GLSL snippet.
-// 2. Bakes samples/scene.gltf with shbake (unshadowed, shadowed, shadowed with "custom" packing),
+// 2. Bakes samples/scene.gltf with shbake (unshadowed, shadowed, shadowed with "custom" packing,
+//    interreflected with an RGB transfer, "channels": 3),
 //    runs the Khronos glTF-Validator on the outputs, renders each with shbake's CPU preview, loads
 //    each in headless Chromium (/usr/bin/chromium, SwiftShader WebGL) with the plugin on the example
 //    page (test mode: shbake's preview camera), and compares the pixels: mean |Δ| over the object's
@@ -163,6 +164,58 @@ describe('sh.js', () => {
     assert.equal(ours(3, 2).length, 9);
   });
 
+  test('radianceExpression for "channels": 3 matches the spec GLSL RGB snippet (eq. 13)', () => {
+    const glsl = readFileSync(path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/shaders/sh_transfer.glsl'), 'utf8');
+    const fn = 'vec3 shRadianceCustom3RGB(';
+    assert.ok(glsl.includes(fn), `${fn} in sh_transfer.glsl`);
+    const body = glsl.slice(glsl.indexOf(fn), glsl.indexOf('}', glsl.indexOf(fn)));
+    const theirs = [...body.matchAll(/env\[(\d+)\] \* vec3\(s(\d)\.([xyzw]), s(\d)\.([xyzw]), s(\d)\.([xyzw])\)/g)].map((m) => `${m[1]}:${m[2]}.${m[3]},${m[4]}.${m[5]},${m[6]}.${m[7]}`);
+    const ours = [...radianceExpression(3, 4, 3).matchAll(/shEnv\[(\d+)\] \* vec3\( shTransfer(\d+)\.([xyzw]), shTransfer(\d+)\.([xyzw]), shTransfer(\d+)\.([xyzw]) \)/g)].map((m) => `${m[1]}:${m[2]}.${m[3]},${m[4]}.${m[5]},${m[6]}.${m[7]}`);
+    assert.equal(theirs.length, 9);
+    assert.deepEqual(ours, theirs);
+  });
+
+  test('radianceExpression evaluates eq. 9 (mono) and eq. 13 (RGB) on values packed by eq. 10', () => {
+    // Evaluates the generated GLSL sum in JavaScript: each term is shEnv[i] * (scalar | vec3(a, b, c)).
+    const evaluate = (expr, env, attrs) => {
+      const out = [0, 0, 0];
+      const read = (s) => s.replace(/shTransfer(\d+)\.([xyzw])/g, (_, k, c) => `${attrs[Number(k)]['xyzw'.indexOf(c)]}`);
+      for (const term of expr.split(' + ')) {
+        const m = term.match(/^shEnv\[(\d+)\] \* (.*)$/);
+        assert.ok(m, `term ${term}`);
+        const L = env[Number(m[1])];
+        const v = m[2].startsWith('vec3(') ? m[2].slice(5, -1).split(',').map((x) => Number(read(x.trim()))) : Array(3).fill(Number(read(m[2])));
+        for (let c = 0; c < 3; c++) out[c] += L[c] * v[c];
+      }
+      return out;
+    };
+    const pack = (values, comps) => {
+      const attrs = Array.from({ length: Math.ceil(values.length / comps) }, () => new Array(comps).fill(0));
+      values.forEach((v, k) => (attrs[Math.floor(k / comps)][k % comps] = v));
+      return attrs;
+    };
+    const r = rng(5);
+    for (const bands of [2, 3, 4]) {
+      const n2 = bands * bands;
+      const env = Array.from({ length: n2 }, () => [r() - 0.3, r() - 0.3, r() - 0.3]);
+      for (const comps of [2, 4]) {
+        const mono = Array.from({ length: n2 }, () => r() - 0.5);
+        const gotMono = evaluate(radianceExpression(bands, comps), env, pack(mono, comps));
+        const rgb = Array.from({ length: 3 * n2 }, () => r() - 0.5); // value 3i + c
+        const gotRgb = evaluate(radianceExpression(bands, comps, 3), env, pack(rgb, comps));
+        for (let c = 0; c < 3; c++) {
+          let wantMono = 0, wantRgb = 0;
+          for (let i = 0; i < n2; i++) {
+            wantMono += env[i][c] * mono[i];
+            wantRgb += env[i][c] * rgb[3 * i + c];
+          }
+          assert.ok(Math.abs(gotMono[c] - wantMono) < 1e-12, `mono bands ${bands} c ${comps}: ${gotMono[c]} vs ${wantMono}`);
+          assert.ok(Math.abs(gotRgb[c] - wantRgb) < 1e-12, `RGB bands ${bands} c ${comps} channel ${c}: ${gotRgb[c]} vs ${wantRgb}`);
+        }
+      }
+    }
+  });
+
   test('planPrimitive accepts valid primitives and names what is wrong otherwise', () => {
     const root = { environments: [{ bands: 3, coefficients: Array(9).fill([0, 0, 0]) }] };
     const acc = (type) => ({ componentType: 5126, type, count: 10 });
@@ -180,6 +233,17 @@ describe('sh.js', () => {
     assert.match(planPrimitive({ ...ext, packing: 'custom', attributes: ['TEXCOORD_0', 'TEXCOORD_1', 'TEXCOORD_2'] }, root, prim, accessors).error, /VEC4 FLOAT/);
     assert.match(planPrimitive({ ...ext, environment: 3 }, root, prim, accessors).error, /environment 3/);
     assert.match(planPrimitive({ ...ext, packing: 'zip' }, root, prim, accessors).error, /unknown packing/);
+    // "channels": 3 needs ⌈3n²/c⌉ attributes (27 values: 7 VEC4, 14 VEC2); absent means 1.
+    assert.equal(ok.plan.channels, 1);
+    const rgbNames = Array.from({ length: 7 }, (_, k) => `_SH_TRANSFER_${k}`);
+    const rgbPrim = { attributes: Object.fromEntries([['POSITION', 0], ...rgbNames.map((n) => [n, 6])]) };
+    const rgb = planPrimitive({ ...ext, channels: 3, packing: 'custom', attributes: rgbNames }, root, rgbPrim, accessors);
+    assert.equal(rgb.error, undefined);
+    assert.equal(rgb.plan.channels, 3);
+    assert.equal(rgb.plan.attributes.length, 7);
+    assert.match(planPrimitive({ ...ext, channels: 3, packing: 'custom', attributes: ['_SH_TRANSFER_0', '_SH_TRANSFER_1', '_SH_TRANSFER_2'] }, root, prim, accessors).error, /3 channels with "custom" packing need 7 attributes, got 3/);
+    assert.match(planPrimitive({ ...ext, channels: 3 }, root, prim, accessors).error, /need 14 attributes, got 5/);
+    assert.match(planPrimitive({ ...ext, channels: 2 }, root, prim, accessors).error, /channels 2 must be 1 or 3/);
     assert.throws(() => checkEnvironment({ bands: 3, coefficients: [[1, 2, 3]] }), /bands²/);
   });
 
@@ -237,6 +301,15 @@ function shbake(args) {
   return execFileSync(cmd, full, { cwd: repoRoot, encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe'], maxBuffer: 64 << 20 });
 }
 
+/** The JSON chunk of a .glb file. */
+function glbJson(file) {
+  const b = readFileSync(file);
+  assert.equal(b.readUInt32LE(0), 0x46546c67, `${file}: not a glb`);
+  const len = b.readUInt32LE(12);
+  assert.equal(b.readUInt32LE(16), 0x4e4f534a, `${file}: first chunk is not JSON`);
+  return JSON.parse(b.subarray(20, 20 + len).toString('utf8'));
+}
+
 function validate(file) {
   const dir = path.join(repoRoot, 'tests/validator');
   if (!existsSync(path.join(dir, 'node_modules/gltf-validator'))) {
@@ -270,11 +343,13 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     bake('scene_c.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--pack', 'custom');
     bake('scene_g.gltf', '--transfer', 'unshadowed');
     bake('scene_hdr.glb', '--transfer', 'unshadowed', '--env', 'samples/default_env.hdr');
+    bake('scene_ir.glb', '--transfer', 'interreflected', '--samples', SAMPLES, '--pack', 'custom');
     const render = (file, out, ...extra) => shbake(['render', path.join(tmp, file), '-o', path.join(tmp, out), '--width', `${W}`, '--height', `${H}`, ...extra]);
     render('scene_u.glb', 'cpu_u.png');
     render('scene_s.glb', 'cpu_s.png');
     render('scene_c.glb', 'cpu_c.png');
     render('scene_hdr.glb', 'cpu_hdr.png');
+    render('scene_ir.glb', 'cpu_ir.png');
     render('scene_hdr.glb', 'cpu_hdr_rot90.png', '--env', 'samples/default_env.hdr', '--rotate-y', '90');
     render('scene_u.glb', 'cpu_u_env_m60.png', '--env', 'samples/default_env.hdr', '--rotate-y', '-60');
     writeFileSync(path.join(tmp, 'env_m60.json'), shbake(['env', 'samples/default_env.hdr', '--rotate-y', '-60', '--json']));
@@ -326,6 +401,7 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     return decodePng(await page.screenshot({ clip: { x: 0, y: 0, width: W, height: H }, type: 'png' }));
   }
 
+  /** `expectDifferent`: true (mean |Δ| must exceed 2× the limit) or the mean |Δ| it must exceed. */
   function check(t, name, browser, cpuFile, { expectDifferent = false } = {}) {
     const cpu = decodePng(readFileSync(path.join(tmp, cpuFile)));
     const c = compareImages(browser, cpu);
@@ -336,13 +412,33 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     t.diagnostic(msg);
     if (!expectDifferent) results.push({ name, ...c });
     assert.ok(c.maskPixels > 0.2 * W * H, `${name}: only ${c.maskPixels} object pixels`);
-    if (expectDifferent) assert.ok(c.mean > 2 * MEAN_LIMIT, `${msg}: a wrong lighting must not pass`);
+    const minMean = typeof expectDifferent === 'number' ? expectDifferent : 2 * MEAN_LIMIT;
+    if (expectDifferent) assert.ok(c.mean > minMean, `${msg}: a wrong lighting must not pass`);
     else assert.ok(c.mean < MEAN_LIMIT, msg);
     return c;
   }
 
   test('validator accepts the baked files', () => {
-    for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb']) validate(path.join(tmp, f));
+    for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb', 'scene_ir.glb']) validate(path.join(tmp, f));
+  });
+
+  test('interreflected, RGB transfer ("channels": 3), custom packing (_SH_TRANSFER_0..6)', async (t) => {
+    const json = glbJson(path.join(tmp, 'scene_ir.glb'));
+    const exts = json.meshes.flatMap((m) => m.primitives.map((p) => p.extensions?.EXT_sh_radiance_transfer)).filter(Boolean);
+    assert.equal(exts.length, 4);
+    for (const e of exts) {
+      assert.equal(e.transfer, 'interreflected');
+      assert.equal(e.channels, 3, 'samples/scene.gltf has coloured base colours');
+      assert.ok(Number.isInteger(e.bounces) && e.bounces >= 1, `bounces ${e.bounces}`);
+    }
+    const { bound } = await open('scene_ir.glb');
+    const names = Array.from({ length: 7 }, (_, k) => `_sh_transfer_${k}`);
+    for (const b of bound) assert.deepEqual(b.map((x) => x.threeName), names);
+    const img = await shot();
+    check(t, 'interreflected-rgb', img, 'cpu_ir.png');
+    // The bounced light shows: the same view without interreflection must not pass (the bounces
+    // add 2.2 % of full scale on average over the object, 100× the plugin–CPU difference).
+    check(t, 'interreflected-vs-shadowed', img, 'cpu_c.png', { expectDifferent: MEAN_LIMIT });
   });
 
   test('unshadowed, texcoord packing (TEXCOORD_0..4 = uv, uv1, uv2, uv3, texcoord_4)', async (t) => {
