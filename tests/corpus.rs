@@ -954,3 +954,65 @@ fn closed_box_interior_gets_zero_shadowed_transfer_even_at_edges() {
         assert!(c.iter().all(|&x| x == 0.0), "vertex {v}: {c:?}");
     }
 }
+
+/// White furnace on a real asset: albedo 1 and double-sided everywhere (Suzanne is an open mesh
+/// whose back faces would otherwise absorb) under a constant unit environment, where the exact
+/// exit radiance is 1. Each bounce adds what the previous ones failed to deliver: the mean
+/// residual 1 − radiance must fall monotonically and geometrically to 0 (measured: 0.187 after the
+/// direct term, ratio per bounce rising to ≈ 0.53, 1e-5 after 12 bounces).
+#[test]
+fn white_furnace_on_a_corpus_asset() {
+    use shbake::transfer::{bake_interreflected, Surfaces, TransferKind, TransferOptions};
+    let Some(corpus) = corpus() else { return };
+    let path = corpus.join("models/Suzanne/glTF/Suzanne.gltf");
+    let asset = shbake::scene::asset::read(&path).expect("read");
+    let scene = shbake::scene::import::import(&asset, None).expect("import");
+    let albedo: Vec<Vec<[f32; 3]>> = scene
+        .placements
+        .iter()
+        .map(|p| vec![[1.0; 3]; p.positions.len()])
+        .collect();
+    let double_sided = vec![true; scene.placements.len()];
+    let surfaces = Surfaces {
+        albedo: &albedo,
+        double_sided: &double_sided,
+    };
+    let opts = TransferOptions {
+        kind: TransferKind::Interreflected,
+        bands: 1,
+        samples: 64,
+        seed: 3,
+        bounces: 12,
+        tolerance: 0.0,
+    };
+    let t = bake_interreflected(&scene, Some(surfaces), &opts, &|_| {});
+    let ir = t.interreflection.as_ref().expect("stats");
+    let mut residual = 1.0;
+    let mut residuals = Vec::new();
+    for b in &ir.bounces {
+        residual -= b.mean_added;
+        residuals.push(residual);
+    }
+    let ratios: Vec<f64> = residuals.windows(2).map(|w| w[1] / w[0]).collect();
+    eprintln!("Suzanne furnace: mean residual per bounce {residuals:.5?}, ratios {ratios:.3?}");
+    for w in residuals.windows(2) {
+        assert!(w[1] < w[0], "residual did not fall: {residuals:?}");
+    }
+    assert!(
+        residuals.iter().all(|&r| r >= -1e-6),
+        "overshoot: {residuals:?}"
+    );
+    assert!(ratios.iter().all(|&q| q < 0.7), "{ratios:?}");
+    let late = &ratios[ratios.len() - 4..];
+    let spread =
+        late.iter().copied().fold(0.0, f64::max) - late.iter().copied().fold(1.0, f64::min);
+    assert!(
+        spread < 0.05,
+        "late ratios not constant (geometric): {ratios:?}"
+    );
+    let last = residuals[residuals.len() - 1];
+    assert!(
+        last < 1e-4,
+        "furnace residual after 12 bounces {last}: {residuals:?}"
+    );
+}
