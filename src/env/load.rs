@@ -13,7 +13,7 @@ use super::{EnvMap, LayoutMap};
 use crate::error::{Error, Result};
 use std::io::Cursor;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Largest accepted width or height, in pixels.
 pub const MAX_SIDE: usize = 32_768;
@@ -281,7 +281,7 @@ pub fn write_hdr(path: &Path, env: &EnvMap) -> Result<()> {
     image::codecs::hdr::HdrEncoder::new(&mut bytes)
         .encode(&rgb, env.width, env.height)
         .map_err(|e| Error::output(path, e.to_string()))?;
-    write_atomically(path, |tmp| {
+    crate::fsutil::write_atomically(path, |tmp| {
         std::fs::write(tmp, &bytes).map_err(|e| e.to_string())
     })
 }
@@ -311,7 +311,7 @@ pub fn write_exr(path: &Path, env: &EnvMap) -> Result<()> {
         channels,
     );
     let image = Image::from_layer(layer);
-    write_atomically(path, |tmp| {
+    crate::fsutil::write_atomically(path, |tmp| {
         image.write().to_file(tmp).map_err(|e| e.to_string())
     })
 }
@@ -330,26 +330,6 @@ fn check_writable(path: &Path, env: &EnvMap) -> Result<()> {
                 env.height
             ),
         ));
-    }
-    Ok(())
-}
-
-/// Runs `write` on a temporary sibling of `path`, then renames it over `path`.
-fn write_atomically(
-    path: &Path,
-    write: impl FnOnce(&Path) -> std::result::Result<(), String>,
-) -> Result<()> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| Error::output(path, "no file name"))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp: PathBuf = path.with_file_name(tmp_name);
-    let result = write(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
-    if let Err(message) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::output(path, message));
     }
     Ok(())
 }
