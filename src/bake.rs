@@ -89,6 +89,8 @@ pub struct BakeOptions {
     pub packing: Packing,
     /// glTF scene index; the asset's default scene when `None`.
     pub scene: Option<usize>,
+    /// Allow the output to replace the input file (and its buffers); still atomic.
+    pub in_place: bool,
 }
 
 /// What a bake did and measured.
@@ -168,6 +170,7 @@ pub fn bake(
         environments: envs,
         default_environment: 0,
         packing: opts.packing,
+        in_place: opts.in_place,
     };
     let write = export::write(&asset, &baked, output)?;
     Ok(BakeReport {

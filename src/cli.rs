@@ -225,9 +225,14 @@ struct BakeArgs {
     /// default). The embedded default environment when absent.
     #[arg(long = "env")]
     env: Vec<PathBuf>,
-    /// Output .gltf (writes a .bin beside it) or .glb; default: INPUT's stem + ".baked.glb".
+    /// Output .gltf (writes a .bin beside it) or .glb; default: INPUT's stem + ".baked.glb"
+    /// (INPUT itself with --in-place).
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// Allow the output to replace the input file and its buffers (images are never replaced).
+    /// The write is atomic: a failure leaves the input as it was.
+    #[arg(long = "in-place")]
+    in_place: bool,
     /// Transfer kind.
     #[arg(long, value_enum, default_value_t = TransferArg::Shadowed)]
     transfer: TransferArg,
@@ -420,6 +425,7 @@ fn run_bake(args: &BakeArgs) -> Result<()> {
     set_threads(args.threads)?;
     let output = match &args.output {
         Some(o) => o.clone(),
+        None if args.in_place => args.input.clone(),
         None => {
             let stem = args
                 .input
@@ -456,6 +462,7 @@ fn run_bake(args: &BakeArgs) -> Result<()> {
             PackArg::Custom => shbake::pack::Packing::Custom,
         },
         scene: args.scene,
+        in_place: args.in_place,
     };
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(

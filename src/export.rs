@@ -58,6 +58,9 @@ pub struct Baked<'a> {
     /// Index into `environments` every baked primitive refers to.
     pub default_environment: usize,
     pub packing: Packing,
+    /// Allow the output (and, for .gltf, its .bin) to replace the input's own files
+    /// (`--in-place`). The input is already in memory and the write is still atomic.
+    pub in_place: bool,
 }
 
 /// What [`write`] did.
@@ -130,7 +133,13 @@ pub fn write(asset: &SourceAsset, baked: &Baked, out: &Path) -> Result<WriteSumm
     // Never write over anything the input consists of.
     let inputs = input_files(asset, &in_dir);
     for target in std::iter::once(out).chain(bin_path.as_deref()) {
-        if inputs.iter().any(|i| same_file(i, target)) {
+        // --in-place: the asset file and its buffers may be replaced (they are in memory);
+        // images never are.
+        let replaceable = |i: &(PathBuf, &str)| baked.in_place && i.1 != "images";
+        if inputs
+            .iter()
+            .any(|i| same_file(&i.0, target) && !replaceable(i))
+        {
             return Err(Error::output(
                 target,
                 format!(
@@ -216,8 +225,10 @@ fn glb(mut json: Vec<u8>, bin: &[u8]) -> Result<Vec<u8>> {
 }
 
 /// Files the input consists of: the asset itself and every relative buffer/image URI.
-fn input_files(asset: &SourceAsset, in_dir: &Path) -> Vec<PathBuf> {
-    let mut files = vec![asset.path.clone()];
+/// Every file the input consists of, with the array it comes from ("asset", "buffers",
+/// "images").
+fn input_files(asset: &SourceAsset, in_dir: &Path) -> Vec<(PathBuf, &'static str)> {
+    let mut files = vec![(asset.path.clone(), "asset")];
     for key in ["buffers", "images"] {
         for item in asset
             .json
@@ -231,7 +242,7 @@ fn input_files(asset: &SourceAsset, in_dir: &Path) -> Vec<PathBuf> {
                 .and_then(Value::as_str)
                 .and_then(relative_uri_path)
             {
-                files.push(in_dir.join(rel));
+                files.push((in_dir.join(rel), key));
             }
         }
     }

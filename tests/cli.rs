@@ -422,6 +422,38 @@ fn bake_refuses_to_overwrite_its_input() {
     assert_eq!(std::fs::read(d.path().join("n.bin")).unwrap(), bin);
 }
 
+/// `--in-place` replaces the input atomically with exactly what a bake to another file writes,
+/// and leaves no temporary file.
+#[test]
+fn in_place_replaces_the_input_with_the_same_bytes_as_a_normal_bake() {
+    let d = tempdir();
+    let input = d.path().join("in.glb");
+    write_triangle_glb(&input);
+    let copy = d.path().join("copy.glb");
+    let run = shbake(&args(&[
+        "bake",
+        &s(&input),
+        "-o",
+        &s(&copy),
+        "--samples",
+        "16",
+    ]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let run = shbake(&args(&[
+        "bake",
+        &s(&input),
+        "--in-place",
+        "--samples",
+        "16",
+    ]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert_eq!(
+        std::fs::read(&input).unwrap(),
+        std::fs::read(&copy).unwrap()
+    );
+    assert_eq!(list(d.path()), ["copy.glb", "in.glb"]);
+}
+
 #[test]
 fn bake_into_unwritable_locations() {
     let d = tempdir();

@@ -293,6 +293,7 @@ fn baked<'a>(placements: &'a [Placement], transfer: &'a Transfer, packing: Packi
         environments: environments(transfer.bands),
         default_environment: 0,
         packing,
+        in_place: false,
     }
 }
 
