@@ -60,8 +60,11 @@ impl Diff {
         let (ta, tb) = (text(a), text(b));
         if ta != tb {
             let cut = |s: &str| s.chars().take(300).collect::<String>();
-            self.errors
-                .push(format!("{ptr}: changed\n  in:  {}\n  out: {}", cut(&ta), cut(&tb)));
+            self.errors.push(format!(
+                "{ptr}: changed\n  in:  {}\n  out: {}",
+                cut(&ta),
+                cut(&tb)
+            ));
         }
     }
     fn check(&mut self, ok: bool, msg: impl FnOnce() -> String) {
@@ -131,6 +134,21 @@ struct Stats {
     images_checked: usize,
 }
 
+/// The vertex indices of each triangle per the glTF spec (§3.7.2.1): TRIANGLES as they are,
+/// TRIANGLE_STRIP p_i = {v_i, v_(i+1+i%2), v_(i+2-i%2)}, TRIANGLE_FAN p_i = {v_(i+1), v_(i+2), v_0}.
+fn triangle_list(mode: u64, ind: &[u32]) -> Vec<u32> {
+    let n = ind.len();
+    match mode {
+        5 => (0..n.saturating_sub(2))
+            .flat_map(|i| [ind[i], ind[i + 1 + i % 2], ind[i + 2 - i % 2]])
+            .collect(),
+        6 => (0..n.saturating_sub(2))
+            .flat_map(|i| [ind[i + 1], ind[i + 2], ind[0]])
+            .collect(),
+        _ => ind.to_vec(),
+    }
+}
+
 /// Compares a primitive's attribute (or morph-target) map: original names first, in order, same
 /// accessor unless de-indexed (then a new accessor holding exactly the indexed elements).
 #[allow(clippy::too_many_arguments)]
@@ -167,21 +185,43 @@ fn compare_attr_map(
                 let src = read_f32(a, ia).unwrap();
                 let got = read_f32(b, ib).unwrap();
                 let c = src.components;
-                let want: Vec<u32> = ind
-                    .iter()
-                    .flat_map(|&k| src.data[k as usize * c..(k as usize + 1) * c].to_vec())
-                    .map(f32::to_bits)
-                    .collect();
+                let elem = |k: u32| -> Vec<u32> {
+                    src.data[k as usize * c..(k as usize + 1) * c]
+                        .iter()
+                        .map(|x| x.to_bits())
+                        .collect()
+                };
                 let got_bits: Vec<u32> = got.data.iter().map(|x| x.to_bits()).collect();
-                d.check(got.components == c && got_bits == want, || {
-                    format!("{ptr}/{name}: de-indexed data differ from accessor {ia}[indices]")
+                // Triangle k of the output must be triangle k of the input (glTF winding), its
+                // three corners possibly rotated (same winding), never mirrored.
+                let ok = got.components == c
+                    && got_bits.len() == ind.len() * c
+                    && ind.chunks_exact(3).enumerate().all(|(t, tri)| {
+                        let out = &got_bits[t * 3 * c..(t + 1) * 3 * c];
+                        (0..3).any(|r| {
+                            (0..3).all(|k| elem(tri[(k + r) % 3]) == out[k * c..(k + 1) * c])
+                        })
+                    });
+                d.check(ok, || {
+                    format!(
+                        "{ptr}/{name}: de-indexed data are not accessor {ia}'s triangles \
+                         ({} elements, {} expected)",
+                        got.count,
+                        ind.len()
+                    )
                 });
                 // The new accessor keeps the original's type/componentType/normalized.
                 for k in ["componentType", "type", "normalized"] {
                     d.same(
                         &format!("{ptr}/{name} (accessor {ib}).{k}"),
-                        &a.json["accessors"][ia].get(k).cloned().unwrap_or(Value::Null),
-                        &b.json["accessors"][ib].get(k).cloned().unwrap_or(Value::Null),
+                        &a.json["accessors"][ia]
+                            .get(k)
+                            .cloned()
+                            .unwrap_or(Value::Null),
+                        &b.json["accessors"][ib]
+                            .get(k)
+                            .cloned()
+                            .unwrap_or(Value::Null),
                     );
                 }
             }
@@ -198,7 +238,11 @@ fn compare_mesh(
     mb: &Value,
     st: &mut Stats,
 ) {
-    d.same(ptr, &without(ma, &["primitives"]), &without(mb, &["primitives"]));
+    d.same(
+        ptr,
+        &without(ma, &["primitives"]),
+        &without(mb, &["primitives"]),
+    );
     let (pa, pb) = (arr(ma, "primitives"), arr(mb, "primitives"));
     d.check(pa.len() == pb.len(), || {
         format!("{ptr}/primitives: {} → {}", pa.len(), pb.len())
@@ -215,7 +259,9 @@ fn compare_mesh(
             .filter_map(Value::as_str)
             .map(str::to_string)
             .collect();
-        d.check(!sh.is_empty(), || format!("{pp}: extension lists no attributes"));
+        d.check(!sh.is_empty(), || {
+            format!("{pp}: extension lists no attributes")
+        });
         let attrs_a = qa["attributes"].as_object().cloned().unwrap_or_default();
         let attrs_b = qb["attributes"].as_object().cloned().unwrap_or_default();
         let deindexed = qa.get("indices").is_some() && qb.get("indices").is_none();
@@ -224,7 +270,11 @@ fn compare_mesh(
             d.check(!attrs_a.contains_key("NORMAL"), || {
                 format!("{pp}: de-indexed although it has NORMAL")
             });
-            Some(read_indices(a, idx(qa.get("indices")).unwrap()).unwrap())
+            let raw = read_indices(a, idx(qa.get("indices")).unwrap()).unwrap();
+            Some(triangle_list(
+                qa.get("mode").and_then(Value::as_u64).unwrap_or(4),
+                &raw,
+            ))
         } else {
             None
         };
@@ -241,13 +291,14 @@ fn compare_mesh(
         // SH attributes are new accessors.
         let n_orig = arr(&a.json, "accessors").len();
         for name in &sh {
-            d.check(
-                idx(attrs_b.get(name)).is_some_and(|i| i >= n_orig),
-                || format!("{pp}/attributes/{name}: not a new accessor"),
-            );
+            d.check(idx(attrs_b.get(name)).is_some_and(|i| i >= n_orig), || {
+                format!("{pp}/attributes/{name}: not a new accessor")
+            });
         }
         let (ta, tb) = (arr(qa, "targets"), arr(qb, "targets"));
-        d.check(ta.len() == tb.len(), || format!("{pp}/targets: count changed"));
+        d.check(ta.len() == tb.len(), || {
+            format!("{pp}/targets: count changed")
+        });
         for (t, (xa, xb)) in ta.iter().zip(tb).enumerate() {
             compare_attr_map(
                 d,
@@ -276,7 +327,10 @@ fn compare_mesh(
             );
         }
         // extensions: original ones identical and in order, EXT appended.
-        let ea = qa.get("extensions").cloned().unwrap_or(Value::Object(Map::new()));
+        let ea = qa
+            .get("extensions")
+            .cloned()
+            .unwrap_or(Value::Object(Map::new()));
         let eb = without(&qb["extensions"], &[EXT]);
         d.same(&format!("{pp}/extensions"), &without(&ea, &[EXT]), &eb);
         // Every other key of the primitive identical, in order.
@@ -306,8 +360,14 @@ fn compare(a: &SourceAsset, b: &SourceAsset, st: &mut Stats) -> Vec<String> {
     d.check(ka == kb_known, || format!("root keys {ka:?} → {kb:?}"));
     for k in kb.iter().filter(|k| !ka.contains(k)) {
         d.check(
-            ["extensionsUsed", "extensions", "accessors", "bufferViews", "buffers"]
-                .contains(&k.as_str()),
+            [
+                "extensionsUsed",
+                "extensions",
+                "accessors",
+                "bufferViews",
+                "buffers",
+            ]
+            .contains(&k.as_str()),
             || format!("root: unexpected new key {k}"),
         );
     }
@@ -322,9 +382,16 @@ fn compare(a: &SourceAsset, b: &SourceAsset, st: &mut Stats) -> Vec<String> {
     if !used.iter().any(|v| v == EXT) {
         used.push(Value::from(EXT));
     }
-    d.same("/extensionsUsed", &Value::Array(used), &jb["extensionsUsed"]);
+    d.same(
+        "/extensionsUsed",
+        &Value::Array(used),
+        &jb["extensionsUsed"],
+    );
     // extensions: the original ones identical, EXT added.
-    let ea = ja.get("extensions").cloned().unwrap_or(Value::Object(Map::new()));
+    let ea = ja
+        .get("extensions")
+        .cloned()
+        .unwrap_or(Value::Object(Map::new()));
     d.same(
         "/extensions",
         &without(&ea, &[EXT]),
@@ -346,7 +413,11 @@ fn compare(a: &SourceAsset, b: &SourceAsset, st: &mut Stats) -> Vec<String> {
     d.check(vb.len() >= va.len(), || "/bufferViews: shrank".into());
     for (i, (x, y)) in va.iter().zip(vb).enumerate() {
         let skip = ["buffer", "byteOffset"];
-        d.same(&format!("/bufferViews/{i}"), &without(x, &skip), &without(y, &skip));
+        d.same(
+            &format!("/bufferViews/{i}"),
+            &without(x, &skip),
+            &without(y, &skip),
+        );
         d.check(view_bytes(a, i) == view_bytes(b, i), || {
             format!("/bufferViews/{i}: bytes differ")
         });
@@ -355,7 +426,9 @@ fn compare(a: &SourceAsset, b: &SourceAsset, st: &mut Stats) -> Vec<String> {
 
     // buffers: one consolidated buffer, keeping buffers[0]'s other keys.
     let (ba, bb) = (arr(ja, "buffers"), arr(jb, "buffers"));
-    d.check(bb.len() == 1, || format!("/buffers: {} buffers in output", bb.len()));
+    d.check(bb.len() == 1, || {
+        format!("/buffers: {} buffers in output", bb.len())
+    });
     if let (Some(x), Some(y)) = (ba.first(), bb.first()) {
         let skip = ["uri", "byteLength"];
         d.same("/buffers/0", &without(x, &skip), &without(y, &skip));
@@ -401,10 +474,20 @@ fn compare(a: &SourceAsset, b: &SourceAsset, st: &mut Stats) -> Vec<String> {
         compare_mesh(&mut d, &format!("/meshes/{i}"), a, b, x, y, st);
     }
     for (c, origs) in &copy_of {
-        d.check(origs.len() == 1, || format!("/meshes/{c}: placed by several nodes"));
+        d.check(origs.len() == 1, || {
+            format!("/meshes/{c}: placed by several nodes")
+        });
         if let (Some(&o), Some(y)) = (origs.first(), mb.get(*c)) {
             st.copied_meshes += 1;
-            compare_mesh(&mut d, &format!("/meshes/{c} (copy of {o})"), a, b, &ma[o], y, st);
+            compare_mesh(
+                &mut d,
+                &format!("/meshes/{c} (copy of {o})"),
+                a,
+                b,
+                &ma[o],
+                y,
+                st,
+            );
         }
     }
 
@@ -437,7 +520,10 @@ fn compare(a: &SourceAsset, b: &SourceAsset, st: &mut Stats) -> Vec<String> {
     }
 
     // Every original accessor the output still references: identical decoded values.
-    for i in referenced_accessors(jb).into_iter().filter(|&i| i < aa.len()) {
+    for i in referenced_accessors(jb)
+        .into_iter()
+        .filter(|&i| i < aa.len())
+    {
         let (x, y) = (read_f32(a, i).unwrap(), read_f32(b, i).unwrap());
         let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
         d.check(
@@ -449,9 +535,10 @@ fn compare(a: &SourceAsset, b: &SourceAsset, st: &mut Stats) -> Vec<String> {
     for mesh in mb {
         for prim in arr(mesh, "primitives") {
             if let Some(i) = idx(prim.get("indices")).filter(|&i| i < aa.len()) {
-                d.check(read_indices(a, i).unwrap() == read_indices(b, i).unwrap(), || {
-                    format!("/accessors/{i}: indices differ")
-                });
+                d.check(
+                    read_indices(a, i).unwrap() == read_indices(b, i).unwrap(),
+                    || format!("/accessors/{i}: indices differ"),
+                );
             }
         }
     }
@@ -477,9 +564,9 @@ fn bake(input: &Path, output: &Path) -> Result<(), String> {
 
 /// Compression an asset requires (shbake refuses these; not part of this check).
 fn requires_compression(a: &SourceAsset) -> bool {
-    arr(&a.json, "extensionsRequired").iter().any(|e| {
-        e == "KHR_draco_mesh_compression" || e == "EXT_meshopt_compression"
-    })
+    arr(&a.json, "extensionsRequired")
+        .iter()
+        .any(|e| e == "KHR_draco_mesh_compression" || e == "EXT_meshopt_compression")
 }
 
 /// Reads the input's JSON without shbake's refusal of compressed assets.
@@ -536,7 +623,9 @@ fn corpus_roundtrip_changes_only_documented_parts() {
         }
         for ext in outs {
             // Each output in its own folder (a .gltf output's images are copied beside it).
-            let odir = tmp.path().join(format!("{}_{ext}", rel.replace(['/', '.'], "_")));
+            let odir = tmp
+                .path()
+                .join(format!("{}_{ext}", rel.replace(['/', '.'], "_")));
             std::fs::create_dir_all(&odir).unwrap();
             let output = odir.join(format!("out.{ext}"));
             if let Err(e) = bake(&input, &output) {
@@ -575,6 +664,59 @@ fn corpus_roundtrip_changes_only_documented_parts() {
     }
     eprintln!("roundtrip: {checked} outputs checked, {skipped} compressed assets skipped");
     assert!(checked >= 20, "only {checked} outputs checked");
-    assert_eq!(skipped, 4, "expected the 4 Draco/meshopt assets to be skipped");
+    assert_eq!(
+        skipped, 4,
+        "expected the 4 Draco/meshopt assets to be skipped"
+    );
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The check itself can fail: single undocumented edits of a real baked output are each reported
+/// (number text "1.0" → "1", a dropped extras key, a reordered key, a changed image/view byte).
+#[test]
+fn differential_check_detects_undocumented_edits() {
+    let Some(dir) = corpus() else { return };
+    let input = dir.join("models/BoxTextured/glTF/BoxTextured.gltf");
+    let tmp = tempfile::tempdir().unwrap();
+    let output = tmp.path().join("out.glb");
+    bake(&input, &output).unwrap();
+    let a = asset::read(&input).unwrap();
+    let b = asset::read(&output).unwrap();
+    let st = || Stats {
+        baked_prims: 0,
+        deindexed: 0,
+        copied_meshes: 0,
+        accessors_checked: 0,
+        views_checked: 0,
+        images_checked: 0,
+    };
+    assert!(compare(&a, &b, &mut st()).is_empty());
+    // Number text: same value, different text.
+    let mut m = b.clone();
+    let n: Value = serde_json::from_str("1").unwrap();
+    let f = &mut m.json["materials"][0]["pbrMetallicRoughness"]["metallicFactor"];
+    assert_eq!(text(f), "0.0", "fixture changed");
+    *f = serde_json::from_str("0").unwrap();
+    assert!(!compare(&a, &m, &mut st()).is_empty(), "number text");
+    // Key order of a node.
+    let mut m = b.clone();
+    let node = m.json["nodes"][0].as_object_mut().unwrap();
+    let k = node.keys().next().unwrap().clone();
+    let v = node.shift_remove(&k).unwrap();
+    node.insert(k, v);
+    assert!(!compare(&a, &m, &mut st()).is_empty(), "key order");
+    // An added key inside a baked primitive.
+    let mut m = b.clone();
+    m.json["meshes"][0]["primitives"][0]["extras"] = n;
+    assert!(!compare(&a, &m, &mut st()).is_empty(), "added extras");
+    // One byte of an original bufferView, and of the embedded image.
+    let mut m = b.clone();
+    let off = idx(m.json["bufferViews"][0].get("byteOffset")).unwrap_or(0);
+    m.buffers[0][off] ^= 1;
+    assert!(!compare(&a, &m, &mut st()).is_empty(), "view byte");
+    let mut m = b.clone();
+    let v = idx(m.json["images"][0].get("bufferView")).unwrap();
+    let off = idx(m.json["bufferViews"][v].get("byteOffset")).unwrap_or(0);
+    m.buffers[0][off + 100] ^= 1;
+    assert!(!compare(&a, &m, &mut st()).is_empty(), "image byte");
 }
