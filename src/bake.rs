@@ -9,8 +9,9 @@ use crate::export::{self, Baked, WriteSummary};
 use crate::extension::{self, Environment};
 use crate::math::window::{self, WindowKind};
 use crate::pack::Packing;
-use crate::scene::{self, Skipped};
-use crate::transfer::{self, TransferOptions};
+use crate::scene::asset::SourceAsset;
+use crate::scene::{self, Scene, Skipped};
+use crate::transfer::{self, Transfer, TransferOptions};
 use glam::DQuat;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -149,27 +150,7 @@ pub fn bake(
     };
     let transfer_time = t1.elapsed();
 
-    let t2 = Instant::now();
-    let envs: Vec<Environment> = environments
-        .iter()
-        .map(|e| e.project(opts.transfer.bands))
-        .collect::<Result<_>>()?;
-    let project_time = t2.elapsed();
-
-    let t3 = Instant::now();
-    let baked = Baked {
-        placements: &scene.placements,
-        transfer: &transfer,
-        kind: opts.transfer.kind.name(),
-        samples: match opts.transfer.kind {
-            transfer::TransferKind::Unshadowed => 0,
-            _ => opts.transfer.samples,
-        },
-        environments: envs,
-        default_environment: 0,
-        packing: opts.packing,
-    };
-    let write = export::write(&asset, &baked, output)?;
+    let finished = finish(&asset, &scene, &transfer, environments, opts, output)?;
     Ok(BakeReport {
         placements: scene.placements.len(),
         vertices: total,
@@ -180,6 +161,53 @@ pub fn bake(
         channels: transfer.channels,
         import_time,
         transfer_time,
+        project_time: finished.project_time,
+        write_time: finished.write_time,
+        write: finished.write,
+    })
+}
+
+/// What [`finish`] measured and wrote.
+#[derive(Debug, Clone)]
+pub struct Finished {
+    pub project_time: Duration,
+    pub write_time: Duration,
+    pub write: WriteSummary,
+}
+
+/// The last stages of [`bake`]: projects `environments` to `opts.transfer.bands` bands and
+/// writes `asset` with `transfer` (computed for `scene`, imported from `asset`) to `output`.
+/// Shared with [`crate::shard::merge_bake`], which assembles `transfer` from shards.
+pub fn finish(
+    asset: &SourceAsset,
+    scene: &Scene,
+    transfer: &Transfer,
+    environments: &[EnvInput],
+    opts: &BakeOptions,
+    output: &Path,
+) -> Result<Finished> {
+    let t2 = Instant::now();
+    let envs: Vec<Environment> = environments
+        .iter()
+        .map(|e| e.project(opts.transfer.bands))
+        .collect::<Result<_>>()?;
+    let project_time = t2.elapsed();
+
+    let t3 = Instant::now();
+    let baked = Baked {
+        placements: &scene.placements,
+        transfer,
+        kind: opts.transfer.kind.name(),
+        samples: match opts.transfer.kind {
+            transfer::TransferKind::Unshadowed => 0,
+            _ => opts.transfer.samples,
+        },
+        environments: envs,
+        default_environment: 0,
+        packing: opts.packing,
+    };
+    let write = export::write(asset, &baked, output)?;
+    Ok(Finished {
         project_time,
         write_time: t3.elapsed(),
         write,

@@ -26,6 +26,7 @@ pub mod preview;
 pub mod render;
 pub mod samples;
 pub mod scene;
+pub mod shard;
 pub mod transfer;
 
 pub use error::{Error, ErrorClass, Result};

@@ -248,6 +248,23 @@ fn vertex_transfer(
 /// `TransferKind::Interreflected` is [`bake_interreflected`] with albedo 1 everywhere and every
 /// material single-sided (use that function to pass the materials' albedo).
 pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + Sync)) -> Transfer {
+    if opts.kind == TransferKind::Interreflected {
+        return bake_interreflected(scene, None, opts, progress);
+    }
+    bake_vertices(scene, opts, &|_| true, progress)
+}
+
+/// [`bake`] of unshadowed or shadowed transfer for only the vertices whose global index g
+/// satisfies `select(g)`; the others are left all-zero and trace no rays. A selected vertex gets
+/// exactly the values of the full bake (its RNG stream depends only on seed and g), which is what
+/// sharded bakes ([`crate::shard`]) rely on. Interreflected transfer couples all vertices and is
+/// computed in full, ignoring `select`.
+pub fn bake_vertices(
+    scene: &Scene,
+    opts: &TransferOptions,
+    select: &(dyn Fn(u64) -> bool + Sync),
+    progress: &(dyn Fn(usize) + Sync),
+) -> Transfer {
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
     let (accel, starts) = match opts.kind {
@@ -280,6 +297,9 @@ pub fn bake(scene: &Scene, opts: &TransferOptions, progress: &(dyn Fn(usize) + S
                     for (k, o) in chunk.chunks_exact_mut(nc).enumerate() {
                         let v = ci * CHUNK + k;
                         let g = first_vertex + v as u64;
+                        if !select(g) {
+                            continue;
+                        }
                         let n = pl.normals.get(v).copied().unwrap_or(Vec3::ZERO);
                         let p = starts.get(g as usize).copied().unwrap_or(pl.positions[v]);
                         chunk_rays += vertex_transfer(accel.as_ref(), &basis, opts, g, p, n, s, o);
