@@ -19,6 +19,9 @@ enum Command {
     Env(EnvArgs),
     /// Bake PRT transfer into a glTF asset.
     Bake(BakeArgs),
+    /// Combine `bake --shard K/N` partial results into the bytes a single-machine bake writes
+    /// (give the same input and options as the shards).
+    Merge(MergeArgs),
     /// Print a stable summary of a baked asset (usable as a git textconv driver).
     Inspect {
         /// A .gltf or .glb file.
@@ -229,6 +232,10 @@ struct BakeArgs {
     /// (INPUT itself with --in-place).
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// Bake only shard K of N (vertices with index ≡ K mod N) and write a partial result
+    /// (`-o PART.shpart`) for `shbake merge`. Not for interreflected transfer.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
     /// Allow the output to replace the input file and its buffers (images are never replaced).
     /// The write is atomic: a failure leaves the input as it was.
     #[arg(long = "in-place")]
@@ -266,6 +273,17 @@ struct BakeArgs {
 }
 
 #[derive(Debug, Args)]
+struct MergeArgs {
+    /// Partial results of every shard, in any order.
+    #[arg(long = "part", required = true, num_args = 1..)]
+    parts: Vec<PathBuf>,
+    /// The bake options the shards were made with (input, transfer, bands, samples, seed,
+    /// environment, packing, output).
+    #[command(flatten)]
+    bake: BakeArgs,
+}
+
+#[derive(Debug, Args)]
 struct RenderArgs {
     /// A baked .gltf or .glb.
     file: PathBuf,
@@ -293,7 +311,8 @@ pub fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Env(args) => run_env(&args),
-        Command::Bake(args) => run_bake(&args),
+        Command::Bake(args) => run_bake(&args, None),
+        Command::Merge(args) => run_bake(&args.bake, Some(&args.parts)),
         Command::Inspect { file, json } => {
             let summary = shbake::preview::inspect(&file)?;
             if json {
@@ -413,7 +432,8 @@ fn set_threads(threads: usize) -> Result<()> {
     Ok(())
 }
 
-fn run_bake(args: &BakeArgs) -> Result<()> {
+/// `bake` (whole, or one `--shard`), or `merge` of `parts` when given.
+fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
     use shbake::transfer::{TransferKind, TransferOptions};
     check_bands(args.bands)?;
     if args.samples == 0 || args.samples > 1 << 24 {
@@ -464,6 +484,15 @@ fn run_bake(args: &BakeArgs) -> Result<()> {
         scene: args.scene,
         in_place: args.in_place,
     };
+    if let Some(parts) = parts {
+        let started = std::time::Instant::now();
+        let report = shbake::shard::merge_bake(&args.input, parts, &output, &envs, &opts)?;
+        eprint!(
+            "{}",
+            summary(&args.input, &output, &report, started.elapsed())
+        );
+        return Ok(());
+    }
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -473,10 +502,27 @@ fn run_bake(args: &BakeArgs) -> Result<()> {
         .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
-    let report = shbake::bake::bake(&args.input, &output, &envs, &opts, &|done, total| {
+    let progress = |done: usize, total: usize| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
-    });
+    };
+    if let Some(text) = &args.shard {
+        if args.output.is_none() {
+            return Err(Error::Usage("--shard needs -o PART.shpart".into()));
+        }
+        let shard = shbake::shard::Shard::parse(text)?;
+        let partial = shbake::shard::bake_partial(&args.input, &opts, shard, &progress);
+        bar.finish_and_clear();
+        shbake::shard::write(&output, &partial?)?;
+        eprintln!(
+            "baked shard {text} of {} → {} in {:.2} s",
+            args.input.display(),
+            output.display(),
+            started.elapsed().as_secs_f64()
+        );
+        return Ok(());
+    }
+    let report = shbake::bake::bake(&args.input, &output, &envs, &opts, &progress);
     bar.finish_and_clear();
     let report = report?;
     eprint!(

@@ -767,3 +767,65 @@ fn bake_prints_a_summary_on_stderr_and_nothing_on_stdout() {
         list(d.path())
     );
 }
+
+/// `bake --shard K/N` + `merge` writes exactly the bytes of a single-machine bake; a missing
+/// shard is a usage error and leaves no output.
+#[test]
+fn sharded_bake_merged_equals_the_unsharded_bake_byte_for_byte() {
+    let d = tempdir();
+    shbake::samples::write_sample_scene(d.path(), "scene").unwrap();
+    let input = s(&d.path().join("scene.gltf"));
+    let full = d.path().join("full.glb");
+    let run = shbake(&args(&["bake", &input, "--samples", "32", "-o", &s(&full)]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let parts: Vec<String> = (0..3)
+        .map(|k| s(&d.path().join(format!("p{k}.shpart"))))
+        .collect();
+    for (k, p) in parts.iter().enumerate() {
+        let shard = format!("{k}/3");
+        let run = shbake(&args(&[
+            "bake",
+            &input,
+            "--samples",
+            "32",
+            "--shard",
+            &shard,
+            "-o",
+            p,
+        ]));
+        assert_eq!(run.code, 0, "{}", run.stderr);
+    }
+    let merged = d.path().join("merged.glb");
+    let run = shbake(&args(&[
+        "merge",
+        &input,
+        "--samples",
+        "32",
+        "-o",
+        &s(&merged),
+        "--part",
+        &parts[2],
+        &parts[0],
+        &parts[1],
+    ]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert_eq!(
+        std::fs::read(&merged).unwrap(),
+        std::fs::read(&full).unwrap()
+    );
+    let partial = d.path().join("partial.glb");
+    let a = args(&[
+        "merge",
+        &input,
+        "--samples",
+        "32",
+        "-o",
+        &s(&partial),
+        "--part",
+        &parts[0],
+        &parts[1],
+    ]);
+    let run = shbake(&a);
+    assert_fails(&run, &a, 2, &["missing shard"]);
+    assert!(!partial.exists());
+}
