@@ -27,6 +27,7 @@ fn install_hook() {
 
 /// Writes `data` to a per-process scratch file with extension `ext` (the env loader is
 /// path-based; tmpfs keeps this cheap) and returns its path.
+#[allow(dead_code)] // unused by gltf_import
 fn scratch(ext: &str, data: &[u8]) -> std::path::PathBuf {
     let dir = if std::path::Path::new("/dev/shm").is_dir() {
         std::path::PathBuf::from("/dev/shm")
