@@ -16,16 +16,14 @@
 //! vertex of offsets; the transfer arrays add (8 + 4 + 4)·channels·n² bytes per vertex.
 
 use super::{
-    ray_starts, unit_normal, world_mesh, world_normals, BounceStats, Interreflection, StopReason,
-    Transfer, TransferOptions, CHUNK, HIT_BYTES,
+    ray_starts, sample_visibility, world_mesh, world_normals, BounceStats, Interreflection,
+    Scratch, StopReason, Transfer, TransferOptions, CHUNK, HIT_BYTES,
 };
 use crate::accel::Accel;
-use crate::math::sampling::{cosine_hemisphere, frame, to_world};
-use crate::math::sequence::{unit_square, PointSet, Rng};
 use crate::math::sh::Basis;
 use crate::scene::albedo::SceneAlbedo;
 use crate::scene::Scene;
-use glam::{DVec2, Vec3};
+use glam::Vec3;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -68,9 +66,7 @@ fn quantise(x: f32) -> u16 {
 
 /// Per-thread scratch of the tracing pass.
 struct TraceScratch {
-    points: Vec<DVec2>,
-    y: Vec<f32>,
-    acc: Vec<f64>,
+    base: Scratch,
     hits: Vec<StoredHit>,
 }
 
@@ -105,8 +101,9 @@ impl Geometry<'_> {
     }
 }
 
-/// Traces vertex `g`'s rays: writes its shadowed transfer (bit-identical to the shadowed bake)
-/// into `out` and appends the hits that can reflect to `s.hits`. Returns rays traced.
+/// Traces vertex `g`'s rays: writes its shadowed transfer (bit-identical to the shadowed bake:
+/// the same [`sample_visibility`], with closest hits instead of any-hit queries) into `out` and
+/// appends the hits that can reflect to `s.hits`. Returns rays traced.
 #[allow(clippy::too_many_arguments)]
 fn trace_vertex(
     geo: &Geometry,
@@ -118,43 +115,30 @@ fn trace_vertex(
     s: &mut TraceScratch,
     out: &mut [f32],
 ) -> u64 {
-    out.fill(0.0);
-    let Some(n) = unit_normal(n) else {
-        return 0;
-    };
-    if !p.is_finite() || opts.samples == 0 {
-        return 0;
-    }
-    let (t, b, n) = frame(n);
-    let origin = geo.accel.offset_origin(p, n.as_vec3());
-    let mut rng = Rng::for_element(opts.seed, g);
-    unit_square(PointSet::Stratified, opts.samples, &mut rng, &mut s.points);
-    s.acc.fill(0.0);
-    for &u in &s.points {
-        let dir = to_world(cosine_hemisphere(u), t, b, n).as_vec3();
-        match geo.accel.closest_hit(origin, dir, f32::INFINITY) {
-            None => {
-                basis.eval_f32(dir, &mut s.y);
-                for (a, y) in s.acc.iter_mut().zip(&s.y) {
-                    *a += f64::from(*y);
-                }
+    let hits = &mut s.hits;
+    sample_visibility(
+        geo.accel,
+        basis,
+        opts,
+        g,
+        p,
+        n,
+        &mut s.base,
+        out,
+        |origin, dir| {
+            let Some(h) = geo.accel.closest_hit(origin, dir, f32::INFINITY) else {
+                return false;
+            };
+            if geo.reflects(h.triangle, dir) {
+                hits.push(StoredHit {
+                    tri: h.triangle,
+                    u: quantise(h.u),
+                    v: quantise(h.v),
+                });
             }
-            Some(h) => {
-                if geo.reflects(h.triangle, dir) {
-                    s.hits.push(StoredHit {
-                        tri: h.triangle,
-                        u: quantise(h.u),
-                        v: quantise(h.v),
-                    });
-                }
-            }
-        }
-    }
-    let inv = 1.0 / opts.samples as f64;
-    for (o, a) in out.iter_mut().zip(&s.acc) {
-        *o = (a * inv) as f32;
-    }
-    opts.samples as u64
+            true
+        },
+    )
 }
 
 /// Shadowed transfer plus up to `opts.bounces` interreflection bounces (eq. 11–14) for every
@@ -218,9 +202,7 @@ pub fn bake_interreflected(
         .enumerate()
         .map_init(
             || TraceScratch {
-                points: Vec::with_capacity(opts.samples),
-                y: vec![0.0; nc],
-                acc: vec![0.0; nc],
+                base: Scratch::new(opts.samples, nc),
                 hits: Vec::with_capacity(CHUNK * opts.samples),
             },
             |s, (ci, chunk)| {

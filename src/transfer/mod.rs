@@ -181,6 +181,17 @@ struct Scratch {
     acc: Vec<f64>,
 }
 
+impl Scratch {
+    /// Scratch for `samples` rays and `nc` coefficients.
+    fn new(samples: usize, nc: usize) -> Self {
+        Scratch {
+            points: Vec::with_capacity(samples),
+            y: vec![0.0; nc],
+            acc: vec![0.0; nc],
+        }
+    }
+}
+
 /// The unit normal used for vertex `n`, or `None` when it is zero or not finite.
 fn unit_normal(n: Vec3) -> Option<DVec3> {
     let n = n.as_dvec3();
@@ -200,15 +211,47 @@ fn vertex_transfer(
     s: &mut Scratch,
     out: &mut [f32],
 ) -> u64 {
-    out.fill(0.0);
-    let Some(n) = unit_normal(n) else {
+    let Some(accel) = accel else {
+        out.fill(0.0);
+        if let Some(n) = unit_normal(n) {
+            sh::unshadowed_transfer(basis, n, &mut s.acc);
+            for (o, g) in out.iter_mut().zip(&s.acc) {
+                *o = *g as f32;
+            }
+        }
         return 0;
     };
-    let Some(accel) = accel else {
-        sh::unshadowed_transfer(basis, n, &mut s.acc);
-        for (o, g) in out.iter_mut().zip(&s.acc) {
-            *o = *g as f32;
-        }
+    sample_visibility(
+        accel,
+        basis,
+        opts,
+        global_index,
+        p,
+        n,
+        s,
+        out,
+        |origin, dir| accel.occluded(origin, dir, f32::INFINITY),
+    )
+}
+
+/// The Monte Carlo estimate of eq. 8 shared by the shadowed and the interreflected bakes:
+/// vertex `global_index`'s stratified cosine-weighted rays from its ray start `p`, summing
+/// y(ω) over the rays for which `blocked(origin, dir)` is false, divided by N. Writes n² values
+/// into `out` (zeros for an unusable normal or position) and returns the rays traced.
+#[allow(clippy::too_many_arguments)]
+fn sample_visibility(
+    accel: &Accel,
+    basis: &Basis,
+    opts: &TransferOptions,
+    global_index: u64,
+    p: Vec3,
+    n: Vec3,
+    s: &mut Scratch,
+    out: &mut [f32],
+    mut blocked: impl FnMut(Vec3, Vec3) -> bool,
+) -> u64 {
+    out.fill(0.0);
+    let Some(n) = unit_normal(n) else {
         return 0;
     };
     if !p.is_finite() || opts.samples == 0 {
@@ -221,7 +264,7 @@ fn vertex_transfer(
     s.acc.fill(0.0);
     for &u in &s.points {
         let dir = to_world(cosine_hemisphere(u), t, b, n).as_vec3();
-        if !accel.occluded(origin, dir, f32::INFINITY) {
+        if !blocked(origin, dir) {
             basis.eval_f32(dir, &mut s.y);
             for (a, y) in s.acc.iter_mut().zip(&s.y) {
                 *a += f64::from(*y);
@@ -286,11 +329,7 @@ pub fn bake_vertices(
             .par_chunks_mut(CHUNK * nc)
             .enumerate()
             .map_init(
-                || Scratch {
-                    points: Vec::with_capacity(opts.samples),
-                    y: vec![0.0; nc],
-                    acc: vec![0.0; nc],
-                },
+                || Scratch::new(opts.samples, nc),
                 |s, (ci, chunk)| {
                     let mut chunk_rays = 0;
                     let verts = chunk.len() / nc;
