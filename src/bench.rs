@@ -125,64 +125,12 @@ fn human(n: usize) -> String {
 /// Writes `mesh` as a minimal GLB (one node, one primitive with POSITION, NORMAL and u32
 /// indices) so other tools (the Embree harness) trace the same geometry.
 pub fn write_glb(mesh: &BenchMesh, path: &Path) -> Result<()> {
-    let mut bin = Vec::new();
-    for p in &mesh.positions {
-        for c in p.to_array() {
-            bin.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    for n in &mesh.normals {
-        for c in n.to_array() {
-            bin.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    let idx_off = bin.len();
-    for t in &mesh.triangles {
-        for i in t {
-            bin.extend_from_slice(&i.to_le_bytes());
-        }
-    }
-    let nv = mesh.positions.len();
-    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for p in &mesh.positions {
-        lo = lo.min(*p);
-        hi = hi.max(*p);
-    }
-    let json = serde_json::json!({
-        "asset": {"version": "2.0", "generator": "shbake bench"},
-        "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0}],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2}]}],
-        "buffers": [{"byteLength": bin.len()}],
-        "bufferViews": [
-            {"buffer": 0, "byteOffset": 0, "byteLength": nv * 12},
-            {"buffer": 0, "byteOffset": nv * 12, "byteLength": nv * 12},
-            {"buffer": 0, "byteOffset": idx_off, "byteLength": bin.len() - idx_off},
-        ],
-        "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": nv, "type": "VEC3",
-             "min": lo.to_array(), "max": hi.to_array()},
-            {"bufferView": 1, "componentType": 5126, "count": nv, "type": "VEC3"},
-            {"bufferView": 2, "componentType": 5125, "count": mesh.triangles.len() * 3, "type": "SCALAR"},
-        ],
-    });
-    let mut js = serde_json::to_vec(&json).map_err(|e| Error::output(path, e.to_string()))?;
-    while js.len() % 4 != 0 {
-        js.push(b' ');
-    }
-    let total = 12 + 8 + js.len() + 8 + bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(js.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&js);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
-    std::fs::write(path, out).map_err(|e| Error::io(path, e))
+    let data = crate::samples::MeshData {
+        positions: mesh.positions.clone(),
+        normals: mesh.normals.clone(),
+        indices: mesh.triangles.iter().flatten().copied().collect(),
+    };
+    crate::samples::write_glb(path, &[(&mesh.name, data, [1.0; 4])])
 }
 
 /// The rays of bake vertices `range`: per vertex an origin and `k` directions (vertices that a

@@ -199,8 +199,9 @@ pub fn write(asset: &SourceAsset, baked: &Baked, out: &Path) -> Result<WriteSumm
 }
 
 /// The GLB container (glTF 2.0 §4.4): 12-byte header, JSON chunk padded with spaces, BIN chunk
-/// (when `bin` is not empty) padded with zeros; every chunk 4-byte aligned.
-fn glb(mut json: Vec<u8>, bin: &[u8]) -> Result<Vec<u8>> {
+/// (when `bin` is not empty) padded with zeros; every chunk 4-byte aligned. The one GLB writer
+/// of shbake (also used for the generated sample and benchmark meshes).
+pub fn glb(mut json: Vec<u8>, bin: &[u8]) -> Result<Vec<u8>> {
     while json.len() % 4 != 0 {
         json.push(b' ');
     }
@@ -224,7 +225,6 @@ fn glb(mut json: Vec<u8>, bin: &[u8]) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-/// Files the input consists of: the asset itself and every relative buffer/image URI.
 /// Every file the input consists of, with the array it comes from ("asset", "buffers",
 /// "images").
 fn input_files(asset: &SourceAsset, in_dir: &Path) -> Vec<(PathBuf, &'static str)> {

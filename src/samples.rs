@@ -154,14 +154,21 @@ pub fn sample_scene() -> Vec<(&'static str, MeshData, [f32; 4])> {
 
 /// Writes the sample scene as `<dir>/<stem>.gltf` + `<dir>/<stem>.bin`.
 pub fn write_sample_scene(dir: &Path, stem: &str) -> Result<()> {
-    let (json, bin) = scene_gltf(&sample_scene(), &format!("{stem}.bin"));
+    let (json, bin) = scene_gltf(&sample_scene(), Some(&format!("{stem}.bin")));
     std::fs::create_dir_all(dir).map_err(|e| Error::output(dir, e.to_string()))?;
     write_bytes_atomically(&dir.join(format!("{stem}.bin")), &bin)?;
     write_bytes_atomically(&dir.join(format!("{stem}.gltf")), json.as_bytes())
 }
 
-/// Builds glTF JSON text and the buffer bytes for `objects`, one node and mesh each.
-fn scene_gltf(objects: &[(&str, MeshData, [f32; 4])], bin_uri: &str) -> (String, Vec<u8>) {
+/// Writes `objects` (name, mesh, linear base colour) as one .glb file, atomically.
+pub fn write_glb(path: &Path, objects: &[(&str, MeshData, [f32; 4])]) -> Result<()> {
+    let (json, bin) = scene_gltf(objects, None);
+    write_bytes_atomically(path, &crate::export::glb(json.into_bytes(), &bin)?)
+}
+
+/// Builds glTF JSON text and the buffer bytes for `objects`, one node and mesh each; the buffer
+/// is external at `bin_uri`, or the GLB BIN chunk when `None`.
+fn scene_gltf(objects: &[(&str, MeshData, [f32; 4])], bin_uri: Option<&str>) -> (String, Vec<u8>) {
     use serde_json::json;
     let mut bin = Vec::new();
     let (mut views, mut accessors, mut meshes, mut nodes, mut materials) =
@@ -201,7 +208,10 @@ fn scene_gltf(objects: &[(&str, MeshData, [f32; 4])], bin_uri: &str) -> (String,
         "scenes": [{"name": "shbake sample", "nodes": (0..nodes.len()).collect::<Vec<_>>()}],
         "nodes": nodes, "meshes": meshes, "materials": materials, "accessors": accessors,
         "bufferViews": views,
-        "buffers": [{"uri": bin_uri, "byteLength": bin.len()}],
+        "buffers": [match bin_uri {
+            Some(uri) => json!({"uri": uri, "byteLength": bin.len()}),
+            None => json!({"byteLength": bin.len()}),
+        }],
     });
     let mut text = serde_json::to_string_pretty(&doc).unwrap_or_default();
     text.push('\n');
@@ -220,6 +230,24 @@ mod tests {
             let n = m.normals[t[0] as usize] + m.normals[t[1] as usize] + m.normals[t[2] as usize];
             assert!(face.dot(n) > 0.0, "inward triangle {t:?}");
         }
+    }
+
+    /// The .glb writer round-trips through the importer: same positions, normals, triangles.
+    #[test]
+    fn glb_round_trips_through_import() {
+        let dir = std::env::temp_dir().join(format!("shbake-samples-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("torus.glb");
+        let m = torus(Vec3::new(0.5, 1.0, -2.0), 0.4, 0.1, 12, 6);
+        write_glb(&path, &[("torus", m.clone(), [1.0; 4])]).unwrap();
+        let asset = crate::scene::asset::read(&path).unwrap();
+        let scene = crate::scene::import::import(&asset, None).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let p = &scene.placements[0];
+        assert_eq!(p.positions, m.positions);
+        assert_eq!(p.normals, m.normals);
+        let tris: Vec<[u32; 3]> = m.indices.chunks(3).map(|t| [t[0], t[1], t[2]]).collect();
+        assert_eq!(p.triangles, tris);
     }
 
     #[test]
