@@ -198,6 +198,11 @@ pub fn write(asset: &SourceAsset, baked: &Baked, out: &Path) -> Result<WriteSumm
     Ok(summary)
 }
 
+/// The elements of the array `v[key]` (none when absent or not an array).
+fn items<'a>(v: &'a Value, key: &str) -> impl Iterator<Item = &'a Value> {
+    v.get(key).and_then(Value::as_array).into_iter().flatten()
+}
+
 /// The GLB container (glTF 2.0 §4.4): 12-byte header, JSON chunk padded with spaces, BIN chunk
 /// (when `bin` is not empty) padded with zeros; every chunk 4-byte aligned. The one GLB writer
 /// of shbake (also used for the generated sample and benchmark meshes).
@@ -230,13 +235,7 @@ pub fn glb(mut json: Vec<u8>, bin: &[u8]) -> Result<Vec<u8>> {
 fn input_files(asset: &SourceAsset, in_dir: &Path) -> Vec<(PathBuf, &'static str)> {
     let mut files = vec![(asset.path.clone(), "asset")];
     for key in ["buffers", "images"] {
-        for item in asset
-            .json
-            .get(key)
-            .and_then(Value::as_array)
-            .into_iter()
-            .flatten()
-        {
+        for item in items(&asset.json, key) {
             if let Some(rel) = item
                 .get("uri")
                 .and_then(Value::as_str)
@@ -840,22 +839,12 @@ impl<'a> Doc<'a> {
             }
         };
         let j = &self.json;
-        let list = |k: &str| j.get(k).and_then(Value::as_array).into_iter().flatten();
-        for mesh in list("meshes") {
-            for prim in mesh
-                .get("primitives")
-                .and_then(Value::as_array)
-                .into_iter()
-                .flatten()
-            {
+        for mesh in items(j, "meshes") {
+            for prim in items(mesh, "primitives") {
                 bump(&mut acc, prim.get("indices"));
-                for map in std::iter::once(prim.get("attributes")).chain(
-                    prim.get("targets")
-                        .and_then(Value::as_array)
-                        .into_iter()
-                        .flatten()
-                        .map(Some),
-                ) {
+                for map in
+                    std::iter::once(prim.get("attributes")).chain(items(prim, "targets").map(Some))
+                {
                     for v in map
                         .and_then(Value::as_object)
                         .into_iter()
@@ -867,21 +856,16 @@ impl<'a> Doc<'a> {
                 }
             }
         }
-        for skin in list("skins") {
+        for skin in items(j, "skins") {
             bump(&mut acc, skin.get("inverseBindMatrices"));
         }
-        for anim in list("animations") {
-            for s in anim
-                .get("samplers")
-                .and_then(Value::as_array)
-                .into_iter()
-                .flatten()
-            {
+        for anim in items(j, "animations") {
+            for s in items(anim, "samplers") {
                 bump(&mut acc, s.get("input"));
                 bump(&mut acc, s.get("output"));
             }
         }
-        for a in list("accessors") {
+        for a in items(j, "accessors") {
             bump(&mut views, a.get("bufferView"));
             if let Some(sp) = a.get("sparse") {
                 bump(
@@ -894,7 +878,7 @@ impl<'a> Doc<'a> {
                 );
             }
         }
-        for im in list("images") {
+        for im in items(j, "images") {
             bump(&mut views, im.get("bufferView"));
         }
         (acc, views)
@@ -1322,19 +1306,8 @@ impl<'a> Doc<'a> {
         }
 
         // Primitives carrying an earlier bake that this one did not touch.
-        for (m, mesh) in self.json["meshes"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .enumerate()
-        {
-            for (i, prim) in mesh
-                .get("primitives")
-                .and_then(Value::as_array)
-                .into_iter()
-                .flatten()
-                .enumerate()
-            {
+        for (m, mesh) in items(&self.json, "meshes").enumerate() {
+            for (i, prim) in items(mesh, "primitives").enumerate() {
                 if !baked_prims.contains(&(m, i))
                     && prim
                         .get("extensions")
