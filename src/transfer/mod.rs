@@ -310,47 +310,50 @@ pub fn bake_vertices(
 ) -> Transfer {
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
+    let (positions, triangles) = world_mesh(scene);
+    let normals = world_normals(scene);
     let (accel, starts) = match opts.kind {
-        TransferKind::Unshadowed => (None, Vec::new()),
+        TransferKind::Unshadowed => (None, positions),
         TransferKind::Shadowed => {
-            let (positions, triangles) = world_mesh(scene);
-            let starts = ray_starts(&positions, &world_normals(scene), &triangles);
+            let starts = ray_starts(&positions, &normals, &triangles);
             (Some(Accel::build(&positions, &triangles)), starts)
         }
         TransferKind::Interreflected => return bake_interreflected(scene, None, opts, progress),
     };
 
-    let mut coeffs = Vec::with_capacity(scene.placements.len());
-    let mut rays = 0_u64;
-    let mut first_vertex = 0_u64;
-    for pl in &scene.placements {
-        let mut out = vec![0.0_f32; pl.positions.len() * nc];
-        rays += out
-            .par_chunks_mut(CHUNK * nc)
-            .enumerate()
-            .map_init(
-                || Scratch::new(opts.samples, nc),
-                |s, (ci, chunk)| {
-                    let mut chunk_rays = 0;
-                    let verts = chunk.len() / nc;
-                    for (k, o) in chunk.chunks_exact_mut(nc).enumerate() {
-                        let v = ci * CHUNK + k;
-                        let g = first_vertex + v as u64;
-                        if !select(g) {
-                            continue;
-                        }
-                        let n = pl.normals.get(v).copied().unwrap_or(Vec3::ZERO);
-                        let p = starts.get(g as usize).copied().unwrap_or(pl.positions[v]);
-                        chunk_rays += vertex_transfer(accel.as_ref(), &basis, opts, g, p, n, s, o);
+    // One parallel pass over every vertex of the scene (not placement by placement), so many
+    // small placements still keep every thread busy; vertex g is the same work at any split.
+    let mut all = vec![0.0_f32; starts.len() * nc];
+    let rays = all
+        .par_chunks_mut(CHUNK * nc)
+        .enumerate()
+        .map_init(
+            || Scratch::new(opts.samples, nc),
+            |s, (ci, chunk)| {
+                let mut chunk_rays = 0;
+                for (k, o) in chunk.chunks_exact_mut(nc).enumerate() {
+                    let g = ci * CHUNK + k;
+                    if select(g as u64) {
+                        let (p, n) = (starts[g], normals[g]);
+                        chunk_rays +=
+                            vertex_transfer(accel.as_ref(), &basis, opts, g as u64, p, n, s, o);
                     }
-                    progress(verts);
-                    chunk_rays
-                },
-            )
-            .sum::<u64>();
-        first_vertex += pl.positions.len() as u64;
-        coeffs.push(out);
-    }
+                }
+                progress(chunk.len() / nc);
+                chunk_rays
+            },
+        )
+        .sum::<u64>();
+    let mut rest = all.as_slice();
+    let coeffs = scene
+        .placements
+        .iter()
+        .map(|pl| {
+            let (mine, tail) = rest.split_at(pl.positions.len() * nc);
+            rest = tail;
+            mine.to_vec()
+        })
+        .collect();
     Transfer {
         bands: opts.bands,
         channels: 1,
