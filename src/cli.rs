@@ -220,6 +220,38 @@ enum PackArg {
     Custom,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SamplerArg {
+    /// Independent uniform points.
+    Uniform,
+    /// One jittered point per cell of an equal-area grid.
+    Stratified,
+    /// A randomly shifted Fibonacci lattice.
+    Fibonacci,
+    /// Owen-scrambled Sobol' (0,2)-sequence.
+    Sobol,
+}
+
+impl SamplerArg {
+    fn point_set(self) -> shbake::math::sequence::PointSet {
+        use shbake::math::sequence::PointSet;
+        match self {
+            SamplerArg::Uniform => PointSet::Uniform,
+            SamplerArg::Stratified => PointSet::Stratified,
+            SamplerArg::Fibonacci => PointSet::Fibonacci,
+            SamplerArg::Sobol => PointSet::Sobol,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ImportanceArg {
+    /// Directions with pdf cos θ/π.
+    Cosine,
+    /// Directions with pdf 1/(2π), weighted by 2·cos θ (shadowed only).
+    Uniform,
+}
+
 #[derive(Debug, Args)]
 struct BakeArgs {
     /// Input .gltf or .glb.
@@ -249,6 +281,12 @@ struct BakeArgs {
     /// Visibility rays per vertex (shadowed transfer).
     #[arg(long, default_value_t = shbake::transfer::DEFAULT_SAMPLES)]
     samples: usize,
+    /// Points each vertex warps to its hemisphere of rays.
+    #[arg(long, value_enum, default_value_t = SamplerArg::Stratified)]
+    sampler: SamplerArg,
+    /// Hemisphere warp of the rays (interreflected bakes always use cosine).
+    #[arg(long, value_enum, default_value_t = ImportanceArg::Cosine)]
+    importance: ImportanceArg,
     /// Interreflected: maximum bounces.
     #[arg(long, default_value_t = 3)]
     bounces: usize,
@@ -474,6 +512,11 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             bands: args.bands,
             samples: args.samples,
             seed: args.seed,
+            sampler: args.sampler.point_set(),
+            importance: match args.importance {
+                ImportanceArg::Cosine => shbake::transfer::Importance::Cosine,
+                ImportanceArg::Uniform => shbake::transfer::Importance::Uniform,
+            },
             bounces: args.bounces,
             tolerance: args.bounce_tolerance,
         },

@@ -984,6 +984,7 @@ fn white_furnace_on_a_corpus_asset() {
         seed: 3,
         bounces: 12,
         tolerance: 0.0,
+        ..TransferOptions::default()
     };
     let t = bake_interreflected(&scene, Some(surfaces), &opts, &|_| {});
     let ir = t.interreflection.as_ref().expect("stats");

@@ -141,6 +141,7 @@ fn opts(samples: usize, bounces: usize, tolerance: f64) -> TransferOptions {
         seed: 11,
         bounces,
         tolerance,
+        ..TransferOptions::default()
     }
 }
 

@@ -342,7 +342,7 @@ fn smooth(d: DVec3, a: DVec3, b: DVec3) -> f64 {
 }
 
 #[test]
-fn stratified_and_fibonacci_beat_uniform_on_a_smooth_integral() {
+fn stratified_fibonacci_and_sobol_beat_uniform_on_a_smooth_integral() {
     let n = 256;
     let a = DVec3::new(0.7, -0.4, 0.9);
     let b = DVec3::new(-0.3, 0.8, 0.2);
@@ -354,7 +354,7 @@ fn stratified_and_fibonacci_beat_uniform_on_a_smooth_integral() {
         .sum();
     assert!((q - exact).abs() < 1e-10 * exact);
     let trials = 40;
-    let mut mean_err = [0.0; 3];
+    let mut mean_err = [0.0; 4];
     let mut pts = Vec::new();
     for (s, set) in PointSet::ALL.into_iter().enumerate() {
         for seed in 0..trials {
@@ -364,11 +364,12 @@ fn stratified_and_fibonacci_beat_uniform_on_a_smooth_integral() {
             mean_err[s] += (est - exact).abs() / trials as f64;
         }
     }
-    let [uniform, stratified, fibonacci] = mean_err;
+    let [uniform, stratified, fibonacci, sobol] = mean_err;
     eprintln!(
         "n={n}, mean |error| over {trials} seeds: uniform {uniform:.2e}, stratified \
-         {stratified:.2e}, fibonacci {fibonacci:.2e} (exact {exact:.4})"
+         {stratified:.2e}, fibonacci {fibonacci:.2e}, sobol {sobol:.2e} (exact {exact:.4})"
     );
+    assert!(sobol < 0.5 * uniform, "sobol {sobol} vs uniform {uniform}");
     assert!(
         stratified < 0.5 * uniform,
         "stratified {stratified} vs uniform {uniform}"

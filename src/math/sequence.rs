@@ -77,11 +77,21 @@ pub enum PointSet {
     /// Fibonacci lattice ((i + ½)/n, frac(i/Φ)) (spherical Fibonacci once warped by
     /// [`uniform_sphere`]), randomised per element (see [`unit_square`], [`sphere`]).
     Fibonacci,
+    /// The first two dimensions of Sobol's (0,2)-sequence with hash-based nested uniform (Owen)
+    /// scrambling and index shuffling, one scramble per element (Burley 2020, "Practical
+    /// Hash-based Owen Scrambling", JCGT 9(4)). Progressive: any prefix of 2^k points is itself
+    /// a (0,k,2)-net, so rounds of samples can be added without losing stratification.
+    Sobol,
 }
 
 impl PointSet {
     /// All variants, in a fixed order.
-    pub const ALL: [PointSet; 3] = [PointSet::Uniform, PointSet::Stratified, PointSet::Fibonacci];
+    pub const ALL: [PointSet; 4] = [
+        PointSet::Uniform,
+        PointSet::Stratified,
+        PointSet::Fibonacci,
+        PointSet::Sobol,
+    ];
 
     /// Lower-case name (for the command line).
     #[must_use]
@@ -90,6 +100,7 @@ impl PointSet {
             PointSet::Uniform => "uniform",
             PointSet::Stratified => "stratified",
             PointSet::Fibonacci => "fibonacci",
+            PointSet::Sobol => "sobol",
         }
     }
 
@@ -242,7 +253,77 @@ pub fn unit_square(set: PointSet, n: usize, rng: &mut Rng, out: &mut Vec<DVec2>)
             let shift = rng.next_dvec2();
             out.extend((0..n).map(|i| fibonacci_point(i, n, shift)));
         }
+        PointSet::Sobol => {
+            let sobol = OwenSobol::new(rng);
+            out.extend((0..n).map(|i| sobol.point(i as u32)));
+        }
     }
+}
+
+/// One Owen-scrambled, shuffled 2-D Sobol' sequence (Burley 2020, listing 2): point i is
+/// (scramble(sobol₀(j), s₀), scramble(sobol₁(j), s₁)) with j = scramble(i, s_shuffle).
+#[derive(Debug, Clone, Copy)]
+pub struct OwenSobol {
+    shuffle: u32,
+    seeds: [u32; 2],
+}
+
+impl OwenSobol {
+    /// Draws the three scramble seeds from `rng`.
+    pub fn new(rng: &mut Rng) -> Self {
+        OwenSobol {
+            shuffle: rng.next_u32(),
+            seeds: [rng.next_u32(), rng.next_u32()],
+        }
+    }
+
+    /// Point `i` of the sequence, in [0, 1)².
+    #[must_use]
+    pub fn point(&self, i: u32) -> DVec2 {
+        let j = nested_uniform_scramble(i, self.shuffle);
+        let x = nested_uniform_scramble(sobol_2d(j, 0), self.seeds[0]);
+        let y = nested_uniform_scramble(sobol_2d(j, 1), self.seeds[1]);
+        const INV: f64 = 1.0 / 4_294_967_296.0;
+        DVec2::new(f64::from(x) * INV, f64::from(y) * INV)
+    }
+}
+
+/// Dimension `dim` (0 or 1) of the unscrambled Sobol' sequence as a 32-bit fraction. Dimension 0
+/// is van der Corput's radical inverse (direction numbers v_k = 2^(31−k)); dimension 1 uses the
+/// primitive polynomial x + 1, v_0 = 2^31, v_k = v_(k−1) ⊕ (v_(k−1) >> 1) (Pascal's matrix mod 2).
+#[must_use]
+pub fn sobol_2d(index: u32, dim: usize) -> u32 {
+    if dim == 0 {
+        return index.reverse_bits();
+    }
+    let (mut x, mut v, mut i) = (0_u32, 1_u32 << 31, index);
+    while i != 0 {
+        if i & 1 == 1 {
+            x ^= v;
+        }
+        i >>= 1;
+        v ^= v >> 1;
+    }
+    x
+}
+
+/// Laine–Karras style hash that permutes each bit only by bits below it (Burley 2020, eq. 4's
+/// improved constants), so applied to a bit-reversed value it is a nested uniform scramble.
+#[inline]
+fn laine_karras_permutation(mut x: u32, seed: u32) -> u32 {
+    x = x.wrapping_add(seed);
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x
+}
+
+/// Owen's nested uniform scramble of a 32-bit fraction (Burley 2020, listing 1).
+#[inline]
+#[must_use]
+pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras_permutation(x.reverse_bits(), seed).reverse_bits()
 }
 
 /// A uniformly distributed random rotation (Shoemake 1992, "Uniform random rotations").
@@ -272,6 +353,10 @@ pub fn sphere(set: PointSet, n: usize, rng: &mut Rng, out: &mut Vec<DVec3>) {
         PointSet::Fibonacci => {
             let q = random_rotation(rng);
             out.extend((0..n).map(|i| q * uniform_sphere(fibonacci_point(i, n, DVec2::ZERO))));
+        }
+        PointSet::Sobol => {
+            let sobol = OwenSobol::new(rng);
+            out.extend((0..n).map(|i| uniform_sphere(sobol.point(i as u32))));
         }
     }
 }

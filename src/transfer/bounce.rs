@@ -16,8 +16,8 @@
 //! vertex of offsets; the transfer arrays add (8 + 4 + 4)·channels·n² bytes per vertex.
 
 use super::{
-    ray_starts, sample_visibility, world_mesh, world_normals, BounceStats, Interreflection,
-    Scratch, StopReason, Transfer, TransferOptions, CHUNK, HIT_BYTES,
+    ray_starts, sample_visibility, world_mesh, world_normals, BounceStats, Importance,
+    Interreflection, Scratch, StopReason, Transfer, TransferOptions, CHUNK, HIT_BYTES,
 };
 use crate::accel::Accel;
 use crate::math::sh::Basis;
@@ -159,6 +159,11 @@ pub fn bake_interreflected(
     opts: &TransferOptions,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Transfer {
+    // The bounce pass weights every stored hit by 1/N, which is right for cosine-weighted rays.
+    let opts = &TransferOptions {
+        importance: Importance::Cosine,
+        ..opts.clone()
+    };
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
     let (positions, triangles) = world_mesh(scene);

@@ -19,7 +19,7 @@
 
 use crate::accel::Accel;
 use crate::env::ShRgb;
-use crate::math::sampling::{cosine_hemisphere, frame, to_world};
+use crate::math::sampling::{cosine_hemisphere, frame, to_world, uniform_hemisphere};
 use crate::math::sequence::{unit_square, PointSet, Rng};
 use crate::math::sh::{self, Basis};
 use crate::scene::Scene;
@@ -59,6 +59,35 @@ impl TransferKind {
     }
 }
 
+/// How the hemisphere directions of a vertex are distributed (`--importance`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Importance {
+    /// pdf cos θ/π (Malley's method): the estimator is (1/N)·Σ V(ω_k)·y_i(ω_k).
+    Cosine,
+    /// pdf 1/(2π): the estimator is (1/N)·Σ 2·cos θ_k·V(ω_k)·y_i(ω_k).
+    Uniform,
+}
+
+impl Importance {
+    /// All variants, in a fixed order.
+    pub const ALL: [Importance; 2] = [Importance::Cosine, Importance::Uniform];
+
+    /// Lower-case name (for the command line and reports).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Importance::Cosine => "cosine",
+            Importance::Uniform => "uniform",
+        }
+    }
+
+    /// Inverse of [`Importance::name`].
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
 /// Options of a transfer bake.
 #[derive(Debug, Clone)]
 pub struct TransferOptions {
@@ -67,6 +96,11 @@ pub struct TransferOptions {
     /// Rays per vertex (shadowed, interreflected). 0 gives an all-zero transfer.
     pub samples: usize,
     pub seed: u64,
+    /// The points on the unit square each vertex warps to its hemisphere (`--sampler`).
+    pub sampler: PointSet,
+    /// The hemisphere warp (`--importance`). Interreflected bakes always use
+    /// [`Importance::Cosine`]: their bounce pass gives every stored hit the same weight 1/N.
+    pub importance: Importance,
     /// Interreflected: most bounces added to the shadowed transfer (0 = shadowed only).
     pub bounces: usize,
     /// Interreflected: stop early after a bounce whose added radiance under a unit white
@@ -87,6 +121,8 @@ impl Default for TransferOptions {
             bands: 3,
             samples: DEFAULT_SAMPLES,
             seed: 0,
+            sampler: PointSet::Stratified,
+            importance: Importance::Cosine,
             bounces: DEFAULT_BOUNCES,
             tolerance: DEFAULT_TOLERANCE,
         }
@@ -235,9 +271,10 @@ fn vertex_transfer(
 }
 
 /// The Monte Carlo estimate of eq. 8 shared by the shadowed and the interreflected bakes:
-/// vertex `global_index`'s stratified cosine-weighted rays from its ray start `p`, summing
-/// y(ω) over the rays for which `blocked(origin, dir)` is false, divided by N. Writes n² values
-/// into `out` (zeros for an unusable normal or position) and returns the rays traced.
+/// vertex `global_index`'s rays from its ray start `p` (`opts.sampler` points warped by
+/// `opts.importance`), summing w(ω)·y(ω) over the rays for which `blocked(origin, dir)` is
+/// false, divided by N; w = 1 for cosine-weighted directions, 2·cos θ for uniform ones. Writes
+/// n² values into `out` (zeros for an unusable normal or position) and returns the rays traced.
 #[allow(clippy::too_many_arguments)]
 fn sample_visibility(
     accel: &Accel,
@@ -260,14 +297,21 @@ fn sample_visibility(
     let (t, b, n) = frame(n);
     let origin = accel.offset_origin(p, n.as_vec3());
     let mut rng = Rng::for_element(opts.seed, global_index);
-    unit_square(PointSet::Stratified, opts.samples, &mut rng, &mut s.points);
+    unit_square(opts.sampler, opts.samples, &mut rng, &mut s.points);
     s.acc.fill(0.0);
     for &u in &s.points {
-        let dir = to_world(cosine_hemisphere(u), t, b, n).as_vec3();
+        let (local, w) = match opts.importance {
+            Importance::Cosine => (cosine_hemisphere(u), 1.0),
+            Importance::Uniform => {
+                let d = uniform_hemisphere(u);
+                (d, 2.0 * d.z)
+            }
+        };
+        let dir = to_world(local, t, b, n).as_vec3();
         if !blocked(origin, dir) {
             basis.eval_f32(dir, &mut s.y);
             for (a, y) in s.acc.iter_mut().zip(&s.y) {
-                *a += f64::from(*y);
+                *a += w * f64::from(*y);
             }
         }
     }
