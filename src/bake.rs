@@ -8,6 +8,7 @@ use crate::error::{Error, Result};
 use crate::export::{self, Baked, WriteSummary};
 use crate::extension::{self, Environment};
 use crate::math::window::{self, WindowKind};
+use crate::memory;
 use crate::pack::Packing;
 use crate::scene::asset::SourceAsset;
 use crate::scene::{self, Scene, Skipped};
@@ -92,6 +93,9 @@ pub struct BakeOptions {
     pub scene: Option<usize>,
     /// Allow the output to replace the input file (and its buffers); still atomic.
     pub in_place: bool,
+    /// Refuse, before the large allocations, a bake whose estimated peak memory
+    /// ([`crate::memory::estimate`]) is above this many bytes. `None`: no limit.
+    pub max_memory: Option<u64>,
 }
 
 /// What a bake did and measured.
@@ -114,6 +118,48 @@ pub struct BakeReport {
     pub project_time: Duration,
     pub write_time: Duration,
     pub write: WriteSummary,
+    /// The peak-memory estimate checked against [`BakeOptions::max_memory`].
+    pub memory: memory::Estimate,
+}
+
+/// Estimates the peak memory of baking `scene` (imported from `asset`) with `environments` and
+/// `opts`, and fails with an input error naming the asset when it is above `opts.max_memory`.
+pub fn check_memory(
+    asset: &SourceAsset,
+    scene: &Scene,
+    environments: &[EnvInput],
+    opts: &BakeOptions,
+) -> Result<memory::Estimate> {
+    let json_bytes = serde_json::to_vec(&asset.json).map_or(0, |v| v.len());
+    let (texture_pixels, largest_texture_pixels) =
+        if opts.transfer.kind == transfer::TransferKind::Interreflected {
+            scene::albedo::texture_pixels(asset, scene)
+        } else {
+            (0, 0)
+        };
+    let fp = memory::Footprint {
+        texture_pixels,
+        largest_texture_pixels,
+        vertices: scene
+            .placements
+            .iter()
+            .map(|p| p.positions.len() as u64)
+            .sum(),
+        triangles: scene
+            .placements
+            .iter()
+            .map(|p| p.triangles.len() as u64)
+            .sum(),
+        input_bytes: json_bytes as u64 + asset.buffers.iter().map(|b| b.len() as u64).sum::<u64>(),
+        env_pixels: environments
+            .iter()
+            .map(|e| (e.map.image.width * e.map.image.height) as u64)
+            .sum(),
+        environments: environments.len() as u64,
+    };
+    let estimate = memory::estimate(&fp, &opts.transfer);
+    memory::check(&estimate, opts.max_memory, &asset.path)?;
+    Ok(estimate)
 }
 
 /// Bakes `input` into `output`. `progress(done, total)` is called from any thread as vertices
@@ -129,6 +175,7 @@ pub fn bake(
     let asset = scene::asset::read(input)?;
     let scene = scene::import::import(&asset, opts.scene)?;
     let import_time = t0.elapsed();
+    let memory = check_memory(&asset, &scene, environments, opts)?;
 
     let total: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
     let done = std::sync::atomic::AtomicUsize::new(0);
@@ -166,6 +213,7 @@ pub fn bake(
         project_time: finished.project_time,
         write_time: finished.write_time,
         write: finished.write,
+        memory,
     })
 }
 

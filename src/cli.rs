@@ -306,6 +306,10 @@ struct BakeArgs {
     /// How coefficients are stored.
     #[arg(long, value_enum, default_value_t = PackArg::Texcoord)]
     pack: PackArg,
+    /// Refuse a bake whose estimated peak memory is above this (e.g. 8G, 512M; "none": no
+    /// limit). Default: 3/4 of the machine's RAM.
+    #[arg(long = "max-memory")]
+    max_memory: Option<String>,
     #[command(flatten)]
     source: EnvSource,
 }
@@ -526,6 +530,7 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         },
         scene: args.scene,
         in_place: args.in_place,
+        max_memory: max_memory(args.max_memory.as_deref())?,
     };
     if let Some(parts) = parts {
         let started = std::time::Instant::now();
@@ -576,6 +581,27 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
 }
 
 /// The one-paragraph summary printed after a bake.
+/// The `--max-memory` limit in bytes: the parsed value, `None` for "none", or 3/4 of the RAM
+/// that /proc/meminfo reports (no limit where it cannot be read).
+fn max_memory(arg: Option<&str>) -> Result<Option<u64>> {
+    match arg {
+        Some(t) if t.eq_ignore_ascii_case("none") => Ok(None),
+        Some(t) => shbake::memory::parse_size(t).map(Some).ok_or_else(|| {
+            Error::Usage(format!(
+                "--max-memory {t}: expected a size such as 8G, 512M or 1048576, or none"
+            ))
+        }),
+        None => Ok(proc_kib("/proc/meminfo", "MemTotal:").map(|kib| kib * 1024 / 4 * 3)),
+    }
+}
+
+/// The value in KiB of the line starting with `key` in a /proc file ("VmHWM:   1234 kB").
+fn proc_kib(file: &str, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(file).ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
+    line[key.len()..].split_whitespace().next()?.parse().ok()
+}
+
 fn summary(
     input: &Path,
     output: &Path,
@@ -613,6 +639,10 @@ fn summary(
             if r.channels == 3 { "; RGB transfer (coloured albedo)" } else { "" },
         );
     }
+    let peak = proc_kib("/proc/self/status", "VmHWM:")
+        .map(|kib| format!("peak {}, ", shbake::memory::format_size(kib * 1024)))
+        .unwrap_or_default();
+    let _ = writeln!(s, "memory: {peak}estimated {}.", r.memory.describe());
     if r.write.duplicated_meshes > 0 {
         let _ = writeln!(s, "{} meshes placed by several nodes were duplicated, one per placement (world-space transfer differs).", r.write.duplicated_meshes);
     }

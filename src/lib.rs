@@ -21,6 +21,7 @@ pub mod extension;
 pub mod fsutil;
 pub mod inspect;
 pub mod math;
+pub mod memory;
 pub mod pack;
 pub mod preview;
 pub mod render;

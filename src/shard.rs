@@ -192,6 +192,8 @@ pub fn bake_partial(
     refuse_interreflected(opts.transfer.kind)?;
     let asset = scene::asset::read(input)?;
     let scene = scene::import::import(&asset, opts.scene)?;
+    // A shard still builds the whole scene's BVH and result array.
+    bake::check_memory(&asset, &scene, &[], opts)?;
     let total: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
     let done = std::sync::atomic::AtomicUsize::new(0);
     let report = |n: usize| {
@@ -338,6 +340,15 @@ pub fn merge_bake(
     let t0 = Instant::now();
     let asset = scene::asset::read(input)?;
     let scene = scene::import::import(&asset, opts.scene)?;
+    // Merging traces no rays: no BVH.
+    let merge_opts = BakeOptions {
+        transfer: TransferOptions {
+            kind: TransferKind::Unshadowed,
+            ..opts.transfer.clone()
+        },
+        ..opts.clone()
+    };
+    let memory = bake::check_memory(&asset, &scene, environments, &merge_opts)?;
     let partials: Vec<Partial> = parts.iter().map(|p| read(p)).collect::<Result<_>>()?;
     let import_time = t0.elapsed();
     let t1 = Instant::now();
@@ -357,6 +368,7 @@ pub fn merge_bake(
         project_time: finished.project_time,
         write_time: finished.write_time,
         write: finished.write,
+        memory,
     })
 }
 

@@ -451,6 +451,17 @@ fn load_hdr(path: &Path) -> Result<EnvMap> {
     })
 }
 
+/// Width and height from an encoded image's header (PNG, JPEG, …) without decoding it, or
+/// `None` when the format is not recognised.
+#[must_use]
+pub fn image_dimensions(bytes: &[u8]) -> Option<(u32, u32)> {
+    image::ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .ok()?
+        .into_dimensions()
+        .ok()
+}
+
 /// Decodes a PNG or JPEG texture (for per-vertex albedo, `scene::albedo`) into `(width, height,
 /// RGBA)` with every channel the stored value mapped to [0, 1] (8-bit /255, 16-bit /65535; no
 /// colour-space conversion: sRGB decoding is the caller's). `path` names the asset in errors.

@@ -375,8 +375,66 @@ fn apply_texture(
     Ok(())
 }
 
+/// Pixels of the base-colour images that [`scene_albedo`] will decode: (sum, largest). Read from
+/// the image headers without decoding; images it cannot read count as 0 here (the decode itself
+/// reports them). Used to estimate memory before decoding ([`crate::memory`]).
+#[must_use]
+pub fn texture_pixels(asset: &SourceAsset, scene: &Scene) -> (u64, u64) {
+    let json = &asset.json;
+    let mut sources: Vec<usize> = scene
+        .placements
+        .iter()
+        .filter_map(|pl| {
+            let m = json.pointer(&format!("/materials/{}", pl.material?))?;
+            let t = m.pointer("/pbrMetallicRoughness/baseColorTexture/index")?;
+            let t = usize::try_from(t.as_u64()?).ok()?;
+            let src = json.pointer(&format!("/textures/{t}/source"))?.as_u64()?;
+            usize::try_from(src).ok()
+        })
+        .collect();
+    sources.sort_unstable();
+    sources.dedup();
+    let mut sum = 0_u64;
+    let mut max = 0_u64;
+    for s in sources {
+        let dims = image_bytes(asset, s, "/textures")
+            .ok()
+            .and_then(|b| crate::env::load::image_dimensions(&b));
+        if let Some((w, h)) = dims {
+            let px = u64::from(w) * u64::from(h);
+            sum = sum.saturating_add(px);
+            max = max.max(px);
+        }
+    }
+    (sum, max)
+}
+
 /// Decodes `images[index]` into linear RGB.
 fn load_image(asset: &SourceAsset, index: usize, referrer: &str) -> Result<Texture> {
+    let path = &asset.path;
+    let iptr = format!("/images/{index}");
+    let bytes = image_bytes(asset, index, referrer)?;
+    let (width, height, rgba) = crate::env::load::decode_texture(path, &bytes)
+        .map_err(|e| Error::invalid_at(path, iptr.as_str(), e.to_string()))?;
+    let texels = rgba
+        .iter()
+        .map(|p| {
+            [
+                srgb_to_linear(p[0]),
+                srgb_to_linear(p[1]),
+                srgb_to_linear(p[2]),
+            ]
+        })
+        .collect();
+    Ok(Texture {
+        width,
+        height,
+        texels,
+    })
+}
+
+/// The encoded bytes of `images[index]` (its URI's content or its buffer view).
+fn image_bytes(asset: &SourceAsset, index: usize, referrer: &str) -> Result<Vec<u8>> {
     let path = &asset.path;
     let (iptr, iv) = element(path, &asset.json, "images", index, referrer)?;
     let img = Obj::new(path, &iptr, iv)?;
@@ -412,23 +470,7 @@ fn load_image(asset: &SourceAsset, index: usize, referrer: &str) -> Result<Textu
     } else {
         return Err(img.err("image has neither \"uri\" nor \"bufferView\""));
     };
-    let (width, height, rgba) = crate::env::load::decode_texture(path, &bytes)
-        .map_err(|e| Error::invalid_at(path, iptr.as_str(), e.to_string()))?;
-    let texels = rgba
-        .iter()
-        .map(|p| {
-            [
-                srgb_to_linear(p[0]),
-                srgb_to_linear(p[1]),
-                srgb_to_linear(p[2]),
-            ]
-        })
-        .collect();
-    Ok(Texture {
-        width,
-        height,
-        texels,
-    })
+    Ok(bytes)
 }
 
 /// Bytes of an image URI (data: URI or a file inside the asset's folder).
