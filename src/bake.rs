@@ -8,7 +8,7 @@ use crate::error::{Error, Result};
 use crate::export::{self, Baked, WriteSummary};
 use crate::extension::{self, Environment};
 use crate::math::window::{self, WindowKind};
-use crate::pack::Packing;
+use crate::pack::{self, Packing, QuantizeChoice, QuantizeReport};
 use crate::scene::asset::SourceAsset;
 use crate::scene::{self, Scene, Skipped};
 use crate::transfer::{self, Transfer, TransferOptions};
@@ -88,11 +88,19 @@ impl EnvInput {
 pub struct BakeOptions {
     pub transfer: TransferOptions,
     pub packing: Packing,
+    /// `--quantize`: component type of the SH accessors (default f32).
+    pub quantize: QuantizeChoice,
+    /// `--tolerance`: relative RMS error of the shaded result Σ L_i g_i over the vertices, worst
+    /// over the environments, that `auto` choices may cost (default [`DEFAULT_TOLERANCE`]).
+    pub tolerance: f64,
     /// glTF scene index; the asset's default scene when `None`.
     pub scene: Option<usize>,
     /// Allow the output to replace the input file (and its buffers); still atomic.
     pub in_place: bool,
 }
+
+/// Default of [`BakeOptions::tolerance`]: 1 % relative RMS of the shaded radiance.
+pub const DEFAULT_TOLERANCE: f64 = 0.01;
 
 /// What a bake did and measured.
 #[derive(Debug, Clone)]
@@ -114,6 +122,8 @@ pub struct BakeReport {
     pub project_time: Duration,
     pub write_time: Duration,
     pub write: WriteSummary,
+    /// The storage type written and the error of each candidate measured.
+    pub quantization: QuantizeReport,
 }
 
 /// Bakes `input` into `output`. `progress(done, total)` is called from any thread as vertices
@@ -166,6 +176,7 @@ pub fn bake(
         project_time: finished.project_time,
         write_time: finished.write_time,
         write: finished.write,
+        quantization: finished.quantization,
     })
 }
 
@@ -175,6 +186,7 @@ pub struct Finished {
     pub project_time: Duration,
     pub write_time: Duration,
     pub write: WriteSummary,
+    pub quantization: QuantizeReport,
 }
 
 /// The last stages of [`bake`]: projects `environments` to `opts.transfer.bands` bands and
@@ -195,6 +207,19 @@ pub fn finish(
         .collect::<Result<_>>()?;
     let project_time = t2.elapsed();
 
+    // --quantize: the error each storage costs the shaded result under the baked environments.
+    let primitives: Vec<&[f32]> = transfer.coeffs.iter().map(Vec::as_slice).collect();
+    let env_coeffs: Vec<&[[f64; 3]]> = envs.iter().map(|e| e.coefficients.as_slice()).collect();
+    let quantization = pack::decide(
+        opts.quantize,
+        opts.tolerance,
+        &primitives,
+        transfer.bands * transfer.bands * transfer.channels,
+        transfer.channels,
+        opts.packing,
+        &env_coeffs,
+    )?;
+
     let t3 = Instant::now();
     let baked = Baked {
         placements: &scene.placements,
@@ -207,6 +232,7 @@ pub fn finish(
         environments: envs,
         default_environment: 0,
         packing: opts.packing,
+        storage: quantization.chosen,
         in_place: opts.in_place,
     };
     let write = export::write(asset, &baked, output)?;
@@ -214,5 +240,6 @@ pub fn finish(
         project_time,
         write_time: t3.elapsed(),
         write,
+        quantization,
     })
 }

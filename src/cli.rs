@@ -221,6 +221,18 @@ enum PackArg {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum QuantizeArg {
+    /// FLOAT accessors (exact; the default).
+    F32,
+    /// Normalized UNSIGNED_SHORT with a per-coefficient scale and offset.
+    U16,
+    /// Normalized UNSIGNED_BYTE with a per-coefficient scale and offset.
+    U8,
+    /// The smallest storage whose shaded-result error stays within --tolerance.
+    Auto,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum SamplerArg {
     /// Independent uniform points.
     Uniform,
@@ -306,6 +318,13 @@ struct BakeArgs {
     /// How coefficients are stored.
     #[arg(long, value_enum, default_value_t = PackArg::Texcoord)]
     pack: PackArg,
+    /// Component type of the coefficient accessors (spec eq. 15).
+    #[arg(long, value_enum, default_value_t = QuantizeArg::F32)]
+    quantize: QuantizeArg,
+    /// Error budget of the `auto` choices: relative RMS of the shaded radiance Σ L_i g_i over
+    /// the asset's vertices, worst over the environments (0.01 = 1 %).
+    #[arg(long, default_value_t = shbake::bake::DEFAULT_TOLERANCE)]
+    tolerance: f64,
     #[command(flatten)]
     source: EnvSource,
 }
@@ -480,6 +499,12 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             args.samples
         )));
     }
+    if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
+        return Err(Error::Usage(format!(
+            "--tolerance {}: must be a finite number ≥ 0 (a relative RMS error, 0.01 = 1 %)",
+            args.tolerance
+        )));
+    }
     set_threads(args.threads)?;
     let output = match &args.output {
         Some(o) => o.clone(),
@@ -524,6 +549,16 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             PackArg::Texcoord => shbake::pack::Packing::Texcoord,
             PackArg::Custom => shbake::pack::Packing::Custom,
         },
+        quantize: {
+            use shbake::pack::{QuantizeChoice, Storage};
+            match args.quantize {
+                QuantizeArg::F32 => QuantizeChoice::Fixed(Storage::F32),
+                QuantizeArg::U16 => QuantizeChoice::Fixed(Storage::U16),
+                QuantizeArg::U8 => QuantizeChoice::Fixed(Storage::U8),
+                QuantizeArg::Auto => QuantizeChoice::Auto,
+            }
+        },
+        tolerance: args.tolerance,
         scene: args.scene,
         in_place: args.in_place,
     };
@@ -628,6 +663,28 @@ fn summary(
             s,
             "passed through untouched: mesh {} primitive {} ({})",
             k.mesh, k.primitive, k.mode
+        );
+    }
+    let q = &r.quantization;
+    if q.candidates.iter().any(|c| c.storage != shbake::pack::Storage::F32) {
+        let measured: Vec<String> = q
+            .candidates
+            .iter()
+            .map(|c| {
+                format!(
+                    "{} {} B/vertex {:.3e}",
+                    c.storage.name(),
+                    c.bytes_per_vertex,
+                    c.error
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "quantize: stored {} (relative RMS error of the shaded result, worst environment: {}; tolerance {}).",
+            q.chosen.name(),
+            measured.join(", "),
+            q.tolerance
         );
     }
     for w in &r.write.warnings {

@@ -24,7 +24,7 @@
 
 use crate::error::{Error, Result};
 use crate::extension::{self, Environment};
-use crate::pack::{self, Packing};
+use crate::pack::{self, Packed, Packing, Storage};
 use crate::scene::asset::SourceAsset;
 use crate::scene::Placement;
 use crate::transfer::Transfer;
@@ -58,6 +58,8 @@ pub struct Baked<'a> {
     /// Index into `environments` every baked primitive refers to.
     pub default_environment: usize,
     pub packing: Packing,
+    /// Component type of the SH accessors (f32, or quantized per coefficient: spec eq. 15).
+    pub storage: Storage,
     /// Allow the output (and, for .gltf, its .bin) to replace the input's own files
     /// (`--in-place`). The input is already in memory and the write is still atomic.
     pub in_place: bool,
@@ -806,24 +808,35 @@ impl<'a> Doc<'a> {
         Ok(accessors.len() - 1)
     }
 
-    /// Appends a VEC2/VEC4 float accessor holding `data`.
-    fn push_float_attribute(
+    /// Appends attribute `j` of `packed` as a VEC2/VEC4 accessor: FLOAT with min/max, or a
+    /// normalized UNSIGNED_SHORT/UNSIGNED_BYTE (byteStride when elements are padded to 4 bytes).
+    fn push_attribute(
         &mut self,
-        data: &[f32],
-        packing: Packing,
+        packed: &Packed,
+        j: usize,
         summary: &mut WriteSummary,
     ) -> Result<usize> {
-        let bytes: Vec<u8> = data.iter().flat_map(|x| x.to_le_bytes()).collect();
-        let view = self.push_view(&bytes, None, Some(ARRAY_BUFFER))?;
+        let (Some(data), Some(bytes)) = (packed.data.get(j), packed.bytes.get(j)) else {
+            return Err(Error::Internal(format!("packed attribute {j} missing")));
+        };
+        let (packing, storage) = (packed.packing, packed.storage);
         let c = packing.components();
+        let stride = storage.element_stride(packing);
+        let padded = stride != c * storage.component_bytes();
+        let view = self.push_view(bytes, padded.then_some(stride), Some(ARRAY_BUFFER))?;
         let mut acc = Map::new();
         acc.insert("bufferView".into(), Value::from(view as u64));
-        acc.insert("componentType".into(), Value::from(FLOAT));
+        acc.insert("componentType".into(), Value::from(storage.component_type()));
+        if storage != Storage::F32 {
+            acc.insert("normalized".into(), Value::from(true));
+        }
         acc.insert("count".into(), Value::from((data.len() / c) as u64));
         acc.insert("type".into(), Value::from(packing.accessor_type()));
-        if let Some((lo, hi)) = float_min_max(data, c) {
-            acc.insert("min".into(), Value::Array(lo));
-            acc.insert("max".into(), Value::Array(hi));
+        if storage == Storage::F32 {
+            if let Some((lo, hi)) = float_min_max(data, c) {
+                acc.insert("min".into(), Value::Array(lo));
+                acc.insert("max".into(), Value::Array(hi));
+            }
         }
         summary.accessors_added += 1;
         self.push_accessor(acc)
@@ -884,9 +897,14 @@ impl<'a> Doc<'a> {
         (acc, views)
     }
 
-    /// Writes `data` over old accessor `index` when it is a dense, unshared float accessor of
-    /// the same type and count whose bufferView holds exactly its elements; returns success.
-    fn overwrite(&mut self, index: usize, data: &[f32], packing: Packing, shared: bool) -> bool {
+    /// Writes attribute `j` of `packed` over old accessor `index` when it is a dense, unshared
+    /// accessor of the same component type, normalization, type and count whose bufferView
+    /// holds exactly its elements; returns success.
+    fn overwrite(&mut self, index: usize, packed: &Packed, j: usize, shared: bool) -> bool {
+        let (Some(data), Some(bytes)) = (packed.data.get(j), packed.bytes.get(j)) else {
+            return false;
+        };
+        let (packing, storage) = (packed.packing, packed.storage);
         if shared {
             return false;
         }
@@ -894,12 +912,14 @@ impl<'a> Doc<'a> {
         let Some(acc) = self.json.get("accessors").and_then(|a| a.get(index)) else {
             return false;
         };
-        let ok = acc.get("componentType").and_then(Value::as_u64) == Some(FLOAT)
+        let normalized = storage != Storage::F32;
+        let ok = acc.get("componentType").and_then(Value::as_u64)
+            == Some(storage.component_type())
             && acc.get("type").and_then(Value::as_str) == Some(packing.accessor_type())
             && acc.get("count").and_then(Value::as_u64) == Some((data.len() / c) as u64)
             && acc.get("sparse").is_none()
             && acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) == 0
-            && acc.get("normalized").and_then(Value::as_bool) != Some(true);
+            && (acc.get("normalized").and_then(Value::as_bool) == Some(true)) == normalized;
         let Some(view) = acc.get("bufferView").and_then(Value::as_u64) else {
             return false;
         };
@@ -910,10 +930,12 @@ impl<'a> Doc<'a> {
         else {
             return false;
         };
-        let len = data.len() * 4;
-        let stride_ok = bv
-            .get("byteStride")
-            .is_none_or(|s| s.as_u64() == Some((c * 4) as u64));
+        let len = bytes.len();
+        let stride = storage.element_stride(packing);
+        let stride_ok = match bv.get("byteStride") {
+            None => stride == c * storage.component_bytes(),
+            Some(s) => s.as_u64() == Some(stride as u64),
+        };
         let (Some(buffer), Some(offset)) = (
             bv.get("buffer").and_then(Value::as_u64),
             Some(bv.get("byteOffset").map_or(Some(0), Value::as_u64)).flatten(),
@@ -933,16 +955,14 @@ impl<'a> Doc<'a> {
         if !ok {
             return false;
         }
-        for (d, x) in dst.chunks_exact_mut(4).zip(data) {
-            d.copy_from_slice(&x.to_le_bytes());
-        }
+        dst.copy_from_slice(bytes);
         if let Some(acc) = self
             .json
             .get_mut("accessors")
             .and_then(|a| a.get_mut(index))
             .and_then(Value::as_object_mut)
         {
-            match float_min_max(data, c) {
+            match float_min_max(data, c).filter(|_| !normalized) {
                 Some((lo, hi)) => {
                     acc.insert("min".into(), Value::Array(lo));
                     acc.insert("max".into(), Value::Array(hi));
@@ -1242,14 +1262,21 @@ impl<'a> Doc<'a> {
             }
 
             let existing: Vec<&str> = attrs.keys().map(String::as_str).collect();
-            let packed = pack::pack_primitive(coeffs, vertices, n2, baked.packing, &existing)?;
+            let packed = pack::pack_primitive_as(
+                coeffs,
+                vertices,
+                n2,
+                baked.packing,
+                baked.storage,
+                &existing,
+            )?;
             for w in &packed.warnings {
                 summary.warnings.push(format!(
                     "mesh {mesh} primitive {} (node {}): {w}",
                     pl.primitive, pl.node
                 ));
             }
-            for (j, (name, data)) in packed.names.iter().zip(&packed.data).enumerate() {
+            for (j, name) in packed.names.iter().enumerate() {
                 let reused = old.get(j).copied().filter(|&a| {
                     let view = self
                         .json
@@ -1261,14 +1288,14 @@ impl<'a> Doc<'a> {
                     let shared = is_copy
                         || acc_refs.get(&a).copied().unwrap_or(0) != 1
                         || view.is_none_or(|v| view_refs.get(&v).copied().unwrap_or(0) != 1);
-                    self.overwrite(a, data, baked.packing, shared)
+                    self.overwrite(a, &packed, j, shared)
                 });
                 let index = match reused {
                     Some(a) => {
                         summary.accessors_reused += 1;
                         a
                     }
-                    None => self.push_float_attribute(data, baked.packing, summary)?,
+                    None => self.push_attribute(&packed, j, summary)?,
                 };
                 attrs.insert(name.clone(), Value::from(index as u64));
             }
@@ -1285,7 +1312,7 @@ impl<'a> Doc<'a> {
                 transfer: baked.kind.to_string(),
                 bands: n,
                 packing: baked.packing.name().to_string(),
-                attributes: packed.names,
+                attributes: packed.names.clone(),
                 environment: baked.default_environment,
                 samples: baked.samples,
                 channels: (channels == 3).then_some(3),
@@ -1294,6 +1321,14 @@ impl<'a> Doc<'a> {
                     .interreflection
                     .as_ref()
                     .map(|ir| ir.bounces.len().saturating_sub(1)),
+                quantization: packed
+                    .quantization
+                    .as_ref()
+                    .map(|q| extension::Quantization {
+                        component_type: q.storage.component_type(),
+                        offset: q.offset.clone(),
+                        scale: q.scale.clone(),
+                    }),
             };
             let ext = serde_json::to_value(&ext).map_err(|e| Error::Internal(e.to_string()))?;
             let mut wrapper = Value::Object(new_prim);

@@ -75,4 +75,21 @@ pub struct Primitive {
     /// "interreflected": bounces added (spec eq. 11). Informative.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bounces: Option<usize>,
+    /// Quantized storage (spec eq. 15); absent: FLOAT accessors holding g_i themselves.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quantization: Option<Quantization>,
+}
+
+/// `quantization` of a primitive: its attributes are normalized unsigned integers q ∈ [0, 1] and
+/// value k (coefficient order, as in the packing rule) is g_k = offset[k] + scale[k]·q_k
+/// (spec eq. 15).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct Quantization {
+    /// accessor componentType of every attribute: 5123 (UNSIGNED_SHORT) or 5121 (UNSIGNED_BYTE).
+    pub component_type: u64,
+    /// channels·n² offsets, in value order.
+    pub offset: Vec<f64>,
+    /// channels·n² scales (≥ 0), in value order.
+    pub scale: Vec<f64>,
 }

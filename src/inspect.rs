@@ -150,7 +150,9 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
 
 /// Reads the SH coefficients a primitive's extension object lists (`bands`, `channels`,
 /// `packing`, `attributes`) back into vertex-major `channels`·n² f32 per vertex — the inverse of
-/// [`crate::pack::pack`]. Returns (vertex count, coefficients).
+/// [`crate::pack::pack`]. A primitive with a `quantization` record is dequantized (spec eq. 15):
+/// `read_accessor` returns the normalized values q ∈ [0, 1] and g = offset + scale·q.
+/// Returns (vertex count, coefficients).
 pub fn read_coefficients(
     prim: &Value,
     bands: usize,
@@ -203,7 +205,50 @@ pub fn read_coefficients(
             *g = data[i / c][v * c + i % c];
         }
     }
-    Ok((vertices, coeffs))
+    match quantization(prim, n2)? {
+        Some(q) => Ok((vertices, q.apply(&coeffs))),
+        None => Ok((vertices, coeffs)),
+    }
+}
+
+/// The primitive's `quantization` record (spec eq. 15), checked: a 5121/5123 component type
+/// and `n2` finite offsets and non-negative finite scales.
+fn quantization(
+    prim: &Value,
+    n2: usize,
+) -> std::result::Result<Option<crate::pack::Quantization>, String> {
+    let Some(q) = prim
+        .get("extensions")
+        .and_then(|e| e.get(extension::NAME))
+        .and_then(|e| e.get("quantization"))
+    else {
+        return Ok(None);
+    };
+    let q: extension::Quantization =
+        serde_json::from_value(q.clone()).map_err(|e| format!("quantization: {e}"))?;
+    let storage = crate::pack::Storage::from_component_type(q.component_type)
+        .filter(|s| *s != crate::pack::Storage::F32)
+        .ok_or_else(|| {
+            format!(
+                "quantization: componentType {} is not 5121 or 5123",
+                q.component_type
+            )
+        })?;
+    if q.offset.len() != n2 || q.scale.len() != n2 {
+        return Err(format!(
+            "quantization: {} offsets and {} scales for {n2} values per vertex",
+            q.offset.len(),
+            q.scale.len()
+        ));
+    }
+    if q.offset.iter().any(|o| !o.is_finite()) || q.scale.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
+        return Err("quantization: offsets must be finite and scales finite and ≥ 0".into());
+    }
+    Ok(Some(crate::pack::Quantization {
+        storage,
+        offset: q.offset,
+        scale: q.scale,
+    }))
 }
 
 /// Vertex count and per-coefficient statistics of one primitive.

@@ -3,6 +3,12 @@
 //! Coefficient i of a vertex is component `i mod c` of attribute `i / c`, c = 2 for
 //! [`Packing::Texcoord`] (VEC2 float `TEXCOORD_k`) and 4 for [`Packing::Custom`] (VEC4 float
 //! `_SH_TRANSFER_k`); unused trailing components are 0. Everything here is pure: no files, no JSON.
+//!
+//! Quantized storage ([`Storage::U16`], [`Storage::U8`], spec eq. 15): coefficient i of every
+//! vertex is stored as a normalized unsigned integer q ∈ [0, 1] with a per-coefficient offset and
+//! scale, g_i = offset_i + scale_i·q, offset_i = min_v g_i(v), scale_i = max_v g_i(v) − offset_i,
+//! q = round((g_i − offset_i)/scale_i · (2^b − 1)) / (2^b − 1). [`radiance_error`] measures what
+//! that costs in the shaded result Σ_i L_i g_i (spec eq. 9).
 
 use crate::error::{Error, Result};
 
@@ -133,13 +139,22 @@ pub struct Packed {
     pub packing: Packing,
     /// Attribute names in coefficient order.
     pub names: Vec<String>,
-    /// `data[j]`: vertex-major c-component elements of `names[j]`.
+    /// `data[j]`: vertex-major c-component elements of `names[j]`: the coefficients for
+    /// [`Storage::F32`], the normalized values q ∈ [0, 1] (as f32) when quantized.
     pub data: Vec<Vec<f32>>,
     /// Engine-limit warnings (see [`limit_warnings`]).
     pub warnings: Vec<String>,
+    /// Component type of the accessors.
+    pub storage: Storage,
+    /// Offsets and scales (`None` for [`Storage::F32`]).
+    pub quantization: Option<Quantization>,
+    /// `bytes[j]`: the little-endian accessor bytes of `names[j]`, each element padded to
+    /// [`Storage::element_stride`] (the bufferView's byteStride when that differs from the
+    /// element size).
+    pub bytes: Vec<Vec<u8>>,
 }
 
-/// [`attribute_names`] + [`pack`] + [`limit_warnings`] for one primitive.
+/// [`attribute_names`] + [`pack`] + [`limit_warnings`] for one primitive, stored as f32.
 pub fn pack_primitive<S: AsRef<str>>(
     coeffs: &[f32],
     vertices: usize,
@@ -147,7 +162,41 @@ pub fn pack_primitive<S: AsRef<str>>(
     packing: Packing,
     existing: &[S],
 ) -> Result<Packed> {
-    let data = pack(coeffs, vertices, coeffs_per_vertex, packing)?;
+    pack_primitive_as(
+        coeffs,
+        vertices,
+        coeffs_per_vertex,
+        packing,
+        Storage::F32,
+        existing,
+    )
+}
+
+/// [`pack_primitive`] with the accessors stored as `storage` (quantized per coefficient over
+/// this primitive's vertices, [`quantization`]).
+pub fn pack_primitive_as<S: AsRef<str>>(
+    coeffs: &[f32],
+    vertices: usize,
+    coeffs_per_vertex: usize,
+    packing: Packing,
+    storage: Storage,
+    existing: &[S],
+) -> Result<Packed> {
+    let quant = quantization(coeffs, vertices, coeffs_per_vertex, storage)?;
+    let stored: std::borrow::Cow<[f32]> = match &quant {
+        None => coeffs.into(),
+        Some(q) => q
+            .quantize(coeffs)
+            .into_iter()
+            .map(|k| (f64::from(k) / f64::from(q.levels())) as f32)
+            .collect::<Vec<f32>>()
+            .into(),
+    };
+    let data = pack(&stored, vertices, coeffs_per_vertex, packing)?;
+    let bytes = data
+        .iter()
+        .map(|d| encode(d, packing.components(), storage))
+        .collect();
     let names = attribute_names(packing, coeffs_per_vertex, existing);
     let warnings = limit_warnings(packing, &names, existing.len());
     Ok(Packed {
@@ -155,7 +204,472 @@ pub fn pack_primitive<S: AsRef<str>>(
         names,
         data,
         warnings,
+        storage,
+        quantization: quant,
+        bytes,
     })
+}
+
+/// Component type of the coefficient accessors (`--quantize`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Storage {
+    /// Normalized UNSIGNED_BYTE (5121): 255 levels per coefficient range.
+    U8,
+    /// Normalized UNSIGNED_SHORT (5123): 65535 levels per coefficient range.
+    U16,
+    /// FLOAT (5126): the coefficients themselves (the default; no quantization record).
+    F32,
+}
+
+impl Storage {
+    /// Every storage type, smallest first.
+    pub const ALL: [Storage; 3] = [Storage::U8, Storage::U16, Storage::F32];
+
+    /// Name on the command line and in the extension's `quantization.componentType`-free
+    /// descriptions ("f32", "u16", "u8").
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Storage::F32 => "f32",
+            Storage::U16 => "u16",
+            Storage::U8 => "u8",
+        }
+    }
+
+    /// The storage named `name` ("f32", "u16", "u8").
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Storage> {
+        Storage::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// glTF accessor componentType (5126, 5123, 5121).
+    #[must_use]
+    pub fn component_type(self) -> u64 {
+        match self {
+            Storage::F32 => 5126,
+            Storage::U16 => 5123,
+            Storage::U8 => 5121,
+        }
+    }
+
+    /// The storage of glTF componentType `code` (5126, 5123, 5121).
+    #[must_use]
+    pub fn from_component_type(code: u64) -> Option<Storage> {
+        Storage::ALL.into_iter().find(|s| s.component_type() == code)
+    }
+
+    /// Bytes of one component.
+    #[must_use]
+    pub fn component_bytes(self) -> usize {
+        match self {
+            Storage::F32 => 4,
+            Storage::U16 => 2,
+            Storage::U8 => 1,
+        }
+    }
+
+    /// 2^b − 1, the largest stored integer (`None` for f32).
+    #[must_use]
+    pub fn levels(self) -> Option<u32> {
+        match self {
+            Storage::F32 => None,
+            Storage::U16 => Some(u32::from(u16::MAX)),
+            Storage::U8 => Some(u32::from(u8::MAX)),
+        }
+    }
+
+    /// Bytes between consecutive elements of one attribute: the element size rounded up to 4
+    /// (glTF 2.0 §3.6.2.4: vertex attribute elements are 4-byte aligned), so a VEC2 of u8 takes
+    /// 4 bytes, the same as a VEC2 of u16.
+    #[must_use]
+    pub fn element_stride(self, packing: Packing) -> usize {
+        (packing.components() * self.component_bytes()).div_ceil(4) * 4
+    }
+
+    /// Accessor bytes per vertex for `coeffs` coefficients per vertex.
+    #[must_use]
+    pub fn bytes_per_vertex(self, packing: Packing, coeffs: usize) -> usize {
+        packing.attribute_count(coeffs) * self.element_stride(packing)
+    }
+}
+
+/// Per-coefficient offsets and scales of one primitive (spec eq. 15): g_i = offset_i + scale_i·q.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Quantization {
+    pub storage: Storage,
+    /// offset_i = min over vertices of g_i, in coefficient order.
+    pub offset: Vec<f64>,
+    /// scale_i = max − min over vertices of g_i (0 for a constant coefficient).
+    pub scale: Vec<f64>,
+}
+
+impl Quantization {
+    /// 2^b − 1 of the storage (1 for f32, which is never quantized).
+    #[must_use]
+    pub fn levels(&self) -> u32 {
+        self.storage.levels().unwrap_or(1)
+    }
+
+    /// Coefficients per vertex.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.offset.len()
+    }
+
+    /// True when there are no coefficients.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.offset.is_empty()
+    }
+
+    /// The stored integer of coefficient `i` with value `g`: round to nearest of
+    /// (g − offset_i)/scale_i·(2^b − 1), clamped to [0, 2^b − 1]; 0 when scale_i = 0.
+    #[must_use]
+    pub fn quantize_one(&self, i: usize, g: f32) -> u32 {
+        let (Some(&o), Some(&s)) = (self.offset.get(i), self.scale.get(i)) else {
+            return 0;
+        };
+        if s <= 0.0 || !s.is_finite() {
+            return 0;
+        }
+        let levels = f64::from(self.levels());
+        let x = ((f64::from(g) - o) / s * levels).round();
+        x.clamp(0.0, levels) as u32
+    }
+
+    /// offset_i + scale_i·k/(2^b − 1) (spec eq. 15).
+    #[must_use]
+    pub fn dequantize_one(&self, i: usize, k: u32) -> f64 {
+        let o = self.offset.get(i).copied().unwrap_or(0.0);
+        let s = self.scale.get(i).copied().unwrap_or(0.0);
+        o + s * (f64::from(k) / f64::from(self.levels()))
+    }
+
+    /// Stored integers of vertex-major coefficients (`self.len()` per vertex).
+    #[must_use]
+    pub fn quantize(&self, coeffs: &[f32]) -> Vec<u32> {
+        let n = self.len().max(1);
+        coeffs
+            .iter()
+            .enumerate()
+            .map(|(j, &g)| self.quantize_one(j % n, g))
+            .collect()
+    }
+
+    /// Coefficients from normalized values q ∈ [0, 1] as a glTF reader decodes them
+    /// (vertex-major, `self.len()` per vertex): offset_i + scale_i·q.
+    #[must_use]
+    pub fn apply(&self, normalized: &[f32]) -> Vec<f32> {
+        let n = self.len().max(1);
+        normalized
+            .iter()
+            .enumerate()
+            .map(|(j, &q)| {
+                let i = j % n;
+                let o = self.offset.get(i).copied().unwrap_or(0.0);
+                let s = self.scale.get(i).copied().unwrap_or(0.0);
+                (o + s * f64::from(q)) as f32
+            })
+            .collect()
+    }
+
+    /// dequant(quant(g)) of vertex-major coefficients: what a reader gets back.
+    #[must_use]
+    pub fn round_trip(&self, coeffs: &[f32]) -> Vec<f32> {
+        let n = self.len().max(1);
+        self.quantize(coeffs)
+            .into_iter()
+            .enumerate()
+            .map(|(j, k)| self.dequantize_one(j % n, k) as f32)
+            .collect()
+    }
+}
+
+/// The min/max offsets and scales of vertex-major `coeffs` for `storage` (`None` for f32).
+pub fn quantization(
+    coeffs: &[f32],
+    vertices: usize,
+    coeffs_per_vertex: usize,
+    storage: Storage,
+) -> Result<Option<Quantization>> {
+    if coeffs_per_vertex == 0 || Some(coeffs.len()) != vertices.checked_mul(coeffs_per_vertex) {
+        return Err(Error::Internal(format!(
+            "quantization: {} coefficients for {vertices} vertices × {coeffs_per_vertex}",
+            coeffs.len()
+        )));
+    }
+    if storage == Storage::F32 {
+        return Ok(None);
+    }
+    let mut lo = vec![f64::INFINITY; coeffs_per_vertex];
+    let mut hi = vec![f64::NEG_INFINITY; coeffs_per_vertex];
+    for vertex in coeffs.chunks_exact(coeffs_per_vertex) {
+        for ((l, h), &g) in lo.iter_mut().zip(hi.iter_mut()).zip(vertex) {
+            let g = f64::from(g);
+            if !g.is_finite() {
+                return Err(Error::Internal(format!(
+                    "quantization: coefficient {g} is not finite"
+                )));
+            }
+            *l = l.min(g);
+            *h = h.max(g);
+        }
+    }
+    let (offset, scale) = lo
+        .iter()
+        .zip(&hi)
+        .map(|(&l, &h)| if l <= h { (l, h - l) } else { (0.0, 0.0) })
+        .unzip();
+    Ok(Some(Quantization {
+        storage,
+        offset,
+        scale,
+    }))
+}
+
+/// Little-endian bytes of `data` (elements of `components` values; normalized q ∈ [0, 1] for a
+/// quantized storage, rounded to the nearest integer step) with each element padded to
+/// [`Storage::element_stride`].
+fn encode(data: &[f32], components: usize, storage: Storage) -> Vec<u8> {
+    let stride = (components * storage.component_bytes()).div_ceil(4) * 4;
+    let pad = stride - components * storage.component_bytes();
+    let mut out = Vec::with_capacity(data.len() / components.max(1) * stride);
+    for element in data.chunks(components.max(1)) {
+        for &x in element {
+            match storage {
+                Storage::F32 => out.extend_from_slice(&x.to_le_bytes()),
+                Storage::U16 => {
+                    let k = (f64::from(x) * 65535.0).round().clamp(0.0, 65535.0) as u16;
+                    out.extend_from_slice(&k.to_le_bytes());
+                }
+                Storage::U8 => out.push((f64::from(x) * 255.0).round().clamp(0.0, 255.0) as u8),
+            }
+        }
+        out.extend(std::iter::repeat_n(0u8, pad));
+    }
+    out
+}
+
+/// Squared error and squared reference of the shaded radiance, summed over vertices and colour
+/// channels; sums over primitives add. [`ErrorSum::relative_rms`] is the `--tolerance` measure.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ErrorSum {
+    /// Σ_v Σ_c (r_c(v) − r̂_c(v))².
+    pub error2: f64,
+    /// Σ_v Σ_c r_c(v)².
+    pub reference2: f64,
+}
+
+impl ErrorSum {
+    /// Adds another primitive's sums.
+    pub fn add(&mut self, other: ErrorSum) {
+        self.error2 += other.error2;
+        self.reference2 += other.reference2;
+    }
+
+    /// √(error2 / reference2): the relative RMS error of the shaded result (0 when both are 0,
+    /// infinite when only the reference is 0).
+    #[must_use]
+    pub fn relative_rms(&self) -> f64 {
+        if self.error2 == 0.0 {
+            0.0
+        } else if self.reference2 == 0.0 {
+            f64::INFINITY
+        } else {
+            (self.error2 / self.reference2).sqrt()
+        }
+    }
+}
+
+/// The shaded radiance of every vertex, r_c(v) = Σ_i L_i,c g_i(v) (spec eq. 9; eq. 13 for an RGB
+/// transfer, g_{3i+c}), of `reference` and `other` (vertex-major, `coeffs_per_vertex` =
+/// channels·n² each) under `env` (≥ n² RGB coefficients), compared.
+pub fn radiance_error(
+    reference: &[f32],
+    other: &[f32],
+    coeffs_per_vertex: usize,
+    channels: usize,
+    env: &[[f64; 3]],
+) -> Result<ErrorSum> {
+    if !(channels == 1 || channels == 3)
+        || coeffs_per_vertex == 0
+        || coeffs_per_vertex % channels != 0
+        || reference.len() != other.len()
+        || reference.len() % coeffs_per_vertex != 0
+        || env.len() < coeffs_per_vertex / channels
+    {
+        return Err(Error::Internal(format!(
+            "radiance_error: {} and {} values, {coeffs_per_vertex} per vertex, {channels} channels, {} environment coefficients",
+            reference.len(),
+            other.len(),
+            env.len()
+        )));
+    }
+    let mut sum = ErrorSum::default();
+    for (a, b) in reference
+        .chunks_exact(coeffs_per_vertex)
+        .zip(other.chunks_exact(coeffs_per_vertex))
+    {
+        let (mut ra, mut rb) = ([0.0f64; 3], [0.0f64; 3]);
+        for (k, (&ga, &gb)) in a.iter().zip(b).enumerate() {
+            let (i, chans) = if channels == 3 {
+                (k / 3, k % 3..k % 3 + 1)
+            } else {
+                (k, 0..3)
+            };
+            for c in chans {
+                ra[c] += env[i][c] * f64::from(ga);
+                rb[c] += env[i][c] * f64::from(gb);
+            }
+        }
+        for c in 0..3 {
+            sum.error2 += (ra[c] - rb[c]).powi(2);
+            sum.reference2 += ra[c].powi(2);
+        }
+    }
+    Ok(sum)
+}
+
+/// `--quantize`: a fixed storage type, or `auto` (the smallest within the tolerance, [`choose`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QuantizeChoice {
+    /// Always this storage.
+    Fixed(Storage),
+    /// [`choose`] among [`Storage::ALL`].
+    Auto,
+}
+
+impl Default for QuantizeChoice {
+    /// f32, byte-identical to the output before quantization existed.
+    fn default() -> Self {
+        QuantizeChoice::Fixed(Storage::F32)
+    }
+}
+
+impl QuantizeChoice {
+    /// The candidates to measure.
+    #[must_use]
+    pub fn candidates(self) -> Vec<Storage> {
+        match self {
+            QuantizeChoice::Fixed(s) => vec![s],
+            QuantizeChoice::Auto => Storage::ALL.to_vec(),
+        }
+    }
+}
+
+/// What `--quantize` measured and chose for an asset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QuantizeReport {
+    /// The storage written.
+    pub chosen: Storage,
+    /// Every measured candidate, smallest storage first.
+    pub candidates: Vec<Candidate>,
+    /// The tolerance `auto` chose against.
+    pub tolerance: f64,
+}
+
+impl QuantizeReport {
+    /// The chosen candidate's measurement.
+    #[must_use]
+    pub fn chosen(&self) -> Option<&Candidate> {
+        self.candidates.iter().find(|c| c.storage == self.chosen)
+    }
+}
+
+/// Measures `storage` on every primitive's vertex-major coefficients (`coeffs_per_vertex`
+/// each; quantized per primitive as the export does) under each environment (≥ n² RGB
+/// coefficients): the relative RMS error of the shaded result, worst over the environments
+/// (0 for f32 and when there are no environments).
+pub fn measure(
+    primitives: &[&[f32]],
+    coeffs_per_vertex: usize,
+    channels: usize,
+    packing: Packing,
+    storage: Storage,
+    environments: &[&[[f64; 3]]],
+) -> Result<Candidate> {
+    let mut sums = vec![ErrorSum::default(); environments.len()];
+    if storage != Storage::F32 {
+        for coeffs in primitives {
+            let vertices = coeffs.len() / coeffs_per_vertex.max(1);
+            let Some(q) = quantization(coeffs, vertices, coeffs_per_vertex, storage)? else {
+                continue;
+            };
+            let back = q.round_trip(coeffs);
+            for (sum, env) in sums.iter_mut().zip(environments) {
+                sum.add(radiance_error(coeffs, &back, coeffs_per_vertex, channels, env)?);
+            }
+        }
+    }
+    Ok(Candidate {
+        storage,
+        bytes_per_vertex: storage.bytes_per_vertex(packing, coeffs_per_vertex),
+        error: sums
+            .iter()
+            .map(ErrorSum::relative_rms)
+            .fold(0.0, f64::max),
+    })
+}
+
+/// [`measure`]s the candidates of `choice` and picks one ([`choose`] for `auto`).
+pub fn decide(
+    choice: QuantizeChoice,
+    tolerance: f64,
+    primitives: &[&[f32]],
+    coeffs_per_vertex: usize,
+    channels: usize,
+    packing: Packing,
+    environments: &[&[[f64; 3]]],
+) -> Result<QuantizeReport> {
+    let candidates = choice
+        .candidates()
+        .into_iter()
+        .map(|s| {
+            measure(
+                primitives,
+                coeffs_per_vertex,
+                channels,
+                packing,
+                s,
+                environments,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let chosen = match choice {
+        QuantizeChoice::Auto => choose(&candidates, tolerance),
+        QuantizeChoice::Fixed(s) => s,
+    };
+    Ok(QuantizeReport {
+        chosen,
+        candidates,
+        tolerance,
+    })
+}
+
+/// One `--quantize` candidate: its size and the error it costs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    pub storage: Storage,
+    /// Accessor bytes per vertex ([`Storage::bytes_per_vertex`]).
+    pub bytes_per_vertex: usize,
+    /// Relative RMS error of the shaded result, worst over the environments.
+    pub error: f64,
+}
+
+/// `--quantize auto`: the candidate with the fewest bytes per vertex whose error is at most
+/// `tolerance`; among equal sizes the more precise one (a VEC2 of u8 is padded to the size of a
+/// VEC2 of u16). f32 (error 0) when nothing else qualifies.
+#[must_use]
+pub fn choose(candidates: &[Candidate], tolerance: f64) -> Storage {
+    candidates
+        .iter()
+        .filter(|c| c.error <= tolerance || c.storage == Storage::F32)
+        .min_by(|a, b| {
+            a.bytes_per_vertex
+                .cmp(&b.bytes_per_vertex)
+                .then(b.storage.cmp(&a.storage))
+        })
+        .map_or(Storage::F32, |c| c.storage)
 }
 
 /// Highest TEXCOORD set index each engine reads (inclusive), for the warnings.

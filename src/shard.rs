@@ -357,6 +357,7 @@ pub fn merge_bake(
         project_time: finished.project_time,
         write_time: finished.write_time,
         write: finished.write,
+        quantization: finished.quantization,
     })
 }
 

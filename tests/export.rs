@@ -293,6 +293,7 @@ fn baked<'a>(placements: &'a [Placement], transfer: &'a Transfer, packing: Packi
         environments: environments(transfer.bands),
         default_environment: 0,
         packing,
+        storage: shbake::pack::Storage::F32,
         in_place: false,
     }
 }
@@ -541,6 +542,7 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
             samples: 0,
             channels: None,
             bounces: None,
+            quantization: None,
         }
     );
     assert_eq!(

@@ -23,6 +23,8 @@ fn options(kind: TransferKind) -> BakeOptions {
             ..TransferOptions::default()
         },
         packing: Packing::Custom,
+        quantize: Default::default(),
+        tolerance: shbake::bake::DEFAULT_TOLERANCE,
         scene: None,
         in_place: false,
     }

@@ -519,6 +519,7 @@ fn sample_primitive() -> Primitive {
         samples: 64,
         channels: None,
         bounces: None,
+        quantization: None,
     }
 }
 
@@ -560,10 +561,22 @@ fn schemas_mirror_the_extension_types() {
             })
             .expect("serialise"),
         ),
+        (
+            PRIM_SCHEMA,
+            serde_json::to_value(Primitive {
+                quantization: Some(extension::Quantization {
+                    component_type: 5123,
+                    offset: vec![-0.5, 0.0, 0.25, 1.0],
+                    scale: vec![1.0, 0.0, 0.5, 2.0],
+                }),
+                ..sample_primitive()
+            })
+            .expect("serialise"),
+        ),
     ];
     // Optional fields (serde `default` + `skip_serializing_if`) are in the schema's properties
     // but not in `required`.
-    let optional: BTreeSet<&str> = ["channels", "bounces", "window"].into();
+    let optional: BTreeSet<&str> = ["channels", "bounces", "window", "quantization"].into();
     for (name, value) in &cases {
         let s = schema(name);
         assert_eq!(
@@ -595,7 +608,7 @@ fn schemas_mirror_the_extension_types() {
             .collect();
         let all: BTreeSet<&str> = match *name {
             PRIM_SCHEMA => fields
-                .union(&["channels", "bounces"].into())
+                .union(&["channels", "bounces", "quantization"].into())
                 .copied()
                 .collect(),
             ENV_SCHEMA => fields.union(&["window"].into()).copied().collect(),
