@@ -666,7 +666,10 @@ fn summary(
         );
     }
     let q = &r.quantization;
-    if q.candidates.iter().any(|c| c.storage != shbake::pack::Storage::F32) {
+    if q.candidates
+        .iter()
+        .any(|c| c.storage != shbake::pack::Storage::F32)
+    {
         let measured: Vec<String> = q
             .candidates
             .iter()

@@ -826,7 +826,10 @@ impl<'a> Doc<'a> {
         let view = self.push_view(bytes, padded.then_some(stride), Some(ARRAY_BUFFER))?;
         let mut acc = Map::new();
         acc.insert("bufferView".into(), Value::from(view as u64));
-        acc.insert("componentType".into(), Value::from(storage.component_type()));
+        acc.insert(
+            "componentType".into(),
+            Value::from(storage.component_type()),
+        );
         if storage != Storage::F32 {
             acc.insert("normalized".into(), Value::from(true));
         }
@@ -913,8 +916,7 @@ impl<'a> Doc<'a> {
             return false;
         };
         let normalized = storage != Storage::F32;
-        let ok = acc.get("componentType").and_then(Value::as_u64)
-            == Some(storage.component_type())
+        let ok = acc.get("componentType").and_then(Value::as_u64) == Some(storage.component_type())
             && acc.get("type").and_then(Value::as_str) == Some(packing.accessor_type())
             && acc.get("count").and_then(Value::as_u64) == Some((data.len() / c) as u64)
             && acc.get("sparse").is_none()

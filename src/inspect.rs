@@ -241,7 +241,9 @@ fn quantization(
             q.scale.len()
         ));
     }
-    if q.offset.iter().any(|o| !o.is_finite()) || q.scale.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
+    if q.offset.iter().any(|o| !o.is_finite())
+        || q.scale.iter().any(|s| !(s.is_finite() && *s >= 0.0))
+    {
         return Err("quantization: offsets must be finite and scales finite and ≥ 0".into());
     }
     Ok(Some(crate::pack::Quantization {

@@ -255,7 +255,9 @@ impl Storage {
     /// The storage of glTF componentType `code` (5126, 5123, 5121).
     #[must_use]
     pub fn from_component_type(code: u64) -> Option<Storage> {
-        Storage::ALL.into_iter().find(|s| s.component_type() == code)
+        Storage::ALL
+            .into_iter()
+            .find(|s| s.component_type() == code)
     }
 
     /// Bytes of one component.
@@ -597,17 +599,20 @@ pub fn measure(
             };
             let back = q.round_trip(coeffs);
             for (sum, env) in sums.iter_mut().zip(environments) {
-                sum.add(radiance_error(coeffs, &back, coeffs_per_vertex, channels, env)?);
+                sum.add(radiance_error(
+                    coeffs,
+                    &back,
+                    coeffs_per_vertex,
+                    channels,
+                    env,
+                )?);
             }
         }
     }
     Ok(Candidate {
         storage,
         bytes_per_vertex: storage.bytes_per_vertex(packing, coeffs_per_vertex),
-        error: sums
-            .iter()
-            .map(ErrorSum::relative_rms)
-            .fold(0.0, f64::max),
+        error: sums.iter().map(ErrorSum::relative_rms).fold(0.0, f64::max),
     })
 }
 
