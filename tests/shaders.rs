@@ -61,7 +61,10 @@ fn es300_to_vulkan_glsl(src: &str) -> String {
             out.push('\n');
         }
     }
-    assert_eq!(binding, 2, "expected two uniforms (matrix and uSHEnv)");
+    assert_eq!(
+        binding, 6,
+        "expected six uniforms (matrix, uSHEnv, and the SH_QUANTIZED scale/offset pairs)"
+    );
     out
 }
 
@@ -72,11 +75,15 @@ fn validate(module: &Module, what: &str) {
 }
 
 fn parse_glsl(custom: bool) -> Module {
+    parse_glsl_with(if custom { &["SH_PACKING_CUSTOM"] } else { &[] })
+}
+
+fn parse_glsl_with(defines: &[&str]) -> Module {
+    let custom = defines.join("+");
     let src = es300_to_vulkan_glsl(&read_shader("sh_transfer.glsl"));
     let mut opts = naga::front::glsl::Options::from(naga::ShaderStage::Vertex);
-    if custom {
-        opts.defines
-            .insert("SH_PACKING_CUSTOM".to_string(), "1".to_string());
+    for d in defines {
+        opts.defines.insert((*d).to_string(), "1".to_string());
     }
     let module = naga::front::glsl::Frontend::default()
         .parse(&opts, &src)
@@ -266,31 +273,45 @@ fn assert_spec_mapping_rgb(terms: &[Term], packing: Packing, what: &str) {
 
 /// Names of the values passed to every call of `callee` (resolving loads, globals, struct members
 /// and entry-point arguments), searched in all functions and entry points.
+/// An argument that is the result of another call is named `callee(arg, …)`, an array element
+/// `name[k]` and a swizzle `name.xy`.
 fn call_argument_names(module: &Module, callee: &str) -> Vec<Vec<String>> {
     let (target, _) = function(module, callee);
     let mut calls = Vec::new();
     let mut visit = |f: &Function| {
-        fn walk(
-            block: &naga::Block,
-            target: Handle<Function>,
-            found: &mut Vec<Vec<Handle<Expression>>>,
-        ) {
+        type Call = (
+            Handle<Function>,
+            Vec<Handle<Expression>>,
+            Option<Handle<Expression>>,
+        );
+        fn walk(block: &naga::Block, found: &mut Vec<Call>) {
             for s in block.iter() {
                 match s {
                     Statement::Call {
                         function,
                         arguments,
-                        ..
-                    } if *function == target => found.push(arguments.clone()),
-                    Statement::Block(b) => walk(b, target, found),
+                        result,
+                    } => found.push((*function, arguments.clone(), *result)),
+                    Statement::Block(b) => walk(b, found),
                     _ => {}
                 }
             }
         }
         let mut found = Vec::new();
-        walk(&f.body, target, &mut found);
-        for args in found {
-            calls.push(args.iter().map(|&a| value_name(module, f, a)).collect());
+        walk(&f.body, &mut found);
+        let results: std::collections::HashMap<
+            Handle<Expression>,
+            (Handle<Function>, Vec<Handle<Expression>>),
+        > = found
+            .iter()
+            .filter_map(|(func, args, r)| r.map(|r| (r, (*func, args.clone()))))
+            .collect();
+        for (_, args, _) in found.iter().filter(|(func, ..)| *func == target) {
+            calls.push(
+                args.iter()
+                    .map(|&a| value_name(module, f, &results, a))
+                    .collect(),
+            );
         }
     };
     for (_, f) in module.functions.iter() {
@@ -302,25 +323,60 @@ fn call_argument_names(module: &Module, callee: &str) -> Vec<Vec<String>> {
     calls
 }
 
-fn value_name(module: &Module, f: &Function, h: Handle<Expression>) -> String {
+fn value_name(
+    module: &Module,
+    f: &Function,
+    calls: &std::collections::HashMap<
+        Handle<Expression>,
+        (Handle<Function>, Vec<Handle<Expression>>),
+    >,
+    h: Handle<Expression>,
+) -> String {
     match f.expressions[h] {
-        Expression::Load { pointer } => value_name(module, f, pointer),
+        Expression::Load { pointer } => value_name(module, f, calls, pointer),
         Expression::GlobalVariable(g) => {
             module.global_variables[g].name.clone().unwrap_or_default()
         }
         Expression::FunctionArgument(a) => f.arguments[a as usize].name.clone().unwrap_or_default(),
-        Expression::AccessIndex { base, index } => {
+        Expression::AccessIndex { base, index } => match f.expressions[base] {
             // A member of a struct (uniform block), through a pointer or by value.
-            let ty = match f.expressions[base] {
-                Expression::GlobalVariable(g) => module.global_variables[g].ty,
-                _ => panic!("member access on {:?}", f.expressions[base]),
-            };
-            match &module.types[ty].inner {
-                TypeInner::Struct { members, .. } => {
-                    members[index as usize].name.clone().unwrap_or_default()
+            Expression::GlobalVariable(g) => {
+                match &module.types[module.global_variables[g].ty].inner {
+                    TypeInner::Struct { members, .. } => {
+                        members[index as usize].name.clone().unwrap_or_default()
+                    }
+                    _ => format!("{}[{index}]", value_name(module, f, calls, base)),
                 }
-                t => panic!("member access on non-struct {t:?}"),
             }
+            // An element of an array member.
+            _ => format!("{}[{index}]", value_name(module, f, calls, base)),
+        },
+        Expression::Access { base, index } => {
+            let k = literal_index(f, index).expect("constant array index");
+            format!("{}[{k}]", value_name(module, f, calls, base))
+        }
+        Expression::Swizzle {
+            size,
+            vector,
+            pattern,
+        } => {
+            let comps: String = pattern[..size as usize]
+                .iter()
+                .map(|c| ['x', 'y', 'z', 'w'][*c as usize])
+                .collect();
+            format!("{}.{comps}", value_name(module, f, calls, vector))
+        }
+        Expression::CallResult(func) => {
+            let (_, args) = calls.get(&h).expect("call result without its call");
+            let names: Vec<String> = args
+                .iter()
+                .map(|&a| value_name(module, f, calls, a))
+                .collect();
+            format!(
+                "{}({})",
+                module.functions[func].name.clone().unwrap_or_default(),
+                names.join(", ")
+            )
         }
         ref e => panic!("cannot name call argument {e:?}"),
     }
@@ -534,42 +590,244 @@ fn wgsl_validates_and_unpacks_by_the_spec_rule() {
         vec![
             ("vs_texcoord", naga::ShaderStage::Vertex),
             ("vs_custom", naga::ShaderStage::Vertex),
-            ("vs_custom_rgb", naga::ShaderStage::Vertex)
+            ("vs_custom_rgb", naga::ShaderStage::Vertex),
+            ("vs_texcoord_quantized", naga::ShaderStage::Vertex),
+            ("vs_custom_quantized", naga::ShaderStage::Vertex),
+            ("vs_custom_rgb_quantized", naga::ShaderStage::Vertex)
         ]
     );
+    assert_dequantize(&m, "sh_dequantize2");
+    assert_dequantize(&m, "sh_dequantize4");
     let terms = terms_of(&m, "sh_radiance_custom3_rgb");
     assert_spec_mapping_rgb(&terms, Packing::Custom, "sh_radiance_custom3_rgb");
     assert_eq!(
         call_argument_names(&m, "sh_radiance_custom3_rgb"),
-        vec![vec![
-            "env", "shc0", "shc1", "shc2", "shc3", "shc4", "shc5", "shc6"
-        ]],
-        "sh_radiance_custom3_rgb call arguments"
+        vec![
+            vec!["env", "shc0", "shc1", "shc2", "shc3", "shc4", "shc5", "shc6"]
+                .into_iter()
+                .map(String::from)
+                .collect::<Vec<_>>(),
+            quantized_args("env", "sh_dequantize4", "shc", "scale", "offset", "", 7),
+        ],
+        "sh_radiance_custom3_rgb call arguments (plain and quantized entry points)"
     );
     let err = check_numerics_rgb(&terms, Packing::Custom, "sh_radiance_custom3_rgb");
     eprintln!("WGSL sh_radiance_custom3_rgb: max |shader − direct| = {err:.3e}");
-    for (func, packing, args) in [
+    for (func, packing, args, quantized) in [
         (
             "sh_radiance_texcoord3",
             Packing::Texcoord,
             vec!["env", "sh0", "sh1", "sh2", "sh3", "sh4"],
+            quantized_args("env", "sh_dequantize2", "sh", "scale", "offset", ".xy", 5),
         ),
         (
             "sh_radiance_custom3",
             Packing::Custom,
             vec!["env", "shc0", "shc1", "shc2"],
+            quantized_args("env", "sh_dequantize4", "shc", "scale", "offset", "", 3),
         ),
     ] {
         let terms = terms_of(&m, func);
         assert_spec_mapping(&terms, packing, func);
+        let args: Vec<String> = args.into_iter().map(String::from).collect();
         assert_eq!(
             call_argument_names(&m, func),
-            vec![args],
-            "{func} call arguments"
+            vec![args, quantized],
+            "{func} call arguments (plain and quantized entry points)"
         );
         let err = check_numerics(&terms, packing, func);
         eprintln!("WGSL {func}: max |shader − direct| = {err:.3e}");
     }
+}
+
+/// The expected arguments of a quantized call: the environment, then attribute k dequantized
+/// with element k of the scale and offset arrays (spec eq. 15).
+fn quantized_args(
+    env: &str,
+    dequantize: &str,
+    attr: &str,
+    scale: &str,
+    offset: &str,
+    swizzle: &str,
+    count: usize,
+) -> Vec<String> {
+    std::iter::once(env.to_string())
+        .chain((0..count).map(|k| {
+            format!("{dequantize}({attr}{k}, {scale}[{k}]{swizzle}, {offset}[{k}]{swizzle})")
+        }))
+        .collect()
+}
+
+/// Asserts function `name(q, scale, offset)` returns offset + scale·q (spec eq. 15).
+fn assert_dequantize(module: &Module, name: &str) {
+    let (_, f) = function(module, name);
+    let ret = returned_value(&f.body).unwrap_or_else(|| panic!("{name} returns nothing"));
+    let arg = |h| argument_index(f, h);
+    let product = |h: Handle<Expression>| match f.expressions[h] {
+        Expression::Binary {
+            op: BinaryOperator::Multiply,
+            left,
+            right,
+        } => {
+            let mut a = [arg(left), arg(right)];
+            a.sort();
+            a == [Some(0), Some(1)]
+        }
+        _ => false,
+    };
+    let ok = match f.expressions[ret] {
+        Expression::Binary {
+            op: BinaryOperator::Add,
+            left,
+            right,
+        } => (arg(left) == Some(2) && product(right)) || (arg(right) == Some(2) && product(left)),
+        _ => false,
+    };
+    assert!(ok, "{name} must return offset + scale * q (eq. 15)");
+}
+
+/// Σ L_i g_i through the snippet's terms on attributes dequantized as offset + scale·q (what the
+/// SH_QUANTIZED path computes), against the direct sum on the unquantized g: within the u16
+/// rounding bound Σ_i |L_i| scale_i / (2·65535).
+fn check_quantized_numerics(terms: &[Term], packing: Packing, what: &str) {
+    let basis = Basis::new(BANDS);
+    let env = test_env();
+    let env32: Vec<[f32; 3]> = env
+        .iter()
+        .map(|c| [c[0] as f32, c[1] as f32, c[2] as f32])
+        .collect();
+    let normals = test_normals();
+    let mut all = Vec::new();
+    for &n in &normals {
+        let mut g = vec![0.0; N];
+        unshadowed_transfer(&basis, n, &mut g);
+        all.extend(g.iter().map(|&x| x as f32));
+    }
+    let q = shbake::pack::quantization(&all, normals.len(), N, shbake::pack::Storage::U16)
+        .unwrap()
+        .unwrap();
+    let stored = q.quantize(&all);
+    for (v, g) in all.chunks_exact(N).enumerate() {
+        let deq: Vec<f64> = (0..N)
+            .map(|i| q.offset[i] + q.scale[i] * f64::from(stored[v * N + i]) / 65535.0)
+            .collect();
+        let shaded = mirror(terms, &env32, &pack(&deq, packing));
+        for ch in 0..3 {
+            let direct: f64 = (0..N).map(|i| env[i][ch] * f64::from(g[i])).sum();
+            let bound: f64 = (0..N)
+                .map(|i| env[i][ch].abs() * q.scale[i] / (2.0 * 65535.0))
+                .sum::<f64>()
+                + 1e-5;
+            let err = (f64::from(shaded[ch]) - direct).abs();
+            assert!(
+                err <= bound,
+                "{what}: vertex {v} channel {ch}: {err:e} > {bound:e}"
+            );
+        }
+    }
+}
+
+#[test]
+fn glsl_quantized_variants_dequantize_by_eq_15() {
+    for (defines, func, packing, quantized) in [
+        (
+            vec!["SH_QUANTIZED"],
+            "shRadianceTexcoord3",
+            Packing::Texcoord,
+            quantized_args(
+                "uSHEnv",
+                "shDequantize2",
+                "aSH",
+                "uSHScale2",
+                "uSHOffset2",
+                "",
+                5,
+            ),
+        ),
+        (
+            vec!["SH_QUANTIZED", "SH_PACKING_CUSTOM"],
+            "shRadianceCustom3",
+            Packing::Custom,
+            quantized_args(
+                "uSHEnv",
+                "shDequantize4",
+                "aSHc",
+                "uSHScale4",
+                "uSHOffset4",
+                "",
+                3,
+            ),
+        ),
+        (
+            vec!["SH_QUANTIZED", "SH_CHANNELS_RGB"],
+            "shRadianceCustom3RGB",
+            Packing::Custom,
+            quantized_args(
+                "uSHEnv",
+                "shDequantize4",
+                "aSHc",
+                "uSHScale4",
+                "uSHOffset4",
+                "",
+                7,
+            ),
+        ),
+    ] {
+        let m = parse_glsl_with(&defines);
+        let what = format!("GLSL {}", defines.join("+"));
+        assert_dequantize(&m, "shDequantize2");
+        assert_dequantize(&m, "shDequantize4");
+        assert_eq!(
+            call_argument_names(&m, func),
+            vec![quantized],
+            "{what}: main must pass attributes[k] dequantized with element k of the arrays"
+        );
+        let terms = terms_of(&m, func);
+        if defines.contains(&"SH_CHANNELS_RGB") {
+            assert_spec_mapping_rgb(&terms, packing, &what);
+        } else {
+            assert_spec_mapping(&terms, packing, &what);
+            check_quantized_numerics(&terms, packing, &what);
+        }
+    }
+    // Not vacuous: offset and scale swapped in the formula, or an element index shifted.
+    let src = read_shader("sh_transfer.glsl");
+    let swapped = src.replacen(
+        "return offset + scale * q;",
+        "return scale + offset * q;",
+        1,
+    );
+    assert_ne!(swapped, src);
+    let glsl = es300_to_vulkan_glsl(&swapped);
+    let mut opts = naga::front::glsl::Options::from(naga::ShaderStage::Vertex);
+    opts.defines.insert("SH_QUANTIZED".into(), "1".into());
+    let m = naga::front::glsl::Frontend::default()
+        .parse(&opts, &glsl)
+        .expect("parses");
+    let r = std::panic::catch_unwind(|| assert_dequantize(&m, "shDequantize2"));
+    assert!(r.is_err(), "a swapped formula must fail");
+    let shifted = src.replacen(
+        "shDequantize2(aSH1, uSHScale2[1]",
+        "shDequantize2(aSH1, uSHScale2[2]",
+        1,
+    );
+    assert_ne!(shifted, src);
+    let glsl = es300_to_vulkan_glsl(&shifted);
+    let m = naga::front::glsl::Frontend::default()
+        .parse(&opts, &glsl)
+        .expect("parses");
+    assert_ne!(
+        call_argument_names(&m, "shRadianceTexcoord3"),
+        vec![quantized_args(
+            "uSHEnv",
+            "shDequantize2",
+            "aSH",
+            "uSHScale2",
+            "uSHOffset2",
+            "",
+            5
+        )]
+    );
 }
 
 /// The checks above are not vacuous: a snippet with two components swapped is rejected.
@@ -640,10 +898,26 @@ fn glsl_is_valid_es300_for_glslang() {
         "#version 300 es\n#define SH_CHANNELS_RGB\n",
         1,
     );
+    let with = |defines: &str| {
+        src.replacen(
+            "#version 300 es\n",
+            &format!("#version 300 es\n{defines}"),
+            1,
+        )
+    };
     for (what, text) in [
         ("texcoord", src.clone()),
         ("custom", custom),
         ("custom RGB", rgb),
+        ("texcoord quantized", with("#define SH_QUANTIZED\n")),
+        (
+            "custom quantized",
+            with("#define SH_QUANTIZED\n#define SH_PACKING_CUSTOM\n"),
+        ),
+        (
+            "custom RGB quantized",
+            with("#define SH_QUANTIZED\n#define SH_CHANNELS_RGB\n"),
+        ),
     ] {
         let child = Command::new("glslangValidator")
             .args(["--stdin", "-S", "vert"])

@@ -36,6 +36,7 @@ import {
   planPrimitive,
   radianceExpression,
   checkEnvironment,
+  dequantizationUniforms,
 } from '../../spec/EXT_sh_radiance_transfer/three/sh.js';
 import { framing } from '../../spec/EXT_sh_radiance_transfer/three/framing.js';
 
@@ -247,6 +248,30 @@ describe('sh.js', () => {
     assert.throws(() => checkEnvironment({ bands: 3, coefficients: [[1, 2, 3]] }), /bands²/);
   });
 
+  test('planPrimitive: quantized primitives (eq. 15) need normalized accessors of the recorded type', () => {
+    const root = { environments: [{ bands: 2, coefficients: Array(4).fill([0, 0, 0]) }] };
+    const u16 = { componentType: 5123, normalized: true, type: 'VEC2', count: 10 };
+    const accessors = [{ componentType: 5126, type: 'VEC3', count: 10 }, u16, u16, { ...u16, normalized: false }, { ...u16, componentType: 5126, normalized: false }];
+    const prim = { attributes: { POSITION: 0, TEXCOORD_0: 1, TEXCOORD_1: 2, TEXCOORD_2: 3, TEXCOORD_3: 4 } };
+    const quantization = { componentType: 5123, offset: [-1, 0, 0.5, 2], scale: [2, 0, 1, 0.25] };
+    const ext = { transfer: 'shadowed', bands: 2, packing: 'texcoord', attributes: ['TEXCOORD_0', 'TEXCOORD_1'], environment: 0, samples: 64, quantization };
+    const ok = planPrimitive(ext, root, prim, accessors);
+    assert.equal(ok.error, undefined);
+    assert.deepEqual(ok.plan.quantization.scale, quantization.scale);
+    // Component j of element k is value 2k + j.
+    assert.deepEqual(dequantizationUniforms(ok.plan), { scale: [[2, 0], [1, 0.25]], offset: [[-1, 0], [0.5, 2]] });
+    assert.equal(dequantizationUniforms(planPrimitive({ ...ext, quantization: undefined }, root, { attributes: { TEXCOORD_0: 4, TEXCOORD_1: 4 } }, accessors).plan), null);
+    assert.match(planPrimitive({ ...ext, attributes: ['TEXCOORD_0', 'TEXCOORD_2'] }, root, prim, accessors).error, /TEXCOORD_2: must be a normalized VEC2 accessor of componentType 5123/);
+    assert.match(planPrimitive({ ...ext, quantization: { ...quantization, componentType: 5121 } }, root, prim, accessors).error, /componentType 5121/);
+    assert.match(planPrimitive({ ...ext, quantization: { ...quantization, componentType: 5126 } }, root, prim, accessors).error, /must be 5123 or 5121/);
+    assert.match(planPrimitive({ ...ext, quantization: { ...quantization, scale: [1, 1, 1] } }, root, prim, accessors).error, /4 finite offsets/);
+    assert.match(planPrimitive({ ...ext, quantization: { ...quantization, scale: [1, -1, 1, 1] } }, root, prim, accessors).error, /scales ≥ 0/);
+    // A FLOAT primitive must not claim quantized accessors, nor the other way round.
+    assert.match(planPrimitive({ ...ext, quantization: undefined }, root, prim, accessors).error, /VEC2 FLOAT/);
+    // The generated sum reads the dequantized values.
+    assert.match(radianceExpression(2, 2, 1, 'shG'), /^shEnv\[0\] \* shG0\.x \+ shEnv\[1\] \* shG0\.y/);
+  });
+
   test('framing: every box corner inside the 1/1.05 margin, one on it (camera.rs closed form)', () => {
     const r = rng(3);
     for (let k = 0; k < 20; k++) {
@@ -344,12 +369,16 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     bake('scene_g.gltf', '--transfer', 'unshadowed');
     bake('scene_hdr.glb', '--transfer', 'unshadowed', '--env', 'samples/default_env.hdr');
     bake('scene_ir.glb', '--transfer', 'interreflected', '--samples', SAMPLES, '--pack', 'custom');
+    bake('scene_s16.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--quantize', 'u16');
+    bake('scene_c8.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--pack', 'custom', '--quantize', 'u8');
     const render = (file, out, ...extra) => shbake(['render', path.join(tmp, file), '-o', path.join(tmp, out), '--width', `${W}`, '--height', `${H}`, ...extra]);
     render('scene_u.glb', 'cpu_u.png');
     render('scene_s.glb', 'cpu_s.png');
     render('scene_c.glb', 'cpu_c.png');
     render('scene_hdr.glb', 'cpu_hdr.png');
     render('scene_ir.glb', 'cpu_ir.png');
+    render('scene_s16.glb', 'cpu_s16.png');
+    render('scene_c8.glb', 'cpu_c8.png');
     render('scene_hdr.glb', 'cpu_hdr_rot90.png', '--env', 'samples/default_env.hdr', '--rotate-y', '90');
     render('scene_u.glb', 'cpu_u_env_m60.png', '--env', 'samples/default_env.hdr', '--rotate-y', '-60');
     writeFileSync(path.join(tmp, 'env_m60.json'), shbake(['env', 'samples/default_env.hdr', '--rotate-y', '-60', '--json']));
@@ -419,7 +448,7 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
   }
 
   test('validator accepts the baked files', () => {
-    for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb', 'scene_ir.glb']) validate(path.join(tmp, f));
+    for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb', 'scene_ir.glb', 'scene_s16.glb', 'scene_c8.glb']) validate(path.join(tmp, f));
   });
 
   test('interreflected, RGB transfer ("channels": 3), custom packing (_SH_TRANSFER_0..6)', async (t) => {
@@ -460,6 +489,38 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     const { bound } = await open('scene_c.glb');
     for (const b of bound) assert.deepEqual(b.map((x) => x.threeName), ['_sh_transfer_0', '_sh_transfer_1', '_sh_transfer_2']);
     check(t, 'shadowed-custom', await shot(), 'cpu_c.png');
+  });
+
+  test('quantized u16 (texcoord) and u8 (custom) render like the f32 bake (eq. 15 in the shader)', async (t) => {
+    for (const [file, type] of [['scene_s16.glb', 5123], ['scene_c8.glb', 5121]]) {
+      const json = glbJson(path.join(tmp, file));
+      const prims = json.meshes.flatMap((m) => m.primitives).filter((p) => p.extensions?.EXT_sh_radiance_transfer);
+      assert.equal(prims.length, 4);
+      for (const p of prims) {
+        const e = p.extensions.EXT_sh_radiance_transfer;
+        assert.equal(e.quantization?.componentType, type, `${file}: quantization record`);
+        for (const a of e.attributes) {
+          const acc = json.accessors[p.attributes[a]];
+          assert.equal(acc.componentType, type);
+          assert.equal(acc.normalized, true);
+        }
+      }
+    }
+    await open('scene_s.glb');
+    const f32 = await shot();
+    await open('scene_s16.glb');
+    const u16 = await shot();
+    // Against shbake's CPU preview of the same quantized file, and against the f32 bake in the
+    // browser: u16 rounding (≤ scale/131070 per coefficient) is far below one 8-bit step.
+    check(t, 'shadowed-u16', u16, 'cpu_s16.png');
+    const d = compareImages(u16, f32);
+    const msg = `u16 vs f32 in the browser: mean |Δ| ${(100 * d.mean).toFixed(4)} %, max ${(100 * d.max).toFixed(1)} %, ${d.over2} of ${d.maskPixels} px off by > 2/255`;
+    t.diagnostic(msg);
+    assert.ok(d.maskPixels > 0.2 * W * H, msg);
+    assert.ok(d.mean < 0.002 && d.over2 <= 0.001 * d.maskPixels, msg);
+    await open('scene_c8.glb');
+    const u8 = await shot();
+    check(t, 'shadowed-custom-u8', u8, 'cpu_c8.png');
   });
 
   test('run-time rotation: setRotationY(90) matches `render --env … --rotate-y 90`', async (t) => {

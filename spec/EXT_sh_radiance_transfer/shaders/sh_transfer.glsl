@@ -15,6 +15,13 @@
 // ("channels": 3, spec README eq. 13: radiance_c = sum_i L_i,c * g_{3i+c}, 7 vec4 attributes). Attribute names are placeholders: bind aSH0..aSH4 to the accessors named by the
 // primitive's extension `attributes` array, in that order (e.g. TEXCOORD_1..TEXCOORD_5).
 //
+// Quantized storage (the primitive's extension has "quantization", spec README eq. 15): insert
+// `#define SH_QUANTIZED` as well. The attributes are then normalized UNSIGNED_SHORT/UNSIGNED_BYTE
+// (the GL unpacks them to q in [0, 1]), and each is dequantized before the sum,
+// g = offset + scale * q, with the uniforms uSHScale[k] / uSHOffset[k] holding values
+// c*k .. c*k + c-1 of quantization.scale / quantization.offset for attribute k (c = 2 for
+// "texcoord", 4 for "custom"; 0 past the last value).
+//
 // Only constant array indices are used (GLSL ES 3.00 section 4.1.9 / Appendix A rules hold trivially).
 //
 // Extending to n bands: declare uSHEnv[n*n] and ceil(n*n/2) vec2 (or ceil(n*n/4) vec4) attributes,
@@ -28,6 +35,17 @@ precision highp float;
 uniform mat4 uModelViewProjection;
 // L_i, i = 0..8, linear RGB radiance coefficients in index order.
 uniform vec3 uSHEnv[9];
+#ifdef SH_QUANTIZED
+#if defined(SH_PACKING_CUSTOM) || defined(SH_CHANNELS_RGB)
+// Component j of element k: quantization.scale / .offset [4k + j] (eq. 15).
+uniform vec4 uSHScale4[7];
+uniform vec4 uSHOffset4[7];
+#else
+// Component j of element k: quantization.scale / .offset [2k + j] (eq. 15).
+uniform vec2 uSHScale2[5];
+uniform vec2 uSHOffset2[5];
+#endif
+#endif
 
 layout(location = 0) in vec3 aPosition;
 #ifdef SH_CHANNELS_RGB
@@ -54,6 +72,15 @@ layout(location = 5) in vec2 aSH4; // attributes[4]: g8 0
 #endif
 
 out vec3 vRadiance;
+
+// Spec README eq. 15: g = offset + scale * q, q the normalized attribute value.
+vec2 shDequantize2(const vec2 q, const vec2 scale, const vec2 offset) {
+    return offset + scale * q;
+}
+
+vec4 shDequantize4(const vec4 q, const vec4 scale, const vec4 offset) {
+    return offset + scale * q;
+}
 
 // sum_i L_i g_i for "texcoord" packing, 3 bands: g_i = t[i/2][i%2].
 vec3 shRadianceTexcoord3(const vec3 env[9], const vec2 t0, const vec2 t1, const vec2 t2,
@@ -89,6 +116,32 @@ vec3 shRadianceCustom3RGB(const vec3 env[9], const vec4 s0, const vec4 s1, const
 }
 
 void main() {
+#ifdef SH_QUANTIZED
+#ifdef SH_CHANNELS_RGB
+    vRadiance = shRadianceCustom3RGB(uSHEnv,
+        shDequantize4(aSHc0, uSHScale4[0], uSHOffset4[0]),
+        shDequantize4(aSHc1, uSHScale4[1], uSHOffset4[1]),
+        shDequantize4(aSHc2, uSHScale4[2], uSHOffset4[2]),
+        shDequantize4(aSHc3, uSHScale4[3], uSHOffset4[3]),
+        shDequantize4(aSHc4, uSHScale4[4], uSHOffset4[4]),
+        shDequantize4(aSHc5, uSHScale4[5], uSHOffset4[5]),
+        shDequantize4(aSHc6, uSHScale4[6], uSHOffset4[6]));
+#else
+#ifdef SH_PACKING_CUSTOM
+    vRadiance = shRadianceCustom3(uSHEnv,
+        shDequantize4(aSHc0, uSHScale4[0], uSHOffset4[0]),
+        shDequantize4(aSHc1, uSHScale4[1], uSHOffset4[1]),
+        shDequantize4(aSHc2, uSHScale4[2], uSHOffset4[2]));
+#else
+    vRadiance = shRadianceTexcoord3(uSHEnv,
+        shDequantize2(aSH0, uSHScale2[0], uSHOffset2[0]),
+        shDequantize2(aSH1, uSHScale2[1], uSHOffset2[1]),
+        shDequantize2(aSH2, uSHScale2[2], uSHOffset2[2]),
+        shDequantize2(aSH3, uSHScale2[3], uSHOffset2[3]),
+        shDequantize2(aSH4, uSHScale2[4], uSHOffset2[4]));
+#endif
+#endif
+#else
 #ifdef SH_CHANNELS_RGB
     vRadiance = shRadianceCustom3RGB(uSHEnv, aSHc0, aSHc1, aSHc2, aSHc3, aSHc4, aSHc5, aSHc6);
 #else
@@ -96,6 +149,7 @@ void main() {
     vRadiance = shRadianceCustom3(uSHEnv, aSHc0, aSHc1, aSHc2);
 #else
     vRadiance = shRadianceTexcoord3(uSHEnv, aSH0, aSH1, aSH2, aSH3, aSH4);
+#endif
 #endif
 #endif
     gl_Position = uModelViewProjection * vec4(aPosition, 1.0);

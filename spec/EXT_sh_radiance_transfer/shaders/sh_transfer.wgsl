@@ -10,6 +10,11 @@
 // fragment stage multiplies the interpolated radiance by the material's base colour
 // (baseColorFactor * baseColorTexture * COLOR_0) and may clamp it at 0 (ringing).
 //
+// Quantized storage ("quantization" present, spec README eq. 15): the vs_*_quantized entry points
+// dequantize each attribute, g = offset + scale * q (q the normalized UNSIGNED_SHORT/BYTE value in
+// [0, 1]), with q.scale[k] / q.offset[k] holding values c*k .. c*k + c-1 of quantization.scale /
+// quantization.offset for attribute k (c = 2 for "texcoord" in .xy, 4 for "custom"; 0 past the end).
+//
 // Extending to n bands: use array<vec3<f32>, n*n> and ceil(n*n/2) vec2 (or ceil(n*n/4) vec4)
 // inputs, one term per coefficient following the same rule.
 
@@ -20,6 +25,23 @@ struct ShUniforms {
 }
 
 @group(0) @binding(0) var<uniform> u: ShUniforms;
+
+// Per-attribute quantization.scale / .offset, for the vs_*_quantized entry points (eq. 15).
+struct ShQuantization {
+    scale: array<vec4<f32>, 7>,
+    offset: array<vec4<f32>, 7>,
+}
+
+@group(0) @binding(1) var<uniform> q: ShQuantization;
+
+// Spec README eq. 15: g = offset + scale * q, q the normalized attribute value.
+fn sh_dequantize2(value: vec2<f32>, scale: vec2<f32>, offset: vec2<f32>) -> vec2<f32> {
+    return offset + scale * value;
+}
+
+fn sh_dequantize4(value: vec4<f32>, scale: vec4<f32>, offset: vec4<f32>) -> vec4<f32> {
+    return offset + scale * value;
+}
 
 struct VertexOutput {
     @builtin(position) position: vec4<f32>,
@@ -102,5 +124,65 @@ fn vs_custom_rgb(
     var out: VertexOutput;
     out.position = u.model_view_projection * vec4<f32>(position, 1.0);
     out.radiance = sh_radiance_custom3_rgb(u.env, shc0, shc1, shc2, shc3, shc4, shc5, shc6);
+    return out;
+}
+
+@vertex
+fn vs_texcoord_quantized(
+    @location(0) position: vec3<f32>,
+    @location(1) sh0: vec2<f32>, // attributes[0], normalized: q0 q1
+    @location(2) sh1: vec2<f32>,
+    @location(3) sh2: vec2<f32>,
+    @location(4) sh3: vec2<f32>,
+    @location(5) sh4: vec2<f32>, // attributes[4]: q8 0
+) -> VertexOutput {
+    var out: VertexOutput;
+    out.position = u.model_view_projection * vec4<f32>(position, 1.0);
+    out.radiance = sh_radiance_texcoord3(u.env,
+        sh_dequantize2(sh0, q.scale[0].xy, q.offset[0].xy),
+        sh_dequantize2(sh1, q.scale[1].xy, q.offset[1].xy),
+        sh_dequantize2(sh2, q.scale[2].xy, q.offset[2].xy),
+        sh_dequantize2(sh3, q.scale[3].xy, q.offset[3].xy),
+        sh_dequantize2(sh4, q.scale[4].xy, q.offset[4].xy));
+    return out;
+}
+
+@vertex
+fn vs_custom_quantized(
+    @location(0) position: vec3<f32>,
+    @location(1) shc0: vec4<f32>, // attributes[0], normalized: q0 q1 q2 q3
+    @location(2) shc1: vec4<f32>,
+    @location(3) shc2: vec4<f32>, // attributes[2]: q8 0 0 0
+) -> VertexOutput {
+    var out: VertexOutput;
+    out.position = u.model_view_projection * vec4<f32>(position, 1.0);
+    out.radiance = sh_radiance_custom3(u.env,
+        sh_dequantize4(shc0, q.scale[0], q.offset[0]),
+        sh_dequantize4(shc1, q.scale[1], q.offset[1]),
+        sh_dequantize4(shc2, q.scale[2], q.offset[2]));
+    return out;
+}
+
+@vertex
+fn vs_custom_rgb_quantized(
+    @location(0) position: vec3<f32>,
+    @location(1) shc0: vec4<f32>, // attributes[0], normalized: values 0..3
+    @location(2) shc1: vec4<f32>,
+    @location(3) shc2: vec4<f32>,
+    @location(4) shc3: vec4<f32>,
+    @location(5) shc4: vec4<f32>,
+    @location(6) shc5: vec4<f32>,
+    @location(7) shc6: vec4<f32>, // attributes[6]: values 24..26, 0
+) -> VertexOutput {
+    var out: VertexOutput;
+    out.position = u.model_view_projection * vec4<f32>(position, 1.0);
+    out.radiance = sh_radiance_custom3_rgb(u.env,
+        sh_dequantize4(shc0, q.scale[0], q.offset[0]),
+        sh_dequantize4(shc1, q.scale[1], q.offset[1]),
+        sh_dequantize4(shc2, q.scale[2], q.offset[2]),
+        sh_dequantize4(shc3, q.scale[3], q.offset[3]),
+        sh_dequantize4(shc4, q.scale[4], q.offset[4]),
+        sh_dequantize4(shc5, q.scale[5], q.offset[5]),
+        sh_dequantize4(shc6, q.scale[6], q.offset[6]));
     return out;
 }

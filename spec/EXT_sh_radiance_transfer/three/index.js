@@ -16,10 +16,11 @@
 //     const gltf = await loader.loadAsync('scene.glb');
 //     scene.add(gltf.scene); // gltf.userData.shRadianceTransfer.setRotation(quaternion) etc.
 
-import { Box3, Matrix3, Quaternion, Vector3 } from 'three';
+import { Box3, Matrix3, Quaternion, Vector2, Vector3, Vector4 } from 'three';
 import {
   EXTENSION_NAME,
   checkEnvironment,
+  dequantizationUniforms,
   planPrimitive,
   quaternionToMatrix,
   radianceExpression,
@@ -169,8 +170,22 @@ export function makeSHMaterial(original, plan, { clampNegative = true } = {}) {
   const n2 = plan.bands * plan.bands;
   const uniform = { value: Array.from({ length: n2 }, () => new Vector3()) };
   const type = plan.components === 2 ? 'vec2' : 'vec4';
-  const decls = plan.attributes.map((_, k) => `attribute ${type} shTransfer${k};`).join('\n');
-  const expr = radianceExpression(plan.bands, plan.components, plan.channels);
+  let decls = plan.attributes.map((_, k) => `attribute ${type} shTransfer${k};`).join('\n');
+  // Quantized storage (README eq. 15): three.js hands normalized UNSIGNED_SHORT/BYTE attributes
+  // to the GPU as normalized (GLTFLoader copies accessor.normalized to the BufferAttribute), so
+  // the shader sees q ∈ [0, 1] and dequantizes each attribute with per-primitive uniforms.
+  const deq = dequantizationUniforms(plan);
+  const K = plan.attributes.length;
+  let dequantize = '';
+  const extraUniforms = {};
+  if (deq) {
+    const vec = (a) => (plan.components === 2 ? new Vector2(a[0], a[1]) : new Vector4(a[0], a[1], a[2], a[3]));
+    extraUniforms.shScale = { value: deq.scale.map(vec) };
+    extraUniforms.shOffset = { value: deq.offset.map(vec) };
+    decls += `\nuniform ${type} shScale[ ${K} ];\nuniform ${type} shOffset[ ${K} ];`;
+    dequantize = plan.attributes.map((_, k) => `${type} shG${k} = shOffset[ ${k} ] + shScale[ ${k} ] * shTransfer${k};`).join('\n\t') + '\n\t';
+  }
+  const expr = radianceExpression(plan.bands, plan.components, plan.channels, deq ? 'shG' : 'shTransfer');
   const clamp = clampNegative ? 'max( vSHRadiance, vec3( 0.0 ) )' : 'vSHRadiance';
   const replace = (src, needle, text, what) => {
     if (!src.includes(needle)) throw new Error(`${EXTENSION_NAME}: three.js ${what} has no ${needle}`);
@@ -178,9 +193,10 @@ export function makeSHMaterial(original, plan, { clampNegative = true } = {}) {
   };
   material.onBeforeCompile = (shader) => {
     shader.uniforms.shEnv = uniform;
+    Object.assign(shader.uniforms, extraUniforms);
     let vs = shader.vertexShader;
     vs = replace(vs, '#include <common>', `#include <common>\nuniform vec3 shEnv[ ${n2} ];\n${decls}\nvarying vec3 vSHRadiance;`, 'vertex shader');
-    vs = replace(vs, '#include <begin_vertex>', `#include <begin_vertex>\n\tvSHRadiance = ${expr};`, 'vertex shader');
+    vs = replace(vs, '#include <begin_vertex>', `#include <begin_vertex>\n\t${dequantize}vSHRadiance = ${expr};`, 'vertex shader');
     shader.vertexShader = vs;
     let fs = shader.fragmentShader;
     fs = replace(fs, '#include <common>', '#include <common>\nvarying vec3 vSHRadiance;', 'fragment shader');
@@ -198,7 +214,7 @@ export function makeSHMaterial(original, plan, { clampNegative = true } = {}) {
     );
     shader.fragmentShader = fs;
   };
-  material.customProgramCacheKey = () => `${EXTENSION_NAME}:${plan.bands}:${plan.channels}:${plan.packing}:${clampNegative}`;
+  material.customProgramCacheKey = () => `${EXTENSION_NAME}:${plan.bands}:${plan.channels}:${plan.packing}:${!!deq}:${clampNegative}`;
   material.userData = { ...material.userData, shRadianceTransfer: { bands: plan.bands, channels: plan.channels, packing: plan.packing } };
   return { material, uniform };
 }
@@ -269,7 +285,9 @@ export class SHRadianceTransferPlugin {
         skip(`attribute ${missing} not found on the loaded geometry`);
         continue;
       }
-      const key = `${mesh.material.uuid}:${plan.bands}:${plan.channels}:${plan.packing}:${plan.environment}`;
+      // Quantization scales and offsets are per primitive, so a quantized plan gets its own material.
+      const quantized = plan.quantization ? `:q${plan.accessors.join(',')}` : '';
+      const key = `${mesh.material.uuid}:${plan.bands}:${plan.channels}:${plan.packing}:${plan.environment}${quantized}`;
       let made = materials.get(key);
       if (!made) {
         made = makeSHMaterial(mesh.material, plan, this.options);

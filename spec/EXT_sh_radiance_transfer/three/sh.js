@@ -206,13 +206,31 @@ export function planPrimitive(ext, root, primitive, accessors) {
   if (!Number.isInteger(ext.environment) || !envs[ext.environment]) {
     return { error: `environment ${ext.environment} not in 0..${envs.length - 1}` };
   }
+  // Quantized storage (eq. 15): normalized UNSIGNED_SHORT/BYTE accessors, g_k = offset[k] + scale[k]·q_k.
+  let quantization = null;
+  if (ext.quantization !== undefined) {
+    const q = ext.quantization;
+    const values = channels * n2;
+    const numbers = (a, min) => Array.isArray(a) && a.length === values && a.every((x) => Number.isFinite(x) && x >= min);
+    if (!q || (q.componentType !== 5123 && q.componentType !== 5121)) {
+      return { error: `quantization.componentType ${JSON.stringify(q?.componentType)} must be 5123 or 5121` };
+    }
+    if (!numbers(q.offset, -Infinity) || !numbers(q.scale, 0)) {
+      return { error: `quantization needs ${values} finite offsets and ${values} finite scales ≥ 0` };
+    }
+    quantization = { componentType: q.componentType, offset: q.offset.slice(), scale: q.scale.slice() };
+  }
   const accessorIndices = [];
   for (const name of ext.attributes) {
     const index = primitive?.attributes?.[name];
     if (!Number.isInteger(index)) return { error: `attribute ${name} is missing` };
     const acc = accessors?.[index];
     if (!acc) return { error: `attribute ${name}: accessor ${index} missing` };
-    if (acc.componentType !== 5126 || acc.normalized || acc.type !== packing.type) {
+    if (quantization) {
+      if (acc.componentType !== quantization.componentType || acc.normalized !== true || acc.type !== packing.type) {
+        return { error: `attribute ${name}: must be a normalized ${packing.type} accessor of componentType ${quantization.componentType}` };
+      }
+    } else if (acc.componentType !== 5126 || acc.normalized || acc.type !== packing.type) {
       return { error: `attribute ${name}: must be a ${packing.type} FLOAT accessor` };
     }
     accessorIndices.push(index);
@@ -229,8 +247,22 @@ export function planPrimitive(ext, root, primitive, accessors) {
       accessors: accessorIndices,
       environment: ext.environment,
       transfer: ext.transfer,
+      quantization,
     },
   };
+}
+
+/**
+ * Per-attribute dequantization uniforms of a quantized plan (eq. 15): `{ scale, offset }`, each
+ * an array of `plan.attributes.length` arrays of `plan.components` numbers, component j of
+ * element k being value c·k + j (0 past the last value); `null` for FLOAT storage.
+ */
+export function dequantizationUniforms(plan) {
+  const q = plan.quantization;
+  if (!q) return null;
+  const c = plan.components;
+  const pick = (a) => plan.attributes.map((_, k) => Array.from({ length: c }, (_, j) => a[c * k + j] ?? 0));
+  return { scale: pick(q.scale), offset: pick(q.offset) };
 }
 
 /**
@@ -261,9 +293,9 @@ export function checkEnvironment(env) {
  * - `channels` 3: Σ_{i<n²} shEnv[i] * vec3(g_{3i}, g_{3i+1}, g_{3i+2}) (eq. 13: channel c of
  *   coefficient i is value 3i + c, multiplied component-wise with L_i).
  */
-export function radianceExpression(bands, components, channels = 1) {
+export function radianceExpression(bands, components, channels = 1, prefix = 'shTransfer') {
   const sw = 'xyzw';
-  const value = (k) => `shTransfer${Math.floor(k / components)}.${sw[k % components]}`;
+  const value = (k) => `${prefix}${Math.floor(k / components)}.${sw[k % components]}`;
   const terms = [];
   for (let i = 0; i < bands * bands; i++) {
     if (channels === 3) terms.push(`shEnv[${i}] * vec3( ${value(3 * i)}, ${value(3 * i + 1)}, ${value(3 * i + 2)} )`);
