@@ -815,6 +815,86 @@ mod tests {
     }
 
     #[test]
+    fn storage_sizes_follow_the_4_byte_element_alignment() {
+        for s in Storage::ALL {
+            assert_eq!(Storage::from_name(s.name()), Some(s));
+            assert_eq!(Storage::from_component_type(s.component_type()), Some(s));
+        }
+        // VEC2: f32 8, u16 4, u8 2 → padded to 4. VEC4: 16, 8, 4.
+        let t: Vec<usize> = Storage::ALL
+            .iter()
+            .map(|s| s.element_stride(Packing::Texcoord))
+            .collect();
+        assert_eq!(t, [4, 4, 8]);
+        let c: Vec<usize> = Storage::ALL
+            .iter()
+            .map(|s| s.element_stride(Packing::Custom))
+            .collect();
+        assert_eq!(c, [4, 8, 16]);
+        // 9 coefficients: 5 VEC2 or 3 VEC4.
+        assert_eq!(Storage::U8.bytes_per_vertex(Packing::Texcoord, 9), 20);
+        assert_eq!(Storage::U8.bytes_per_vertex(Packing::Custom, 9), 12);
+        // u8 VEC2 bytes carry 2 padding bytes per element.
+        let p = pack_primitive_as(
+            &[0.0, 1.0, 0.5],
+            3,
+            1,
+            Packing::Texcoord,
+            Storage::U8,
+            &["POSITION"],
+        )
+        .unwrap();
+        assert_eq!(p.bytes, vec![vec![0, 0, 0, 0, 255, 0, 0, 0, 128, 0, 0, 0]]);
+        let p = pack_primitive_as(
+            &[0.0, 1.0, 0.5],
+            3,
+            1,
+            Packing::Texcoord,
+            Storage::U16,
+            &["POSITION"],
+        )
+        .unwrap();
+        assert_eq!(p.bytes[0][4..6], 65535u16.to_le_bytes());
+        assert_eq!(p.bytes[0][8..10], 32768u16.to_le_bytes());
+        // f32 bytes are the coefficients' own.
+        let p = pack_primitive(&[0.25, -2.0], 1, 2, Packing::Texcoord, &["POSITION"]).unwrap();
+        let want: Vec<u8> = [0.25f32, -2.0]
+            .iter()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        assert_eq!(p.bytes, vec![want]);
+        assert!(p.quantization.is_none());
+    }
+
+    #[test]
+    fn auto_takes_the_fewest_bytes_within_tolerance_and_precision_on_ties() {
+        let c = |storage, bytes_per_vertex, error| Candidate {
+            storage,
+            bytes_per_vertex,
+            error,
+        };
+        let custom = [
+            c(Storage::U8, 12, 3e-3),
+            c(Storage::U16, 24, 1e-5),
+            c(Storage::F32, 48, 0.0),
+        ];
+        assert_eq!(choose(&custom, 0.01), Storage::U8);
+        assert_eq!(choose(&custom, 1e-3), Storage::U16);
+        assert_eq!(choose(&custom, 1e-6), Storage::F32);
+        assert_eq!(choose(&custom, 0.0), Storage::F32);
+        // Texcoord: u8 is padded to u16's size, so u16 wins at equal bytes.
+        let texcoord = [
+            c(Storage::U8, 20, 3e-3),
+            c(Storage::U16, 20, 1e-5),
+            c(Storage::F32, 40, 0.0),
+        ];
+        assert_eq!(choose(&texcoord, 0.5), Storage::U16);
+        assert_eq!(choose(&[], 0.5), Storage::F32);
+        // NaN errors never qualify.
+        assert_eq!(choose(&[c(Storage::U8, 4, f64::NAN)], 0.5), Storage::F32);
+    }
+
+    #[test]
     fn warnings_follow_engine_limits() {
         let w = |existing: &[&str], n2| {
             let p = pack_primitive(&vec![0.0; n2], 1, n2, Packing::Texcoord, existing).unwrap();
