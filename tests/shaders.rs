@@ -273,6 +273,10 @@ fn assert_spec_mapping_rgb(terms: &[Term], packing: Packing, what: &str) {
 
 /// Names of the values passed to every call of `callee` (resolving loads, globals, struct members
 /// and entry-point arguments), searched in all functions and entry points.
+/// Each call result (expression) → the called function and its arguments.
+type CallResults =
+    std::collections::HashMap<Handle<Expression>, (Handle<Function>, Vec<Handle<Expression>>)>;
+
 /// An argument that is the result of another call is named `callee(arg, …)`, an array element
 /// `name[k]` and a swizzle `name.xy`.
 fn call_argument_names(module: &Module, callee: &str) -> Vec<Vec<String>> {
@@ -299,10 +303,7 @@ fn call_argument_names(module: &Module, callee: &str) -> Vec<Vec<String>> {
         }
         let mut found = Vec::new();
         walk(&f.body, &mut found);
-        let results: std::collections::HashMap<
-            Handle<Expression>,
-            (Handle<Function>, Vec<Handle<Expression>>),
-        > = found
+        let results: CallResults = found
             .iter()
             .filter_map(|(func, args, r)| r.map(|r| (r, (*func, args.clone()))))
             .collect();
@@ -323,15 +324,7 @@ fn call_argument_names(module: &Module, callee: &str) -> Vec<Vec<String>> {
     calls
 }
 
-fn value_name(
-    module: &Module,
-    f: &Function,
-    calls: &std::collections::HashMap<
-        Handle<Expression>,
-        (Handle<Function>, Vec<Handle<Expression>>),
-    >,
-    h: Handle<Expression>,
-) -> String {
+fn value_name(module: &Module, f: &Function, calls: &CallResults, h: Handle<Expression>) -> String {
     match f.expressions[h] {
         Expression::Load { pointer } => value_name(module, f, calls, pointer),
         Expression::GlobalVariable(g) => {
