@@ -13,9 +13,35 @@ use shbake::pack::{self, Packing, QuantizeChoice, Storage};
 use shbake::transfer::{TransferKind, TransferOptions};
 use std::path::{Path, PathBuf};
 
+/// A smaller cousin of the sample scene (ground, sphere, box, torus shadowing each other), so
+/// debug-mode bakes stay quick.
 fn sample(dir: &Path) -> PathBuf {
-    shbake::samples::write_sample_scene(dir, "scene").unwrap();
-    dir.join("scene.gltf")
+    use glam::Vec3;
+    use shbake::samples::{cuboid, plane, sphere, torus};
+    let path = dir.join("scene.glb");
+    shbake::samples::write_glb(
+        &path,
+        &[
+            ("ground", plane(2.0, 12), [0.8, 0.8, 0.8, 1.0]),
+            (
+                "sphere",
+                sphere(Vec3::new(-0.6, 0.5, 0.3), 0.5, 10),
+                [0.9, 0.3, 0.25, 1.0],
+            ),
+            (
+                "box",
+                cuboid(Vec3::new(0.35, 0.0, -0.9), Vec3::new(1.05, 0.9, -0.3)),
+                [0.3, 0.5, 0.85, 1.0],
+            ),
+            (
+                "torus",
+                torus(Vec3::new(0.7, 0.18, 0.8), 0.4, 0.18, 16, 8),
+                [0.9, 0.75, 0.3, 1.0],
+            ),
+        ],
+    )
+    .unwrap();
+    path
 }
 
 fn options(
