@@ -9,7 +9,7 @@ use crate::export::{self, Baked, WriteSummary};
 use crate::extension::{self, Environment};
 use crate::math::window::{self, WindowKind};
 use crate::memory;
-use crate::pack::Packing;
+use crate::pack::{self, Packing, QuantizeChoice, QuantizeReport};
 use crate::scene::asset::SourceAsset;
 use crate::scene::{self, Scene, Skipped};
 use crate::transfer::{self, Transfer, TransferOptions};
@@ -89,6 +89,11 @@ impl EnvInput {
 pub struct BakeOptions {
     pub transfer: TransferOptions,
     pub packing: Packing,
+    /// `--quantize`: component type of the SH accessors (default f32).
+    pub quantize: QuantizeChoice,
+    /// `--tolerance`: relative RMS error of the shaded result Σ L_i g_i over the vertices, worst
+    /// over the environments, that `auto` choices may cost (default [`DEFAULT_TOLERANCE`]).
+    pub tolerance: f64,
     /// glTF scene index; the asset's default scene when `None`.
     pub scene: Option<usize>,
     /// Allow the output to replace the input file (and its buffers); still atomic.
@@ -96,6 +101,24 @@ pub struct BakeOptions {
     /// Refuse, before the large allocations, a bake whose estimated peak memory
     /// ([`crate::memory::estimate`]) is above this many bytes. `None`: no limit.
     pub max_memory: Option<u64>,
+}
+
+/// Default of [`BakeOptions::tolerance`]: 1 % relative RMS of the shaded radiance.
+pub const DEFAULT_TOLERANCE: f64 = 0.01;
+
+impl Default for BakeOptions {
+    /// The command line's defaults, without a memory limit.
+    fn default() -> Self {
+        BakeOptions {
+            transfer: TransferOptions::default(),
+            packing: Packing::Texcoord,
+            quantize: QuantizeChoice::default(),
+            tolerance: DEFAULT_TOLERANCE,
+            scene: None,
+            in_place: false,
+            max_memory: None,
+        }
+    }
 }
 
 /// What a bake did and measured.
@@ -120,6 +143,8 @@ pub struct BakeReport {
     pub write: WriteSummary,
     /// The peak-memory estimate checked against [`BakeOptions::max_memory`].
     pub memory: memory::Estimate,
+    /// The storage type written and the error of each candidate measured.
+    pub quantization: QuantizeReport,
 }
 
 /// Estimates the peak memory of baking `scene` (imported from `asset`) with `environments` and
@@ -214,6 +239,7 @@ pub fn bake(
         write_time: finished.write_time,
         write: finished.write,
         memory,
+        quantization: finished.quantization,
     })
 }
 
@@ -223,6 +249,7 @@ pub struct Finished {
     pub project_time: Duration,
     pub write_time: Duration,
     pub write: WriteSummary,
+    pub quantization: QuantizeReport,
 }
 
 /// The last stages of [`bake`]: projects `environments` to `opts.transfer.bands` bands and
@@ -243,6 +270,19 @@ pub fn finish(
         .collect::<Result<_>>()?;
     let project_time = t2.elapsed();
 
+    // --quantize: the error each storage costs the shaded result under the baked environments.
+    let primitives: Vec<&[f32]> = transfer.coeffs.iter().map(Vec::as_slice).collect();
+    let env_coeffs: Vec<&[[f64; 3]]> = envs.iter().map(|e| e.coefficients.as_slice()).collect();
+    let quantization = pack::decide(
+        opts.quantize,
+        opts.tolerance,
+        &primitives,
+        transfer.bands * transfer.bands * transfer.channels,
+        transfer.channels,
+        opts.packing,
+        &env_coeffs,
+    )?;
+
     let t3 = Instant::now();
     let baked = Baked {
         placements: &scene.placements,
@@ -255,6 +295,7 @@ pub fn finish(
         environments: envs,
         default_environment: 0,
         packing: opts.packing,
+        storage: quantization.chosen,
         in_place: opts.in_place,
     };
     let write = export::write(asset, &baked, output)?;
@@ -262,5 +303,6 @@ pub fn finish(
         project_time,
         write_time: t3.elapsed(),
         write,
+        quantization,
     })
 }

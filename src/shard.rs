@@ -369,6 +369,7 @@ pub fn merge_bake(
         write_time: finished.write_time,
         write: finished.write,
         memory,
+        quantization: finished.quantization,
     })
 }
 
