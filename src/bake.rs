@@ -92,6 +92,9 @@ pub struct BakeOptions {
     pub scene: Option<usize>,
     /// Allow the output to replace the input file (and its buffers); still atomic.
     pub in_place: bool,
+    /// Also write the first environment as an `EXT_lights_image_based` light
+    /// (`--ibl-compat`; [`env::ibl`]).
+    pub ibl: Option<env::ibl::IblOptions>,
 }
 
 /// What a bake did and measured.
@@ -193,6 +196,19 @@ pub fn finish(
         .iter()
         .map(|e| e.project(opts.transfer.bands))
         .collect::<Result<_>>()?;
+    let ibl = match (&opts.ibl, environments.first(), envs.first()) {
+        (Some(o), Some(input), Some(projected)) => {
+            let sh = env::ShRgb {
+                bands: projected.bands,
+                coeffs: projected.coefficients.clone(),
+            };
+            Some(
+                env::ibl::build(&input.name, &input.map, input.scale, &sh, input.rotation, o)
+                    .map_err(|m| Error::invalid(&input.source, m))?,
+            )
+        }
+        _ => None,
+    };
     let project_time = t2.elapsed();
 
     let t3 = Instant::now();
@@ -209,7 +225,7 @@ pub fn finish(
         packing: opts.packing,
         in_place: opts.in_place,
     };
-    let write = export::write(asset, &baked, output)?;
+    let write = export::write_with_ibl(asset, &baked, ibl.as_ref().map(|l| (l, opts.scene)), output)?;
     Ok(Finished {
         project_time,
         write_time: t3.elapsed(),

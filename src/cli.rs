@@ -306,6 +306,14 @@ struct BakeArgs {
     /// How coefficients are stored.
     #[arg(long, value_enum, default_value_t = PackArg::Texcoord)]
     pack: PackArg,
+    /// Also write the first environment as an EXT_lights_image_based light (irradiance
+    /// coefficients in its convention, GGX-prefiltered RGBD PNG cube mips) for engines that
+    /// only know that extension.
+    #[arg(long = "ibl-compat")]
+    ibl_compat: bool,
+    /// Largest specular cube face size of --ibl-compat (a power of two, 16–1024).
+    #[arg(long = "ibl-size", default_value_t = 128, requires = "ibl_compat")]
+    ibl_size: usize,
     #[command(flatten)]
     source: EnvSource,
 }
@@ -480,6 +488,12 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             args.samples
         )));
     }
+    if args.ibl_compat && (!(16..=1024).contains(&args.ibl_size) || !args.ibl_size.is_power_of_two()) {
+        return Err(Error::Usage(format!(
+            "--ibl-size {}: must be a power of two between 16 and 1024",
+            args.ibl_size
+        )));
+    }
     set_threads(args.threads)?;
     let output = match &args.output {
         Some(o) => o.clone(),
@@ -526,6 +540,9 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         },
         scene: args.scene,
         in_place: args.in_place,
+        ibl: args
+            .ibl_compat
+            .then_some(shbake::env::ibl::IblOptions { size: args.ibl_size }),
     };
     if let Some(parts) = parts {
         let started = std::time::Instant::now();

@@ -95,6 +95,17 @@ enum Format {
 
 /// Writes `asset` with the baked transfer to `out` (`.gltf` or `.glb`).
 pub fn write(asset: &SourceAsset, baked: &Baked, out: &Path) -> Result<WriteSummary> {
+    write_with_ibl(asset, baked, None, out)
+}
+
+/// [`write`], also writing `ibl` as an `EXT_lights_image_based` light referenced by glTF scene
+/// `ibl.1` (the asset's default scene when `None`); see [`Doc::add_ibl`].
+pub fn write_with_ibl(
+    asset: &SourceAsset,
+    baked: &Baked,
+    ibl: Option<(&crate::env::ibl::Ibl, Option<usize>)>,
+    out: &Path,
+) -> Result<WriteSummary> {
     let format = match out
         .extension()
         .and_then(|e| e.to_str())
@@ -153,6 +164,9 @@ pub fn write(asset: &SourceAsset, baked: &Baked, out: &Path) -> Result<WriteSumm
     let mut doc = Doc::new(asset)?;
     let mut summary = WriteSummary::default();
     doc.bake(baked, &mut summary)?;
+    if let Some((light, scene)) = ibl {
+        doc.add_ibl(light, scene, &mut summary)?;
+    }
 
     let same_folder = same_file(&in_dir, &out_dir);
     let copies = doc.images(format, &in_dir, &out_dir, same_folder)?;
@@ -1333,6 +1347,98 @@ impl<'a> Doc<'a> {
         object_mut(&mut self.json, "extensions")
             .ok_or_else(|| Error::invalid_at(&path, "/extensions", "not an object"))?
             .insert(extension::NAME.into(), root);
+        Ok(())
+    }
+
+    /// `EXT_lights_image_based` compatibility output (spec README, "EXT_lights_image_based
+    /// compatibility"): every face of every mip as an RGBD PNG image in a new bufferView, the
+    /// light appended to the root extension's `lights`, referenced by the scene, and the
+    /// extension added to `extensionsUsed` only. Existing lights and images are kept.
+    fn add_ibl(
+        &mut self,
+        ibl: &crate::env::ibl::Ibl,
+        scene: Option<usize>,
+        summary: &mut WriteSummary,
+    ) -> Result<()> {
+        use crate::env::ibl;
+        let path = self.asset.path.clone();
+        let mut clamped = 0;
+        let mut mips = Vec::with_capacity(ibl.levels.len());
+        for (k, level) in ibl.levels.iter().enumerate() {
+            let s = level.cube.size;
+            let mut faces = Vec::with_capacity(6);
+            for (f, face) in level.cube.faces.iter().enumerate() {
+                let (rgba, c) = ibl::rgbd_face(face);
+                clamped += c;
+                let side = u32::try_from(s).map_err(|_| Error::Internal("cube size".into()))?;
+                let mut png_bytes = Vec::new();
+                let mut enc = png::Encoder::new(&mut png_bytes, side, side);
+                enc.set_color(png::ColorType::Rgba);
+                enc.set_depth(png::BitDepth::Eight);
+                enc.write_header()
+                    .and_then(|mut w| w.write_image_data(&rgba))
+                    .map_err(|e| Error::Internal(format!("encoding a cube face: {e}")))?;
+                let view = self.push_view(&png_bytes, None, None)?;
+                let images = array_mut(&mut self.json, "images")?;
+                images.push(serde_json::json!({
+                    "bufferView": view,
+                    "mimeType": "image/png",
+                    "name": format!("{} {} mip {k} face {f}", ibl::NAME, ibl.name),
+                }));
+                faces.push(Value::from((images.len() - 1) as u64));
+            }
+            mips.push(Value::Array(faces));
+        }
+        if clamped > 0 {
+            summary.warnings.push(format!(
+                "{}: {clamped} specular cube texels exceed the RGBD range {} and were clamped (the irradiance coefficients are exact)",
+                ibl::NAME,
+                ibl::RGBD_MAX
+            ));
+        }
+        let size = ibl.levels.first().map_or(0, |l| l.cube.size);
+        let light = serde_json::json!({
+            "name": ibl.name,
+            "rotation": ibl.rotation,
+            "intensity": ibl.intensity,
+            "irradianceCoefficients": ibl.irradiance,
+            "specularImageSize": size,
+            "specularImages": mips,
+        });
+        let ext = object_mut(&mut self.json, "extensions")
+            .ok_or_else(|| Error::invalid_at(&path, "/extensions", "not an object"))?
+            .entry(ibl::NAME)
+            .or_insert_with(|| Value::Object(Map::new()));
+        let lights_ptr = format!("/extensions/{}/lights", ibl::NAME);
+        let lights = ext
+            .as_object_mut()
+            .ok_or_else(|| Error::invalid_at(&path, &lights_ptr, "the extension is not an object"))?
+            .entry("lights")
+            .or_insert_with(|| Value::Array(Vec::new()))
+            .as_array_mut()
+            .ok_or_else(|| Error::invalid_at(&path, &lights_ptr, "not an array"))?;
+        lights.push(light);
+        let light_index = lights.len() - 1;
+        let scene = scene
+            .or_else(|| self.json.get("scene").and_then(Value::as_u64).map(|s| s as usize))
+            .unwrap_or(0);
+        match self.json.get_mut("scenes").and_then(|s| s.get_mut(scene)) {
+            Some(sc) => {
+                object_mut(sc, "extensions")
+                    .ok_or_else(|| {
+                        Error::invalid_at(&path, format!("/scenes/{scene}/extensions"), "not an object")
+                    })?
+                    .insert(ibl::NAME.into(), serde_json::json!({ "light": light_index }));
+            }
+            None => summary.warnings.push(format!(
+                "{}: the asset has no scene {scene} to reference the light",
+                ibl::NAME
+            )),
+        }
+        let used = array_mut(&mut self.json, "extensionsUsed")?;
+        if !used.iter().any(|e| e.as_str() == Some(ibl::NAME)) {
+            used.push(Value::from(ibl::NAME));
+        }
         Ok(())
     }
 

@@ -5,6 +5,7 @@
 //! `spec/environment.md`.
 
 pub mod default;
+pub mod ibl;
 pub mod layout;
 pub mod load;
 pub mod project;
