@@ -225,7 +225,8 @@ pub fn finish(
         packing: opts.packing,
         in_place: opts.in_place,
     };
-    let write = export::write_with_ibl(asset, &baked, ibl.as_ref().map(|l| (l, opts.scene)), output)?;
+    let write =
+        export::write_with_ibl(asset, &baked, ibl.as_ref().map(|l| (l, opts.scene)), output)?;
     Ok(Finished {
         project_time,
         write_time: t3.elapsed(),

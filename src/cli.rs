@@ -488,7 +488,9 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             args.samples
         )));
     }
-    if args.ibl_compat && (!(16..=1024).contains(&args.ibl_size) || !args.ibl_size.is_power_of_two()) {
+    if args.ibl_compat
+        && (!(16..=1024).contains(&args.ibl_size) || !args.ibl_size.is_power_of_two())
+    {
         return Err(Error::Usage(format!(
             "--ibl-size {}: must be a power of two between 16 and 1024",
             args.ibl_size
@@ -540,9 +542,9 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         },
         scene: args.scene,
         in_place: args.in_place,
-        ibl: args
-            .ibl_compat
-            .then_some(shbake::env::ibl::IblOptions { size: args.ibl_size }),
+        ibl: args.ibl_compat.then_some(shbake::env::ibl::IblOptions {
+            size: args.ibl_size,
+        }),
     };
     if let Some(parts) = parts {
         let started = std::time::Instant::now();

@@ -1420,15 +1420,27 @@ impl<'a> Doc<'a> {
         lights.push(light);
         let light_index = lights.len() - 1;
         let scene = scene
-            .or_else(|| self.json.get("scene").and_then(Value::as_u64).map(|s| s as usize))
+            .or_else(|| {
+                self.json
+                    .get("scene")
+                    .and_then(Value::as_u64)
+                    .map(|s| s as usize)
+            })
             .unwrap_or(0);
         match self.json.get_mut("scenes").and_then(|s| s.get_mut(scene)) {
             Some(sc) => {
                 object_mut(sc, "extensions")
                     .ok_or_else(|| {
-                        Error::invalid_at(&path, format!("/scenes/{scene}/extensions"), "not an object")
+                        Error::invalid_at(
+                            &path,
+                            format!("/scenes/{scene}/extensions"),
+                            "not an object",
+                        )
                     })?
-                    .insert(ibl::NAME.into(), serde_json::json!({ "light": light_index }));
+                    .insert(
+                        ibl::NAME.into(),
+                        serde_json::json!({ "light": light_index }),
+                    );
             }
             None => summary.warnings.push(format!(
                 "{}: the asset has no scene {scene} to reference the light",

@@ -198,29 +198,26 @@ pub fn texel_of(d: DVec3, size: usize) -> Option<(usize, usize, usize)> {
     Some((face, cell(sc), cell(tc)))
 }
 
-/// Largest power-of-two face size ≤ `max` whose texels all receive at least one texel of
-/// `map` when it is binned by [`resample`] (tried from `max` down; 1 always works).
+/// The specular base size: the largest power of two ≤ `max` and ≤ the map's native resolution
+/// per cube face (equirect and angular: width/4 pixels per 90°; cube layouts: the face size).
 #[must_use]
 pub fn base_size(map: &LayoutMap, max: usize) -> usize {
-    let mut s = if max == 0 {
-        1
-    } else {
-        1 << max.ilog2() as usize
+    let (w, h) = (map.image.width, map.image.height);
+    let native = match map.layout {
+        super::Layout::Equirect | super::Layout::Angular => w / 4,
+        l => l.face_size(w, h).unwrap_or(1),
     };
-    while s > 1 {
-        if resample(map, s, 1.0).is_some() {
-            return s;
-        }
-        s /= 2;
-    }
-    1
+    let s = max.min(native).max(1);
+    1 << s.ilog2()
 }
 
 /// Resamples `map` (times `scale`) into an s×s cube with exact solid angles: every source texel
 /// (direction ω, solid angle ΔΩ from [`crate::env::Layout::texel`]) is binned into the cube
 /// texel containing ω, and each cube texel is Σ L·ΔΩ / Σ ΔΩ of its bin (an area-weighted box
-/// filter). `None` when some cube texel receives nothing (the source is too coarse for s) or
-/// the image does not fit its layout.
+/// filter). A texel no source texel falls into (where the source is coarser than the cube,
+/// e.g. an equirect map near the cube's corners) takes the value of the texel containing its
+/// centre in the resampling at s/2 (recursively). `None` when the image does not fit its
+/// layout or has no texels.
 #[must_use]
 pub fn resample(map: &LayoutMap, size: usize, scale: f64) -> Option<Cube> {
     let (w, h) = (map.image.width, map.image.height);
@@ -245,15 +242,29 @@ pub fn resample(map: &LayoutMap, size: usize, scale: f64) -> Option<Cube> {
             acc[3] += dw;
         }
     }
-    if sum.iter().any(|a| a[3] <= 0.0) {
-        return None;
-    }
+    let coarse = if sum.iter().any(|a| a[3] <= 0.0) {
+        if size == 1 {
+            return None;
+        }
+        Some(resample(map, size / 2, scale)?)
+    } else {
+        None
+    };
     let faces: [Vec<[f32; 3]>; 6] = std::array::from_fn(|f| {
         sum[f * n..(f + 1) * n]
             .iter()
-            .map(|a| {
-                let k = scale / a[3];
-                [(a[0] * k) as f32, (a[1] * k) as f32, (a[2] * k) as f32]
+            .enumerate()
+            .map(|(k, a)| match &coarse {
+                Some(cc) if a[3] <= 0.0 => {
+                    let (d, _) = face_texel(f, size, k % size, k / size);
+                    texel_of(d, cc.size)
+                        .and_then(|(g, c, r)| cc.faces[g].get(r * cc.size + c).copied())
+                        .unwrap_or([0.0; 3])
+                }
+                _ => {
+                    let k = scale / a[3];
+                    [(a[0] * k) as f32, (a[1] * k) as f32, (a[2] * k) as f32]
+                }
             })
             .collect()
     });
@@ -403,7 +414,11 @@ pub fn build(
     let last = (sizes.len().max(2) - 1) as f64;
     let mut levels = Vec::with_capacity(sizes.len());
     for (k, &s) in sizes.iter().enumerate() {
-        let roughness = if sizes.len() == 1 { 0.0 } else { k as f64 / last };
+        let roughness = if sizes.len() == 1 {
+            0.0
+        } else {
+            k as f64 / last
+        };
         let cube = if k == 0 {
             cube0.clone()
         } else {
