@@ -673,3 +673,381 @@ fn glsl_is_valid_es300_for_glslang() {
         );
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// sh_lights.* and sh_rotate.*: closed-form lights and run-time rotation (function libraries).
+
+const LIBRARIES: [&str; 2] = ["sh_lights", "sh_rotate"];
+
+/// A vertex shader around the GLSL libraries that calls every function (GLSL ES 3.00 for
+/// glslangValidator when `es`, Vulkan GLSL 4.50 for naga otherwise).
+fn glsl_library_harness(es: bool) -> String {
+    let (head, io) = if es {
+        (
+            "#version 300 es\nprecision highp float;\n",
+            "in vec3 aDir;\nin vec4 aParams;\nout vec3 vOut;\n",
+        )
+    } else {
+        (
+            "#version 450\n",
+            "layout(location = 0) in vec3 aDir;\nlayout(location = 1) in vec4 aParams;\nlayout(location = 0) out vec3 vOut;\n",
+        )
+    };
+    let mut src = String::from(head);
+    for lib in LIBRARIES {
+        src.push_str(&read_shader(&format!("{lib}.glsl")));
+        src.push('\n');
+    }
+    src.push_str(io);
+    src.push_str(
+        "void main() {
+    vec3 sh[9];
+    for (int i = 0; i < 9; i++) { sh[i] = vec3(0.0); }
+    shAddDirectional3(sh, aDir, vec3(1.0, 0.5, 0.25));
+    shAddCone3(sh, aDir.yzx, aParams.x, vec3(2.0));
+    shAddSpot3(sh, aDir.zxy, aParams.x, aParams.y, vec3(1.0));
+    shAddSphere3(sh, -aDir, aParams.z, aParams.w, vec3(3.0));
+    mat3 R = mat3(0.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+    shRotate3(R, sh);
+    vec3 s = vec3(0.0);
+    for (int i = 0; i < 9; i++) { s += sh[i]; }
+    vOut = s;
+    gl_Position = vec4(aDir, 1.0);
+}
+",
+    );
+    src
+}
+
+#[test]
+fn light_and_rotation_libraries_validate_with_naga() {
+    for lib in LIBRARIES {
+        let src = read_shader(&format!("{lib}.wgsl"));
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("{lib}.wgsl: {}", e.emit_to_string(&src)));
+        validate(&module, &format!("{lib}.wgsl"));
+    }
+    let src = glsl_library_harness(false);
+    let module = naga::front::glsl::Frontend::default()
+        .parse(
+            &naga::front::glsl::Options::from(naga::ShaderStage::Vertex),
+            &src,
+        )
+        .unwrap_or_else(|e| panic!("GLSL libraries: {}", e.emit_to_string(&src)));
+    validate(&module, "GLSL libraries");
+    for name in [
+        "shAddDirectional3",
+        "shAddCone3",
+        "shAddSpot3",
+        "shAddSphere3",
+        "shRotate3",
+    ] {
+        assert!(
+            module
+                .functions
+                .iter()
+                .any(|(_, f)| f.name.as_deref() == Some(name)),
+            "{name} missing"
+        );
+    }
+}
+
+#[test]
+fn light_and_rotation_libraries_are_valid_es300_for_glslang() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let child = Command::new("glslangValidator")
+        .args(["--stdin", "-S", "vert"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn();
+    let mut child = match child {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("skipping: glslangValidator not available ({e})");
+            return;
+        }
+    };
+    child
+        .stdin
+        .take()
+        .expect("stdin")
+        .write_all(glsl_library_harness(true).as_bytes())
+        .expect("write shader");
+    let out = child.wait_with_output().expect("glslangValidator runs");
+    assert!(
+        out.status.success(),
+        "glslangValidator rejects the light/rotation libraries:\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Line-by-line f32 transliterations of sh_lights.glsl / sh_lights.wgsl (same statement order;
+/// GLSL mat3/vec3 ↔ glam Mat3/Vec3, both column-major).
+mod mirror {
+    use glam::{Mat3, Vec3};
+
+    pub const CONSTANTS: [&str; 7] = [
+        "0.28209479177387814",
+        "0.4886025119029199",
+        "1.0925484305920792",
+        "0.31539156525252005",
+        "0.5462742152960396",
+        "6.283185307179586",
+        "3.141592653589793",
+    ];
+
+    pub fn sh_basis3(d: Vec3) -> [f32; 9] {
+        [
+            0.282_094_8,
+            -0.488_602_5 * d.x,
+            0.488_602_5 * d.y,
+            -0.488_602_5 * d.z,
+            1.092_548_4 * d.x * d.z,
+            -1.092_548_4 * d.x * d.y,
+            0.315_391_57 * (3.0 * d.y * d.y - 1.0),
+            -1.092_548_4 * d.y * d.z,
+            0.546_274_2 * (d.z * d.z - d.x * d.x),
+        ]
+    }
+
+    pub fn sh_add_zonal3(sh: &mut [Vec3; 9], dir: Vec3, zk: Vec3, rgb: Vec3) {
+        let y = sh_basis3(dir.normalize());
+        sh[0] += (zk.x * y[0]) * rgb;
+        sh[1] += (zk.y * y[1]) * rgb;
+        sh[2] += (zk.y * y[2]) * rgb;
+        sh[3] += (zk.y * y[3]) * rgb;
+        sh[4] += (zk.z * y[4]) * rgb;
+        sh[5] += (zk.z * y[5]) * rgb;
+        sh[6] += (zk.z * y[6]) * rgb;
+        sh[7] += (zk.z * y[7]) * rgb;
+        sh[8] += (zk.z * y[8]) * rgb;
+    }
+
+    pub fn sh_cap_zonal3(cos_a: f32, sin_a: f32) -> Vec3 {
+        let s2 = sin_a * sin_a;
+        let i0 = if cos_a >= 0.0 {
+            s2 / (1.0 + cos_a)
+        } else {
+            1.0 - cos_a
+        };
+        std::f32::consts::TAU * Vec3::new(i0, 0.5 * s2, 0.5 * cos_a * s2)
+    }
+
+    pub fn sh_add_directional3(sh: &mut [Vec3; 9], dir: Vec3, irradiance: Vec3) {
+        let y = sh_basis3(dir.normalize());
+        for i in 0..9 {
+            sh[i] += y[i] * irradiance;
+        }
+    }
+
+    pub fn sh_add_cone3(sh: &mut [Vec3; 9], dir: Vec3, half_angle: f32, radiance: Vec3) {
+        let a = half_angle.clamp(0.0, std::f32::consts::PI);
+        sh_add_zonal3(sh, dir, sh_cap_zonal3(a.cos(), a.sin()), radiance);
+    }
+
+    pub fn sh_add_spot3(sh: &mut [Vec3; 9], dir: Vec3, inner: f32, outer: f32, radiance: Vec3) {
+        let lo = inner.min(outer).clamp(0.0, std::f32::consts::PI);
+        let hi = inner.max(outer).clamp(0.0, std::f32::consts::PI);
+        let mut zk = sh_cap_zonal3(lo.cos(), lo.sin());
+        let ci = lo.cos();
+        let co = hi.cos();
+        let w = ci - co;
+        if w > 0.0 {
+            let e0 = 0.5;
+            let e1 = 0.5 * co + 0.35 * w;
+            let e2 = 0.5 * (3.0 * (0.5 * co * co + 0.7 * co * w + (4.0 / 15.0) * w * w) - 0.5);
+            zk += std::f32::consts::TAU * w * Vec3::new(e0, e1, e2);
+        }
+        sh_add_zonal3(sh, dir, zk, radiance);
+    }
+
+    pub fn sh_add_sphere3(sh: &mut [Vec3; 9], dir: Vec3, dist: f32, radius: f32, radiance: Vec3) {
+        let mut sin_a = 0.0;
+        let mut cos_a = -1.0;
+        if dist > radius {
+            sin_a = radius / dist;
+            cos_a = (1.0 - sin_a * sin_a).max(0.0).sqrt();
+        }
+        sh_add_zonal3(sh, dir, sh_cap_zonal3(cos_a, sin_a), radiance);
+    }
+
+    /// sh_rotate.glsl `shRotateBand2`.
+    pub fn sh_rotate_band2(r: Mat3, c: &mut [f32; 5]) {
+        let c2 = 1.092_548_4_f32;
+        let c3 = 0.315_391_57_f32;
+        let c4 = 0.546_274_2_f32;
+        let qxx = -c3 * c[2] - c4 * c[4];
+        let qyy = 2.0 * c3 * c[2];
+        let qzz = -c3 * c[2] + c4 * c[4];
+        let qxz = 0.5 * c2 * c[0];
+        let qxy = -0.5 * c2 * c[1];
+        let qyz = -0.5 * c2 * c[3];
+        let q = Mat3::from_cols_array(&[qxx, qxy, qxz, qxy, qyy, qyz, qxz, qyz, qzz]);
+        let p = r * q * r.transpose();
+        c[0] = 2.0 * p.col(2)[0] / c2;
+        c[1] = -2.0 * p.col(1)[0] / c2;
+        c[2] = p.col(1)[1] / (2.0 * c3);
+        c[3] = -2.0 * p.col(2)[1] / c2;
+        c[4] = (p.col(2)[2] - p.col(0)[0]) / (2.0 * c4);
+    }
+
+    /// sh_rotate.glsl `shRotate3`.
+    pub fn sh_rotate3(r: Mat3, sh: &mut [Vec3; 9]) {
+        let v = Mat3::from_cols(-sh[1], sh[2], -sh[3]) * r.transpose();
+        sh[1] = -v.col(0);
+        sh[2] = v.col(1);
+        sh[3] = -v.col(2);
+        for ch in 0..3 {
+            let mut c = [0.0_f32; 5];
+            for k in 0..5 {
+                c[k] = sh[4 + k][ch];
+            }
+            sh_rotate_band2(r, &mut c);
+            for k in 0..5 {
+                sh[4 + k][ch] = c[k];
+            }
+        }
+    }
+}
+
+struct Lcg(u64);
+impl Lcg {
+    fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn dir(&mut self) -> DVec3 {
+        loop {
+            let v = DVec3::new(
+                2.0 * self.unit() - 1.0,
+                2.0 * self.unit() - 1.0,
+                2.0 * self.unit() - 1.0,
+            );
+            let l = v.length();
+            if l > 0.1 && l <= 1.0 {
+                return v / l;
+            }
+        }
+    }
+}
+
+fn max_error(a: &[glam::Vec3; 9], b: &[[f64; 3]]) -> f64 {
+    let mut worst = 0.0_f64;
+    for (x, y) in a.iter().zip(b) {
+        for ch in 0..3 {
+            let e = (f64::from(x[ch]) - y[ch]).abs() / (1.0 + y[ch].abs());
+            worst = worst.max(e);
+        }
+    }
+    worst
+}
+
+#[test]
+fn light_shaders_match_the_library_closed_forms() {
+    use glam::Vec3;
+    use shbake::math::lights;
+    for lib in ["sh_lights.glsl", "sh_lights.wgsl"] {
+        let text = read_shader(lib);
+        for c in &mirror::CONSTANTS[..6] {
+            assert!(text.contains(c), "{lib} lacks the mirror's constant {c}");
+        }
+    }
+    let mut rng = Lcg(17);
+    let mut worst = [0.0_f64; 4];
+    for _ in 0..500 {
+        let d = rng.dir();
+        let rgb = [rng.unit() * 3.0, rng.unit(), rng.unit() * 0.5];
+        let (df, rgbf) = (
+            d.as_vec3(),
+            Vec3::new(rgb[0] as f32, rgb[1] as f32, rgb[2] as f32),
+        );
+        // Unnormalised directions are allowed: the shader normalises.
+        let scaled = df * (0.5 + rng.unit() as f32 * 3.0);
+
+        let mut sh = [Vec3::ZERO; 9];
+        mirror::sh_add_directional3(&mut sh, scaled, rgbf);
+        worst[0] = worst[0].max(max_error(&sh, &lights::directional(d, rgb, 3)));
+
+        let a = rng.unit() * std::f64::consts::PI;
+        let mut sh = [Vec3::ZERO; 9];
+        mirror::sh_add_cone3(&mut sh, scaled, a as f32, rgbf);
+        worst[1] = worst[1].max(max_error(&sh, &lights::cone(d, a, rgb, 3)));
+
+        let (i, o) = (rng.unit() * 1.5, rng.unit() * 3.0);
+        let mut sh = [Vec3::ZERO; 9];
+        mirror::sh_add_spot3(&mut sh, scaled, i as f32, o as f32, rgbf);
+        worst[2] = worst[2].max(max_error(&sh, &lights::spot(d, i, o, rgb, 3)));
+
+        let (dist, radius) = (0.2 + rng.unit() * 10.0, rng.unit() * 2.0);
+        let mut sh = [Vec3::ZERO; 9];
+        mirror::sh_add_sphere3(&mut sh, scaled, dist as f32, radius as f32, rgbf);
+        worst[3] = worst[3].max(max_error(&sh, &lights::spherical(d, dist, radius, rgb, 3)));
+    }
+    // A sun-sized cone (0.27°) keeps its precision: no 1 − cos α cancellation.
+    let sun = 0.0047_f64;
+    let mut sh = [Vec3::ZERO; 9];
+    mirror::sh_add_cone3(&mut sh, Vec3::Y, sun as f32, Vec3::ONE);
+    let exact = lights::cone(DVec3::Y, sun, [1.0; 3], 3);
+    let rel = (f64::from(sh[0].x) - exact[0][0]).abs() / exact[0][0];
+    eprintln!(
+        "shader lights vs src/math/lights.rs, max error (relative to 1 + |c|): directional {:.1e}, cone {:.1e}, spot {:.1e}, sphere {:.1e}; sun-sized cone DC relative error {rel:.1e}",
+        worst[0], worst[1], worst[2], worst[3]
+    );
+    assert!(worst.iter().all(|&w| w < 1e-5), "{worst:?}");
+    assert!(rel < 1e-5, "{rel}");
+}
+
+#[test]
+fn rotation_shader_matches_the_library_rotation() {
+    use glam::{DQuat, Mat3, Vec3};
+    for lib in ["sh_rotate.glsl", "sh_rotate.wgsl"] {
+        let text = read_shader(lib);
+        for c in &mirror::CONSTANTS[1..5] {
+            if *c != "0.4886025119029199" {
+                assert!(text.contains(c), "{lib} lacks the mirror's constant {c}");
+            }
+        }
+    }
+    let mut rng = Lcg(23);
+    let mut worst = 0.0_f64;
+    for _ in 0..500 {
+        let axis = rng.dir();
+        let q = DQuat::from_axis_angle(axis, (rng.unit() * 2.0 - 1.0) * std::f64::consts::PI);
+        let coeffs: Vec<[f64; 3]> = (0..9)
+            .map(|_| {
+                [
+                    rng.unit() * 2.0 - 1.0,
+                    rng.unit() * 2.0 - 1.0,
+                    rng.unit() * 2.0 - 1.0,
+                ]
+            })
+            .collect();
+        let mut sh = [Vec3::ZERO; 9];
+        for (s, c) in sh.iter_mut().zip(&coeffs) {
+            *s = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32);
+        }
+        let r = Mat3::from_quat(q.as_quat());
+        mirror::sh_rotate3(r, &mut sh);
+        let want = shbake::math::rotate::rotate(&coeffs, q);
+        worst = worst.max(max_error(&sh, &want));
+    }
+    eprintln!("shader rotation vs src/math/rotate.rs: max error {worst:.1e}");
+    assert!(worst < 1e-5, "{worst}");
+    // Rotating a directional light's coefficients equals projecting the rotated light.
+    let q = DQuat::from_rotation_y(0.7) * DQuat::from_rotation_x(-0.4);
+    let d = DVec3::new(0.3, 0.8, -0.5).normalize();
+    let mut sh = [Vec3::ZERO; 9];
+    mirror::sh_add_directional3(&mut sh, d.as_vec3(), Vec3::ONE);
+    mirror::sh_rotate3(Mat3::from_quat(q.as_quat()), &mut sh);
+    let mut direct = [Vec3::ZERO; 9];
+    mirror::sh_add_directional3(&mut direct, (q * d).as_vec3(), Vec3::ONE);
+    for (a, b) in sh.iter().zip(&direct) {
+        assert!((*a - *b).abs().max_element() < 1e-5, "{a} vs {b}");
+    }
+}
