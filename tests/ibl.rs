@@ -246,7 +246,7 @@ fn resampled_cube_holds_the_map_with_exact_solid_angles() {
     }
     let cube = ibl::resample(&map, 32, 2.0).unwrap();
     let basis = Basis::new(3);
-    let mut proj = vec![0.0; 9];
+    let mut proj = [0.0; 9];
     let mut worst = 0.0_f64;
     for f in 0..6 {
         for (k, p) in cube.faces[f].iter().enumerate() {
@@ -352,7 +352,7 @@ fn rgbd_matches_babylons_encoder_and_round_trips() {
         }
         let max = c[0].max(c[1]).max(c[2]);
         assert_eq!(clamped, max > 255.0);
-        if max <= 255.0 && max >= 0.05 {
+        if (0.05..=255.0).contains(&max) {
             let back = ibl::rgbd_decode(bytes);
             for k in 0..3 {
                 // 8-bit quantisation after a 1/2.2 power: relative error of the largest
@@ -495,7 +495,7 @@ fn bake_writes_a_valid_ext_lights_image_based_light() {
         &IblOptions { size: 32 },
     )
     .unwrap();
-    assert_eq!(expected.irradiance, e.map(|c| c));
+    assert_eq!(expected.irradiance, e);
     let mips = light["specularImages"].as_array().unwrap();
     assert_eq!(mips.len(), 2);
     let bin = &doc.buffers[0];

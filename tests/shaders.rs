@@ -785,7 +785,9 @@ fn light_and_rotation_libraries_are_valid_es300_for_glslang() {
 }
 
 /// Line-by-line f32 transliterations of sh_lights.glsl / sh_lights.wgsl (same statement order;
-/// GLSL mat3/vec3 ↔ glam Mat3/Vec3, both column-major).
+/// GLSL mat3/vec3 ↔ glam Mat3/Vec3, both column-major). Index loops are kept as the shaders
+/// write them.
+#[allow(clippy::needless_range_loop)]
 mod mirror {
     use glam::{Mat3, Vec3};
 
