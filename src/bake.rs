@@ -101,6 +101,9 @@ pub struct BakeOptions {
     /// Refuse, before the large allocations, a bake whose estimated peak memory
     /// ([`crate::memory::estimate`]) is above this many bytes. `None`: no limit.
     pub max_memory: Option<u64>,
+    /// Also write the first environment as an `EXT_lights_image_based` light
+    /// (`--ibl-compat`; [`env::ibl`]).
+    pub ibl: Option<env::ibl::IblOptions>,
 }
 
 /// Default of [`BakeOptions::tolerance`]: 1 % relative RMS of the shaded radiance.
@@ -117,6 +120,7 @@ impl Default for BakeOptions {
             scene: None,
             in_place: false,
             max_memory: None,
+            ibl: None,
         }
     }
 }
@@ -268,6 +272,19 @@ pub fn finish(
         .iter()
         .map(|e| e.project(opts.transfer.bands))
         .collect::<Result<_>>()?;
+    let ibl = match (&opts.ibl, environments.first(), envs.first()) {
+        (Some(o), Some(input), Some(projected)) => {
+            let sh = env::ShRgb {
+                bands: projected.bands,
+                coeffs: projected.coefficients.clone(),
+            };
+            Some(
+                env::ibl::build(&input.name, &input.map, input.scale, &sh, input.rotation, o)
+                    .map_err(|m| Error::invalid(&input.source, m))?,
+            )
+        }
+        _ => None,
+    };
     let project_time = t2.elapsed();
 
     // --quantize: the error each storage costs the shaded result under the baked environments.
@@ -298,7 +315,8 @@ pub fn finish(
         storage: quantization.chosen,
         in_place: opts.in_place,
     };
-    let write = export::write(asset, &baked, output)?;
+    let write =
+        export::write_with_ibl(asset, &baked, ibl.as_ref().map(|l| (l, opts.scene)), output)?;
     Ok(Finished {
         project_time,
         write_time: t3.elapsed(),

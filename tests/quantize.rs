@@ -64,6 +64,7 @@ fn options(
         scene: None,
         in_place: false,
         max_memory: None,
+        ibl: None,
     }
 }
 

@@ -28,6 +28,7 @@ fn options(kind: TransferKind) -> BakeOptions {
         scene: None,
         in_place: false,
         max_memory: None,
+        ibl: None,
     }
 }
 
