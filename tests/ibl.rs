@@ -409,10 +409,8 @@ fn bake_writes_a_valid_ext_lights_image_based_light() {
             bands: 3,
             ..TransferOptions::default()
         },
-        packing: shbake::pack::Packing::Texcoord,
-        scene: None,
-        in_place: false,
         ibl: Some(IblOptions { size: 32 }),
+        ..BakeOptions::default()
     };
     let report =
         shbake::bake::bake(&input, &out, std::slice::from_ref(&env), &opts, &|_, _| {}).unwrap();
