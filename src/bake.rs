@@ -204,6 +204,14 @@ pub fn finish(
             transfer::TransferKind::Unshadowed => 0,
             _ => opts.transfer.samples,
         },
+        sampler: (opts.transfer.kind != transfer::TransferKind::Unshadowed)
+            .then(|| opts.transfer.sampler.name()),
+        importance: match opts.transfer.kind {
+            transfer::TransferKind::Unshadowed => None,
+            // The bounce pass needs equal-weight hits, so interreflection always uses cosine.
+            transfer::TransferKind::Interreflected => Some(transfer::Importance::Cosine.name()),
+            transfer::TransferKind::Shadowed => Some(opts.transfer.importance.name()),
+        },
         environments: envs,
         default_environment: 0,
         packing: opts.packing,

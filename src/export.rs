@@ -53,6 +53,10 @@ pub struct Baked<'a> {
     pub kind: &'a str,
     /// Visibility rays per vertex (0 for unshadowed).
     pub samples: usize,
+    /// Point set and hemisphere warp of the rays (`None` for unshadowed), recorded as the
+    /// extension's `sampler` and `importance`.
+    pub sampler: Option<&'a str>,
+    pub importance: Option<&'a str>,
     /// Projected environments (replace any environments of an earlier bake).
     pub environments: Vec<Environment>,
     /// Index into `environments` every baked primitive refers to.
@@ -1294,6 +1298,8 @@ impl<'a> Doc<'a> {
                     .interreflection
                     .as_ref()
                     .map(|ir| ir.bounces.len().saturating_sub(1)),
+                sampler: baked.sampler.map(str::to_string),
+                importance: baked.importance.map(str::to_string),
             };
             let ext = serde_json::to_value(&ext).map_err(|e| Error::Internal(e.to_string()))?;
             let mut wrapper = Value::Object(new_prim);

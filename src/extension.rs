@@ -75,4 +75,12 @@ pub struct Primitive {
     /// "interreflected": bounces added (spec eq. 11). Informative.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bounces: Option<usize>,
+    /// Ray-traced transfers: the point set of the rays ("uniform", "stratified", "fibonacci",
+    /// "sobol"); with `samples` and the seed it determines the noise. Informative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampler: Option<String>,
+    /// Ray-traced transfers: the hemisphere warp of the rays ("cosine" or "uniform").
+    /// Informative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub importance: Option<String>,
 }

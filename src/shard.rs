@@ -17,12 +17,13 @@
 //! | bytes | field |
 //! |---|---|
 //! | 8 | magic `SHBKPART` |
-//! | 4 | version (1) |
+//! | 4 | version (2; version 1 had no sampler and importance bytes) |
 //! | 8 | scene digest (FNV-1a 64 of every placement's positions, normals and triangles) |
 //! | 1 | kind (0 unshadowed, 1 shadowed) |
 //! | 4 | bands |
 //! | 8 | samples |
 //! | 8 | seed |
+//! | 1 + 1 | sampler (0 uniform, 1 stratified, 2 fibonacci, 3 sobol), importance (0 cosine, 1 uniform) |
 //! | 4 + 4 | shard k, shard count n |
 //! | 4 | placements P, then P × 8: vertices of each placement |
 //! | 8 | rays traced |
@@ -31,15 +32,16 @@
 use crate::bake::{self, BakeOptions, BakeReport, EnvInput};
 use crate::error::{Error, Result};
 use crate::fsutil::write_bytes_atomically;
+use crate::math::sequence::PointSet;
 use crate::scene::{self, Scene};
-use crate::transfer::{self, Transfer, TransferKind, TransferOptions};
+use crate::transfer::{self, Importance, Transfer, TransferKind, TransferOptions};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// File magic of a partial result.
 pub const MAGIC: &[u8; 8] = b"SHBKPART";
 /// Format version of a partial result.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// One shard of a bake: the vertices g with g mod `n` = `k`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -88,6 +90,10 @@ pub struct Partial {
     pub bands: usize,
     pub samples: usize,
     pub seed: u64,
+    /// The rays' point set and hemisphere warp: they change every value, so merge refuses
+    /// shards that disagree on them.
+    pub sampler: PointSet,
+    pub importance: Importance,
     pub shard: Shard,
     /// Vertices of each placement of the scene.
     pub placement_vertices: Vec<u64>,
@@ -170,6 +176,8 @@ pub fn bake_partial_scene(
         bands: opts.bands,
         samples: opts.samples,
         seed: opts.seed,
+        sampler: opts.sampler,
+        importance: opts.importance,
         shard,
         placement_vertices: scene
             .placements
@@ -221,6 +229,8 @@ pub fn merge(partials: &[Partial]) -> Result<Transfer> {
             || p.seed != first.seed
         {
             Some("different transfer options")
+        } else if p.sampler != first.sampler || p.importance != first.importance {
+            Some("a different sampler")
         } else if p.shard.n != n {
             Some("a different shard count")
         } else {
@@ -302,6 +312,18 @@ pub fn merge_for(scene: &Scene, opts: &TransferOptions, partials: &[Partial]) ->
                 p.shard.k, p.shard.n
             )));
         }
+        if p.sampler != opts.sampler || p.importance != opts.importance {
+            return Err(Error::Usage(format!(
+                "shard {}/{} was baked with --sampler {} --importance {}; merge asks for \
+                 --sampler {} --importance {} (pass the shards' options to merge)",
+                p.shard.k,
+                p.shard.n,
+                p.sampler.name(),
+                p.importance.name(),
+                opts.sampler.name(),
+                opts.importance.name()
+            )));
+        }
         if p.kind != opts.kind
             || p.bands != opts.bands
             || p.samples != opts.samples
@@ -377,6 +399,16 @@ impl Partial {
         b.extend_from_slice(&(self.bands as u32).to_le_bytes());
         b.extend_from_slice(&(self.samples as u64).to_le_bytes());
         b.extend_from_slice(&self.seed.to_le_bytes());
+        b.push(match self.sampler {
+            PointSet::Uniform => 0,
+            PointSet::Stratified => 1,
+            PointSet::Fibonacci => 2,
+            PointSet::Sobol => 3,
+        });
+        b.push(match self.importance {
+            Importance::Cosine => 0,
+            Importance::Uniform => 1,
+        });
         b.extend_from_slice(&(self.shard.k as u32).to_le_bytes());
         b.extend_from_slice(&(self.shard.n as u32).to_le_bytes());
         b.extend_from_slice(&(self.placement_vertices.len() as u32).to_le_bytes());
@@ -420,6 +452,18 @@ impl Partial {
         let samples = usize::try_from(r.u64()?)
             .map_err(|_| Error::invalid(path, "sample count too large"))?;
         let seed = r.u64()?;
+        let sampler = match r.take(1)?[0] {
+            0 => PointSet::Uniform,
+            1 => PointSet::Stratified,
+            2 => PointSet::Fibonacci,
+            3 => PointSet::Sobol,
+            k => return Err(Error::invalid(path, format!("unknown sampler {k}"))),
+        };
+        let importance = match r.take(1)?[0] {
+            0 => Importance::Cosine,
+            1 => Importance::Uniform,
+            k => return Err(Error::invalid(path, format!("unknown importance {k}"))),
+        };
         let k = r.u32()? as usize;
         let n = r.u32()? as usize;
         if n == 0 || k >= n {
@@ -451,6 +495,8 @@ impl Partial {
             bands,
             samples,
             seed,
+            sampler,
+            importance,
             shard: Shard { k, n },
             placement_vertices,
             rays,

@@ -290,6 +290,8 @@ fn baked<'a>(placements: &'a [Placement], transfer: &'a Transfer, packing: Packi
         transfer,
         kind: "unshadowed",
         samples: 0,
+        sampler: None,
+        importance: None,
         environments: environments(transfer.bands),
         default_environment: 0,
         packing,
@@ -541,6 +543,8 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
             samples: 0,
             channels: None,
             bounces: None,
+            sampler: None,
+            importance: None,
         }
     );
     assert_eq!(

@@ -7,7 +7,9 @@ use shbake::math::sampling::{
     invert_uniform_hemisphere, invert_uniform_sphere, to_local, to_world, uniform_hemisphere,
     uniform_hemisphere_pdf, uniform_sphere, uniform_sphere_pdf,
 };
-use shbake::math::sequence::{fibonacci_square, sphere, unit_square, PointSet, Rng, Strata};
+use shbake::math::sequence::{
+    fibonacci_square, nested_uniform_scramble, sobol_2d, sphere, unit_square, PointSet, Rng, Strata,
+};
 use std::f64::consts::PI;
 
 type Warp = fn(DVec2) -> DVec3;
@@ -398,4 +400,378 @@ fn stratified_square_feeds_the_cosine_warp_unbiasedly() {
             pts.iter().map(|u| cosine_hemisphere(*u).z).sum::<f64>() / (n as f64 * trials as f64);
     }
     assert!((mean - 2.0 / 3.0).abs() < 1e-3, "{mean}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Owen-scrambled Sobol' (Burley 2020, "Practical Hash-based Owen Scrambling", JCGT 9(4))
+
+/// Whether `pts` (32-bit fractions) is a (0,k,2)-net in base 2 for k = log2(len): every
+/// elementary interval [a·2^-i, (a+1)·2^-i) × [b·2^-(k−i), (b+1)·2^-(k−i)) of area 2^-k, for
+/// every shape i = 0..=k, holds exactly one point. Returns the first failing shape.
+fn net_failure(pts: &[(u32, u32)]) -> Option<usize> {
+    let n = pts.len();
+    assert!(n.is_power_of_two());
+    let k = n.trailing_zeros();
+    let mut count = vec![0_u32; n];
+    for i in 0..=k {
+        count.fill(0);
+        for &(x, y) in pts {
+            // Top i bits of x and top k−i bits of y (shifting by 32 means "no bits").
+            let bx = if i == 0 { 0 } else { (x >> (32 - i)) as usize };
+            let by = if i == k {
+                0
+            } else {
+                (y >> (32 - (k - i))) as usize
+            };
+            count[(bx << (k - i)) | by] += 1;
+        }
+        if count.iter().any(|&c| c != 1) {
+            return Some(i as usize);
+        }
+    }
+    None
+}
+
+fn to_bits(p: DVec2) -> (u32, u32) {
+    // The points are multiples of 2^-32 in [0, 1): exact.
+    (
+        (p.x * 4_294_967_296.0) as u32,
+        (p.y * 4_294_967_296.0) as u32,
+    )
+}
+
+#[test]
+fn sobol_dimension_1_direction_numbers_match_the_published_table() {
+    // Joe & Kuo (2008), new-joe-kuo-6.21201, dimension 2 (the first after van der Corput):
+    // s = 1, a = 0, m_1 = 1; the recurrence m_k = 2·m_{k−1} ⊕ m_{k−1} gives the published
+    // 1, 3, 5, 15, 17, 51, 85, 255, 257, 771, 1285, 3855, 4369, 13107, 21845, 65535 (Bratley &
+    // Fox 1988, Table 1, column 2). Direction number v_k = m_k / 2^k as a 32-bit fraction is
+    // point 2^(k−1) of the sequence.
+    let m: [u32; 16] = [
+        1, 3, 5, 15, 17, 51, 85, 255, 257, 771, 1285, 3855, 4369, 13107, 21845, 65535,
+    ];
+    for (k, &mk) in m.iter().enumerate() {
+        let k1 = k as u32 + 1;
+        assert_eq!(sobol_2d(1 << k, 1), mk << (32 - k1), "v_{k1}: m = {mk}");
+        // Dimension 0 is van der Corput: v_k = 2^-k.
+        assert_eq!(sobol_2d(1 << k, 0), 1 << (32 - k1));
+    }
+    // And the recurrence continues the table past 16 (m_17 = 65537 = 2·65535 ⊕ 65535).
+    assert_eq!(sobol_2d(1 << 16, 1), 65537 << 15);
+    // The first 8 points (natural order): the standard 2-D Sobol' points.
+    let want = [
+        (0.0, 0.0),
+        (0.5, 0.5),
+        (0.25, 0.75),
+        (0.75, 0.25),
+        (0.125, 0.625),
+        (0.625, 0.125),
+        (0.375, 0.375),
+        (0.875, 0.875),
+    ];
+    for (i, (x, y)) in want.into_iter().enumerate() {
+        let got = (
+            f64::from(sobol_2d(i as u32, 0)) / 4_294_967_296.0,
+            f64::from(sobol_2d(i as u32, 1)) / 4_294_967_296.0,
+        );
+        assert_eq!(got, (x, y), "point {i}");
+    }
+}
+
+#[test]
+fn sobol_is_a_0_k_2_net_unscrambled_scrambled_and_in_every_prefix() {
+    let kmax = 12;
+    // Unscrambled: the first 2^k points, and every aligned block [j·2^k, (j+1)·2^k) (the (0,2)-
+    // sequence property), are nets.
+    for k in 0..=kmax {
+        let n = 1_u32 << k;
+        for block in [0_u32, 1, 5, 1000] {
+            let pts: Vec<(u32, u32)> = (block * n..(block + 1) * n)
+                .map(|i| (sobol_2d(i, 0), sobol_2d(i, 1)))
+                .collect();
+            assert_eq!(net_failure(&pts), None, "unscrambled k={k} block {block}");
+        }
+    }
+    // A broken set is caught: duplicating a point breaks every shape.
+    let mut bad: Vec<(u32, u32)> = (0..16).map(|i| (sobol_2d(i, 0), sobol_2d(i, 1))).collect();
+    bad[3] = bad[2];
+    assert_eq!(net_failure(&bad), Some(0));
+    // Scrambled and shuffled (what the bake draws): every prefix of 2^k points is a net, for
+    // many per-vertex scrambles — the index shuffle maps a prefix onto an aligned block, and
+    // nested uniform scrambling permutes elementary intervals among themselves.
+    let mut pts = Vec::new();
+    for el in 0..24 {
+        let big = 1 << kmax;
+        unit_square(
+            PointSet::Sobol,
+            big,
+            &mut Rng::for_element(99, el),
+            &mut pts,
+        );
+        for k in 0..=kmax {
+            let prefix: Vec<(u32, u32)> = pts[..1 << k].iter().map(|&p| to_bits(p)).collect();
+            assert_eq!(net_failure(&prefix), None, "element {el}: prefix of 2^{k}");
+        }
+        // Progressive: the n-point set is the prefix of any larger one.
+        let mut short = Vec::new();
+        unit_square(
+            PointSet::Sobol,
+            100,
+            &mut Rng::for_element(99, el),
+            &mut short,
+        );
+        assert_eq!(short[..], pts[..100]);
+    }
+    // Not progressive: stratified and Fibonacci sets of n points are not prefixes of 2n points.
+    for set in [PointSet::Stratified, PointSet::Fibonacci] {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        unit_square(set, 64, &mut Rng::for_element(1, 2), &mut a);
+        unit_square(set, 128, &mut Rng::for_element(1, 2), &mut b);
+        assert_ne!(a[..], b[..64], "{set:?}");
+    }
+}
+
+#[test]
+fn owen_scramble_is_nested_and_uniform() {
+    // Nested: values sharing their top b bits still share them after scrambling (Owen's tree of
+    // permutations), and the map is a bijection on every block of low bits.
+    let mut rng = Rng::for_element(5, 5);
+    for _ in 0..2000 {
+        let seed = rng.next_u32();
+        let (x, y) = (rng.next_u32(), rng.next_u32());
+        let common = (x ^ y).leading_zeros();
+        let (sx, sy) = (
+            nested_uniform_scramble(x, seed),
+            nested_uniform_scramble(y, seed),
+        );
+        assert_eq!(
+            (sx ^ sy).leading_zeros(),
+            common,
+            "{x:#x} {y:#x} seed {seed:#x}"
+        );
+    }
+    for seed in [0_u32, 1, 0xdead_beef] {
+        let mut seen = [false; 256];
+        for v in 0..256_u32 {
+            let s = nested_uniform_scramble(v << 24, seed) >> 24;
+            seen[s as usize] = true;
+        }
+        assert!(
+            seen.iter().all(|&s| s),
+            "seed {seed:#x}: not a permutation of 8-bit prefixes"
+        );
+    }
+    // Each scrambled point is uniform over [0,1)² (across scrambles): chi² of the first and of
+    // the 37th point over an 8×8 grid, 6400 scrambles (df 63; the bound is loose, ≈ 6σ).
+    for index in [0_usize, 36] {
+        let mut counts = [0_usize; 64];
+        let mut pts = Vec::new();
+        for el in 0..6400 {
+            unit_square(
+                PointSet::Sobol,
+                index + 1,
+                &mut Rng::for_element(3, el),
+                &mut pts,
+            );
+            let p = pts[index];
+            counts[(p.x * 8.0) as usize * 8 + (p.y * 8.0) as usize] += 1;
+        }
+        let chi2: f64 = counts
+            .iter()
+            .map(|&c| (c as f64 - 100.0).powi(2) / 100.0)
+            .sum();
+        eprintln!("sobol point {index}: chi² {chi2:.1} (df 63)");
+        assert!(chi2 < 130.0, "point {index}: chi² {chi2}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Per-vertex determinism of every sampler × importance, and where the choice is recorded
+
+fn small_scene() -> shbake::scene::Scene {
+    use shbake::samples::{cuboid, plane, sphere as uv_sphere, MeshData};
+    let place = |m: MeshData| shbake::scene::Placement {
+        node: 0,
+        mesh: 0,
+        primitive: 0,
+        positions: m.positions,
+        normals: m.normals,
+        triangles: m
+            .indices
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect(),
+        unweld: None,
+        material: None,
+    };
+    shbake::scene::Scene {
+        placements: vec![
+            place(plane(1.5, 12)),
+            place(uv_sphere(glam::Vec3::new(-0.4, 0.5, 0.2), 0.5, 8)),
+            place(cuboid(
+                glam::Vec3::new(0.2, 0.0, -0.8),
+                glam::Vec3::new(0.9, 0.6, -0.2),
+            )),
+        ],
+        skipped: Vec::new(),
+    }
+}
+
+#[test]
+fn a_vertex_result_depends_on_nothing_but_seed_and_vertex() {
+    use shbake::transfer::{bake_vertices, Importance, TransferKind, TransferOptions};
+    let scene = small_scene();
+    let total: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
+    let flat = |t: &shbake::transfer::Transfer| -> Vec<u32> {
+        t.coeffs.iter().flatten().map(|v| v.to_bits()).collect()
+    };
+    for sampler in PointSet::ALL {
+        for importance in Importance::ALL {
+            let opts = TransferOptions {
+                kind: TransferKind::Shadowed,
+                bands: 3,
+                samples: 37,
+                seed: 4,
+                sampler,
+                importance,
+                ..TransferOptions::default()
+            };
+            let pool = |k: usize| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(k)
+                    .build()
+                    .expect("pool")
+            };
+            let all = pool(1).install(|| bake_vertices(&scene, &opts, &|_| true, &|_| {}));
+            let all2 = pool(2).install(|| bake_vertices(&scene, &opts, &|_| true, &|_| {}));
+            assert_eq!(
+                flat(&all),
+                flat(&all2),
+                "{sampler:?} {importance:?}: threads"
+            );
+            // Baking only every third vertex (another set of neighbours in each work chunk)
+            // gives those vertices exactly the same bits, the others zero.
+            let some = pool(2).install(|| bake_vertices(&scene, &opts, &|g| g % 3 == 1, &|_| {}));
+            let (a, s) = (flat(&all), flat(&some));
+            for g in 0..total {
+                let (va, vs) = (&a[g * 9..g * 9 + 9], &s[g * 9..g * 9 + 9]);
+                if g % 3 == 1 {
+                    assert_eq!(va, vs, "{sampler:?} {importance:?}: vertex {g}");
+                } else {
+                    assert!(vs.iter().all(|&b| b == 0), "unselected vertex {g}");
+                }
+            }
+            // The options matter: another sampler or warp changes the noise.
+            assert!(a.iter().any(|&b| b != 0));
+            let other = TransferOptions {
+                importance: match importance {
+                    Importance::Cosine => Importance::Uniform,
+                    Importance::Uniform => Importance::Cosine,
+                },
+                ..opts.clone()
+            };
+            assert_ne!(a, flat(&bake_vertices(&scene, &other, &|_| true, &|_| {})));
+        }
+    }
+}
+
+#[test]
+fn sampler_and_importance_are_recorded_in_the_extension_and_shard_headers() {
+    use shbake::bake::{self, BakeOptions, EnvInput};
+    use shbake::pack::Packing;
+    use shbake::shard::{self, Shard};
+    use shbake::transfer::{Importance, TransferKind, TransferOptions};
+    let dir = tempfile::tempdir().expect("tempdir");
+    shbake::samples::write_sample_scene(dir.path(), "scene").expect("sample scene");
+    let input = dir.path().join("scene.gltf");
+    let env = [EnvInput::default_env(32, 16)];
+    let opts = |kind, sampler, importance| BakeOptions {
+        transfer: TransferOptions {
+            kind,
+            bands: 2,
+            samples: 4,
+            sampler,
+            importance,
+            ..TransferOptions::default()
+        },
+        packing: Packing::Texcoord,
+        scene: None,
+        in_place: false,
+    };
+    let cases = [
+        (
+            TransferKind::Shadowed,
+            PointSet::Fibonacci,
+            Importance::Uniform,
+            Some(("fibonacci", "uniform")),
+        ),
+        (
+            TransferKind::Shadowed,
+            PointSet::Sobol,
+            Importance::Cosine,
+            Some(("sobol", "cosine")),
+        ),
+        // Interreflection always warps by cosine; unshadowed traces no rays.
+        (
+            TransferKind::Interreflected,
+            PointSet::Uniform,
+            Importance::Uniform,
+            Some(("uniform", "cosine")),
+        ),
+        (
+            TransferKind::Unshadowed,
+            PointSet::Sobol,
+            Importance::Uniform,
+            None,
+        ),
+    ];
+    for (kind, sampler, importance, want) in cases {
+        let out = dir.path().join("out.glb");
+        let o = opts(kind, sampler, importance);
+        let o = BakeOptions {
+            transfer: TransferOptions {
+                bounces: 1,
+                ..o.transfer
+            },
+            ..o
+        };
+        bake::bake(&input, &out, &env, &o, &|_, _| {}).expect("bake");
+        let bytes = std::fs::read(&out).expect("read");
+        let jlen = u32::from_le_bytes(bytes[12..16].try_into().expect("len")) as usize;
+        let json: serde_json::Value = serde_json::from_slice(&bytes[20..20 + jlen]).expect("json");
+        let ext = &json["meshes"][0]["primitives"][0]["extensions"]["EXT_sh_radiance_transfer"];
+        let got = ext["sampler"].as_str().zip(ext["importance"].as_str());
+        assert_eq!(got, want, "{kind:?}");
+    }
+    // Shards: the header carries both, and merge refuses a mix with a message naming them.
+    let a = opts(TransferKind::Shadowed, PointSet::Sobol, Importance::Cosine);
+    let b = opts(
+        TransferKind::Shadowed,
+        PointSet::Stratified,
+        Importance::Cosine,
+    );
+    let p0 = shard::bake_partial(&input, &a, Shard { k: 0, n: 2 }, &|_, _| {}).expect("shard 0");
+    let p1 = shard::bake_partial(&input, &b, Shard { k: 1, n: 2 }, &|_, _| {}).expect("shard 1");
+    let path = dir.path().join("p0.shpart");
+    shard::write(&path, &p0).expect("write");
+    let back = shard::read(&path).expect("read");
+    assert_eq!(back, p0);
+    assert_eq!(
+        (back.sampler, back.importance),
+        (PointSet::Sobol, Importance::Cosine)
+    );
+    let err = shard::merge(&[p0.clone(), p1.clone()]).expect_err("mixed samplers");
+    assert!(err.to_string().contains("sampler"), "{err}");
+    let asset = shbake::scene::asset::read(&input).expect("asset");
+    let scene = shbake::scene::import::import(&asset, None).expect("import");
+    let p1a = shard::bake_partial(&input, &a, Shard { k: 1, n: 2 }, &|_, _| {}).expect("shard 1");
+    let err = shard::merge_for(&scene, &b.transfer, &[p0.clone(), p1a.clone()])
+        .expect_err("asked for stratified");
+    assert!(err.to_string().contains("--sampler sobol"), "{err}");
+    assert!(shard::merge_for(&scene, &a.transfer, &[p0, p1a]).is_ok());
+    // Version-1 files (no sampler bytes) are refused as unsupported, not misread.
+    let mut old = std::fs::read(&path).expect("read");
+    old[8..12].copy_from_slice(&1_u32.to_le_bytes());
+    let err = shard::Partial::from_bytes(&path, &old).expect_err("version 1");
+    assert!(err.to_string().contains("version 1"), "{err}");
 }

@@ -519,6 +519,8 @@ fn sample_primitive() -> Primitive {
         samples: 64,
         channels: None,
         bounces: None,
+        sampler: None,
+        importance: None,
     }
 }
 
@@ -556,6 +558,8 @@ fn schemas_mirror_the_extension_types() {
                 transfer: "interreflected".into(),
                 channels: Some(3),
                 bounces: Some(2),
+                sampler: Some("sobol".into()),
+                importance: Some("cosine".into()),
                 ..sample_primitive()
             })
             .expect("serialise"),
