@@ -281,8 +281,9 @@ struct BakeArgs {
     /// Visibility rays per vertex (shadowed transfer).
     #[arg(long, default_value_t = shbake::transfer::DEFAULT_SAMPLES)]
     samples: usize,
-    /// Points each vertex warps to its hemisphere of rays.
-    #[arg(long, value_enum, default_value_t = SamplerArg::Stratified)]
+    /// Points each vertex warps to its hemisphere of rays (default: the measured best, see
+    /// shbake::transfer::DEFAULT_SAMPLER).
+    #[arg(long, value_enum, default_value_t = SamplerArg::Fibonacci)]
     sampler: SamplerArg,
     /// Hemisphere warp of the rays (interreflected bakes always use cosine).
     #[arg(long, value_enum, default_value_t = ImportanceArg::Cosine)]

@@ -775,3 +775,32 @@ fn sampler_and_importance_are_recorded_in_the_extension_and_shard_headers() {
     let err = shard::Partial::from_bytes(&path, &old).expect_err("version 1");
     assert!(err.to_string().contains("version 1"), "{err}");
 }
+
+#[test]
+fn the_command_line_default_sampler_is_the_library_default() {
+    use shbake::transfer::{DEFAULT_IMPORTANCE, DEFAULT_SAMPLER};
+    let dir = tempfile::tempdir().expect("tempdir");
+    shbake::samples::write_sample_scene(dir.path(), "scene").expect("sample scene");
+    let out = dir.path().join("out.gltf");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_shbake"))
+        .arg("bake")
+        .arg(dir.path().join("scene.gltf"))
+        .args(["--samples", "2", "--bands", "1", "-o"])
+        .arg(&out)
+        .output()
+        .expect("run shbake");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&out).expect("output")).expect("json");
+    let ext = &json["meshes"][0]["primitives"][0]["extensions"]["EXT_sh_radiance_transfer"];
+    assert_eq!(ext["sampler"], DEFAULT_SAMPLER.name());
+    assert_eq!(ext["importance"], DEFAULT_IMPORTANCE.name());
+    assert_eq!(
+        shbake::transfer::TransferOptions::default().sampler,
+        DEFAULT_SAMPLER
+    );
+}

@@ -58,7 +58,12 @@ fn scene(meshes: Vec<MeshData>) -> Scene {
     }
 }
 
-fn shadowed(bands: usize, samples: usize, sampler: PointSet, importance: Importance) -> TransferOptions {
+fn shadowed(
+    bands: usize,
+    samples: usize,
+    sampler: PointSet,
+    importance: Importance,
+) -> TransferOptions {
     TransferOptions {
         kind: TransferKind::Shadowed,
         bands,
@@ -136,11 +141,17 @@ fn sun_rings_unwindowed_and_not_with_the_sloan_window() {
         // Windowed: non-negative (to rounding) everywhere, and it still carries the sun
         // (the reconstruction toward the sun stays above 3× the mean).
         assert!(w.parameter > 0.0);
-        assert!(windowed >= -1e-9 * mean, "{bands} bands: windowed min {windowed}");
+        assert!(
+            windowed >= -1e-9 * mean,
+            "{bands} bands: windowed min {windowed}"
+        );
         assert!(lib_min >= -1e-9 * mean);
         basis.eval(sun_dir, &mut y);
         let toward_sun: f64 = y.iter().zip(&cw).map(|(a, b)| a * b[0]).sum();
-        assert!(toward_sun > 3.0 * mean, "{bands} bands: sun washed out ({toward_sun})");
+        assert!(
+            toward_sun > 3.0 * mean,
+            "{bands} bands: sun washed out ({toward_sun})"
+        );
     }
 }
 
@@ -258,7 +269,10 @@ fn many_bands_stay_orthonormal_and_project_accurately() {
             "(d·ω)^{k} at {bands} bands: relative coefficient error {q_err:.1e} (quadrature), \
              {m_err:.1e} ({w_px}×{h_px} map projection)"
         );
-        assert!(q_err < 1e-10, "{bands} bands: quadrature projection error {q_err}");
+        assert!(
+            q_err < 1e-10,
+            "{bands} bands: quadrature projection error {q_err}"
+        );
         // f32 pixels and piecewise-constant patches: within 1% at 10+ bands (release map size).
         let bound = if RELEASE { 0.01 } else { 0.1 };
         assert!(m_err < bound, "{bands} bands: map projection error {m_err}");
@@ -292,7 +306,12 @@ fn gouraud(values: &[f64], segments: u32, ratio: u32, i: u32, j: u32) -> f64 {
     let at = |a: u32, b: u32| values[(b * n + a) as usize];
     // Quad (a, b, c, d) = (ci,cj), (ci+1,cj), (ci,cj+1), (ci+1,cj+1), split along b–c as in
     // samples::plane: triangles (a, c, b) and (b, c, d).
-    let (a, b, c, d) = (at(ci, cj), at(ci + 1, cj), at(ci, cj + 1), at(ci + 1, cj + 1));
+    let (a, b, c, d) = (
+        at(ci, cj),
+        at(ci + 1, cj),
+        at(ci, cj + 1),
+        at(ci + 1, cj + 1),
+    );
     if s + t <= 1.0 {
         a + s * (b - a) + t * (c - a)
     } else {
@@ -305,7 +324,7 @@ fn gouraud(values: &[f64], segments: u32, ratio: u32, i: u32, j: u32) -> f64 {
 /// [0, 1]; at the coarse vertices' positions every refinement gives the same values within the
 /// Monte Carlo noise (visibility does not depend on tessellation); and the Gouraud-interpolated
 /// field of each level converges to the finest level's at its vertices with a fitted rate of at
-/// least h^0.4 (a discontinuity, the contact edge, allows only h^0.5 in RMS).
+/// least h^0.5 (measured h^0.83 at 2048 rays; a discontinuity alone, the contact edge, gives h^0.5 in RMS).
 #[test]
 fn shadow_boundary_converges_under_refinement() {
     let coarse = 8;
@@ -317,7 +336,10 @@ fn shadow_boundary_converges_under_refinement() {
         .collect();
     for (r, v) in levels.iter().zip(&ao) {
         for (k, x) in v.iter().enumerate() {
-            assert!(x.is_finite() && (-1e-6..=1.0 + 1e-6).contains(x), "×{r} vertex {k}: {x}");
+            assert!(
+                x.is_finite() && (-1e-6..=1.0 + 1e-6).contains(x),
+                "×{r} vertex {k}: {x}"
+            );
         }
     }
     let fine_seg = coarse * 8;
@@ -361,8 +383,11 @@ fn shadow_boundary_converges_under_refinement() {
     // Noise of a visible fraction at these sample counts is below 0.01 (Sobol', ≥ 512 rays);
     // tessellation only moves ray starts by 0.1% of a triangle.
     assert!(max_dev < 0.03, "coarse vertices moved by {max_dev}");
-    assert!(errs[0] > errs[1] && errs[1] > errs[2], "not converging: {errs:?}");
-    assert!(rate > 0.4, "rate h^{rate}");
+    assert!(
+        errs[0] > errs[1] && errs[1] > errs[2],
+        "not converging: {errs:?}"
+    );
+    assert!(rate > 0.5, "rate h^{rate}");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -424,9 +449,15 @@ fn convex_meshes_never_shadow_themselves_at_any_scale_or_offset() {
                 "{name} ×{scale:e} at {offset}: blocked fraction {fraction:.1e}, max |g − exact| \
                  {worst:.4}"
             );
-            assert!(fraction < 1e-4, "{name} ×{scale} at {offset}: {fraction} blocked");
+            assert!(
+                fraction < 1e-4,
+                "{name} ×{scale} at {offset}: {fraction} blocked"
+            );
             // |y_1m| ≤ 0.4886: 4 plain-MC standard errors at N rays bounds the noise.
-            assert!(worst < 4.0 * 0.4886 / (samples as f64).sqrt(), "{name}: {worst}");
+            assert!(
+                worst < 4.0 * 0.4886 / (samples as f64).sqrt(),
+                "{name}: {worst}"
+            );
             match &unit {
                 None => unit = Some(g),
                 Some(u) => {
@@ -473,8 +504,14 @@ fn bake_case(dir: &Path, case: &Case, kind: TransferKind) -> Vec<f32> {
         scene: None,
         in_place: false,
     };
-    bake::bake(&input, &out, &[EnvInput::default_env(64, 32)], &opts, &|_, _| {})
-        .unwrap_or_else(|e| panic!("{}: {e}", case.name));
+    bake::bake(
+        &input,
+        &out,
+        &[EnvInput::default_env(64, 32)],
+        &opts,
+        &|_, _| {},
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", case.name));
     let doc = common::read_doc(&out);
     let (bands, values) = doc.coefficients(0, 0);
     assert_eq!(bands, 3);
@@ -492,14 +529,18 @@ fn vis(values: &[f32], v: usize) -> f64 {
 fn degenerate_geometry_bakes_without_nan_and_with_the_documented_outcome() {
     let dir = tempfile::tempdir().expect("tempdir");
     let up = [0.0, 1.0, 0.0];
-    let quad = |y: f32, h: f32| -> Vec<[f32; 3]> {
-        vec![[-h, y, -h], [h, y, -h], [h, y, h], [-h, y, h]]
-    };
+    let quad =
+        |y: f32, h: f32| -> Vec<[f32; 3]> { vec![[-h, y, -h], [h, y, -h], [h, y, h], [-h, y, h]] };
     let cases = vec![
         // 0: zero-area triangles (collinear corners, a repeated index) next to a real one.
         Case {
             name: "zero area",
-            positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [2.0, 0.0, 0.0],
+                [0.0, 0.0, 1.0],
+            ],
             normals: Some(vec![up; 4]),
             indices: vec![0, 1, 2, 0, 0, 1, 0, 3, 1],
         },
@@ -548,8 +589,11 @@ fn degenerate_geometry_bakes_without_nan_and_with_the_documented_outcome() {
         // upward-facing triangle at y = 0.
         Case {
             name: "plane from below",
-            positions: [quad(1.0, 100.0), vec![[0.0, 0.0, 0.0], [0.0, 0.0, 0.01], [0.01, 0.0, 0.0]]]
-                .concat(),
+            positions: [
+                quad(1.0, 100.0),
+                vec![[0.0, 0.0, 0.0], [0.0, 0.0, 0.01], [0.01, 0.0, 0.0]],
+            ]
+            .concat(),
             normals: Some(vec![up; 7]),
             indices: vec![0, 2, 1, 0, 3, 2, 4, 5, 6],
         },
@@ -572,7 +616,11 @@ fn degenerate_geometry_bakes_without_nan_and_with_the_documented_outcome() {
         for case in &cases {
             let g = bake_case(dir.path(), case, kind);
             assert_eq!(g.len(), case.positions.len() * 9, "{}", case.name);
-            assert!(g.iter().all(|x| x.is_finite()), "{} {kind:?}: NaN", case.name);
+            assert!(
+                g.iter().all(|x| x.is_finite()),
+                "{} {kind:?}: NaN",
+                case.name
+            );
             let v: Vec<f64> = (0..case.positions.len()).map(|k| vis(&g, k)).collect();
             eprintln!("{:>18} {kind:?}: visible fractions {v:.4?}", case.name);
             let open = |k: usize| (v[k] - 1.0).abs() < 1e-6;
@@ -648,7 +696,11 @@ fn lune_transfer(alpha: f64) -> Vec<f64> {
 fn convergence_rates_match_theory() {
     let alpha = PI / 4.0;
     let exact = lune_transfer(alpha);
-    assert!((exact[0] - Y00 * (1.0 + alpha.cos()) / 2.0).abs() < 1e-12, "{}", exact[0]);
+    assert!(
+        (exact[0] - Y00 * (1.0 + alpha.cos()) / 2.0).abs() < 1e-12,
+        "{}",
+        exact[0]
+    );
     // The wall: x = 1, y ∈ [−1, 1], z ∈ [−1e3, 1e3] (missing ends: < 1e-6 of the weight).
     let copies = if RELEASE { 256 } else { 64 };
     let wall = MeshData {
@@ -681,7 +733,11 @@ fn convergence_rates_match_theory() {
             let t = transfer::bake(&s, &shadowed(3, n, sampler, Importance::Cosine), &|_| {});
             let sum: f64 = t.coeffs[0]
                 .chunks_exact(9)
-                .flat_map(|v| v.iter().zip(&exact).map(|(a, b)| (f64::from(*a) - b).powi(2)))
+                .flat_map(|v| {
+                    v.iter()
+                        .zip(&exact)
+                        .map(|(a, b)| (f64::from(*a) - b).powi(2))
+                })
                 .sum();
             rms.push((sum / copies as f64).sqrt());
         }
@@ -708,23 +764,34 @@ fn convergence_rates_match_theory() {
 
 /// The default environment at `bands` bands.
 fn default_env_sh(bands: usize) -> ShRgb {
-    let env = EnvInput::default_env(256, 128).project(bands).expect("default env");
+    let env = EnvInput::default_env(256, 128)
+        .project(bands)
+        .expect("default env");
     ShRgb {
         bands,
         coeffs: env.coefficients,
     }
 }
 
-/// RMS shaded-radiance error (mean of R, G, B) over the selected vertices of `scene`, as a
-/// fraction of the RMS reference radiance, for every sampler × importance at 64, 256, 1024
-/// rays against a 16384-ray reference (Sobol', cosine, another seed). Returns the table rows
-/// (sampler, importance, [errors]) and the reference's own estimated relative error.
+/// Sample counts of the measurement.
+const COUNTS: [usize; 3] = [64, 256, 1024];
+
+/// One row of the measurement: a sampler × importance and its relative errors at [`COUNTS`].
+type Row = (PointSet, Importance, [f64; 3]);
+
+/// RMS shaded-radiance error (mean of R, G, B under the default environment, 3 bands) over the
+/// selected vertices of `scene`, as a fraction of the RMS reference radiance, for every
+/// sampler × importance at [`COUNTS`] rays, against a `ref_samples`-ray reference (Sobol',
+/// cosine, another seed). A second reference with a third seed estimates the reference's own
+/// error e_ref (their difference is √2·e_ref); each reported error is √(measured² − e_ref²),
+/// the error of the estimate itself (independent errors add in quadrature). Returns the rows
+/// and e_ref.
 fn measure(
     label: &str,
     scene: &Scene,
     select: &(dyn Fn(u64) -> bool + Sync),
     ref_samples: usize,
-) -> (Vec<(PointSet, Importance, [f64; 3])>, f64) {
+) -> (Vec<Row>, f64) {
     let env = default_env_sh(3);
     let mut selected = Vec::new();
     let mut g = 0_u64;
@@ -757,14 +824,14 @@ fn measure(
     let reference = shade(&reference_opts(1_000_003));
     let second = shade(&reference_opts(2_000_003));
     let scale = (reference.iter().map(|x| x * x).sum::<f64>() / reference.len() as f64).sqrt();
-    // Two independent references differ by √2 × the error of one.
     let ref_err = rms(&reference, &second) / 2f64.sqrt() / scale;
     let mut rows = Vec::new();
     for sampler in PointSet::ALL {
         for importance in Importance::ALL {
             let mut e = [0.0; 3];
-            for (k, n) in [64, 256, 1024].into_iter().enumerate() {
-                e[k] = rms(&shade(&shadowed(3, n, sampler, importance)), &reference) / scale;
+            for (k, n) in COUNTS.into_iter().enumerate() {
+                let m = rms(&shade(&shadowed(3, n, sampler, importance)), &reference) / scale;
+                e[k] = (m * m - ref_err * ref_err).max(0.0).sqrt();
             }
             rows.push((sampler, importance, e));
         }
@@ -788,50 +855,90 @@ fn measure(
     (rows, ref_err)
 }
 
-/// Which sampler × importance gives the lowest error at equal rays, on the sample scene and
-/// on one corpus mesh; `TransferOptions::default()` must be that combination (within 3% of the
-/// best error at every sample count), and every reference must be ≪ the errors it judges.
+/// Which sampler × importance gives the lowest error at equal rays, on the sample scene and on
+/// one corpus mesh (Duck). Score of a combination: the geometric mean, over every scene and
+/// sample count, of its error divided by the best combination's error there (1 = best
+/// everywhere). `TransferOptions::default()` must have the lowest score (within 3%: at this
+/// test's size Fibonacci and Sobol' are within ±5% of each other), every reference must be ≪
+/// (below a third of, so under 11% of the squared error it is removed from) the errors it
+/// judges, and plain uniform sampling must be at least 2× worse than the default. `SHBAKE_MEASURE_FULL=1` measures 3× the vertices
+/// with a 16384-ray reference (the numbers quoted at [`TransferOptions::default`]).
 #[test]
 fn the_default_sampler_is_the_measured_best() {
+    let full = std::env::var_os("SHBAKE_MEASURE_FULL").is_some();
+    let (stride_scene, stride_duck, ref_samples) = match (RELEASE, full) {
+        (_, true) => (8, 3, 16384),
+        (true, false) => (24, 9, 8192),
+        (false, false) => (97, 37, 4096),
+    };
     let mut scenes: Vec<(String, Scene, u64)> = Vec::new();
-    let sample = scene(samples::sample_scene().into_iter().map(|(_, m, _)| m).collect());
-    scenes.push(("sample scene".into(), sample, if RELEASE { 8 } else { 97 }));
+    let sample = scene(
+        samples::sample_scene()
+            .into_iter()
+            .map(|(_, m, _)| m)
+            .collect(),
+    );
+    scenes.push(("sample scene".into(), sample, stride_scene));
     if let Some(corpus) = common::corpus() {
         let path = corpus.join("models/Duck/glTF-Binary/Duck.glb");
         let asset = shbake::scene::asset::read(&path).expect("Duck");
         let duck = shbake::scene::import::import(&asset, None).expect("Duck import");
-        scenes.push(("Duck.glb".into(), duck, if RELEASE { 3 } else { 37 }));
+        scenes.push(("Duck.glb".into(), duck, stride_duck));
     }
-    let ref_samples = if RELEASE { 16384 } else { 4096 };
     let d = TransferOptions::default();
+    let mut log_ratio = vec![0.0_f64; PointSet::ALL.len() * Importance::ALL.len()];
+    let mut cells = 0;
+    let mut keys = Vec::new();
     for (label, s, stride) in &scenes {
         let (rows, ref_err) = measure(label, s, &|g| g % stride == 0, ref_samples);
-        let best: Vec<f64> = (0..3)
-            .map(|k| rows.iter().map(|r| r.2[k]).fold(f64::INFINITY, f64::min))
-            .collect();
-        let default_row = rows
-            .iter()
-            .find(|r| r.0 == d.sampler && r.1 == d.importance)
-            .expect("default row");
-        // The reference's own error is ≪ (below a fifth of) the smallest error it judges.
-        assert!(ref_err < 0.2 * best[2] || std::env::var("MEASURE").is_ok(), "{label}: reference error {ref_err} vs {}", best[2]);
+        keys = rows.iter().map(|r| (r.0, r.1)).collect();
         for k in 0..3 {
-            // Plain uniform sampling is clearly worse than the default at every count.
-            let uniform = rows
-                .iter()
-                .find(|r| r.0 == PointSet::Uniform && r.1 == Importance::Cosine)
-                .expect("uniform row");
-            assert!(default_row.2[k] < 0.8 * uniform.2[k], "{label}: {:?}", default_row);
-            if RELEASE && std::env::var("MEASURE").is_err() {
-                assert!(
-                    default_row.2[k] <= 1.03 * best[k],
-                    "{label}: default {} × {} error {} vs best {} at column {k}",
-                    d.sampler.name(),
-                    d.importance.name(),
-                    default_row.2[k],
-                    best[k]
-                );
+            let best = rows.iter().map(|r| r.2[k]).fold(f64::INFINITY, f64::min);
+            assert!(
+                ref_err < best / 3.0,
+                "{label}: reference error {ref_err} vs {best}"
+            );
+            for (acc, r) in log_ratio.iter_mut().zip(&rows) {
+                *acc += (r.2[k] / best).ln();
             }
+            cells += 1;
+            let of = |s: PointSet, i: Importance| {
+                rows.iter().find(|r| r.0 == s && r.1 == i).expect("row").2[k]
+            };
+            let default_err = of(d.sampler, d.importance);
+            let uniform = of(PointSet::Uniform, Importance::Cosine);
+            assert!(
+                default_err < 0.5 * uniform,
+                "{label}: {default_err} vs {uniform}"
+            );
         }
+    }
+    let scores: Vec<f64> = log_ratio
+        .iter()
+        .map(|l| (l / f64::from(cells)).exp())
+        .collect();
+    eprintln!(
+        "score (geometric mean of error / best error over scenes and counts): {}",
+        keys.iter()
+            .zip(&scores)
+            .map(|((s, i), v)| format!("{}×{} {v:.3}", s.name(), i.name()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let best = scores.iter().copied().fold(f64::INFINITY, f64::min);
+    let default_score = keys
+        .iter()
+        .zip(&scores)
+        .find(|(k, _)| **k == (d.sampler, d.importance))
+        .expect("default")
+        .1;
+    // Debug builds measure too few vertices to rank close combinations.
+    if RELEASE {
+        assert!(
+            *default_score <= 1.03 * best,
+            "default {}×{} scores {default_score}, the best {best}",
+            d.sampler.name(),
+            d.importance.name()
+        );
     }
 }

@@ -6,8 +6,9 @@
 //!   ([`sh::unshadowed_transfer`]); no rays.
 //! * Shadowed: g(ω) = V(ω)·(1/π)·max(n·ω, 0), by Monte Carlo with cosine-weighted hemisphere
 //!   directions (pdf cos θ/π), so the estimator is (1/N)·Σ_k V(ω_k)·y_i(ω_k). The N points on
-//!   the unit square are jittered-stratified (an nx × ny grid, nx the largest divisor of N not
-//!   above √N) before Malley's warp. Sums are kept in f64, stored as f32.
+//!   the unit square come from [`TransferOptions::sampler`] (by default a randomly shifted
+//!   Fibonacci lattice, see [`DEFAULT_SAMPLER`]) before Malley's warp. Sums are kept in f64,
+//!   stored as f32.
 //!
 //! * Interreflected: the shadowed transfer plus `bounces` diffuse interreflection bounces
 //!   (Sloan et al. 2002 §5, Green 2003 "Spherical Harmonic Lighting: The Gritty Details" §
@@ -108,6 +109,34 @@ pub struct TransferOptions {
     pub tolerance: f64,
 }
 
+/// Default of [`TransferOptions::sampler`] and [`TransferOptions::importance`]: the measured
+/// best at equal rays (`tests/stability.rs` `the_default_sampler_is_the_measured_best`, run
+/// with `SHBAKE_MEASURE_FULL=1`). RMS shaded-radiance error under the default environment
+/// (3 bands), % of the RMS radiance, against a 16384-ray reference whose own error (0.04%) is
+/// removed in quadrature, at 64 / 256 / 1024 rays:
+///
+/// | sampler × importance | sample scene (1003 vertices) | Duck.glb (800 vertices) | score |
+/// |---|---|---|---|
+/// | uniform × cosine     | 14.97 / 7.42 / 3.69 | 15.78 / 7.65 / 3.91 | 8.33 |
+/// | uniform × uniform    | 18.49 / 9.25 / 4.69 | 19.62 / 9.47 / 5.20 | 10.49 |
+/// | stratified × cosine  | 5.15 / 1.70 / 0.585 | 5.18 / 1.48 / 0.504 | 1.80 |
+/// | stratified × uniform | 6.10 / 1.90 / 0.595 | 5.84 / 1.72 / 0.598 | 2.04 |
+/// | **fibonacci × cosine** | 3.30 / **0.952** / 0.305 | 2.95 / 0.899 / **0.273** | **1.03** |
+/// | fibonacci × uniform  | 3.51 / 1.01 / **0.303** | 3.34 / 1.00 / 0.348 | 1.13 |
+/// | sobol × cosine       | **3.01** / 1.00 / 0.330 | **2.89** / **0.867** / 0.315 | 1.05 |
+/// | sobol × uniform      | 3.87 / 1.10 / 0.393 | 3.81 / 1.01 / 0.406 | 1.29 |
+///
+/// (score: geometric mean over the six columns of error ÷ the column's best.) Fibonacci ×
+/// cosine and Sobol' × cosine are within 10% of each other everywhere and ≈ 2× better than
+/// jittered stratification (the former default) at 1024 rays; Fibonacci wins at the counts
+/// around the default 512 and works equally at any N, while Sobol' is best at 64 and is the
+/// only progressive set (any 2^k prefix is a (0,k,2)-net: rays can be added later without
+/// losing stratification; Fibonacci and stratified sets of N points are not prefixes of 2N).
+pub const DEFAULT_SAMPLER: PointSet = PointSet::Fibonacci;
+/// Default of [`TransferOptions::importance`] (see [`DEFAULT_SAMPLER`]): cosine beats uniform
+/// hemisphere sampling for every point set.
+pub const DEFAULT_IMPORTANCE: Importance = Importance::Cosine;
+
 /// Default of [`TransferOptions::bounces`].
 pub const DEFAULT_BOUNCES: usize = 3;
 /// Default of [`TransferOptions::tolerance`]: a quarter of an 8-bit display step of a white
@@ -121,8 +150,8 @@ impl Default for TransferOptions {
             bands: 3,
             samples: DEFAULT_SAMPLES,
             seed: 0,
-            sampler: PointSet::Stratified,
-            importance: Importance::Cosine,
+            sampler: DEFAULT_SAMPLER,
+            importance: DEFAULT_IMPORTANCE,
             bounces: DEFAULT_BOUNCES,
             tolerance: DEFAULT_TOLERANCE,
         }
@@ -211,7 +240,7 @@ pub fn radiance_channels(transfer: &[f32], channels: usize, env: &ShRgb) -> [f32
 
 /// Per-thread scratch: SH values of one direction and the running sums (n² each).
 struct Scratch {
-    /// Stratified points on the unit square for the current vertex.
+    /// The current vertex's points on the unit square.
     points: Vec<DVec2>,
     y: Vec<f32>,
     acc: Vec<f64>,
