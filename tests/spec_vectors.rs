@@ -567,7 +567,8 @@ fn schemas_mirror_the_extension_types() {
     ];
     // Optional fields (serde `default` + `skip_serializing_if`) are in the schema's properties
     // but not in `required`.
-    let optional: BTreeSet<&str> = ["channels", "bounces", "window"].into();
+    let optional: BTreeSet<&str> =
+        ["channels", "bounces", "window", "sampler", "importance"].into();
     for (name, value) in &cases {
         let s = schema(name);
         assert_eq!(
@@ -599,7 +600,7 @@ fn schemas_mirror_the_extension_types() {
             .collect();
         let all: BTreeSet<&str> = match *name {
             PRIM_SCHEMA => fields
-                .union(&["channels", "bounces"].into())
+                .union(&["channels", "bounces", "sampler", "importance"].into())
                 .copied()
                 .collect(),
             ENV_SCHEMA => fields.union(&["window"].into()).copied().collect(),

@@ -612,6 +612,35 @@ fn degenerate_geometry_bakes_without_nan_and_with_the_documented_outcome() {
             indices: vec![0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7],
         },
     ];
+    // A non-finite POSITION is refused with an input error naming the file and the accessor.
+    let nan = dir.path().join("nan_position.gltf");
+    common::write_mesh_gltf(
+        &nan,
+        &[[0.0, 0.0, 0.0], [f32::NAN, 0.0, 1.0], [1.0, 0.0, 0.0]],
+        Some(&[up; 3]),
+        &[0, 1, 2],
+    );
+    let err = bake::bake(
+        &nan,
+        &dir.path().join("never.glb"),
+        &[EnvInput::default_env(64, 32)],
+        &BakeOptions {
+            transfer: TransferOptions::default(),
+            packing: Packing::Texcoord,
+            scene: None,
+            in_place: false,
+        },
+        &|_, _| {},
+    )
+    .expect_err("NaN position");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("nan_position.gltf")
+            && msg.contains("/accessors/0")
+            && msg.contains("not finite"),
+        "{msg}"
+    );
+    assert!(!dir.path().join("never.glb").exists());
     for kind in [TransferKind::Shadowed, TransferKind::Interreflected] {
         for case in &cases {
             let g = bake_case(dir.path(), case, kind);

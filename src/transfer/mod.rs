@@ -29,9 +29,10 @@ use rayon::prelude::*;
 
 /// Default rays per vertex of a shadowed bake. Measured on a half-occluded floor vertex next to
 /// a sphere under a sky-like light (`tests/transfer.rs`, `noise_at_default_samples`), the
-/// standard error of the shaded result is 5.9% of it at 64 rays, 1.8% at 256, 1.1% at 512,
-/// 0.71% at 1024 (≈ N^-0.7 thanks to stratification); 512 keeps per-vertex noise near 0.5% of
-/// the unoccluded brightness, about one 8-bit display step.
+/// standard error of the shaded result with the default sampler ([`DEFAULT_SAMPLER`]) is 3.6%
+/// of it at 64 rays, 1.05% at 512, 0.43% at 1024 (jittered stratification: 5.9%, 1.1%,
+/// 0.71%); 512 keeps per-vertex noise near 0.5% of the unoccluded brightness, about one 8-bit
+/// display step.
 pub const DEFAULT_SAMPLES: usize = 512;
 
 /// Vertices per parallel work item (and per `progress` call).
