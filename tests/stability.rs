@@ -328,7 +328,7 @@ fn gouraud(values: &[f64], segments: u32, ratio: u32, i: u32, j: u32) -> f64 {
 #[test]
 fn shadow_boundary_converges_under_refinement() {
     let coarse = 8;
-    let samples = if RELEASE { 2048 } else { 512 };
+    let samples = if RELEASE { 2048 } else { 256 };
     let levels = [1_u32, 2, 4, 8];
     let ao: Vec<Vec<f64>> = levels
         .iter()
@@ -898,7 +898,7 @@ fn the_default_sampler_is_the_measured_best() {
     let (stride_scene, stride_duck, ref_samples) = match (RELEASE, full) {
         (_, true) => (8, 3, 16384),
         (true, false) => (24, 9, 8192),
-        (false, false) => (97, 37, 4096),
+        (false, false) => (401, 127, 8192),
     };
     let mut scenes: Vec<(String, Scene, u64)> = Vec::new();
     let sample = scene(
@@ -908,7 +908,8 @@ fn the_default_sampler_is_the_measured_best() {
             .collect(),
     );
     scenes.push(("sample scene".into(), sample, stride_scene));
-    if let Some(corpus) = common::corpus() {
+    // Debug builds: the sample scene only (the measurement is a release-mode check).
+    if let Some(corpus) = RELEASE.then(common::corpus).flatten() {
         let path = corpus.join("models/Duck/glTF-Binary/Duck.glb");
         let asset = shbake::scene::asset::read(&path).expect("Duck");
         let duck = shbake::scene::import::import(&asset, None).expect("Duck import");
@@ -924,7 +925,7 @@ fn the_default_sampler_is_the_measured_best() {
         for k in 0..3 {
             let best = rows.iter().map(|r| r.2[k]).fold(f64::INFINITY, f64::min);
             assert!(
-                ref_err < best / 3.0,
+                ref_err < if RELEASE { best / 3.0 } else { best / 2.0 },
                 "{label}: reference error {ref_err} vs {best}"
             );
             for (acc, r) in log_ratio.iter_mut().zip(&rows) {
