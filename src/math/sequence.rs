@@ -291,6 +291,10 @@ impl OwenSobol {
 /// Dimension `dim` (0 or 1) of the unscrambled Sobol' sequence as a 32-bit fraction. Dimension 0
 /// is van der Corput's radical inverse (direction numbers v_k = 2^(31−k)); dimension 1 uses the
 /// primitive polynomial x + 1, v_0 = 2^31, v_k = v_(k−1) ⊕ (v_(k−1) >> 1) (Pascal's matrix mod 2).
+/// These are Joe & Kuo's (2008) second dimension (s = 1, a = 0, m_1 = 1: m_k = 1, 3, 5, 15, 17,
+/// 51, …), and point i is the XOR of v_k over the set bits k of i (natural order, not Gray
+/// code), so the first 2^k points, and every aligned block of 2^k, form a (0,k,2)-net
+/// (`tests/sampling.rs` checks the table and the net property for every shape).
 #[must_use]
 pub fn sobol_2d(index: u32, dim: usize) -> u32 {
     if dim == 0 {
