@@ -78,6 +78,14 @@ pub struct Primitive {
     /// Quantized storage (spec eq. 15); absent: FLOAT accessors holding g_i themselves.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub quantization: Option<Quantization>,
+    /// Ray-traced transfers: the point set of the rays ("uniform", "stratified", "fibonacci",
+    /// "sobol"); with `samples` and the seed it determines the noise. Informative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampler: Option<String>,
+    /// Ray-traced transfers: the hemisphere warp of the rays ("cosine" or "uniform").
+    /// Informative.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub importance: Option<String>,
 }
 
 /// `quantization` of a primitive: its attributes are normalized unsigned integers q ∈ [0, 1] and

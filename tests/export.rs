@@ -290,6 +290,8 @@ fn baked<'a>(placements: &'a [Placement], transfer: &'a Transfer, packing: Packi
         transfer,
         kind: "unshadowed",
         samples: 0,
+        sampler: None,
+        importance: None,
         environments: environments(transfer.bands),
         default_environment: 0,
         packing,
@@ -543,6 +545,8 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
             channels: None,
             bounces: None,
             quantization: None,
+            sampler: None,
+            importance: None,
         }
     );
     assert_eq!(

@@ -520,6 +520,8 @@ fn sample_primitive() -> Primitive {
         channels: None,
         bounces: None,
         quantization: None,
+        sampler: None,
+        importance: None,
     }
 }
 
@@ -557,6 +559,8 @@ fn schemas_mirror_the_extension_types() {
                 transfer: "interreflected".into(),
                 channels: Some(3),
                 bounces: Some(2),
+                sampler: Some("sobol".into()),
+                importance: Some("cosine".into()),
                 ..sample_primitive()
             })
             .expect("serialise"),
@@ -576,7 +580,15 @@ fn schemas_mirror_the_extension_types() {
     ];
     // Optional fields (serde `default` + `skip_serializing_if`) are in the schema's properties
     // but not in `required`.
-    let optional: BTreeSet<&str> = ["channels", "bounces", "window", "quantization"].into();
+    let optional: BTreeSet<&str> = [
+        "channels",
+        "bounces",
+        "window",
+        "quantization",
+        "sampler",
+        "importance",
+    ]
+    .into();
     for (name, value) in &cases {
         let s = schema(name);
         assert_eq!(
@@ -608,7 +620,16 @@ fn schemas_mirror_the_extension_types() {
             .collect();
         let all: BTreeSet<&str> = match *name {
             PRIM_SCHEMA => fields
-                .union(&["channels", "bounces", "quantization"].into())
+                .union(
+                    &[
+                        "channels",
+                        "bounces",
+                        "quantization",
+                        "sampler",
+                        "importance",
+                    ]
+                    .into(),
+                )
                 .copied()
                 .collect(),
             ENV_SCHEMA => fields.union(&["window"].into()).copied().collect(),
