@@ -519,6 +519,7 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             },
             bounces: args.bounces,
             tolerance: args.bounce_tolerance,
+            skip_clear: true,
         },
         packing: match args.pack {
             PackArg::Texcoord => shbake::pack::Packing::Texcoord,

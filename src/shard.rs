@@ -287,6 +287,8 @@ pub fn merge(partials: &[Partial]) -> Result<Transfer> {
         channels: 1,
         coeffs,
         rays: partials.iter().map(|p| p.rays).sum(),
+        // Not carried by the partial format; a merged bake reports no clear-vertex count.
+        clear_vertices: 0,
         interreflection: None,
     })
 }

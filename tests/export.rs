@@ -265,6 +265,7 @@ fn fake_transfer(bands: usize, vertices: &[usize], salt: f32) -> Transfer {
             })
             .collect(),
         rays: 0,
+        clear_vertices: 0,
         channels: 1,
         interreflection: None,
     }

@@ -114,9 +114,16 @@ fn trace_vertex(
     n: Vec3,
     s: &mut TraceScratch,
     out: &mut [f32],
-) -> u64 {
+) -> (u64, bool) {
+    // A clear vertex's rays all miss: no hits, so no bounce light either (exact shortcut).
+    if opts.skip_clear
+        && opts.samples > 0
+        && super::adaptive::clear_transfer(geo.accel, basis, p, n, &mut s.base, out)
+    {
+        return (0, true);
+    }
     let hits = &mut s.hits;
-    sample_visibility(
+    let rays = sample_visibility(
         geo.accel,
         basis,
         opts,
@@ -138,7 +145,8 @@ fn trace_vertex(
             }
             true
         },
-    )
+    );
+    (rays, false)
 }
 
 /// Shadowed transfer plus up to `opts.bounces` interreflection bounces (eq. 11–14) for every
@@ -202,7 +210,7 @@ pub fn bake_interreflected(
         tri_double_sided: &tri_double_sided,
     };
     let mut g0 = vec![0.0_f32; nv * nc];
-    let traced: Vec<(u64, ChunkHits)> = g0
+    let traced: Vec<(u64, u64, ChunkHits)> = g0
         .par_chunks_mut(CHUNK * nc)
         .enumerate()
         .map_init(
@@ -214,23 +222,26 @@ pub fn bake_interreflected(
                 s.hits.clear();
                 let verts = chunk.len() / nc;
                 let mut starts = Vec::with_capacity(verts + 1);
-                let mut rays = 0;
+                let (mut rays, mut clear) = (0, 0);
                 for (k, o) in chunk.chunks_exact_mut(nc).enumerate() {
                     starts.push(s.hits.len() as u32);
                     let v = ci * CHUNK + k;
-                    rays +=
+                    let (r, c) =
                         trace_vertex(&geo, &basis, opts, v as u64, origins[v], normals[v], s, o);
+                    rays += r;
+                    clear += u64::from(c);
                 }
                 starts.push(s.hits.len() as u32);
                 progress(verts);
                 let hits: Box<[StoredHit]> = s.hits.as_slice().into();
-                (rays, ChunkHits { starts, hits })
+                (rays, clear, ChunkHits { starts, hits })
             },
         )
         .collect();
     drop(accel);
-    let rays: u64 = traced.iter().map(|(r, _)| r).sum();
-    let chunks: Vec<ChunkHits> = traced.into_iter().map(|(_, c)| c).collect();
+    let rays: u64 = traced.iter().map(|(r, _, _)| r).sum();
+    let clear_vertices: u64 = traced.iter().map(|(_, c, _)| c).sum();
+    let chunks: Vec<ChunkHits> = traced.into_iter().map(|(_, _, c)| c).collect();
     let stored_hits: u64 = chunks.iter().map(|c| c.hits.len() as u64).sum();
     let hit_bytes = stored_hits * HIT_BYTES as u64
         + chunks
@@ -329,6 +340,7 @@ pub fn bake_interreflected(
         channels: ch,
         coeffs,
         rays,
+        clear_vertices,
         interreflection: Some(Interreflection {
             bounces: stats,
             stop,

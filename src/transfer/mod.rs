@@ -106,6 +106,10 @@ pub struct TransferOptions {
     /// Interreflected: stop early after a bounce whose added radiance under a unit white
     /// environment is below this at every vertex and channel (eq. 14). 0 disables.
     pub tolerance: f64,
+    /// Shadowed and interreflected: give a vertex whose upper hemisphere is free of scene
+    /// geometry ([`Accel::hemisphere_clear`]) the exact unshadowed transfer and trace none of
+    /// its rays. Changes nothing but speed: the exact value replaces an unbiased estimate of it.
+    pub skip_clear: bool,
 }
 
 /// Default of [`TransferOptions::bounces`].
@@ -125,6 +129,7 @@ impl Default for TransferOptions {
             importance: Importance::Cosine,
             bounces: DEFAULT_BOUNCES,
             tolerance: DEFAULT_TOLERANCE,
+            skip_clear: true,
         }
     }
 }
@@ -140,6 +145,8 @@ pub struct Transfer {
     pub coeffs: Vec<Vec<f32>>,
     /// Occlusion rays traced.
     pub rays: u64,
+    /// Vertices that took the clear-hemisphere shortcut ([`TransferOptions::skip_clear`]).
+    pub clear_vertices: u64,
     /// Interreflected bakes: what each bounce added and why the iteration stopped.
     pub interreflection: Option<Interreflection>,
 }
@@ -235,7 +242,8 @@ fn unit_normal(n: Vec3) -> Option<DVec3> {
     (len2.is_finite() && len2 > 1e-24).then(|| n / len2.sqrt())
 }
 
-/// Writes one vertex's transfer into `out` (n² values) and returns the rays traced.
+/// Writes one vertex's transfer into `out` (n² values) and returns the rays traced and whether
+/// it took the clear-hemisphere shortcut.
 #[allow(clippy::too_many_arguments)]
 fn vertex_transfer(
     accel: Option<&Accel>,
@@ -246,7 +254,7 @@ fn vertex_transfer(
     n: Vec3,
     s: &mut Scratch,
     out: &mut [f32],
-) -> u64 {
+) -> (u64, bool) {
     let Some(accel) = accel else {
         out.fill(0.0);
         if let Some(n) = unit_normal(n) {
@@ -255,9 +263,12 @@ fn vertex_transfer(
                 *o = *g as f32;
             }
         }
-        return 0;
+        return (0, false);
     };
-    sample_visibility(
+    if opts.skip_clear && opts.samples > 0 && adaptive::clear_transfer(accel, basis, p, n, s, out) {
+        return (0, true);
+    }
+    let rays = sample_visibility(
         accel,
         basis,
         opts,
@@ -267,7 +278,8 @@ fn vertex_transfer(
         s,
         out,
         |origin, dir| accel.occluded(origin, dir, f32::INFINITY),
-    )
+    );
+    (rays, false)
 }
 
 /// The Monte Carlo estimate of eq. 8 shared by the shadowed and the interreflected bakes:
@@ -368,26 +380,28 @@ pub fn bake_vertices(
     // One parallel pass over every vertex of the scene (not placement by placement), so many
     // small placements still keep every thread busy; vertex g is the same work at any split.
     let mut all = vec![0.0_f32; starts.len() * nc];
-    let rays = all
+    let (rays, clear_vertices) = all
         .par_chunks_mut(CHUNK * nc)
         .enumerate()
         .map_init(
             || Scratch::new(opts.samples, nc),
             |s, (ci, chunk)| {
-                let mut chunk_rays = 0;
+                let (mut chunk_rays, mut chunk_clear) = (0, 0);
                 for (k, o) in chunk.chunks_exact_mut(nc).enumerate() {
                     let g = ci * CHUNK + k;
                     if select(g as u64) {
                         let (p, n) = (starts[g], normals[g]);
-                        chunk_rays +=
+                        let (r, clear) =
                             vertex_transfer(accel.as_ref(), &basis, opts, g as u64, p, n, s, o);
+                        chunk_rays += r;
+                        chunk_clear += u64::from(clear);
                     }
                 }
                 progress(chunk.len() / nc);
-                chunk_rays
+                (chunk_rays, chunk_clear)
             },
         )
-        .sum::<u64>();
+        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     let mut rest = all.as_slice();
     let coeffs = scene
         .placements
@@ -403,6 +417,7 @@ pub fn bake_vertices(
         channels: 1,
         coeffs,
         rays,
+        clear_vertices,
         interreflection: None,
     }
 }
@@ -514,6 +529,7 @@ fn world_mesh(scene: &Scene) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     (positions, triangles)
 }
 
+pub mod adaptive;
 mod bounce;
 use bounce::StoredHit;
 pub use bounce::{bake_interreflected, Surfaces};

@@ -1,0 +1,417 @@
+//! Adaptive sample counts (`--samples auto`, issue 7): per vertex, trace rounds of rays until the
+//! estimated standard error of the *shaded* result Σ_i L_i·g_i falls below a tolerance.
+//!
+//! Estimator: randomized quasi-Monte Carlo (Owen 1997; L'Ecuyer & Lemieux 2002, "Recent advances
+//! in randomized quasi-Monte Carlo methods" §3). Each vertex draws R independent Owen-scrambled
+//! Sobol' sequences ([`OwenSobol`], Burley 2020) from its own stream `Rng::for_element(seed, g)`.
+//! Round k traces points [m_(k−1), m_k) of every replica, m_k = m_0·2^k, so each replica's points
+//! so far are a (0, k, 2)-net (every aligned prefix of 2^k points is). Replica r's estimate of
+//! eq. 8 is ĝ_r = (1/m)·Σ_j w(ω_rj)·V(ω_rj)·y(ω_rj); the stored transfer is their mean
+//! ĝ = (1/R)·Σ_r ĝ_r (all R·m rays). The replicas are i.i.d. unbiased estimates, so the standard
+//! error of the shaded value S = Σ_i L_i·ĝ_i per environment and channel is estimated by
+//!
+//!   se = √( Σ_r (S_r − S̄)² / (R·(R − 1)) ),
+//!
+//! and the vertex stops when se ≤ T·max(|S̄|, f·L̄) for every environment and channel (L̄ the
+//! environment's mean radiance L_00·y_00, f = [`DARK_FLOOR`], so dark vertices stop too), or when
+//! the next round would exceed `max_samples`. Vertices whose hemisphere is clear
+//! ([`Accel::hemisphere_clear`]) get the exact unshadowed transfer and trace no rays.
+//!
+//! Determinism: the stopping decision depends only on the vertex's own rays, so results and
+//! sample counts are bit-identical at any thread count.
+
+use super::{
+    ray_starts, unit_normal, world_mesh, world_normals, Importance, Scratch, Transfer,
+    TransferOptions, CHUNK,
+};
+use crate::accel::Accel;
+use crate::env::ShRgb;
+use crate::math::sampling::{cosine_hemisphere, frame, to_world, uniform_hemisphere};
+use crate::math::sequence::{OwenSobol, Rng};
+use crate::math::sh::{self, Basis};
+use crate::scene::Scene;
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Default `--min-samples`.
+pub const DEFAULT_MIN_SAMPLES: usize = 64;
+/// Default `--max-samples`.
+pub const DEFAULT_MAX_SAMPLES: usize = 4096;
+/// Default number of independently scrambled replicas per vertex.
+pub const DEFAULT_REPLICAS: usize = 4;
+/// Absolute floor of the stopping threshold, as a fraction of the environment's mean radiance:
+/// a vertex darker than this is judged against this instead of its own radiance.
+pub const DARK_FLOOR: f64 = 0.05;
+
+/// Options of `--samples auto`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdaptiveOptions {
+    /// Rays per vertex of the first round (rounded up to R·2^k).
+    pub min_samples: usize,
+    /// Most rays per vertex (rounds stop before exceeding it, but never below the first round).
+    pub max_samples: usize,
+    /// Relative standard error of the shaded radiance to reach (`--tolerance`).
+    pub tolerance: f64,
+    /// Independently scrambled replicas R ≥ 2.
+    pub replicas: usize,
+}
+
+impl Default for AdaptiveOptions {
+    fn default() -> Self {
+        AdaptiveOptions {
+            min_samples: DEFAULT_MIN_SAMPLES,
+            max_samples: DEFAULT_MAX_SAMPLES,
+            tolerance: 0.01,
+            replicas: DEFAULT_REPLICAS,
+        }
+    }
+}
+
+impl AdaptiveOptions {
+    /// (points per replica in the first round, most points per replica), both powers of two.
+    fn rounds(&self) -> (usize, usize) {
+        let r = self.replicas.max(2);
+        let first = self.min_samples.div_ceil(r).max(1).next_power_of_two();
+        let most = (self.max_samples / r).max(1);
+        // Largest power of two not above `most`, but at least the first round.
+        let most = (1usize << most.ilog2()).max(first);
+        (first, most)
+    }
+}
+
+/// What an adaptive bake did: the transfer, and the rays of every vertex (0 for clear or
+/// unusable vertices), scene-global vertex order.
+#[derive(Debug, Clone)]
+pub struct AdaptiveBake {
+    pub transfer: Transfer,
+    pub samples: Vec<u32>,
+}
+
+/// If `p` (a ray start) with normal `n` has a clear hemisphere, writes the exact unshadowed
+/// transfer into `out` and returns true; otherwise leaves `out` untouched and returns false.
+pub(super) fn clear_transfer(
+    accel: &Accel,
+    basis: &Basis,
+    p: Vec3,
+    n: Vec3,
+    s: &mut Scratch,
+    out: &mut [f32],
+) -> bool {
+    let Some(unit) = unit_normal(n) else {
+        return false;
+    };
+    if !accel.hemisphere_clear(p, unit.as_vec3()) {
+        return false;
+    }
+    sh::unshadowed_transfer(basis, unit, &mut s.acc);
+    out.fill(0.0);
+    for (o, g) in out.iter_mut().zip(&s.acc) {
+        *o = *g as f32;
+    }
+    true
+}
+
+/// Per-thread scratch of the adaptive loop: R·n² running sums, n² SH values, shaded values.
+struct AdaptiveScratch {
+    base: Scratch,
+    sums: Vec<f64>,
+    shaded: Vec<f64>,
+    sobol: Vec<OwenSobol>,
+}
+
+/// The stopping test: true when every environment and channel has se ≤ T·max(|S̄|, floor).
+fn converged(
+    sums: &[f64],
+    nc: usize,
+    m: usize,
+    envs: &[ShRgb],
+    a: &AdaptiveOptions,
+    shaded: &mut [f64],
+) -> bool {
+    let r = sums.len() / nc;
+    let inv_m = 1.0 / m as f64;
+    for env in envs {
+        for c in 0..3 {
+            for (k, sr) in shaded.iter_mut().enumerate().take(r) {
+                let g = &sums[k * nc..(k + 1) * nc];
+                *sr = g
+                    .iter()
+                    .zip(&env.coeffs)
+                    .map(|(g, l)| g * l[c])
+                    .sum::<f64>()
+                    * inv_m;
+            }
+            let s = &shaded[..r];
+            let mean = s.iter().sum::<f64>() / r as f64;
+            let var = s.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>();
+            let se = (var / (r * (r - 1)) as f64).sqrt();
+            let mean_radiance = env.coeffs.first().map_or(0.0, |l| l[c]) * sh_y00();
+            let floor = DARK_FLOOR * mean_radiance.abs();
+            if se > a.tolerance * mean.abs().max(floor) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// y_0^0 = 1/(2√π).
+fn sh_y00() -> f64 {
+    0.5 / std::f64::consts::PI.sqrt()
+}
+
+/// One vertex of [`bake_adaptive`]: writes n² values into `out`, returns (rays, clear).
+#[allow(clippy::too_many_arguments)]
+fn vertex(
+    accel: &Accel,
+    basis: &Basis,
+    opts: &TransferOptions,
+    a: &AdaptiveOptions,
+    envs: &[ShRgb],
+    g: u64,
+    p: Vec3,
+    n: Vec3,
+    s: &mut AdaptiveScratch,
+    out: &mut [f32],
+) -> (u64, bool) {
+    out.fill(0.0);
+    let Some(unit) = unit_normal(n) else {
+        return (0, false);
+    };
+    if !p.is_finite() {
+        return (0, false);
+    }
+    if opts.skip_clear && clear_transfer(accel, basis, p, n, &mut s.base, out) {
+        return (0, true);
+    }
+    let nc = basis.len();
+    let r = s.sobol.len();
+    let (first, most) = a.rounds();
+    let (t, b, nn) = frame(unit);
+    let origin = accel.offset_origin(p, nn.as_vec3());
+    let mut rng = Rng::for_element(opts.seed, g);
+    for q in &mut s.sobol {
+        *q = OwenSobol::new(&mut rng);
+    }
+    s.sums.fill(0.0);
+    let (mut done, mut next) = (0_usize, first);
+    loop {
+        for (k, q) in s.sobol.iter().enumerate() {
+            let acc = &mut s.sums[k * nc..(k + 1) * nc];
+            for i in done..next {
+                let u = q.point(i as u32);
+                let (local, w) = match opts.importance {
+                    Importance::Cosine => (cosine_hemisphere(u), 1.0),
+                    Importance::Uniform => {
+                        let d = uniform_hemisphere(u);
+                        (d, 2.0 * d.z)
+                    }
+                };
+                let dir = to_world(local, t, b, nn).as_vec3();
+                if !accel.occluded(origin, dir, f32::INFINITY) {
+                    basis.eval_f32(dir, &mut s.base.y);
+                    for (x, y) in acc.iter_mut().zip(&s.base.y) {
+                        *x += w * f64::from(*y);
+                    }
+                }
+            }
+        }
+        done = next;
+        if done * 2 > most || converged(&s.sums, nc, done, envs, a, &mut s.shaded) {
+            break;
+        }
+        next = done * 2;
+    }
+    let inv = 1.0 / (r * done) as f64;
+    for (i, o) in out.iter_mut().enumerate() {
+        let sum: f64 = (0..r).map(|k| s.sums[k * nc + i]).sum();
+        *o = (sum * inv) as f32;
+    }
+    ((r * done) as u64, false)
+}
+
+/// Shadowed transfer of every vertex of `scene` with per-vertex adaptive sample counts (module
+/// docs). `envs` are the environments the result will be shaded with, projected to at least
+/// `opts.bands` bands (fewer coefficients simply truncate the shaded sum). `opts.samples` and
+/// `opts.sampler` are ignored (the rays are always progressive Owen-scrambled Sobol').
+///
+/// # Panics
+/// If `opts.bands` is 0 or above [`sh::MAX_BANDS`].
+pub fn bake_adaptive(
+    scene: &Scene,
+    opts: &TransferOptions,
+    a: &AdaptiveOptions,
+    envs: &[ShRgb],
+    progress: &(dyn Fn(usize) + Sync),
+) -> AdaptiveBake {
+    let basis = Basis::new(opts.bands);
+    let nc = basis.len();
+    let (positions, triangles) = world_mesh(scene);
+    let normals = world_normals(scene);
+    let starts = ray_starts(&positions, &normals, &triangles);
+    let accel = Accel::build(&positions, &triangles);
+    let r = a.replicas.max(2);
+    let nv = starts.len();
+    let mut all = vec![0.0_f32; nv * nc];
+    let mut samples = vec![0_u32; nv];
+    let (rays, clear_vertices) = all
+        .par_chunks_mut(CHUNK * nc)
+        .zip(samples.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map_init(
+            || AdaptiveScratch {
+                base: Scratch::new(0, nc),
+                sums: vec![0.0; r * nc],
+                shaded: vec![0.0; r],
+                sobol: vec![OwenSobol::new(&mut Rng::for_element(0, 0)); r],
+            },
+            |s, (ci, (chunk, counts))| {
+                let (mut chunk_rays, mut chunk_clear) = (0, 0);
+                for (k, (o, count)) in chunk
+                    .chunks_exact_mut(nc)
+                    .zip(counts.iter_mut())
+                    .enumerate()
+                {
+                    let g = ci * CHUNK + k;
+                    let (rays, clear) = vertex(
+                        &accel, &basis, opts, a, envs, g as u64, starts[g], normals[g], s, o,
+                    );
+                    *count = u32::try_from(rays).unwrap_or(u32::MAX);
+                    chunk_rays += rays;
+                    chunk_clear += u64::from(clear);
+                }
+                progress(counts.len());
+                (chunk_rays, chunk_clear)
+            },
+        )
+        .reduce(|| (0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
+    let mut rest = all.as_slice();
+    let coeffs = scene
+        .placements
+        .iter()
+        .map(|pl| {
+            let (mine, tail) = rest.split_at(pl.positions.len() * nc);
+            rest = tail;
+            mine.to_vec()
+        })
+        .collect();
+    AdaptiveBake {
+        transfer: Transfer {
+            bands: opts.bands,
+            channels: 1,
+            coeffs,
+            rays,
+            clear_vertices,
+            interreflection: None,
+        },
+        samples,
+    }
+}
+
+/// Summary of rays per vertex: min / median / mean / max and a histogram over power-of-two
+/// buckets (bucket b counts vertices with b/2 < samples ≤ b; bucket 0 the vertices with none).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleStats {
+    pub vertices: u64,
+    pub min: u64,
+    pub median: u64,
+    pub mean: f64,
+    pub max: u64,
+    /// (bucket upper bound, vertices), increasing bucket.
+    pub histogram: Vec<(u64, u64)>,
+}
+
+impl SampleStats {
+    /// Statistics of per-vertex ray counts (median: the lower middle value).
+    #[must_use]
+    pub fn from_counts(counts: &[u32]) -> Self {
+        let mut sorted: Vec<u64> = counts.iter().map(|&c| u64::from(c)).collect();
+        sorted.sort_unstable();
+        let n = sorted.len();
+        let mut histogram: Vec<(u64, u64)> = Vec::new();
+        for &c in &sorted {
+            let bucket = if c == 0 { 0 } else { c.next_power_of_two() };
+            match histogram.last_mut() {
+                Some((b, k)) if *b == bucket => *k += 1,
+                _ => histogram.push((bucket, 1)),
+            }
+        }
+        SampleStats {
+            vertices: n as u64,
+            min: sorted.first().copied().unwrap_or(0),
+            median: if n == 0 { 0 } else { sorted[(n - 1) / 2] },
+            mean: if n == 0 {
+                0.0
+            } else {
+                sorted.iter().sum::<u64>() as f64 / n as f64
+            },
+            max: sorted.last().copied().unwrap_or(0),
+            histogram,
+        }
+    }
+
+    /// Statistics of a fixed-count bake: `traced` vertices with `samples` rays, the rest none.
+    #[must_use]
+    pub fn fixed(vertices: u64, traced: u64, samples: u64) -> Self {
+        let traced = traced.min(vertices);
+        let idle = vertices - traced;
+        let mut histogram = Vec::new();
+        if idle > 0 {
+            histogram.push((0, idle));
+        }
+        if traced > 0 {
+            histogram.push((samples.next_power_of_two(), traced));
+        }
+        let pick = |k: u64| if k < idle { 0 } else { samples };
+        SampleStats {
+            vertices,
+            min: if vertices == 0 { 0 } else { pick(0) },
+            median: if vertices == 0 {
+                0
+            } else {
+                pick((vertices - 1) / 2)
+            },
+            mean: if vertices == 0 {
+                0.0
+            } else {
+                (traced * samples) as f64 / vertices as f64
+            },
+            max: if traced > 0 { samples } else { 0 },
+            histogram,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rounds_are_powers_of_two_within_bounds() {
+        let a = AdaptiveOptions::default();
+        assert_eq!(a.rounds(), (16, 1024));
+        let b = AdaptiveOptions {
+            min_samples: 100,
+            max_samples: 50,
+            ..a
+        };
+        // The first round is never cut below min_samples / R rounded up.
+        assert_eq!(b.rounds(), (32, 32));
+    }
+
+    #[test]
+    fn stats_from_counts() {
+        let s = SampleStats::from_counts(&[0, 64, 64, 128, 512, 0, 100]);
+        assert_eq!((s.min, s.median, s.max), (0, 64, 512));
+        assert!((s.mean - 868.0 / 7.0).abs() < 1e-12);
+        assert_eq!(s.histogram, vec![(0, 2), (64, 2), (128, 2), (512, 1)]);
+        let f = SampleStats::fixed(10, 4, 512);
+        assert_eq!((f.min, f.median, f.max), (0, 0, 512));
+        assert_eq!(f.histogram, vec![(0, 6), (512, 4)]);
+        assert_eq!(f, {
+            let mut c = vec![0_u32; 6];
+            c.extend([512; 4]);
+            SampleStats::from_counts(&c)
+        });
+    }
+}
