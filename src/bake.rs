@@ -11,6 +11,7 @@ use crate::math::window::{self, WindowKind};
 use crate::pack::Packing;
 use crate::scene::asset::SourceAsset;
 use crate::scene::{self, Scene, Skipped};
+use crate::transfer::adaptive::{self, AdaptiveOptions, SampleStats};
 use crate::transfer::{self, Transfer, TransferOptions};
 use glam::DQuat;
 use std::path::Path;
@@ -92,6 +93,90 @@ pub struct BakeOptions {
     pub scene: Option<usize>,
     /// Allow the output to replace the input file (and its buffers); still atomic.
     pub in_place: bool,
+    /// `--samples auto`, `--bands auto` (issue 7).
+    pub auto: AutoOptions,
+}
+
+/// Automatic sample and band counts (issue 7: model no more than a scene needs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AutoOptions {
+    /// `--samples auto`: per-vertex adaptive sampling of the shadowed transfer
+    /// ([`adaptive::bake_adaptive`]); `None` uses `transfer.samples` rays everywhere.
+    pub samples: Option<AdaptiveOptions>,
+    /// `--bands auto --max-bands N`: bake N bands, store the fewest whose truncation error
+    /// ([`choose_bands`]) is below `tolerance`; `None` stores `transfer.bands`.
+    pub max_bands: Option<usize>,
+    /// `--tolerance`: relative RMS error of the shaded radiance.
+    pub tolerance: f64,
+}
+
+/// Default `--tolerance`: 1% relative RMS error of the shaded radiance.
+pub const DEFAULT_TOLERANCE: f64 = 0.01;
+/// Default `--max-bands`.
+pub const DEFAULT_MAX_BANDS: usize = 6;
+
+impl Default for AutoOptions {
+    fn default() -> Self {
+        AutoOptions {
+            samples: None,
+            max_bands: None,
+            tolerance: DEFAULT_TOLERANCE,
+        }
+    }
+}
+
+/// The band count stored and, for `--bands auto`, every candidate's truncation error.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandChoice {
+    pub bands: usize,
+    /// True for `--bands auto`.
+    pub auto: bool,
+    /// Bands baked (the reference of the errors).
+    pub max_bands: usize,
+    /// (bands n, error of n against `max_bands`), n = 1..=max_bands.
+    pub candidates: Vec<(usize, f64)>,
+}
+
+/// What the automatic choices chose and measured (also filled for fixed counts).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Choices {
+    pub bands: BandChoice,
+    /// Rays per vertex.
+    pub samples: SampleStats,
+    /// True for `--samples auto`.
+    pub samples_auto: bool,
+    /// Vertices that took the clear-hemisphere shortcut (exact unshadowed transfer, no rays).
+    pub clear_vertices: u64,
+    /// `--samples auto`: vertices that stopped at `max_samples` before reaching the tolerance.
+    pub unconverged_vertices: u64,
+}
+
+impl Choices {
+    /// The choices of a bake with fixed counts (`opts.transfer.bands`, `.samples`).
+    #[must_use]
+    pub fn fixed(opts: &BakeOptions, vertices: u64, transfer: &Transfer) -> Self {
+        let samples = match opts.transfer.kind {
+            transfer::TransferKind::Unshadowed => 0,
+            _ => opts.transfer.samples as u64,
+        };
+        let traced = if samples == 0 {
+            0
+        } else {
+            transfer.rays / samples
+        };
+        Choices {
+            bands: BandChoice {
+                bands: opts.transfer.bands,
+                auto: false,
+                max_bands: opts.transfer.bands,
+                candidates: Vec::new(),
+            },
+            samples: SampleStats::fixed(vertices, traced, samples),
+            samples_auto: false,
+            clear_vertices: transfer.clear_vertices,
+            unconverged_vertices: 0,
+        }
+    }
 }
 
 /// What a bake did and measured.
@@ -114,6 +199,93 @@ pub struct BakeReport {
     pub project_time: Duration,
     pub write_time: Duration,
     pub write: WriteSummary,
+    /// Band and sample counts chosen and measured.
+    pub choices: Choices,
+}
+
+/// The environment of an extension object as SH coefficients.
+fn sh_of(env: &Environment) -> env::ShRgb {
+    env::ShRgb {
+        bands: env.bands,
+        coeffs: env.coefficients.clone(),
+    }
+}
+
+/// `--bands auto`: for n = 1..=max, the truncation error of the shaded result
+///
+///   e(n) = max over environments √( Σ_v Σ_c (S_n(v)_c − S_max(v)_c)² / Σ_v Σ_c S_max(v)_c² ),
+///
+/// S_n(v) = Σ_{i<n²} L^(n)_i·g_i(v) with the environment projected (and windowed) at n bands
+/// and the transfer truncated to its first n² coefficients (a lower-band transfer is the prefix
+/// of a higher-band one for every estimator of [`transfer`]), over every vertex of the asset.
+/// Returns the smallest n with e(n) ≤ `tolerance` and every candidate. `transfer` holds
+/// `max_bands` bands; an all-black result has error 0.
+pub fn choose_bands(
+    transfer: &Transfer,
+    environments: &[EnvInput],
+    tolerance: f64,
+) -> Result<BandChoice> {
+    let max = transfer.bands;
+    let ch = transfer.channels.max(1);
+    let stride = ch * max * max;
+    let reference: Vec<env::ShRgb> = environments
+        .iter()
+        .map(|e| e.project(max).map(|x| sh_of(&x)))
+        .collect::<Result<_>>()?;
+    let mut candidates = Vec::with_capacity(max);
+    for n in 1..=max {
+        let mut worst = 0.0_f64;
+        for (e, full) in environments.iter().zip(&reference) {
+            let trunc = sh_of(&e.project(n)?);
+            let (mut num, mut den) = (0.0_f64, 0.0_f64);
+            for g in transfer.coeffs.iter().flat_map(|c| c.chunks_exact(stride)) {
+                let a = transfer::radiance_channels(g, ch, full);
+                let b = transfer::radiance_channels(&g[..ch * n * n], ch, &trunc);
+                for c in 0..3 {
+                    let (a, b) = (f64::from(a[c]), f64::from(b[c]));
+                    num += (a - b) * (a - b);
+                    den += a * a;
+                }
+            }
+            let err = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
+            worst = worst.max(err);
+        }
+        candidates.push((n, worst));
+    }
+    let bands = candidates
+        .iter()
+        .find(|(_, e)| *e <= tolerance)
+        .map_or(max, |(n, _)| *n);
+    Ok(BandChoice {
+        bands,
+        auto: true,
+        max_bands: max,
+        candidates,
+    })
+}
+
+/// `transfer` cut to its first `bands` bands (per vertex, the first channels·bands² values).
+#[must_use]
+pub fn truncate(transfer: &Transfer, bands: usize) -> Transfer {
+    let ch = transfer.channels.max(1);
+    let (from, to) = (ch * transfer.bands * transfer.bands, ch * bands * bands);
+    if to >= from {
+        return transfer.clone();
+    }
+    Transfer {
+        bands,
+        coeffs: transfer
+            .coeffs
+            .iter()
+            .map(|c| {
+                c.chunks_exact(from)
+                    .flat_map(|v| &v[..to])
+                    .copied()
+                    .collect()
+            })
+            .collect(),
+        ..transfer.clone()
+    }
 }
 
 /// Bakes `input` into `output`. `progress(done, total)` is called from any thread as vertices
@@ -137,9 +309,33 @@ pub fn bake(
         let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
         progress(d, total);
     };
-    let transfer = match opts.transfer.kind {
+    // --bands auto bakes the most bands once; every lower band count is a prefix of it.
+    let mut opts = opts.clone();
+    if let Some(max) = opts.auto.max_bands {
+        opts.transfer.bands = max;
+    }
+    let mut adaptive_counts = None;
+    let transfer = match (opts.transfer.kind, &opts.auto.samples) {
+        (transfer::TransferKind::Shadowed, Some(a)) => {
+            let envs: Vec<env::ShRgb> = environments
+                .iter()
+                .map(|e| e.project(opts.transfer.bands).map(|x| sh_of(&x)))
+                .collect::<Result<_>>()?;
+            let baked = adaptive::bake_adaptive(&scene, &opts.transfer, a, &envs, &report_progress);
+            adaptive_counts = Some((baked.samples, baked.unconverged));
+            baked.transfer
+        }
+        (_, Some(_)) => {
+            return Err(Error::unsupported(
+                input,
+                format!(
+                    "--samples auto needs --transfer shadowed (not {})",
+                    opts.transfer.kind.name()
+                ),
+            ))
+        }
         // Bounced light carries the albedo of the surfaces it bounced from (spec eq. 11–14).
-        transfer::TransferKind::Interreflected => {
+        (transfer::TransferKind::Interreflected, None) => {
             let albedo = scene::albedo::scene_albedo(&asset, &scene)?;
             transfer::bake_interreflected(
                 &scene,
@@ -148,11 +344,27 @@ pub fn bake(
                 &report_progress,
             )
         }
-        _ => transfer::bake(&scene, &opts.transfer, &report_progress),
+        (_, None) => transfer::bake(&scene, &opts.transfer, &report_progress),
     };
     let transfer_time = t1.elapsed();
 
-    let finished = finish(&asset, &scene, &transfer, environments, opts, output)?;
+    let mut choices = Choices::fixed(&opts, total as u64, &transfer);
+    if let Some((counts, unconverged)) = adaptive_counts {
+        choices.samples = SampleStats::from_counts(&counts);
+        choices.samples_auto = true;
+        choices.unconverged_vertices = unconverged;
+        // The extension's `samples`: the most rays behind any vertex's value.
+        opts.transfer.samples = choices.samples.max as usize;
+    }
+    let transfer = if opts.auto.max_bands.is_some() {
+        choices.bands = choose_bands(&transfer, environments, opts.auto.tolerance)?;
+        opts.transfer.bands = choices.bands.bands;
+        truncate(&transfer, choices.bands.bands)
+    } else {
+        transfer
+    };
+
+    let finished = finish(&asset, &scene, &transfer, environments, &opts, output)?;
     Ok(BakeReport {
         placements: scene.placements.len(),
         vertices: total,
@@ -166,6 +378,7 @@ pub fn bake(
         project_time: finished.project_time,
         write_time: finished.write_time,
         write: finished.write,
+        choices,
     })
 }
 

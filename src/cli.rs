@@ -275,12 +275,32 @@ struct BakeArgs {
     /// Transfer kind.
     #[arg(long, value_enum, default_value_t = TransferArg::Shadowed)]
     transfer: TransferArg,
-    /// Number of SH bands n (n² coefficients per vertex).
-    #[arg(long, default_value_t = 3)]
-    bands: usize,
-    /// Visibility rays per vertex (shadowed transfer).
-    #[arg(long, default_value_t = shbake::transfer::DEFAULT_SAMPLES)]
-    samples: usize,
+    /// Number of SH bands n (n² coefficients per vertex), or `auto`: bake --max-bands and
+    /// store the fewest whose truncation error of the shaded result is below --tolerance.
+    #[arg(long, default_value = "3", value_parser = parse_auto)]
+    bands: Auto,
+    /// Visibility rays per vertex (shadowed transfer), or `auto`: per vertex, until the
+    /// estimated standard error of the shaded result is below --tolerance.
+    #[arg(long, default_value = "512", value_parser = parse_auto)]
+    samples: Auto,
+    /// `--samples auto`: rays per vertex of the first round.
+    #[arg(long = "min-samples", default_value_t = shbake::transfer::adaptive::DEFAULT_MIN_SAMPLES)]
+    min_samples: usize,
+    /// `--samples auto`: most rays per vertex.
+    #[arg(long = "max-samples", default_value_t = shbake::transfer::adaptive::DEFAULT_MAX_SAMPLES)]
+    max_samples: usize,
+    /// `--bands auto`: most bands considered.
+    #[arg(long = "max-bands", default_value_t = shbake::bake::DEFAULT_MAX_BANDS)]
+    max_bands: usize,
+    /// Relative RMS error of the shaded radiance that `auto` choices must meet.
+    #[arg(long, default_value_t = shbake::bake::DEFAULT_TOLERANCE)]
+    tolerance: f64,
+    /// Write everything chosen and measured as stable JSON to this file.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Add wall times to --report (under "timing"; makes the report differ between runs).
+    #[arg(long = "report-timing")]
+    report_timing: bool,
     /// Points each vertex warps to its hemisphere of rays.
     #[arg(long, value_enum, default_value_t = SamplerArg::Stratified)]
     sampler: SamplerArg,
@@ -308,6 +328,22 @@ struct BakeArgs {
     pack: PackArg,
     #[command(flatten)]
     source: EnvSource,
+}
+
+/// A count or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Auto {
+    Auto,
+    Fixed(usize),
+}
+
+fn parse_auto(text: &str) -> std::result::Result<Auto, String> {
+    if text == "auto" {
+        return Ok(Auto::Auto);
+    }
+    text.parse::<usize>()
+        .map(Auto::Fixed)
+        .map_err(|_| format!("expected a non-negative integer or `auto`, got `{text}`"))
 }
 
 #[derive(Debug, Args)]
@@ -473,12 +509,51 @@ fn set_threads(threads: usize) -> Result<()> {
 /// `bake` (whole, or one `--shard`), or `merge` of `parts` when given.
 fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
     use shbake::transfer::{TransferKind, TransferOptions};
-    check_bands(args.bands)?;
-    if args.samples == 0 || args.samples > 1 << 24 {
+    let check_samples = |flag: &str, n: usize| {
+        if n == 0 || n > 1 << 24 {
+            return Err(Error::Usage(format!(
+                "{flag} {n}: must be between 1 and 16777216"
+            )));
+        }
+        Ok(())
+    };
+    let bands = match args.bands {
+        Auto::Fixed(n) => n,
+        Auto::Auto => args.max_bands,
+    };
+    check_bands(bands)?;
+    let samples = match args.samples {
+        Auto::Fixed(n) => n,
+        Auto::Auto => {
+            check_samples("--min-samples", args.min_samples)?;
+            args.max_samples
+        }
+    };
+    check_samples("--samples", samples)?;
+    if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
         return Err(Error::Usage(format!(
-            "--samples {}: must be between 1 and 16777216",
-            args.samples
+            "--tolerance {}: must be a positive number",
+            args.tolerance
         )));
+    }
+    let auto = shbake::bake::AutoOptions {
+        samples: (args.samples == Auto::Auto).then_some(
+            shbake::transfer::adaptive::AdaptiveOptions {
+                min_samples: args.min_samples,
+                max_samples: args.max_samples,
+                tolerance: args.tolerance,
+                replicas: shbake::transfer::adaptive::DEFAULT_REPLICAS,
+            },
+        ),
+        max_bands: (args.bands == Auto::Auto).then_some(bands),
+        tolerance: args.tolerance,
+    };
+    if (parts.is_some() || args.shard.is_some()) && auto != shbake::bake::AutoOptions::default() {
+        if auto.samples.is_some() || auto.max_bands.is_some() {
+            return Err(Error::Usage(
+                "--samples auto and --bands auto cannot be sharded or merged".into(),
+            ));
+        }
     }
     set_threads(args.threads)?;
     let output = match &args.output {
@@ -509,8 +584,8 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
                 TransferArg::Shadowed => TransferKind::Shadowed,
                 TransferArg::Interreflected => TransferKind::Interreflected,
             },
-            bands: args.bands,
-            samples: args.samples,
+            bands,
+            samples,
             seed: args.seed,
             sampler: args.sampler.point_set(),
             importance: match args.importance {
@@ -527,6 +602,7 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         },
         scene: args.scene,
         in_place: args.in_place,
+        auto,
     };
     if let Some(parts) = parts {
         let started = std::time::Instant::now();
@@ -573,7 +649,51 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         "{}",
         summary(&args.input, &output, &report, started.elapsed())
     );
+    eprint!("{}", choices_summary(&report.choices));
+    if let Some(path) = &args.report {
+        create_parent(path)?;
+        shbake::report::Report::new(&args.input, &opts, &report, args.report_timing).write(path)?;
+    }
     Ok(())
+}
+
+/// The automatic choices: each band candidate's error and the choice, the sample histogram
+/// and the clear-vertex count.
+fn choices_summary(c: &shbake::bake::Choices) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    if c.bands.auto {
+        let errs: Vec<String> = c
+            .bands
+            .candidates
+            .iter()
+            .map(|(n, e)| format!("{n}: {:.3}%", 100.0 * e))
+            .collect();
+        let _ = writeln!(
+            s,
+            "bands auto: truncation error of the shaded result per band count {}; chose {} bands.",
+            errs.join(", "),
+            c.bands.bands
+        );
+    }
+    let st = &c.samples;
+    if c.samples_auto || c.clear_vertices > 0 {
+        let hist: Vec<String> = st
+            .histogram
+            .iter()
+            .map(|(b, k)| format!("≤{b}: {k}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "samples{}: {} vertices clear (exact unshadowed, no rays){}; rays per vertex min {} median {} mean {:.1} max {}; histogram {}.",
+            if c.samples_auto { " auto" } else { "" },
+            c.clear_vertices,
+            if c.samples_auto { format!(", {} stopped at --max-samples", c.unconverged_vertices) } else { String::new() },
+            st.min, st.median, st.mean, st.max,
+            hist.join(", ")
+        );
+    }
+    s
 }
 
 /// The one-paragraph summary printed after a bake.

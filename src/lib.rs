@@ -24,6 +24,7 @@ pub mod math;
 pub mod pack;
 pub mod preview;
 pub mod render;
+pub mod report;
 pub mod samples;
 pub mod scene;
 pub mod shard;

@@ -346,6 +346,8 @@ pub fn merge_bake(
     let transfer = merge_for(&scene, &opts.transfer, &partials)?;
     let transfer_time = t1.elapsed();
     let finished = bake::finish(&asset, &scene, &transfer, environments, opts, output)?;
+    let vertices: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
+    let choices = bake::Choices::fixed(opts, vertices as u64, &transfer);
     Ok(BakeReport {
         placements: scene.placements.len(),
         vertices: scene.placements.iter().map(|p| p.positions.len()).sum(),
@@ -359,6 +361,7 @@ pub fn merge_bake(
         project_time: finished.project_time,
         write_time: finished.write_time,
         write: finished.write,
+        choices,
     })
 }
 

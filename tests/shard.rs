@@ -25,6 +25,7 @@ fn options(kind: TransferKind) -> BakeOptions {
         packing: Packing::Custom,
         scene: None,
         in_place: false,
+        auto: Default::default(),
     }
 }
 

@@ -85,6 +85,8 @@ impl AdaptiveOptions {
 pub struct AdaptiveBake {
     pub transfer: Transfer,
     pub samples: Vec<u32>,
+    /// Vertices that reached `max_samples` before the tolerance.
+    pub unconverged: u64,
 }
 
 /// If `p` (a ray start) with normal `n` has a clear hemisphere, writes the exact unshadowed
@@ -160,7 +162,8 @@ fn sh_y00() -> f64 {
     0.5 / std::f64::consts::PI.sqrt()
 }
 
-/// One vertex of [`bake_adaptive`]: writes n² values into `out`, returns (rays, clear).
+/// One vertex of [`bake_adaptive`]: writes n² values into `out`, returns (rays, clear,
+/// stopped at the maximum without converging).
 #[allow(clippy::too_many_arguments)]
 fn vertex(
     accel: &Accel,
@@ -173,16 +176,16 @@ fn vertex(
     n: Vec3,
     s: &mut AdaptiveScratch,
     out: &mut [f32],
-) -> (u64, bool) {
+) -> (u64, bool, bool) {
     out.fill(0.0);
     let Some(unit) = unit_normal(n) else {
-        return (0, false);
+        return (0, false, false);
     };
     if !p.is_finite() {
-        return (0, false);
+        return (0, false, false);
     }
     if opts.skip_clear && clear_transfer(accel, basis, p, n, &mut s.base, out) {
-        return (0, true);
+        return (0, true, false);
     }
     let nc = basis.len();
     let r = s.sobol.len();
@@ -195,7 +198,7 @@ fn vertex(
     }
     s.sums.fill(0.0);
     let (mut done, mut next) = (0_usize, first);
-    loop {
+    let unconverged = loop {
         for (k, q) in s.sobol.iter().enumerate() {
             let acc = &mut s.sums[k * nc..(k + 1) * nc];
             for i in done..next {
@@ -217,17 +220,20 @@ fn vertex(
             }
         }
         done = next;
-        if done * 2 > most || converged(&s.sums, nc, done, envs, a, &mut s.shaded) {
-            break;
+        if converged(&s.sums, nc, done, envs, a, &mut s.shaded) {
+            break false;
+        }
+        if done * 2 > most {
+            break true;
         }
         next = done * 2;
-    }
+    };
     let inv = 1.0 / (r * done) as f64;
     for (i, o) in out.iter_mut().enumerate() {
         let sum: f64 = (0..r).map(|k| s.sums[k * nc + i]).sum();
         *o = (sum * inv) as f32;
     }
-    ((r * done) as u64, false)
+    ((r * done) as u64, false, unconverged)
 }
 
 /// Shadowed transfer of every vertex of `scene` with per-vertex adaptive sample counts (module
@@ -254,7 +260,7 @@ pub fn bake_adaptive(
     let nv = starts.len();
     let mut all = vec![0.0_f32; nv * nc];
     let mut samples = vec![0_u32; nv];
-    let (rays, clear_vertices) = all
+    let (rays, clear_vertices, unconverged) = all
         .par_chunks_mut(CHUNK * nc)
         .zip(samples.par_chunks_mut(CHUNK))
         .enumerate()
@@ -266,25 +272,26 @@ pub fn bake_adaptive(
                 sobol: vec![OwenSobol::new(&mut Rng::for_element(0, 0)); r],
             },
             |s, (ci, (chunk, counts))| {
-                let (mut chunk_rays, mut chunk_clear) = (0, 0);
+                let (mut chunk_rays, mut chunk_clear, mut chunk_unconverged) = (0, 0, 0);
                 for (k, (o, count)) in chunk
                     .chunks_exact_mut(nc)
                     .zip(counts.iter_mut())
                     .enumerate()
                 {
                     let g = ci * CHUNK + k;
-                    let (rays, clear) = vertex(
+                    let (rays, clear, unconverged) = vertex(
                         &accel, &basis, opts, a, envs, g as u64, starts[g], normals[g], s, o,
                     );
                     *count = u32::try_from(rays).unwrap_or(u32::MAX);
                     chunk_rays += rays;
                     chunk_clear += u64::from(clear);
+                    chunk_unconverged += u64::from(unconverged);
                 }
                 progress(counts.len());
-                (chunk_rays, chunk_clear)
+                (chunk_rays, chunk_clear, chunk_unconverged)
             },
         )
-        .reduce(|| (0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
+        .reduce(|| (0, 0, 0), |x, y| (x.0 + y.0, x.1 + y.1, x.2 + y.2));
     let mut rest = all.as_slice();
     let coeffs = scene
         .placements
@@ -305,6 +312,7 @@ pub fn bake_adaptive(
             interreflection: None,
         },
         samples,
+        unconverged,
     }
 }
 

@@ -1,0 +1,196 @@
+//! `bake --report FILE.json` (issue 7): everything a bake chose and measured, as JSON that is
+//! stable for diffs — fields in fixed struct order, no paths beyond the input's file name, no
+//! timestamps, and timings only under `"timing"` when asked for (`--report-timing`). The same
+//! input, options and seed give the same bytes at any thread count.
+
+use crate::bake::{BakeOptions, BakeReport};
+use crate::error::{Error, Result};
+use serde::Serialize;
+use std::path::Path;
+
+/// The whole report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// shbake's version.
+    pub shbake: String,
+    /// The input's file name (no folders, so reports of the same asset compare equal).
+    pub input: String,
+    /// "unshadowed", "shadowed" or "interreflected".
+    pub transfer: String,
+    /// `--tolerance`: relative RMS error of the shaded radiance.
+    pub tolerance: f64,
+    pub seed: u64,
+    pub placements: u64,
+    pub vertices: u64,
+    pub triangles: u64,
+    pub bands: Bands,
+    pub samples: Samples,
+    /// Occlusion rays traced.
+    pub rays: u64,
+    /// Bytes appended to the asset's buffer (coefficients, de-indexed attributes, padding).
+    pub bytes_added: u64,
+    /// Length of the output's consolidated buffer.
+    pub buffer_bytes: u64,
+    /// Meshes copied because several nodes placed them.
+    pub duplicated_meshes: u64,
+    /// `--quantize`: the storage chosen and its error (filled by the quantization code; `null`
+    /// when the coefficients are stored as f32).
+    pub quantization: Option<serde_json::Value>,
+    /// Warnings of the writer, each naming its mesh/primitive.
+    pub warnings: Vec<String>,
+    /// Wall times in seconds (`--report-timing` only; absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing: Option<Timing>,
+}
+
+/// Band count of the asset.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Bands {
+    /// "fixed" or "auto".
+    pub mode: String,
+    /// Bands stored.
+    pub bands: usize,
+    /// Bands baked (the reference of the candidates' errors).
+    pub max_bands: usize,
+    /// `--bands auto`: the chosen candidate's error (0 for fixed).
+    pub error: f64,
+    /// `--bands auto`: every candidate's truncation error of the shaded result.
+    pub candidates: Vec<BandCandidate>,
+}
+
+/// One candidate band count of `--bands auto`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BandCandidate {
+    pub bands: usize,
+    /// Relative RMS error of the shaded result against `max_bands`, worst environment.
+    pub error: f64,
+}
+
+/// Rays per vertex.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Samples {
+    /// "fixed", "auto" or "none" (unshadowed).
+    pub mode: String,
+    /// `--samples N`, or `--min-samples` / `--max-samples` / replicas of `--samples auto`.
+    pub requested: Option<usize>,
+    pub min_samples: Option<usize>,
+    pub max_samples: Option<usize>,
+    pub replicas: Option<usize>,
+    /// Vertices whose hemisphere was clear: exact unshadowed transfer, no rays.
+    pub clear_vertices: u64,
+    /// `--samples auto`: vertices that stopped at `max_samples` above the tolerance.
+    pub unconverged_vertices: u64,
+    pub min: u64,
+    pub median: u64,
+    pub mean: f64,
+    pub max: u64,
+    /// Vertices per power-of-two bucket: `up_to` b counts b/2 < rays ≤ b (0: no rays).
+    pub histogram: Vec<Bucket>,
+}
+
+/// One histogram bucket.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Bucket {
+    pub up_to: u64,
+    pub vertices: u64,
+}
+
+/// Wall times of the stages, seconds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Timing {
+    pub import: f64,
+    pub transfer: f64,
+    pub project: f64,
+    pub write: f64,
+}
+
+impl Report {
+    /// The report of a bake of `input` with `opts` that returned `r`; timings when `timing`.
+    #[must_use]
+    pub fn new(input: &Path, opts: &BakeOptions, r: &BakeReport, timing: bool) -> Self {
+        let c = &r.choices;
+        let unshadowed = opts.transfer.kind == crate::transfer::TransferKind::Unshadowed;
+        let auto = opts.auto.samples.filter(|_| c.samples_auto);
+        let s = &c.samples;
+        Report {
+            shbake: env!("CARGO_PKG_VERSION").into(),
+            input: input
+                .file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            transfer: opts.transfer.kind.name().into(),
+            tolerance: opts.auto.tolerance,
+            seed: opts.transfer.seed,
+            placements: r.placements as u64,
+            vertices: r.vertices as u64,
+            triangles: r.triangles as u64,
+            bands: Bands {
+                mode: if c.bands.auto { "auto" } else { "fixed" }.into(),
+                bands: c.bands.bands,
+                max_bands: c.bands.max_bands,
+                error: c
+                    .bands
+                    .candidates
+                    .iter()
+                    .find(|(n, _)| *n == c.bands.bands)
+                    .map_or(0.0, |(_, e)| *e),
+                candidates: c
+                    .bands
+                    .candidates
+                    .iter()
+                    .map(|&(bands, error)| BandCandidate { bands, error })
+                    .collect(),
+            },
+            samples: Samples {
+                mode: if unshadowed {
+                    "none"
+                } else if auto.is_some() {
+                    "auto"
+                } else {
+                    "fixed"
+                }
+                .into(),
+                requested: (!unshadowed && auto.is_none()).then_some(opts.transfer.samples),
+                min_samples: auto.map(|a| a.min_samples),
+                max_samples: auto.map(|a| a.max_samples),
+                replicas: auto.map(|a| a.replicas),
+                clear_vertices: c.clear_vertices,
+                unconverged_vertices: c.unconverged_vertices,
+                min: s.min,
+                median: s.median,
+                mean: s.mean,
+                max: s.max,
+                histogram: s
+                    .histogram
+                    .iter()
+                    .map(|&(up_to, vertices)| Bucket { up_to, vertices })
+                    .collect(),
+            },
+            rays: r.rays,
+            bytes_added: r.write.bytes_added,
+            buffer_bytes: r.write.buffer_bytes,
+            duplicated_meshes: r.write.duplicated_meshes as u64,
+            quantization: None,
+            warnings: r.write.warnings.clone(),
+            timing: timing.then(|| Timing {
+                import: r.import_time.as_secs_f64(),
+                transfer: r.transfer_time.as_secs_f64(),
+                project: r.project_time.as_secs_f64(),
+                write: r.write_time.as_secs_f64(),
+            }),
+        }
+    }
+
+    /// Pretty JSON with a trailing newline.
+    pub fn to_json(&self) -> Result<String> {
+        let mut text =
+            serde_json::to_string_pretty(self).map_err(|e| Error::Internal(e.to_string()))?;
+        text.push('\n');
+        Ok(text)
+    }
+
+    /// Writes the report to `path` atomically.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        crate::fsutil::write_bytes_atomically(path, self.to_json()?.as_bytes())
+    }
+}
