@@ -548,12 +548,12 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         max_bands: (args.bands == Auto::Auto).then_some(bands),
         tolerance: args.tolerance,
     };
-    if (parts.is_some() || args.shard.is_some()) && auto != shbake::bake::AutoOptions::default() {
-        if auto.samples.is_some() || auto.max_bands.is_some() {
-            return Err(Error::Usage(
-                "--samples auto and --bands auto cannot be sharded or merged".into(),
-            ));
-        }
+    if (parts.is_some() || args.shard.is_some())
+        && (auto.samples.is_some() || auto.max_bands.is_some())
+    {
+        return Err(Error::Usage(
+            "--samples auto and --bands auto cannot be sharded or merged".into(),
+        ));
     }
     set_threads(args.threads)?;
     let output = match &args.output {
