@@ -543,6 +543,7 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
                 max_samples: args.max_samples,
                 tolerance: args.tolerance,
                 replicas: shbake::transfer::adaptive::DEFAULT_REPLICAS,
+                per_vertex_relative: false,
             },
         ),
         max_bands: (args.bands == Auto::Auto).then_some(bands),
