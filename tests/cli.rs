@@ -747,7 +747,9 @@ fn bake_prints_a_summary_on_stderr_and_nothing_on_stdout() {
         "1 primitive placements",
         "4 vertices",
         "2 triangles",
-        "64 rays in ",
+        // A lone quad's hemispheres are clear: exact unshadowed transfer, no rays (issue 7).
+        "0 rays in ",
+        "4 vertices clear",
         " Mrays/s",
         "total ",
     ] {

@@ -155,6 +155,9 @@ fn opts(kind: TransferKind, bands: usize, samples: usize) -> TransferOptions {
         bands,
         samples,
         seed: 7,
+        // These tests check the ray tracer and the estimator itself, so every vertex traces
+        // (the clear-hemisphere shortcut is tested in tests/adaptive.rs).
+        skip_clear: false,
         ..TransferOptions::default()
     }
 }
