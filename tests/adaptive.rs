@@ -1,31 +1,114 @@
-//! Issue 7: work skipped where it cannot matter, adaptive sample and band counts, the report.
+//! Issue 7, "model no more than a scene needs": rays skipped where they cannot matter
+//! (`Accel::hemisphere_clear`), `--samples auto`, `--bands auto`, `--report`.
+//!
+//! `cargo test --release --test adaptive -- --nocapture` prints the measured numbers.
 
 mod common;
 
+use glam::{DVec3, Vec3};
+use serde_json::Value;
 use shbake::accel::Accel;
-use shbake::bake::EnvInput;
-use shbake::env::ShRgb;
-use shbake::math::sequence::PointSet;
-use shbake::scene::Scene;
-use shbake::transfer::adaptive::{bake_adaptive, AdaptiveOptions};
+use shbake::bake::{self, EnvInput};
+use shbake::env::{EnvMap, Layout, LayoutMap, ShRgb};
+use shbake::math::sampling::{frame, to_world, uniform_hemisphere};
+use shbake::math::sequence::{PointSet, Rng};
+use shbake::samples::{self, MeshData};
+use shbake::scene::{Placement, Scene};
+use shbake::transfer::adaptive::{bake_adaptive, AdaptiveOptions, SampleStats};
 use shbake::transfer::{self, Transfer, TransferKind, TransferOptions};
 use std::path::Path;
 
-fn sample_scene(dir: &Path) -> Scene {
-    shbake::samples::write_sample_scene(dir, "scene").unwrap();
-    let asset = shbake::scene::asset::read(&dir.join("scene.gltf")).unwrap();
-    shbake::scene::import::import(&asset, None).unwrap()
-}
-
-fn default_sh(bands: usize) -> ShRgb {
-    let e = EnvInput::default_env(512, 256).project(bands).unwrap();
-    ShRgb {
-        bands,
-        coeffs: e.coefficients,
+fn placement(m: MeshData) -> Placement {
+    Placement {
+        node: 0,
+        mesh: 0,
+        primitive: 0,
+        triangles: m
+            .indices
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect(),
+        positions: m.positions,
+        normals: m.normals,
+        unweld: None,
+        material: None,
     }
 }
 
-/// Shaded RGB of every vertex (scene order).
+fn scene(meshes: Vec<MeshData>) -> Scene {
+    Scene {
+        placements: meshes.into_iter().map(placement).collect(),
+        skipped: Vec::new(),
+    }
+}
+
+/// The sample scene's objects (samples::sample_scene) — at full resolution in release builds,
+/// coarser in debug builds so the suite stays quick there.
+fn sample_objects() -> Vec<(&'static str, MeshData, [f32; 4])> {
+    if !cfg!(debug_assertions) {
+        return samples::sample_scene();
+    }
+    vec![
+        ("ground", samples::plane(2.0, 20), [0.8; 4]),
+        (
+            "sphere",
+            samples::sphere(Vec3::new(-0.6, 0.5, 0.3), 0.5, 10),
+            [0.8; 4],
+        ),
+        (
+            "box",
+            samples::cuboid(Vec3::new(0.35, 0.0, -0.9), Vec3::new(1.05, 0.9, -0.3)),
+            [0.8; 4],
+        ),
+        (
+            "torus",
+            samples::torus(Vec3::new(0.7, 0.18, 0.8), 0.4, 0.18, 20, 8),
+            [0.8; 4],
+        ),
+    ]
+}
+
+fn sample_scene() -> Scene {
+    scene(sample_objects().into_iter().map(|(_, m, _)| m).collect())
+}
+
+fn opts(kind: TransferKind, bands: usize, samples: usize, sampler: PointSet) -> TransferOptions {
+    TransferOptions {
+        kind,
+        bands,
+        samples,
+        sampler,
+        seed: 1,
+        ..TransferOptions::default()
+    }
+}
+
+fn sh(e: &EnvInput, bands: usize) -> ShRgb {
+    ShRgb {
+        bands,
+        coeffs: e.project(bands).unwrap().coefficients,
+    }
+}
+
+fn default_env() -> EnvInput {
+    EnvInput::default_env(512, 256)
+}
+
+/// An environment of radiance `f(direction)` (grey), 256×128.
+fn env_of(name: &str, f: impl Fn(DVec3) -> f64) -> EnvInput {
+    let map = EnvMap::from_fn(256, 128, |d| [f(d) as f32; 3]);
+    EnvInput {
+        name: name.into(),
+        source: name.into(),
+        map: LayoutMap {
+            layout: Layout::Equirect,
+            image: map,
+        },
+        ..default_env()
+    }
+}
+
+/// Shaded RGB (ρ = 1) of every vertex, scene order.
 fn shaded(t: &Transfer, env: &ShRgb) -> Vec<[f32; 3]> {
     let nc = t.channels * t.bands * t.bands;
     t.coeffs
@@ -50,60 +133,550 @@ fn rel_rms(a: &[[f32; 3]], r: &[[f32; 3]], pick: impl Fn(usize) -> bool) -> f64 
     (num / den).sqrt()
 }
 
+/// Every placement's positions and triangles in one list (like the bake's world mesh).
+fn world(s: &Scene) -> (Vec<Vec3>, Vec<Vec3>, Vec<[u32; 3]>) {
+    let (mut p, mut n, mut t) = (Vec::new(), Vec::new(), Vec::new());
+    for pl in &s.placements {
+        let base = p.len() as u32;
+        p.extend_from_slice(&pl.positions);
+        n.extend_from_slice(&pl.normals);
+        t.extend(pl.triangles.iter().map(|x| x.map(|i| i + base)));
+    }
+    (p, n, t)
+}
+
 #[test]
-fn experiment() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = sample_scene(dir.path());
-    let env = default_sh(3);
+fn every_vertex_of_a_convex_mesh_is_clear_at_any_scale() {
+    for (scale, offset) in [
+        (1.0, Vec3::ZERO),
+        (1e-3, Vec3::ZERO),
+        (1e3, Vec3::ZERO),
+        (1.0, Vec3::new(1e3, -2e3, 5e2)),
+    ] {
+        for mesh in [
+            samples::sphere(Vec3::ZERO, 1.0, 12),
+            samples::cuboid(Vec3::splat(-1.0), Vec3::new(1.0, 0.5, 2.0)),
+        ] {
+            let mut s = scene(vec![mesh]);
+            for p in &mut s.placements[0].positions {
+                *p = *p * scale + offset;
+            }
+            let (p, n, t) = world(&s);
+            let accel = Accel::build(&p, &t);
+            let clear = p
+                .iter()
+                .zip(&n)
+                .filter(|(p, n)| accel.hemisphere_clear(**p, **n))
+                .count();
+            assert_eq!(clear, p.len(), "scale {scale}, offset {offset}");
+
+            // Through the bake: no rays, and exactly the unshadowed transfer, for shadowed and
+            // interreflected transfer alike.
+            let un = transfer::bake(
+                &s,
+                &opts(TransferKind::Unshadowed, 3, 0, PointSet::Stratified),
+                &|_| {},
+            );
+            for kind in [TransferKind::Shadowed, TransferKind::Interreflected] {
+                let t = transfer::bake(&s, &opts(kind, 3, 64, PointSet::Stratified), &|_| {});
+                assert_eq!(t.rays, 0, "{kind:?}");
+                assert_eq!(t.clear_vertices, p.len() as u64, "{kind:?}");
+                assert_eq!(t.coeffs, un.coeffs, "{kind:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn concave_vertices_are_not_clear() {
+    // Every vertex of a box seen from inside (normals inward) sees the opposite walls.
+    let mut inside = samples::cuboid(Vec3::splat(-1.0), Vec3::splat(1.0));
+    for n in &mut inside.normals {
+        *n = -*n;
+    }
+    let s = scene(vec![inside]);
+    let (p, n, t) = world(&s);
+    let accel = Accel::build(&p, &t);
+    assert!(p
+        .iter()
+        .zip(&n)
+        .all(|(p, n)| !accel.hemisphere_clear(*p, *n)));
+    // Zero, non-finite normals and non-finite points are never clear.
+    assert!(!accel.hemisphere_clear(Vec3::splat(5.0), Vec3::ZERO));
+    assert!(!accel.hemisphere_clear(Vec3::splat(5.0), Vec3::splat(f32::NAN)));
+    assert!(!accel.hemisphere_clear(Vec3::splat(f32::INFINITY), Vec3::Y));
+    // Far outside, facing away: clear; facing the box: not.
+    assert!(accel.hemisphere_clear(Vec3::new(0.0, 5.0, 0.0), Vec3::Y));
+    assert!(!accel.hemisphere_clear(Vec3::new(0.0, 5.0, 0.0), -Vec3::Y));
+}
+
+/// Exact (f64, no slack) Möller–Trumbore: does origin + t·d, t > 0, hit triangle (a, b, c)?
+fn exact_hit(o: DVec3, d: DVec3, a: DVec3, b: DVec3, c: DVec3) -> bool {
+    let (e1, e2) = (b - a, c - a);
+    let pv = d.cross(e2);
+    let det = e1.dot(pv);
+    if det == 0.0 {
+        return false;
+    }
+    let tv = o - a;
+    let u = tv.dot(pv) / det;
+    let qv = tv.cross(e1);
+    let v = d.dot(qv) / det;
+    let t = e2.dot(qv) / det;
+    (0.0..=1.0).contains(&u) && v >= 0.0 && u + v <= 1.0 && t > 0.0
+}
+
+/// Property test over random triangle soups and random query points: a point reported clear
+/// has no occluded ray among many random upper-hemisphere directions (both traversals), and
+/// the answer agrees with a brute-force "some triangle vertex lies above the plane" test
+/// wherever that vertex is not within a few ε of the plane.
+#[test]
+fn hemisphere_clear_is_conservative_on_random_meshes() {
+    let mut rng = Rng::for_element(2026, 7);
+    let (mut clear_cases, mut blocked_cases, mut rays, mut slack_hits) = (0, 0, 0_u64, 0);
+    let meshes = if cfg!(debug_assertions) { 60 } else { 300 };
+    for _ in 0..meshes {
+        let mut pos = Vec::new();
+        let ntri = 5 + (rng.next_u32() % 30) as usize;
+        for _ in 0..3 * ntri {
+            pos.push(Vec3::new(
+                (2.0 * rng.next_f64() - 1.0) as f32,
+                (2.0 * rng.next_f64() - 1.0) as f32,
+                (2.0 * rng.next_f64() - 1.0) as f32,
+            ));
+        }
+        let tris: Vec<[u32; 3]> = (0..ntri as u32)
+            .map(|k| [3 * k, 3 * k + 1, 3 * k + 2])
+            .collect();
+        let accel = Accel::build(&pos, &tris);
+        for q in 0..20 {
+            // Half the points on a triangle vertex (a mesh vertex), half in the open.
+            let p = if q % 2 == 0 {
+                pos[(rng.next_u32() as usize) % pos.len()]
+            } else {
+                Vec3::new(
+                    (3.0 * rng.next_f64() - 1.5) as f32,
+                    (3.0 * rng.next_f64() - 1.5) as f32,
+                    (3.0 * rng.next_f64() - 1.5) as f32,
+                )
+            };
+            // Normals biased outward, so a fair share of points is clear.
+            let r = shbake::math::sampling::uniform_sphere(rng.next_dvec2());
+            let n = (p.as_dvec3().normalize_or_zero() * 1.5 + r)
+                .normalize()
+                .as_vec3();
+            let clear = accel.hemisphere_clear(p, n);
+            // Brute force on the triangle vertices, in f64.
+            let eps = f64::from(accel.offset_abs()) * 4.0;
+            let top = pos
+                .iter()
+                .map(|v| (v.as_dvec3() - p.as_dvec3()).dot(n.as_dvec3()))
+                .fold(f64::NEG_INFINITY, f64::max);
+            if top > eps {
+                assert!(
+                    !clear,
+                    "a vertex is {top} above the plane, yet reported clear"
+                );
+            }
+            if top <= 0.0 {
+                assert!(
+                    clear,
+                    "every vertex is below the plane ({top}), yet not clear"
+                );
+            }
+            let origin = accel.offset_origin(p, n);
+            let (t, b, nn) = frame(n.as_dvec3());
+            let mut any = false;
+            for _ in 0..128 {
+                let d = to_world(uniform_hemisphere(rng.next_dvec2()), t, b, nn);
+                let hit = tris.iter().any(|t| {
+                    let v = |k: u32| pos[k as usize].as_dvec3();
+                    exact_hit(origin.as_dvec3(), d, v(t[0]), v(t[1]), v(t[2]))
+                });
+                if clear && accel.occluded(origin, d.as_vec3(), f32::INFINITY) {
+                    // Only the tracer's barycentric slack (triangles enlarged by 2⁻²⁰ so rays
+                    // cannot slip through shared edges) reaches above a vertex's tangent plane,
+                    // at grazing angles on the vertex's own, steeply tilted triangle.
+                    slack_hits += 1;
+                }
+                any |= hit;
+                rays += 1;
+            }
+            if clear {
+                assert!(!any, "reported clear but a ray is occluded (p {p}, n {n})");
+                clear_cases += 1;
+            }
+            if any {
+                blocked_cases += 1;
+            }
+        }
+    }
+    eprintln!(
+        "hemisphere_clear: {clear_cases} clear, {blocked_cases} occluded points, {rays} rays"
+    );
+    assert!(
+        clear_cases > meshes * 2,
+        "too few clear cases: {clear_cases}"
+    );
+    assert!(
+        blocked_cases > meshes * 5,
+        "too few occluded cases: {blocked_cases}"
+    );
+}
+
+/// `--bands auto` bakes the most bands once and truncates: the n-band transfer must be the
+/// prefix of the higher-band one. It is bit for bit while both band counts use the same SH
+/// evaluation path (f32 polynomials up to 4 bands, the f64 recurrence above), and within f32
+/// rounding of the basis (2e-7 per ray) across the paths.
+#[test]
+fn lower_band_transfer_is_a_prefix_of_higher_band_transfer() {
+    let s = scene(vec![
+        samples::plane(1.0, 6),
+        samples::sphere(Vec3::new(0.0, 0.5, 0.0), 0.4, 6),
+    ]);
+    for (kind, sampler) in [
+        (TransferKind::Unshadowed, PointSet::Stratified),
+        (TransferKind::Shadowed, PointSet::Stratified),
+        (TransferKind::Shadowed, PointSet::Sobol),
+        (TransferKind::Interreflected, PointSet::Stratified),
+    ] {
+        let lo = transfer::bake(&s, &opts(kind, 2, 64, sampler), &|_| {});
+        let same_path = transfer::bake(&s, &opts(kind, 4, 64, sampler), &|_| {});
+        // (Whole-struct equality would compare the bounce timings of interreflected bakes.)
+        let cut = bake::truncate(&same_path, 2);
+        let key = |t: &Transfer| {
+            (
+                t.bands,
+                t.channels,
+                t.coeffs.clone(),
+                t.rays,
+                t.clear_vertices,
+            )
+        };
+        assert_eq!(key(&cut), key(&lo), "{kind:?} {sampler:?}");
+        assert_eq!(same_path.rays > 0, kind != TransferKind::Unshadowed);
+        let other_path =
+            bake::truncate(&transfer::bake(&s, &opts(kind, 5, 64, sampler), &|_| {}), 2);
+        let worst = other_path
+            .coeffs
+            .concat()
+            .iter()
+            .zip(lo.coeffs.concat())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0_f32, f32::max);
+        assert!(worst < 1e-6, "{kind:?} {sampler:?}: {worst}");
+    }
+}
+
+#[test]
+fn bands_auto_picks_few_bands_for_a_diffuse_sky_and_more_for_a_sun() {
+    let s = sample_scene();
+    // Diffuse skies: uniform (a furnace), a sky-to-ground gradient, and the CIE standard
+    // overcast sky (1 + 2·sin elevation)/3 continued by its horizon value below.
+    let uniform = env_of("uniform", |_| 1.0);
+    let gradient = env_of("gradient", |d| 0.6 + 0.4 * d.y);
+    let overcast = env_of("overcast", |d| (1.0 + 2.0 * d.y.max(0.0)) / 3.0);
+    for kind in [TransferKind::Unshadowed, TransferKind::Shadowed] {
+        let t = transfer::bake(&s, &opts(kind, 6, 64, PointSet::Sobol), &|_| {});
+        let pick = |e: &EnvInput| bake::choose_bands(&t, std::slice::from_ref(e), 0.01).unwrap();
+        let (u, g, o, sun) = (
+            pick(&uniform),
+            pick(&gradient),
+            pick(&overcast),
+            pick(&default_env()),
+        );
+        let both = bake::choose_bands(&t, &[gradient.clone(), default_env()], 0.01).unwrap();
+        for (name, c) in [
+            ("uniform", &u),
+            ("gradient", &g),
+            ("overcast", &o),
+            ("default (sun)", &sun),
+        ] {
+            let errs: Vec<String> = c
+                .candidates
+                .iter()
+                .map(|(n, e)| format!("{n}: {:.2}%", 100.0 * e))
+                .collect();
+            eprintln!(
+                "{kind:?} under {name}: {} → {} bands",
+                errs.join(", "),
+                c.bands
+            );
+        }
+        assert_eq!(u.bands, 1, "{u:?}");
+        assert!(g.bands <= 2, "{g:?}");
+        assert!(o.bands <= sun.bands, "{o:?}");
+        assert!(sun.bands >= 3, "sun: {sun:?}");
+        // Worst environment decides; errors decrease to 0 at the reference band count.
+        assert_eq!(both.bands, sun.bands.max(g.bands));
+        assert_eq!(sun.candidates.len(), 6);
+        assert_eq!(sun.candidates[5], (6, 0.0));
+        let chosen = sun.candidates[sun.bands - 1].1;
+        assert!(chosen <= 0.01 && sun.candidates[sun.bands - 2].1 > 0.01);
+        // The stored result is the truncation, and its error is what was reported.
+        let cut = bake::truncate(&t, sun.bands);
+        let e = rel_rms(
+            &shaded(&cut, &sh(&default_env(), sun.bands)),
+            &shaded(&t, &sh(&default_env(), 6)),
+            |_| true,
+        );
+        assert!(
+            (e - chosen).abs() < 1e-6 * (1.0 + chosen),
+            "{e} vs {chosen}"
+        );
+    }
+}
+
+#[test]
+fn samples_auto_meets_the_tolerance_with_fewer_rays_than_the_fixed_default() {
+    let s = sample_scene();
+    let env = sh(&default_env(), 3);
+    // Reference: 8192 Sobol rays at every 16th vertex, another seed.
     let sub = |g: u64| g % 16 == 0;
-    let o = |samples, sampler| TransferOptions {
-        kind: TransferKind::Shadowed,
-        bands: 3,
-        samples,
-        sampler,
-        seed: 1,
-        ..TransferOptions::default()
-    };
-    let t0 = std::time::Instant::now();
     let reference = transfer::bake_vertices(
-        &scene,
+        &s,
         &TransferOptions {
             seed: 99,
-            ..o(8192, PointSet::Sobol)
+            ..opts(TransferKind::Shadowed, 3, 8192, PointSet::Sobol)
         },
         &sub,
         &|_| {},
     );
-    eprintln!("reference {:.1}s", t0.elapsed().as_secs_f64());
     let r = shaded(&reference, &env);
-    for (n, ps) in [
-        (512, PointSet::Stratified),
-        (512, PointSet::Sobol),
-        (256, PointSet::Sobol),
-        (128, PointSet::Sobol),
-    ] {
-        let t = transfer::bake(&scene, &o(n, ps), &|_| {});
-        eprintln!(
-            "fixed {n} {ps:?}: rays {} E {:.4}",
-            t.rays,
-            rel_rms(&shaded(&t, &env), &r, |v| sub(v as u64))
+    let fixed = transfer::bake(
+        &s,
+        &opts(
+            TransferKind::Shadowed,
+            3,
+            transfer::DEFAULT_SAMPLES,
+            PointSet::Stratified,
+        ),
+        &|_| {},
+    );
+    let e_fixed = rel_rms(&shaded(&fixed, &env), &r, |v| sub(v as u64));
+    let tol = 0.01;
+    let a = AdaptiveOptions {
+        tolerance: tol,
+        ..AdaptiveOptions::default()
+    };
+    let auto = bake_adaptive(
+        &s,
+        &opts(TransferKind::Shadowed, 3, 0, PointSet::Sobol),
+        &a,
+        &[env.clone()],
+        &|_| {},
+    );
+    let e_auto = rel_rms(&shaded(&auto.transfer, &env), &r, |v| sub(v as u64));
+    let st = SampleStats::from_counts(&auto.samples);
+    eprintln!(
+        "sample scene ({} vertices): fixed 512 stratified {} rays, error {e_fixed:.4}; auto (T = {tol}) {} rays \
+         (pilot {}), error {e_auto:.4}, {} clear, {} unconverged, rays per vertex min {} median {} mean {:.1} max {}, \
+         histogram {:?}",
+        auto.samples.len(),
+        fixed.rays,
+        auto.transfer.rays,
+        auto.pilot_rays,
+        auto.transfer.clear_vertices,
+        auto.unconverged,
+        st.min,
+        st.median,
+        st.mean,
+        st.max,
+        st.histogram
+    );
+    assert!(e_auto <= tol, "auto error {e_auto} above {tol}");
+    assert!(
+        auto.transfer.rays < fixed.rays,
+        "{} vs {}",
+        auto.transfer.rays,
+        fixed.rays
+    );
+    assert_eq!(
+        auto.transfer.rays,
+        auto.pilot_rays + auto.samples.iter().map(|&n| u64::from(n)).sum::<u64>()
+    );
+    // Something was adapted: several bucket sizes are in use.
+    assert!(st.histogram.len() >= 4, "{:?}", st.histogram);
+}
+
+#[test]
+fn an_auto_vertex_has_exactly_the_fixed_sobol_value_at_its_count_and_any_thread_count() {
+    let s = scene(vec![
+        samples::plane(1.0, 8),
+        samples::sphere(Vec3::new(0.0, 0.45, 0.0), 0.4, 8),
+    ]);
+    let env = sh(&default_env(), 3);
+    let o = opts(TransferKind::Shadowed, 3, 0, PointSet::Sobol);
+    let a = AdaptiveOptions::default();
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| bake_adaptive(&s, &o, &a, &[env.clone()], &|_| {}))
+    };
+    let one = run(1);
+    let two = run(2);
+    assert_eq!(one.transfer, two.transfer);
+    assert_eq!(one.samples, two.samples);
+    let nc = 9;
+    let flat: Vec<f32> = one.transfer.coeffs.concat();
+    let mut checked = 0;
+    for n in [64_u32, 128, 256] {
+        let fixed = transfer::bake(
+            &s,
+            &TransferOptions {
+                samples: n as usize,
+                ..o.clone()
+            },
+            &|_| {},
         );
+        let ff: Vec<f32> = fixed.coeffs.concat();
+        for (v, &k) in one.samples.iter().enumerate() {
+            if k == n {
+                assert_eq!(
+                    flat[v * nc..(v + 1) * nc],
+                    ff[v * nc..(v + 1) * nc],
+                    "vertex {v}, {n} rays"
+                );
+                checked += 1;
+            }
+        }
     }
-    for (tol, rel) in [(0.01, false), (0.015, false)] {
-        let a = AdaptiveOptions {
-            tolerance: tol,
-            per_vertex_relative: rel,
-            ..AdaptiveOptions::default()
-        };
-        let t = bake_adaptive(&scene, &o(0, PointSet::Sobol), &a, &[env.clone()], &|_| {});
-        let st = shbake::transfer::adaptive::SampleStats::from_counts(&t.samples);
-        eprintln!(
-            "auto tol {tol} rel {rel}: rays {} pilot {} unconv {} E {:.4} {:?}",
-            t.transfer.rays,
-            t.pilot_rays,
-            t.unconverged,
-            rel_rms(&shaded(&t.transfer, &env), &r, |v| sub(v as u64)),
-            st.histogram
+    assert!(checked > 10, "{checked}");
+}
+
+/// Writes the (debug-coarse) sample scene as a .glb and a convex sphere as another.
+fn write_assets(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let scene = dir.join("scene.glb");
+    samples::write_glb(&scene, &sample_objects()).unwrap();
+    let ball = dir.join("ball.glb");
+    samples::write_glb(
+        &ball,
+        &[("ball", samples::sphere(Vec3::ZERO, 1.0, 16), [1.0; 4])],
+    )
+    .unwrap();
+    (scene, ball)
+}
+
+fn report(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn a_convex_asset_under_samples_auto_traces_no_rays() {
+    let d = tempfile::tempdir().unwrap();
+    let (_, ball) = write_assets(d.path());
+    let (out, rep) = (d.path().join("o.glb"), d.path().join("r.json"));
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let run = common::shbake(&[
+        "bake",
+        &s(&ball),
+        "-o",
+        &s(&out),
+        "--samples",
+        "auto",
+        "--report",
+        &s(&rep),
+    ]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let r = report(&rep);
+    assert_eq!(r["rays"], 0, "{r}");
+    assert_eq!(r["samples"]["mode"], "auto");
+    assert_eq!(r["samples"]["clear_vertices"], r["vertices"]);
+    assert_eq!(r["samples"]["max"], 0);
+    assert!(run.stderr.contains("vertices clear"), "{}", run.stderr);
+}
+
+#[test]
+fn the_report_is_byte_identical_across_runs_and_thread_counts() {
+    let d = tempfile::tempdir().unwrap();
+    let (scene, _) = write_assets(d.path());
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let mut reports = Vec::new();
+    let mut outputs = Vec::new();
+    for (k, threads) in ["1", "2", "2"].iter().enumerate() {
+        let (out, rep) = (
+            d.path().join(format!("o{k}.glb")),
+            d.path().join(format!("r{k}.json")),
         );
+        let run = common::shbake(&[
+            "bake",
+            &s(&scene),
+            "-o",
+            &s(&out),
+            "--samples",
+            "auto",
+            "--bands",
+            "auto",
+            "--max-bands",
+            "4",
+            "--threads",
+            threads,
+            "--report",
+            &s(&rep),
+        ]);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        assert!(
+            run.stderr.contains("bands auto: truncation error"),
+            "{}",
+            run.stderr
+        );
+        reports.push(std::fs::read(&rep).unwrap());
+        outputs.push(std::fs::read(&out).unwrap());
     }
+    assert_eq!(reports[0], reports[1]);
+    assert_eq!(reports[1], reports[2]);
+    assert_eq!(outputs[0], outputs[1]);
+    assert_eq!(outputs[1], outputs[2]);
+    let r = report(&d.path().join("r0.json"));
+    eprintln!("{}", serde_json::to_string(&r).unwrap());
+    assert!(r.get("timing").is_none());
+    assert_eq!(r["bands"]["mode"], "auto");
+    assert_eq!(r["bands"]["candidates"].as_array().unwrap().len(), 4);
+    let chosen = r["bands"]["bands"].as_u64().unwrap();
+    assert!((1..=4).contains(&chosen));
+    assert!(r["bands"]["error"].as_f64().unwrap() <= 0.01);
+    let hist: u64 = r["samples"]["histogram"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["vertices"].as_u64().unwrap())
+        .sum();
+    assert_eq!(Some(hist), r["vertices"].as_u64());
+    assert!(r["bytes_added"].as_u64().unwrap() > 0);
+    // The stored band count is the chosen one.
+    let doc = common::read_doc(&d.path().join("o0.glb"));
+    let (bands, _) = doc.coefficients(0, 0);
+    assert_eq!(bands as u64, chosen);
+    // --report-timing adds (only) the timing key.
+    let rep = d.path().join("t.json");
+    let run = common::shbake(&[
+        "bake",
+        &s(&scene),
+        "-o",
+        &s(&d.path().join("t.glb")),
+        "--samples",
+        "64",
+        "--report",
+        &s(&rep),
+        "--report-timing",
+    ]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let t = report(&rep);
+    assert!(t["timing"]["transfer"].as_f64().is_some());
+    assert_eq!(t["samples"]["mode"], "fixed");
+    assert_eq!(t["samples"]["requested"], 64);
+    // Refused combinations.
+    let run = common::shbake(&[
+        "bake",
+        &s(&scene),
+        "-o",
+        &s(&d.path().join("x.glb")),
+        "--samples",
+        "auto",
+        "--transfer",
+        "interreflected",
+    ]);
+    assert_eq!(run.code, 4, "{}", run.stderr);
 }
