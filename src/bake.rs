@@ -159,11 +159,7 @@ impl Choices {
             transfer::TransferKind::Unshadowed => 0,
             _ => opts.transfer.samples as u64,
         };
-        let traced = if samples == 0 {
-            0
-        } else {
-            transfer.rays / samples
-        };
+        let traced = transfer.rays.checked_div(samples).unwrap_or(0);
         Choices {
             bands: BandChoice {
                 bands: opts.transfer.bands,

@@ -172,7 +172,7 @@ impl Report {
             duplicated_meshes: r.write.duplicated_meshes as u64,
             quantization: None,
             warnings: r.write.warnings.clone(),
-            timing: timing.then(|| Timing {
+            timing: timing.then_some(Timing {
                 import: r.import_time.as_secs_f64(),
                 transfer: r.transfer_time.as_secs_f64(),
                 project: r.project_time.as_secs_f64(),

@@ -312,7 +312,8 @@ fn hemisphere_clear_is_conservative_on_random_meshes() {
         }
     }
     eprintln!(
-        "hemisphere_clear: {clear_cases} clear, {blocked_cases} occluded points, {rays} rays"
+        "hemisphere_clear: {clear_cases} clear, {blocked_cases} occluded points, {rays} exact \
+         rays; {slack_hits} rays from clear points hit in the f32 tracer (edge slack)"
     );
     assert!(
         clear_cases > meshes * 2,
@@ -463,7 +464,7 @@ fn samples_auto_meets_the_tolerance_with_fewer_rays_than_the_fixed_default() {
         &s,
         &opts(TransferKind::Shadowed, 3, 0, PointSet::Sobol),
         &a,
-        &[env.clone()],
+        std::slice::from_ref(&env),
         &|_| {},
     );
     let e_auto = rel_rms(&shaded(&auto.transfer, &env), &r, |v| sub(v as u64));
@@ -513,7 +514,7 @@ fn an_auto_vertex_has_exactly_the_fixed_sobol_value_at_its_count_and_any_thread_
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| bake_adaptive(&s, &o, &a, &[env.clone()], &|_| {}))
+            .install(|| bake_adaptive(&s, &o, &a, std::slice::from_ref(&env), &|_| {}))
     };
     let one = run(1);
     let two = run(2);

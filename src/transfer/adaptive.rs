@@ -1,24 +1,34 @@
 //! Adaptive sample counts (`--samples auto`, issue 7): per vertex, trace rounds of rays until the
-//! estimated standard error of the *shaded* result Σ_i L_i·g_i falls below a tolerance.
+//! estimated standard error of the *shaded* result S = Σ_i L_i·g_i falls below the tolerance.
 //!
-//! Estimator: randomized quasi-Monte Carlo (Owen 1997; L'Ecuyer & Lemieux 2002, "Recent advances
-//! in randomized quasi-Monte Carlo methods" §3). Each vertex draws R independent Owen-scrambled
-//! Sobol' sequences ([`OwenSobol`], Burley 2020) from its own stream `Rng::for_element(seed, g)`.
-//! Round k traces points [m_(k−1), m_k) of every replica, m_k = m_0·2^k, so each replica's points
-//! so far are a (0, k, 2)-net (every aligned prefix of 2^k points is). Replica r's estimate of
-//! eq. 8 is ĝ_r = (1/m)·Σ_j w(ω_rj)·V(ω_rj)·y(ω_rj); the stored transfer is their mean
-//! ĝ = (1/R)·Σ_r ĝ_r (all R·m rays). The replicas are i.i.d. unbiased estimates, so the standard
-//! error of the shaded value S = Σ_i L_i·ĝ_i per environment and channel is estimated by
+//! Points: one progressive Owen-scrambled Sobol' sequence per vertex ([`OwenSobol`], Burley
+//! 2020), drawn from `Rng::for_element(seed, g)` exactly like a fixed `--sampler sobol` bake, so
+//! a vertex that stops at N rays holds exactly that bake's N-ray value. Round k traces points
+//! up to N_k = N_0·2^k; every such prefix is a (0, log₂N_k, 2)-net.
 //!
-//!   se = √( Σ_r (S_r − S̄)² / (R·(R − 1)) ),
+//! Error estimate (randomized QMC by batch means): the prefix of N = R·m points is cut into R
+//! aligned blocks of m points, each itself a scrambled net and an unbiased estimate S_b. Then
 //!
-//! and the vertex stops when se ≤ T·max(|S̄|, f·L̄) for every environment and channel (L̄ the
-//! environment's mean radiance L_00·y_00, f = [`DARK_FLOOR`], so dark vertices stop too), or when
-//! the next round would exceed `max_samples`. Vertices whose hemisphere is clear
-//! ([`Accel::hemisphere_clear`]) get the exact unshadowed transfer and trace no rays.
+//!   se = R^(−1/6) · √( Σ_b (S_b − S̄)² / (R·(R − 1)) )     ([`BLOCK_SE_EXPONENT`]).
 //!
-//! Determinism: the stopping decision depends only on the vertex's own rays, so results and
-//! sample counts are bit-identical at any thread count.
+//! Independent replicas (R separately scrambled sequences, L'Ecuyer & Lemieux 2002) were tried
+//! first: averaging R independent nets of N/R points is ~1.4× noisier than one net of N, so at
+//! equal error they cost about twice the rays (measured on the sample scene). Blocks of one net
+//! are negatively correlated, so their spread over-estimates the error of the whole prefix
+//! (conservative); the R^(−1/6) factor removes part of that (see the constant).
+//!
+//! Stopping rule: the tolerance T is a relative RMS error of the shaded radiance over the
+//! asset, √(Σ_v err_v² / Σ_v S_v²). A vertex stops when se ≤ T·S_rms for every environment and
+//! channel, S_rms the asset's RMS shaded radiance estimated by a pilot pass (16 rays per
+//! vertex, the first net of its own sequence, counted in the rays); then Σ_v se_v² ≤ T²·Σ_v S_v².
+//! Or when the next round would exceed `max_samples`. The brief's per-vertex relative rule
+//! (se ≤ T·max(|S_v|, floor)) is kept as [`AdaptiveOptions::per_vertex_relative`]: it spends
+//! ~3× the rays on dark vertices for the same asset error (tests/adaptive.rs numbers).
+//! Vertices whose hemisphere is clear ([`Accel::hemisphere_clear`]) get the exact unshadowed
+//! transfer and trace no rays, not even pilot rays.
+//!
+//! Determinism: the pilot sum is serial in vertex order, and each vertex's decisions depend
+//! only on its own rays and that sum, so results are bit-identical at any thread count.
 
 use super::{
     ray_starts, unit_normal, world_mesh, world_normals, Importance, Scratch, Transfer,
@@ -37,7 +47,7 @@ use rayon::prelude::*;
 pub const DEFAULT_MIN_SAMPLES: usize = 64;
 /// Default `--max-samples`.
 pub const DEFAULT_MAX_SAMPLES: usize = 4096;
-/// Default number of independently scrambled replicas per vertex.
+/// Default number of blocks R the standard error is estimated from.
 pub const DEFAULT_REPLICAS: usize = 4;
 /// Absolute floor of the stopping threshold, as a fraction of the environment's mean radiance:
 /// a vertex darker than this is judged against this instead of its own radiance.
@@ -49,6 +59,7 @@ pub const DARK_FLOOR: f64 = 0.05;
 /// Wang 2015, "On the convergence rate of randomized quasi-Monte Carlo for discontinuous
 /// functions", d = 2), against N^(−1/2) for independent blocks, hence the factor R^(−1/6).
 /// Measured on the sample scene, the corrected estimate is still conservative (tests/adaptive.rs).
+pub const BLOCK_SE_EXPONENT: f64 = -1.0 / 6.0;
 
 /// Options of `--samples auto`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,10 +70,11 @@ pub struct AdaptiveOptions {
     pub max_samples: usize,
     /// Relative standard error of the shaded radiance to reach (`--tolerance`).
     pub tolerance: f64,
-    /// Independently scrambled replicas R ≥ 2.
+    /// Blocks R (even, ≥ 2) of the batch-means error estimate.
     pub replicas: usize,
     /// Stop each vertex at se ≤ max(T·|S̄_v|, T·f·L̄) (relative to the vertex, [`DARK_FLOOR`])
-    /// instead of the default se ≤ s·T·S_rms (the asset's RMS shaded radiance, [`SAFETY`]).
+    /// instead of the default se ≤ T·S_rms (S_rms the asset's RMS shaded radiance). Kept for
+    /// comparison: it spends rays on dark vertices that barely move the asset's error.
     pub per_vertex_relative: bool,
 }
 
@@ -166,7 +178,7 @@ fn converged(
             let s = &shaded[..r];
             let mean = s.iter().sum::<f64>() / r as f64;
             let var = s.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>();
-            let se = (var / (r * (r - 1)) as f64).sqrt() * (r as f64).powf(-1.0 / 6.0);
+            let se = (var / (r * (r - 1)) as f64).sqrt() * (r as f64).powf(BLOCK_SE_EXPONENT);
             let floor = thr.get(3 * e + c).copied().unwrap_or(0.0);
             let limit = if a.per_vertex_relative {
                 (a.tolerance * mean.abs()).max(floor)
@@ -310,7 +322,7 @@ pub fn bake_adaptive(
     let starts = ray_starts(&positions, &normals, &triangles);
     let accel = Accel::build(&positions, &triangles);
     // An even block count ≥ 2 (blocks merge pairwise when a round doubles the points).
-    let r = (a.replicas.max(2) + 1) / 2 * 2;
+    let r = a.replicas.max(2).div_ceil(2) * 2;
     let nv = starts.len();
     let pilot = std::cell::Cell::new(0_u64);
     let mut all = vec![0.0_f32; nv * nc];
