@@ -321,13 +321,12 @@ pub fn bake(
             adaptive_counts = Some((baked.samples, baked.unconverged));
             baked.transfer
         }
-        (_, Some(_)) => {
+        // Interreflected bounces weight every stored hit by 1/N: one N for all vertices.
+        (transfer::TransferKind::Interreflected, Some(_)) => {
             return Err(Error::unsupported(
                 input,
-                format!(
-                    "--samples auto needs --transfer shadowed (not {})",
-                    opts.transfer.kind.name()
-                ),
+                "--samples auto needs --transfer shadowed (interreflected bakes use one sample \
+                 count for every vertex)",
             ))
         }
         // Bounced light carries the albedo of the surfaces it bounced from (spec eq. 11–14).
@@ -340,7 +339,8 @@ pub fn bake(
                 &report_progress,
             )
         }
-        (_, None) => transfer::bake(&scene, &opts.transfer, &report_progress),
+        // Unshadowed transfer is exact and traces no rays, auto or not.
+        _ => transfer::bake(&scene, &opts.transfer, &report_progress),
     };
     let transfer_time = t1.elapsed();
 
