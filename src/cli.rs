@@ -287,14 +287,31 @@ struct BakeArgs {
     /// Transfer kind.
     #[arg(long, value_enum, default_value_t = TransferArg::Shadowed)]
     transfer: TransferArg,
-    /// Number of SH bands n (n² coefficients per vertex).
-    #[arg(long, default_value_t = 3)]
-    bands: usize,
-    /// Visibility rays per vertex (shadowed transfer).
-    #[arg(long, default_value_t = shbake::transfer::DEFAULT_SAMPLES)]
-    samples: usize,
+    /// Number of SH bands n (n² coefficients per vertex), or `auto`: bake --max-bands and
+    /// store the fewest whose truncation error of the shaded result is below --tolerance.
+    #[arg(long, default_value = "3", value_parser = parse_auto)]
+    bands: Auto,
+    /// Visibility rays per vertex (shadowed transfer), or `auto`: per vertex, until the
+    /// estimated standard error of the shaded result is below --tolerance.
+    #[arg(long, default_value = "512", value_parser = parse_auto)]
+    samples: Auto,
+    /// `--samples auto`: rays per vertex of the first round.
+    #[arg(long = "min-samples", default_value_t = shbake::transfer::adaptive::DEFAULT_MIN_SAMPLES)]
+    min_samples: usize,
+    /// `--samples auto`: most rays per vertex.
+    #[arg(long = "max-samples", default_value_t = shbake::transfer::adaptive::DEFAULT_MAX_SAMPLES)]
+    max_samples: usize,
+    /// `--bands auto`: most bands considered.
+    #[arg(long = "max-bands", default_value_t = shbake::bake::DEFAULT_MAX_BANDS)]
+    max_bands: usize,
+    /// Write everything chosen and measured as stable JSON to this file.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Add wall times to --report (under "timing"; makes the report differ between runs).
+    #[arg(long = "report-timing")]
+    report_timing: bool,
     /// Points each vertex warps to its hemisphere of rays (default: the measured best, see
-    /// shbake::transfer::DEFAULT_SAMPLER).
+    /// shbake::transfer::DEFAULT_SAMPLER; `--samples auto` always uses sobol).
     #[arg(long, value_enum, default_value_t = SamplerArg::Fibonacci)]
     sampler: SamplerArg,
     /// Hemisphere warp of the rays (interreflected bakes always use cosine).
@@ -340,6 +357,22 @@ struct BakeArgs {
     ibl_size: usize,
     #[command(flatten)]
     source: EnvSource,
+}
+
+/// A count or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Auto {
+    Auto,
+    Fixed(usize),
+}
+
+fn parse_auto(text: &str) -> std::result::Result<Auto, String> {
+    if text == "auto" {
+        return Ok(Auto::Auto);
+    }
+    text.parse::<usize>()
+        .map(Auto::Fixed)
+        .map_err(|_| format!("expected a non-negative integer or `auto`, got `{text}`"))
 }
 
 #[derive(Debug, Args)]
@@ -505,13 +538,27 @@ fn set_threads(threads: usize) -> Result<()> {
 /// `bake` (whole, or one `--shard`), or `merge` of `parts` when given.
 fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
     use shbake::transfer::{TransferKind, TransferOptions};
-    check_bands(args.bands)?;
-    if args.samples == 0 || args.samples > 1 << 24 {
-        return Err(Error::Usage(format!(
-            "--samples {}: must be between 1 and 16777216",
-            args.samples
-        )));
-    }
+    let check_samples = |flag: &str, n: usize| {
+        if n == 0 || n > 1 << 24 {
+            return Err(Error::Usage(format!(
+                "{flag} {n}: must be between 1 and 16777216"
+            )));
+        }
+        Ok(())
+    };
+    let bands = match args.bands {
+        Auto::Fixed(n) => n,
+        Auto::Auto => args.max_bands,
+    };
+    check_bands(bands)?;
+    let samples = match args.samples {
+        Auto::Fixed(n) => n,
+        Auto::Auto => {
+            check_samples("--min-samples", args.min_samples)?;
+            args.max_samples
+        }
+    };
+    check_samples("--samples", samples)?;
     if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
         return Err(Error::Usage(format!(
             "--tolerance {}: must be a finite number ≥ 0 (a relative RMS error, 0.01 = 1 %)",
@@ -525,6 +572,31 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             "--ibl-size {}: must be a power of two between 16 and 1024",
             args.ibl_size
         )));
+    }
+    let auto = shbake::bake::AutoOptions {
+        samples: (args.samples == Auto::Auto).then_some(
+            shbake::transfer::adaptive::AdaptiveOptions {
+                min_samples: args.min_samples,
+                max_samples: args.max_samples,
+                tolerance: args.tolerance,
+                replicas: shbake::transfer::adaptive::DEFAULT_REPLICAS,
+                per_vertex_relative: false,
+            },
+        ),
+        max_bands: (args.bands == Auto::Auto).then_some(bands),
+    };
+    if (auto.samples.is_some() || auto.max_bands.is_some()) && args.tolerance <= 0.0 {
+        return Err(Error::Usage(format!(
+            "--tolerance {}: --samples auto and --bands auto need a positive tolerance",
+            args.tolerance
+        )));
+    }
+    if (parts.is_some() || args.shard.is_some())
+        && (auto.samples.is_some() || auto.max_bands.is_some())
+    {
+        return Err(Error::Usage(
+            "--samples auto and --bands auto cannot be sharded or merged".into(),
+        ));
     }
     set_threads(args.threads)?;
     let output = match &args.output {
@@ -555,8 +627,8 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
                 TransferArg::Shadowed => TransferKind::Shadowed,
                 TransferArg::Interreflected => TransferKind::Interreflected,
             },
-            bands: args.bands,
-            samples: args.samples,
+            bands,
+            samples,
             seed: args.seed,
             sampler: args.sampler.point_set(),
             importance: match args.importance {
@@ -565,6 +637,7 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             },
             bounces: args.bounces,
             tolerance: args.bounce_tolerance,
+            skip_clear: true,
         },
         packing: match args.pack {
             PackArg::Texcoord => shbake::pack::Packing::Texcoord,
@@ -586,6 +659,7 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         ibl: args.ibl_compat.then_some(shbake::env::ibl::IblOptions {
             size: args.ibl_size,
         }),
+        auto,
     };
     if let Some(parts) = parts {
         let started = std::time::Instant::now();
@@ -632,7 +706,51 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         "{}",
         summary(&args.input, &output, &report, started.elapsed())
     );
+    eprint!("{}", choices_summary(&report.choices));
+    if let Some(path) = &args.report {
+        create_parent(path)?;
+        shbake::report::Report::new(&args.input, &opts, &report, args.report_timing).write(path)?;
+    }
     Ok(())
+}
+
+/// The automatic choices: each band candidate's error and the choice, the sample histogram
+/// and the clear-vertex count.
+fn choices_summary(c: &shbake::bake::Choices) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    if c.bands.auto {
+        let errs: Vec<String> = c
+            .bands
+            .candidates
+            .iter()
+            .map(|(n, e)| format!("{n}: {:.3}%", 100.0 * e))
+            .collect();
+        let _ = writeln!(
+            s,
+            "bands auto: truncation error of the shaded result per band count {}; chose {} bands.",
+            errs.join(", "),
+            c.bands.bands
+        );
+    }
+    let st = &c.samples;
+    if c.samples_auto || c.clear_vertices > 0 {
+        let hist: Vec<String> = st
+            .histogram
+            .iter()
+            .map(|(b, k)| format!("≤{b}: {k}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "samples{}: {} vertices clear (exact unshadowed, no rays){}; rays per vertex min {} median {} mean {:.1} max {}; histogram {}.",
+            if c.samples_auto { " auto" } else { "" },
+            c.clear_vertices,
+            if c.samples_auto { format!(", {} stopped at --max-samples", c.unconverged_vertices) } else { String::new() },
+            st.min, st.median, st.mean, st.max,
+            hist.join(", ")
+        );
+    }
+    s
 }
 
 /// The one-paragraph summary printed after a bake.

@@ -25,6 +25,7 @@ pub mod memory;
 pub mod pack;
 pub mod preview;
 pub mod render;
+pub mod report;
 pub mod samples;
 pub mod scene;
 pub mod shard;

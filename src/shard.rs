@@ -299,6 +299,8 @@ pub fn merge(partials: &[Partial]) -> Result<Transfer> {
         channels: 1,
         coeffs,
         rays: partials.iter().map(|p| p.rays).sum(),
+        // Not carried by the partial format; a merged bake reports no clear-vertex count.
+        clear_vertices: 0,
         interreflection: None,
     })
 }
@@ -377,6 +379,8 @@ pub fn merge_bake(
     let transfer = merge_for(&scene, &opts.transfer, &partials)?;
     let transfer_time = t1.elapsed();
     let finished = bake::finish(&asset, &scene, &transfer, environments, opts, output)?;
+    let vertices: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
+    let choices = bake::Choices::fixed(opts, vertices as u64, &transfer);
     Ok(BakeReport {
         placements: scene.placements.len(),
         vertices: scene.placements.iter().map(|p| p.positions.len()).sum(),
@@ -392,6 +396,7 @@ pub fn merge_bake(
         write: finished.write,
         memory,
         quantization: finished.quantization,
+        choices,
     })
 }
 

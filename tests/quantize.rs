@@ -65,6 +65,7 @@ fn options(
         in_place: false,
         max_memory: None,
         ibl: None,
+        auto: Default::default(),
     }
 }
 
