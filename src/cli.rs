@@ -32,6 +32,9 @@ enum Command {
     },
     /// Render a CPU preview of a baked asset with the shader snippet's math.
     Render(RenderArgs),
+    /// Measure error against speed of every sampling strategy (and against band count), write
+    /// DIR/accuracy.json and charts (PNG + SVG), print a table.
+    Accuracy(AccuracyArgs),
     /// Regenerate the project's own sample files (default environment as .hdr/.exr, sample scene).
     Samples {
         /// Output folder.
@@ -342,6 +345,51 @@ struct RenderArgs {
     source: EnvSource,
 }
 
+#[derive(Debug, Args)]
+struct AccuracyArgs {
+    /// Input .gltf or .glb.
+    input: PathBuf,
+    /// Equirectangular environment map (.hdr, .exr, .png, .jpg); the embedded default when absent.
+    #[arg(long)]
+    env: Option<PathBuf>,
+    /// SH bands of the strategy sweep.
+    #[arg(long, default_value_t = 3)]
+    bands: usize,
+    /// Rays per vertex to measure, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = shbake::accuracy::DEFAULT_SAMPLES)]
+    samples: Vec<usize>,
+    /// Rays per vertex of each of the two reference bakes (0: 4 × the largest --samples).
+    #[arg(long = "reference-samples", default_value_t = 0)]
+    reference_samples: usize,
+    /// Strategies SAMPLER+IMPORTANCE, comma-separated (default: every combination).
+    #[arg(long, value_delimiter = ',')]
+    strategies: Vec<String>,
+    /// Output folder for accuracy.json and the charts.
+    #[arg(long, default_value = "accuracy")]
+    out: PathBuf,
+    /// Prefix of the chart file names.
+    #[arg(long = "chart-prefix", default_value = "")]
+    chart_prefix: String,
+    /// Band sweep up to this many bands (0: skip it).
+    #[arg(long = "max-bands", default_value_t = 8)]
+    max_bands: usize,
+    /// Vertices of the band sweep's brute-force reference.
+    #[arg(long = "band-vertices", default_value_t = 96)]
+    band_vertices: usize,
+    /// Measure at most this many vertices (every k-th; 0: all). The whole scene still occludes.
+    #[arg(long = "vertices", default_value_t = 0)]
+    max_vertices: usize,
+    /// Seed of the measured bakes.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Worker threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// glTF scene (default: the asset's default scene).
+    #[arg(long)]
+    scene: Option<usize>,
+}
+
 /// Resolution of the embedded default environment when it is projected.
 const DEFAULT_ENV_SIZE: (usize, usize) = (1024, 512);
 
@@ -363,6 +411,7 @@ pub fn run() -> Result<()> {
             Ok(())
         }
         Command::Render(args) => run_render(&args),
+        Command::Accuracy(args) => run_accuracy(&args),
         Command::Samples { dir } => {
             env::default::write_default_samples(&dir)?;
             shbake::samples::write_sample_scene(&dir, "scene")?;
@@ -660,5 +709,88 @@ fn run_render(args: &RenderArgs) -> Result<()> {
     };
     shbake::preview::render_file(&args.file, env.as_ref(), &opts, &args.output)?;
     eprintln!("wrote {}", args.output.display());
+    Ok(())
+}
+
+fn run_accuracy(args: &AccuracyArgs) -> Result<()> {
+    use shbake::accuracy::{self, Strategy, SweepOptions};
+    check_bands(args.bands)?;
+    if args.max_bands > shbake::math::sh::MAX_BANDS {
+        return Err(Error::Usage(format!(
+            "--max-bands {}: must be at most {}",
+            args.max_bands,
+            shbake::math::sh::MAX_BANDS
+        )));
+    }
+    if args.samples.is_empty() || args.samples.iter().any(|&n| n == 0 || n > 1 << 24) {
+        return Err(Error::Usage(
+            "--samples: every count must be between 1 and 16777216".into(),
+        ));
+    }
+    if args.reference_samples > 1 << 26 {
+        return Err(Error::Usage(
+            "--reference-samples: must be at most 67108864".into(),
+        ));
+    }
+    let strategies = if args.strategies.is_empty() {
+        Strategy::all()
+    } else {
+        args.strategies
+            .iter()
+            .map(|s| {
+                Strategy::from_name(s).ok_or_else(|| {
+                    Error::Usage(format!(
+                        "--strategies {s}: expected SAMPLER+IMPORTANCE with SAMPLER one of \
+                         uniform, stratified, fibonacci, sobol and IMPORTANCE cosine or uniform"
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>>>()?
+    };
+    set_threads(args.threads)?;
+    let asset = shbake::scene::asset::read(&args.input)?;
+    let scene = shbake::scene::import::import(&asset, args.scene)?;
+    let (map, env_name) = match &args.env {
+        Some(p) => (
+            env::load(p)?,
+            p.file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        ),
+        None => (
+            env::default::default_env(DEFAULT_ENV_SIZE.0, DEFAULT_ENV_SIZE.1),
+            "the default environment".to_string(),
+        ),
+    };
+    let sh = env::project(&map, args.bands, 0.0);
+    let opts = SweepOptions {
+        bands: args.bands,
+        strategies,
+        samples: args.samples.clone(),
+        reference_samples: args.reference_samples,
+        seed: args.seed,
+        max_vertices: args.max_vertices,
+        max_bands: args.max_bands,
+        band_vertices: args.band_vertices,
+        ..SweepOptions::default()
+    };
+    let mut report = accuracy::sweep(&scene, &sh, &map, &opts)?;
+    report.asset = args
+        .input
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    report.environment = env_name;
+    std::fs::create_dir_all(&args.out).map_err(|e| Error::output(&args.out, e.to_string()))?;
+    accuracy::write_json(&report, &args.out.join(format!("{}accuracy.json", args.chart_prefix)))?;
+    let charts = shbake::chart::write_charts(&report, &args.out, &args.chart_prefix)?;
+    print!("{}", accuracy::table(&report));
+    eprintln!(
+        "wrote {}accuracy.json and {} charts into {} in {:.1} s",
+        args.chart_prefix,
+        charts.len(),
+        args.out.display(),
+        report.seconds
+    );
     Ok(())
 }

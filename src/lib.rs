@@ -12,8 +12,10 @@
 //! The math ([`math`]) is pure and reads no files.
 
 pub mod accel;
+pub mod accuracy;
 pub mod bake;
 pub mod bench;
+pub mod chart;
 pub mod env;
 pub mod error;
 pub mod export;

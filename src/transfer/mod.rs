@@ -434,7 +434,7 @@ const EDGE_ON_COS: f32 = 0.01;
 /// lie in front (regression: a pure tangent move left the facets and leaked light into a closed
 /// cavity). Triangles seen edge-on from the vertex normal (|cos| ≤ [`EDGE_ON_COS`]) do not
 /// count. Vertices with no usable normal or no other triangle keep their position.
-fn ray_starts(positions: &[Vec3], normals: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+pub(crate) fn ray_starts(positions: &[Vec3], normals: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
     let mut sum = vec![Vec3::ZERO; positions.len()];
     let mut count = vec![0_u32; positions.len()];
     for t in triangles {
@@ -483,7 +483,7 @@ fn ray_starts(positions: &[Vec3], normals: &[Vec3], triangles: &[[u32; 3]]) -> V
 
 /// Every placement's vertex normals concatenated like [`world_mesh`]'s positions (zero where a
 /// placement has fewer normals than positions).
-fn world_normals(scene: &Scene) -> Vec<Vec3> {
+pub(crate) fn world_normals(scene: &Scene) -> Vec<Vec3> {
     scene
         .placements
         .iter()
@@ -495,7 +495,7 @@ fn world_normals(scene: &Scene) -> Vec<Vec3> {
 
 /// Every placement's positions and triangles concatenated (vertices of earlier placements first);
 /// out-of-range indices become `u32::MAX`, which the ray tracer ignores.
-fn world_mesh(scene: &Scene) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+pub(crate) fn world_mesh(scene: &Scene) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let mut positions = Vec::new();
     let mut triangles = Vec::new();
     for pl in &scene.placements {

@@ -1,0 +1,414 @@
+//! Charts of an accuracy [`Report`](crate::accuracy::Report), drawn with `plotters` into PNG
+//! (bitmap backend, encoded with the `png` crate) and SVG:
+//!
+//! * `error_time`: radiance RMS error against bake time, log-log, one line per strategy;
+//! * `error_samples`: the same against rays per vertex, with the Monte Carlo slope N^-1/2 and
+//!   the QMC slope N^-1 drawn for reference (Owen-scrambled nets reach N^-3/4 on smooth
+//!   integrands, visibility edges pull every method toward N^-1/2… N^-3/4);
+//! * `error_bands`: SH truncation error against band count n (vs the brute-force reference),
+//!   with the Monte Carlo noise floor of the SH side.
+//!
+//! Text uses DejaVu Sans embedded by the `dejavu` crate (licence: Bitstream Vera / public
+//! domain, see that crate), registered with plotters' `ab_glyph` backend: no system font
+//! lookup.
+
+use crate::accuracy::{strategies, Report};
+use crate::error::{Error, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Pixel size of every chart.
+pub const SIZE: (u32, u32) = (900, 600);
+
+/// One colour per point set (by position in the report's strategy order).
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Registers the embedded font as plotters' "sans-serif" (once per process).
+fn register_font() -> Result<()> {
+    static DONE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *DONE.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
+            .is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::Internal("the embedded chart font did not load".into()))
+    }
+}
+
+/// Which chart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    ErrorTime,
+    ErrorSamples,
+    ErrorBands,
+}
+
+impl Kind {
+    /// Every chart, in a fixed order.
+    pub const ALL: [Kind; 3] = [Kind::ErrorTime, Kind::ErrorSamples, Kind::ErrorBands];
+
+    /// File stem of the chart.
+    #[must_use]
+    pub fn stem(self) -> &'static str {
+        match self {
+            Kind::ErrorTime => "error_time",
+            Kind::ErrorSamples => "error_samples",
+            Kind::ErrorBands => "error_bands",
+        }
+    }
+}
+
+/// Writes every chart of `report` that has data as `DIR/PREFIX<stem>.png` and `.svg`
+/// (the band chart only when the report has a band sweep); returns the paths written.
+///
+/// # Errors
+/// [`Error::Output`] when a file cannot be written.
+pub fn write_charts(report: &Report, dir: &Path, prefix: &str) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    for kind in Kind::ALL {
+        if kind == Kind::ErrorBands && report.band_sweep.is_none() {
+            continue;
+        }
+        let png = dir.join(format!("{prefix}{}.png", kind.stem()));
+        crate::fsutil::write_bytes_atomically(&png, &png_bytes(report, kind)?)?;
+        let svg = dir.join(format!("{prefix}{}.svg", kind.stem()));
+        crate::fsutil::write_bytes_atomically(&svg, svg_string(report, kind)?.as_bytes())?;
+        written.push(png);
+        written.push(svg);
+    }
+    Ok(written)
+}
+
+/// The chart as a PNG file's bytes (RGB, 8 bits).
+///
+/// # Errors
+/// When drawing or encoding fails.
+pub fn png_bytes(report: &Report, kind: Kind) -> Result<Vec<u8>> {
+    register_font()?;
+    let (w, h) = SIZE;
+    let mut rgb = vec![0_u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
+        draw(&root, report, kind)?;
+        root.present().map_err(|e| draw_error(&e))?;
+    }
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut writer = enc
+        .write_header()
+        .map_err(|e| Error::Internal(format!("png: {e}")))?;
+    writer
+        .write_image_data(&rgb)
+        .map_err(|e| Error::Internal(format!("png: {e}")))?;
+    writer
+        .finish()
+        .map_err(|e| Error::Internal(format!("png: {e}")))?;
+    Ok(out)
+}
+
+/// The chart as an SVG document.
+///
+/// # Errors
+/// When drawing fails.
+pub fn svg_string(report: &Report, kind: Kind) -> Result<String> {
+    register_font()?;
+    let mut s = String::new();
+    {
+        let root = SVGBackend::with_string(&mut s, SIZE).into_drawing_area();
+        draw(&root, report, kind)?;
+        root.present().map_err(|e| draw_error(&e))?;
+    }
+    Ok(s)
+}
+
+fn draw_error(e: &impl std::fmt::Display) -> Error {
+    Error::Internal(format!("chart: {e}"))
+}
+
+/// Log-axis bounds around the positive finite values of `v` (a decade when there are none).
+fn log_bounds(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = v
+        .filter(|x| x.is_finite() && *x > 0.0)
+        .fold((f64::INFINITY, 0.0_f64), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    if lo.is_finite() && hi > 0.0 {
+        (lo / 1.5, hi * 1.5)
+    } else {
+        (0.1, 1.0)
+    }
+}
+
+/// (colour, dashed) of strategy `name`: colour by point set, dashed for non-cosine importance.
+fn style_of(report: &Report, name: &str) -> (RGBColor, bool) {
+    let mut samplers: Vec<&str> = Vec::new();
+    for r in &report.records {
+        if !samplers.contains(&r.sampler.as_str()) {
+            samplers.push(&r.sampler);
+        }
+    }
+    let rec = report.records.iter().find(|r| r.strategy == name);
+    let sampler = rec.map_or("", |r| r.sampler.as_str());
+    let k = samplers.iter().position(|s| *s == sampler).unwrap_or(0);
+    let dashed = rec.is_some_and(|r| r.importance != "cosine");
+    (PALETTE[k % PALETTE.len()], dashed)
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    report: &Report,
+    kind: Kind,
+) -> Result<()> {
+    root.fill(&WHITE).map_err(|e| draw_error(&e))?;
+    match kind {
+        Kind::ErrorTime | Kind::ErrorSamples => draw_sweep(root, report, kind),
+        Kind::ErrorBands => draw_bands(root, report),
+    }
+}
+
+fn draw_sweep<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    report: &Report,
+    kind: Kind,
+) -> Result<()> {
+    let x_of = |r: &crate::accuracy::Record| match kind {
+        Kind::ErrorTime => r.seconds,
+        _ => r.samples as f64,
+    };
+    let ref_err = report.reference.error.radiance_rms;
+    let (x0, x1) = log_bounds(report.records.iter().map(x_of));
+    let (y0, y1) = log_bounds(
+        report
+            .records
+            .iter()
+            .map(|r| r.radiance_rms)
+            .chain(std::iter::once(ref_err)),
+    );
+    let title = match kind {
+        Kind::ErrorTime => format!("{}: radiance RMS error vs bake time", report.asset),
+        _ => format!("{}: radiance RMS error vs rays per vertex", report.asset),
+    };
+    let x_desc = match kind {
+        Kind::ErrorTime => format!(
+            "wall time of the bake, s ({} vertices, {} threads)",
+            report.measured_vertices, report.threads
+        ),
+        _ => "rays per vertex N".to_string(),
+    };
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(|e| draw_error(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(format!(
+            "radiance RMS error / RMS radiance ({} bands)",
+            report.bands
+        ))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .x_label_formatter(&|x| {
+            if *x >= 1.0 {
+                format!("{x:.0}")
+            } else {
+                format!("{x:.0e}")
+            }
+        })
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| draw_error(&e))?;
+
+    for name in strategies(&report.records) {
+        let (colour, dashed) = style_of(report, &name);
+        let mut pts: Vec<(f64, f64)> = report
+            .records
+            .iter()
+            .filter(|r| r.strategy == name && r.radiance_rms > 0.0)
+            .map(|r| (x_of(r), r.radiance_rms))
+            .collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let style = colour.stroke_width(2);
+        let anno = if dashed {
+            chart
+                .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
+                .map_err(|e| draw_error(&e))?
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts.clone(), style))
+                .map_err(|e| draw_error(&e))?
+        };
+        anno.label(name.clone()).legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 22, y)], colour.stroke_width(2))
+        });
+        if dashed {
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|&p| TriangleMarker::new(p, 5, colour.stroke_width(1))),
+                )
+                .map_err(|e| draw_error(&e))?;
+        } else {
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+                .map_err(|e| draw_error(&e))?;
+        }
+    }
+
+    let grey = RGBColor(90, 90, 90);
+    if kind == Kind::ErrorSamples {
+        // Reference slopes through the geometric mean of the errors at the smallest count.
+        let n0 = report.records.iter().map(|r| r.samples).min().unwrap_or(1) as f64;
+        let at0: Vec<f64> = report
+            .records
+            .iter()
+            .filter(|r| r.samples as f64 == n0 && r.radiance_rms > 0.0)
+            .map(|r| r.radiance_rms.ln())
+            .collect();
+        let e0 = (at0.iter().sum::<f64>() / at0.len().max(1) as f64).exp();
+        for (p, label) in [(0.5, "N^-1/2 (Monte Carlo)"), (1.0, "N^-1 (QMC, smooth)")] {
+            let line: Vec<(f64, f64)> = (0..=32)
+                .map(|k| {
+                    let n = n0 * (x1 / n0).powf(f64::from(k) / 32.0);
+                    (n, e0 * (n / n0).powf(-p))
+                })
+                .filter(|&(_, y)| y >= y0)
+                .collect();
+            let style = if p < 0.75 { grey } else { RGBColor(160, 160, 160) };
+            chart
+                .draw_series(DashedLineSeries::new(line, 3, 4, style.stroke_width(1)))
+                .map_err(|e| draw_error(&e))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 22, y)], style.stroke_width(1))
+                });
+        }
+    }
+    if ref_err > 0.0 && ref_err.is_finite() {
+        let style = RGBColor(0, 0, 0).stroke_width(1);
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(x0, ref_err), (x1, ref_err)],
+                2,
+                6,
+                style,
+            ))
+            .map_err(|e| draw_error(&e))?
+            .label(format!(
+                "reference's own error ({} × {})",
+                report.reference.strategy, report.reference.samples
+            ))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(|e| draw_error(&e))?;
+    Ok(())
+}
+
+fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report) -> Result<()> {
+    let Some(b) = &report.band_sweep else {
+        return Ok(());
+    };
+    let nmax = b.records.iter().map(|r| r.bands).max().unwrap_or(1);
+    let (y0, y1) = log_bounds(
+        b.records
+            .iter()
+            .flat_map(|r| [r.radiance_rms, r.max_vertex])
+            .chain(std::iter::once(b.noise_radiance_rms)),
+    );
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!("{}: SH truncation error vs band count", report.asset),
+            ("sans-serif", 22),
+        )
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d(0.5_f64..nmax as f64 + 0.5, (y0..y1).log_scale())
+        .map_err(|e| draw_error(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(format!(
+            "SH bands n ({} vertices vs brute-force ∫L·V·cos/π over a {}×{} map)",
+            b.vertices, b.env_width, b.env_height
+        ))
+        .y_desc("radiance error / RMS radiance")
+        .x_labels(nmax)
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| draw_error(&e))?;
+    let series = [
+        ("RMS over vertices", PALETTE[0], false),
+        ("largest vertex error", PALETTE[3], true),
+    ];
+    for (label, colour, max) in series {
+        let pts: Vec<(f64, f64)> = b
+            .records
+            .iter()
+            .map(|r| {
+                (
+                    r.bands as f64,
+                    if max { r.max_vertex } else { r.radiance_rms },
+                )
+            })
+            .filter(|p| p.1 > 0.0)
+            .collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
+            .map_err(|e| draw_error(&e))?
+            .label(label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 22, y)], colour.stroke_width(2))
+            });
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+            .map_err(|e| draw_error(&e))?;
+    }
+    if b.noise_radiance_rms > 0.0 {
+        let style = RGBColor(0, 0, 0).stroke_width(1);
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(0.5, b.noise_radiance_rms), (nmax as f64 + 0.5, b.noise_radiance_rms)],
+                2,
+                6,
+                style,
+            ))
+            .map_err(|e| draw_error(&e))?
+            .label(format!(
+                "Monte Carlo noise of the SH transfer ({} rays)",
+                b.transfer_samples
+            ))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(|e| draw_error(&e))?;
+    Ok(())
+}
