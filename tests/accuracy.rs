@@ -1,0 +1,254 @@
+//! The accuracy sweep (src/accuracy.rs) and its charts (src/chart.rs) on tiny generated scenes:
+//! errors fall with samples at a fitted rate, the reference is much better than what it judges,
+//! the band sweep reproduces closed forms, and the chart files are valid PNG / SVG.
+//! `cargo test --release --test accuracy -- --nocapture` prints the measured numbers.
+
+use glam::Vec3;
+use shbake::accuracy::{self, Strategy, SweepOptions};
+use shbake::env::{self, EnvMap};
+use shbake::samples::{cuboid, plane, MeshData};
+use shbake::scene::{Placement, Scene};
+
+fn scene_of(meshes: Vec<MeshData>) -> Scene {
+    let placements = meshes
+        .into_iter()
+        .enumerate()
+        .map(|(k, m)| Placement {
+            node: k,
+            mesh: k,
+            primitive: 0,
+            positions: m.positions,
+            normals: m.normals,
+            triangles: m.indices.chunks(3).map(|t| [t[0], t[1], t[2]]).collect(),
+            unweld: None,
+            material: None,
+        })
+        .collect();
+    Scene {
+        placements,
+        skipped: Vec::new(),
+    }
+}
+
+/// A ground plane with a box standing on it: contact shadows on both.
+fn box_on_plane() -> Scene {
+    scene_of(vec![
+        plane(1.5, 6),
+        cuboid(Vec3::new(-0.4, 0.0, -0.4), Vec3::new(0.4, 0.8, 0.4)),
+    ])
+}
+
+/// Few samples and no repetitions, so debug-mode tests stay fast.
+fn quick(samples: Vec<usize>, reference_samples: usize, max_bands: usize) -> SweepOptions {
+    SweepOptions {
+        samples,
+        reference_samples,
+        min_seconds: 0.0,
+        max_repetitions: 1,
+        max_bands,
+        band_vertices: 12,
+        band_env_width: 64,
+        ..SweepOptions::default()
+    }
+}
+
+#[test]
+fn sweep_errors_fall_with_samples_and_the_reference_is_far_better() {
+    let scene = box_on_plane();
+    let map = env::default::default_env(128, 64);
+    let sh = env::project(&map, 3, 0.0);
+    let opts = quick(vec![16, 64, 256], 4096, 0);
+    let report = accuracy::sweep(&scene, &sh, &map, &opts).expect("sweep");
+    print!("{}", accuracy::table(&report));
+    let strategies = Strategy::all();
+    assert_eq!(report.records.len(), strategies.len() * 3);
+    assert_eq!(report.measured_vertices, report.vertices);
+    for r in &report.records {
+        assert!(
+            r.coeff_rms.is_finite() && r.radiance_rms > 0.0 && r.max_vertex >= r.radiance_rms,
+            "{r:?}"
+        );
+        assert_eq!(r.rays, (report.vertices * r.samples) as u64, "{r:?}");
+        assert!(r.seconds > 0.0);
+    }
+    for s in &strategies {
+        let slope = accuracy::fit_slope(&report.records, &s.name()).expect("slope");
+        println!("{:<20} slope {slope:.3}", s.name());
+        assert!(slope < -0.3, "{}: slope {slope}", s.name());
+    }
+    let smallest = report
+        .records
+        .iter()
+        .map(|r| r.radiance_rms)
+        .fold(f64::INFINITY, f64::min);
+    let reference = report.reference.error.radiance_rms;
+    println!("reference error {reference:.3e}, smallest measured {smallest:.3e}");
+    assert!(reference > 0.0, "two independent references must differ");
+    assert!(
+        reference < smallest / 3.0,
+        "reference {reference} vs smallest {smallest}"
+    );
+    // Same seed → the same numbers (timings aside).
+    let again = accuracy::sweep(&scene, &sh, &map, &opts).expect("sweep");
+    for (a, b) in report.records.iter().zip(&again.records) {
+        assert_eq!(
+            (a.coeff_rms, a.radiance_rms, a.max_vertex),
+            (b.coeff_rms, b.radiance_rms, b.max_vertex)
+        );
+    }
+}
+
+#[test]
+fn band_sweep_of_a_linear_sky_matches_the_closed_form() {
+    // An upward quad alone under L = 1 + y: the brute-force radiance is
+    // ∫ (1 + y)·max(y, 0)/π dω = 1 + 2/3; one band (DC only) gives exactly 1, so its relative
+    // error is 0.4; L has bands 0 and 1 only, so from n = 2 on the error is MC noise.
+    let scene = scene_of(vec![plane(1.0, 1)]);
+    let map = EnvMap::from_fn(128, 64, |d| [(1.0 + d.y) as f32; 3]);
+    let sh = env::project(&map, 3, 0.0);
+    let mut opts = quick(vec![64], 1024, 4);
+    opts.band_env_width = 128;
+    let report = accuracy::sweep(&scene, &sh, &map, &opts).expect("sweep");
+    let b = report.band_sweep.expect("band sweep");
+    print!("{:#?}", b.records);
+    assert_eq!(b.vertices, 4);
+    assert_eq!(b.records.len(), 4);
+    assert!(
+        (b.records[0].radiance_rms - 0.4).abs() < 2e-3,
+        "{:?}",
+        b.records[0]
+    );
+    for r in &b.records[1..] {
+        assert!(r.radiance_rms < 2e-3, "{r:?}");
+    }
+}
+
+#[test]
+fn band_sweep_under_a_constant_sky_sees_only_noise_even_with_shadows() {
+    // A constant environment is band 0 only: Σ L_i g_i = L·∫V cos/π exactly for every n, so
+    // the brute force (same ray starts, its own rays) may differ only by the Monte Carlo noise
+    // of g and its own pixel quadrature of V — a check that both see the same occluders.
+    let scene = box_on_plane();
+    let map = EnvMap::constant(64, 32, [0.5, 1.0, 2.0]);
+    let sh = env::project(&map, 3, 0.0);
+    let opts = quick(vec![64], 2048, 3);
+    let report = accuracy::sweep(&scene, &sh, &map, &opts).expect("sweep");
+    let b = report.band_sweep.expect("band sweep");
+    print!("noise {:.3e} {:#?}", b.noise_radiance_rms, b.records);
+    assert_eq!(b.vertices, 12);
+    for r in &b.records {
+        assert!(r.radiance_rms < 0.01, "{r:?}");
+    }
+    assert!(b.records[0].max_vertex < 0.03, "{:?}", b.records[0]);
+    // And the scene is not trivially unoccluded: the box darkens some vertex's g_0 well below
+    // the unoccluded √π/2.
+    let t = shbake::transfer::bake(
+        &scene,
+        &shbake::transfer::TransferOptions {
+            samples: 256,
+            ..Default::default()
+        },
+        &|_| {},
+    );
+    let min_g0 = t
+        .coeffs
+        .iter()
+        .flat_map(|c| c.chunks(9).map(|v| v[0]))
+        .fold(f32::INFINITY, f32::min);
+    assert!(min_g0 < 0.7 * 0.886, "{min_g0}");
+}
+
+#[test]
+fn band_sweep_under_a_sun_falls_with_bands() {
+    let scene = box_on_plane();
+    let map = env::default::default_env(128, 64);
+    let sh = env::project(&map, 3, 0.0);
+    let opts = quick(vec![16], 1024, 6);
+    let report = accuracy::sweep(&scene, &sh, &map, &opts).expect("sweep");
+    let b = report.band_sweep.expect("band sweep");
+    print!("{:#?}", b.records);
+    let first = b.records[0].radiance_rms;
+    let last = b.records[5].radiance_rms;
+    assert!(first > 0.1, "one band cannot shade a sun: {first}");
+    assert!(last < 0.6 * first, "{first} → {last}");
+}
+
+#[test]
+fn bad_options_are_usage_errors() {
+    let scene = box_on_plane();
+    let map = EnvMap::constant(16, 8, [1.0; 3]);
+    let sh = env::project(&map, 3, 0.0);
+    let cases = [
+        quick(vec![], 64, 0),
+        quick(vec![0, 16], 64, 0),
+        SweepOptions {
+            strategies: Vec::new(),
+            ..quick(vec![16], 64, 0)
+        },
+        SweepOptions {
+            bands: 4,
+            ..quick(vec![16], 64, 0)
+        },
+    ];
+    for o in &cases {
+        let err = accuracy::sweep(&scene, &sh, &map, o).expect_err("must fail");
+        assert!(matches!(err, shbake::Error::Usage(_)), "{err}");
+    }
+    let black = EnvMap::constant(16, 8, [0.0; 3]);
+    let sh0 = env::project(&black, 3, 0.0);
+    assert!(accuracy::sweep(&scene, &sh0, &black, &quick(vec![16], 64, 0)).is_err());
+    let empty = Scene::default();
+    assert!(accuracy::sweep(&empty, &sh, &map, &quick(vec![16], 64, 0)).is_err());
+}
+
+#[test]
+fn charts_are_valid_png_and_svg() {
+    let scene = box_on_plane();
+    let map = env::default::default_env(64, 32);
+    let sh = env::project(&map, 3, 0.0);
+    let mut opts = quick(vec![16, 64], 256, 3);
+    opts.strategies = vec![
+        Strategy::from_name("sobol+cosine").expect("name"),
+        Strategy::from_name("uniform+uniform").expect("name"),
+    ];
+    let mut report = accuracy::sweep(&scene, &sh, &map, &opts).expect("sweep");
+    report.asset = "box_on_plane".into();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let written = shbake::chart::write_charts(&report, dir.path(), "t_").expect("charts");
+    assert_eq!(written.len(), 6);
+    accuracy::write_json(&report, &dir.path().join("accuracy.json")).expect("json");
+    let json: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(dir.path().join("accuracy.json")).expect("read json"),
+    )
+    .expect("parse json");
+    assert_eq!(json["records"].as_array().map(Vec::len), Some(4));
+    assert_eq!(json["band_sweep"]["records"].as_array().map(Vec::len), Some(3));
+    for path in &written {
+        let bytes = std::fs::read(path).expect("read chart");
+        assert!(bytes.len() > 1000, "{}: {} bytes", path.display(), bytes.len());
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("png") => {
+                let decoder = png::Decoder::new(std::io::Cursor::new(&bytes));
+                let mut reader = decoder.read_info().expect("png header");
+                let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+                let info = reader.next_frame(&mut buf).expect("png data");
+                assert_eq!((info.width, info.height), shbake::chart::SIZE);
+                let px = &buf[..info.buffer_size()];
+                // Not blank: white background plus coloured lines and dark text.
+                let dark = px.chunks(3).filter(|p| p.iter().all(|&c| c < 80)).count();
+                let white = px.chunks(3).filter(|p| p.iter().all(|&c| c == 255)).count();
+                assert!(dark > 500, "{}: {dark} dark pixels", path.display());
+                assert!(white > px.len() / 6, "{}", path.display());
+            }
+            Some("svg") => {
+                let text = String::from_utf8(bytes).expect("utf-8 svg");
+                assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+                assert!(text.contains("<text"), "{}: no text", path.display());
+                if !path.to_string_lossy().contains("bands") {
+                    assert!(text.contains("sobol+cosine"), "{}", path.display());
+                }
+            }
+            other => panic!("unexpected chart {other:?}"),
+        }
+    }
+}
