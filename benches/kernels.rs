@@ -1,9 +1,13 @@
-//! Criterion benchmarks of the bake's other kernels: SH basis evaluation (directions/s by band
-//! count, f64 recurrence and f32 fast path), environment projection (pixels/s at 2048×1024) and
-//! the whole shadowed transfer of the sample scene (vertex·samples/s). `cargo bench --bench kernels`.
+//! Criterion benchmarks of the bake's kernels: SH basis evaluation (directions/s by band count
+//! 2…8 and 10, f64 recurrence and f32 fast path), environment projection (pixels/s at 2048×1024),
+//! BVH build (triangles/s, generated torus knots) and the whole shadowed transfer of the sample
+//! scene for every point set (vertex·samples/s). Occlusion rays (Mrays/s, wide vs stock obvhs
+//! traversal) are in `benches/trace.rs`. `cargo bench --bench kernels`.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::{DVec3, Vec3};
+use shbake::accel::Accel;
+use shbake::math::sequence::PointSet;
 use shbake::math::sh::Basis;
 use shbake::scene::{Placement, Scene};
 use shbake::transfer::{self, TransferKind, TransferOptions};
@@ -21,7 +25,7 @@ fn basis(c: &mut Criterion) {
     let dirs32: Vec<Vec3> = dirs.iter().map(|d| d.as_vec3()).collect();
     let mut g = c.benchmark_group("sh_basis");
     g.throughput(Throughput::Elements(dirs.len() as u64));
-    for bands in [3, 4, 6, 10] {
+    for bands in [2, 3, 4, 5, 6, 7, 8, 10] {
         let b = Basis::new(bands);
         let mut out = vec![0.0; b.len()];
         let mut out32 = vec![0.0f32; b.len()];
@@ -58,6 +62,21 @@ fn projection(c: &mut Criterion) {
     g.finish();
 }
 
+fn bvh_build(c: &mut Criterion) {
+    let mut g = c.benchmark_group("bvh_build");
+    g.sample_size(10);
+    for triangles in [10_000, 100_000] {
+        let m = shbake::bench::torus_knot(triangles);
+        g.throughput(Throughput::Elements(m.triangles.len() as u64));
+        g.bench_with_input(
+            BenchmarkId::new("torus_knot", m.triangles.len()),
+            &m,
+            |bench, m| bench.iter(|| black_box(Accel::build(&m.positions, &m.triangles))),
+        );
+    }
+    g.finish();
+}
+
 fn bake(c: &mut Criterion) {
     let placements: Vec<Placement> = shbake::samples::sample_scene()
         .into_iter()
@@ -79,21 +98,24 @@ fn bake(c: &mut Criterion) {
     };
     let vertices: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
     let samples = 64;
-    let opts = TransferOptions {
-        kind: TransferKind::Shadowed,
-        bands: 3,
-        samples,
-        seed: 0,
-        ..TransferOptions::default()
-    };
-    let mut g = c.benchmark_group("shadowed_bake_sample_scene");
+    let mut g = c.benchmark_group("shadowed_bake_sample_scene_k64");
     g.throughput(Throughput::Elements((vertices * samples) as u64));
     g.sample_size(10);
-    g.bench_function("k64", |bench| {
-        bench.iter(|| black_box(transfer::bake(&scene, &opts, &|_| {})))
-    });
+    for sampler in PointSet::ALL {
+        let opts = TransferOptions {
+            kind: TransferKind::Shadowed,
+            bands: 3,
+            samples,
+            seed: 0,
+            sampler,
+            ..TransferOptions::default()
+        };
+        g.bench_function(sampler.name(), |bench| {
+            bench.iter(|| black_box(transfer::bake(&scene, &opts, &|_| {})))
+        });
+    }
     g.finish();
 }
 
-criterion_group!(kernels, basis, projection, bake);
+criterion_group!(kernels, basis, projection, bvh_build, bake);
 criterion_main!(kernels);

@@ -331,8 +331,8 @@ pub fn sweep(
             });
         }
     }
-    let band_sweep = (opts.max_bands > 0)
-        .then(|| band_sweep(scene, env_map, opts, reference_samples, seeds));
+    let band_sweep =
+        (opts.max_bands > 0).then(|| band_sweep(scene, env_map, opts, reference_samples, seeds));
     Ok(Report {
         asset: String::new(),
         environment: String::new(),
@@ -358,10 +358,18 @@ pub fn sweep(
 fn validate(scene: &Scene, env_sh: &ShRgb, env_map: &EnvMap, opts: &SweepOptions) -> Result<()> {
     let usage = |m: String| Err(Error::Usage(format!("accuracy: {m}")));
     if !(1..=sh::MAX_BANDS).contains(&opts.bands) {
-        return usage(format!("bands {} outside 1..={}", opts.bands, sh::MAX_BANDS));
+        return usage(format!(
+            "bands {} outside 1..={}",
+            opts.bands,
+            sh::MAX_BANDS
+        ));
     }
     if opts.max_bands > sh::MAX_BANDS {
-        return usage(format!("max bands {} above {}", opts.max_bands, sh::MAX_BANDS));
+        return usage(format!(
+            "max bands {} above {}",
+            opts.max_bands,
+            sh::MAX_BANDS
+        ));
     }
     if opts.samples.is_empty() || opts.samples.contains(&0) {
         return usage("sample counts must be a non-empty list of positive numbers".into());
@@ -532,8 +540,10 @@ pub fn samples_to_reach(records: &[Record], strategy: &str, target: f64) -> Opti
     rs.windows(2).find_map(|w| {
         let (a, b) = (w[0], w[1]);
         (a.radiance_rms > target && b.radiance_rms <= target).then(|| {
-            let t = (target.ln() - a.radiance_rms.ln()) / (b.radiance_rms.ln() - a.radiance_rms.ln());
-            let lerp = |x: f64, y: f64| (x.max(1e-12).ln() * (1.0 - t) + y.max(1e-12).ln() * t).exp();
+            let t =
+                (target.ln() - a.radiance_rms.ln()) / (b.radiance_rms.ln() - a.radiance_rms.ln());
+            let lerp =
+                |x: f64, y: f64| (x.max(1e-12).ln() * (1.0 - t) + y.max(1e-12).ln() * t).exp();
             Reach {
                 samples: lerp(a.samples as f64, b.samples as f64),
                 seconds: lerp(a.seconds, b.seconds),
@@ -646,7 +656,10 @@ pub fn table(report: &Report) -> String {
                 );
             }
             None => {
-                let _ = writeln!(s, "  {name:<20}  not reached              (slope {slope:.2})");
+                let _ = writeln!(
+                    s,
+                    "  {name:<20}  not reached              (slope {slope:.2})"
+                );
             }
         }
     }
@@ -706,7 +719,12 @@ fn band_sweep(
             importance: opts.reference.importance,
             ..TransferOptions::default()
         };
-        let t = transfer::bake_vertices(scene, &o, &|g| mask.get(g as usize).copied().unwrap_or(false), &|_| {});
+        let t = transfer::bake_vertices(
+            scene,
+            &o,
+            &|g| mask.get(g as usize).copied().unwrap_or(false),
+            &|_| {},
+        );
         gather(&t, &picked, nc)
     };
     let (g1, g2) = (bake(seeds[0]), bake(seeds[1]));
@@ -867,7 +885,8 @@ fn brute_radiance(
                 // Sub-row b spans v from v0 (top) to v1; latitude λ = π(v − ½).
                 let v0 = 1.0 - (row as f64 + b as f64 / kf) / h as f64;
                 let v1 = 1.0 - (row as f64 + (b as f64 + 1.0) / kf) / h as f64;
-                let d_omega = TAU / (w as f64 * kf) * (((v0 - 0.5) * PI).sin() - ((v1 - 0.5) * PI).sin());
+                let d_omega =
+                    TAU / (w as f64 * kf) * (((v0 - 0.5) * PI).sin() - ((v1 - 0.5) * PI).sin());
                 let v = 0.5 * (v0 + v1);
                 for a in 0..k {
                     let u = (col as f64 + (a as f64 + 0.5) / kf) / w as f64;

@@ -41,7 +41,9 @@ fn register_font() -> Result<()> {
     if ok {
         Ok(())
     } else {
-        Err(Error::Internal("the embedded chart font did not load".into()))
+        Err(Error::Internal(
+            "the embedded chart font did not load".into(),
+        ))
     }
 }
 
@@ -141,7 +143,9 @@ fn draw_error(e: &impl std::fmt::Display) -> Error {
 fn log_bounds(v: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = v
         .filter(|x| x.is_finite() && *x > 0.0)
-        .fold((f64::INFINITY, 0.0_f64), |(lo, hi), x| (lo.min(x), hi.max(x)));
+        .fold((f64::INFINITY, 0.0_f64), |(lo, hi), x| {
+            (lo.min(x), hi.max(x))
+        });
     if lo.is_finite() && hi > 0.0 {
         (lo / 1.5, hi * 1.5)
     } else {
@@ -252,7 +256,11 @@ fn draw_sweep<DB: DrawingBackend>(
                 .map_err(|e| draw_error(&e))?
         };
         anno.label(name.clone()).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 22, y)], colour.stroke_width(2))
+            let style = colour.stroke_width(2);
+            let gap = if dashed { 6 } else { 0 };
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (8, 0)], style)
+                + PathElement::new(vec![(8 + gap, 0), (22, 0)], style)
         });
         if dashed {
             chart
@@ -287,7 +295,11 @@ fn draw_sweep<DB: DrawingBackend>(
                 })
                 .filter(|&(_, y)| y >= y0)
                 .collect();
-            let style = if p < 0.75 { grey } else { RGBColor(160, 160, 160) };
+            let style = if p < 0.75 {
+                grey
+            } else {
+                RGBColor(160, 160, 160)
+            };
             chart
                 .draw_series(DashedLineSeries::new(line, 3, 4, style.stroke_width(1)))
                 .map_err(|e| draw_error(&e))?
@@ -390,7 +402,10 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
         let style = RGBColor(0, 0, 0).stroke_width(1);
         chart
             .draw_series(DashedLineSeries::new(
-                vec![(0.5, b.noise_radiance_rms), (nmax as f64 + 0.5, b.noise_radiance_rms)],
+                vec![
+                    (0.5, b.noise_radiance_rms),
+                    (nmax as f64 + 0.5, b.noise_radiance_rms),
+                ],
                 2,
                 6,
                 style,

@@ -782,7 +782,10 @@ fn run_accuracy(args: &AccuracyArgs) -> Result<()> {
         .unwrap_or_default();
     report.environment = env_name;
     std::fs::create_dir_all(&args.out).map_err(|e| Error::output(&args.out, e.to_string()))?;
-    accuracy::write_json(&report, &args.out.join(format!("{}accuracy.json", args.chart_prefix)))?;
+    accuracy::write_json(
+        &report,
+        &args.out.join(format!("{}accuracy.json", args.chart_prefix)),
+    )?;
     let charts = shbake::chart::write_charts(&report, &args.out, &args.chart_prefix)?;
     print!("{}", accuracy::table(&report));
     eprintln!(

@@ -222,10 +222,18 @@ fn charts_are_valid_png_and_svg() {
     )
     .expect("parse json");
     assert_eq!(json["records"].as_array().map(Vec::len), Some(4));
-    assert_eq!(json["band_sweep"]["records"].as_array().map(Vec::len), Some(3));
+    assert_eq!(
+        json["band_sweep"]["records"].as_array().map(Vec::len),
+        Some(3)
+    );
     for path in &written {
         let bytes = std::fs::read(path).expect("read chart");
-        assert!(bytes.len() > 1000, "{}: {} bytes", path.display(), bytes.len());
+        assert!(
+            bytes.len() > 1000,
+            "{}: {} bytes",
+            path.display(),
+            bytes.len()
+        );
         match path.extension().and_then(|e| e.to_str()) {
             Some("png") => {
                 let decoder = png::Decoder::new(std::io::Cursor::new(&bytes));

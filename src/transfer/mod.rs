@@ -434,7 +434,11 @@ const EDGE_ON_COS: f32 = 0.01;
 /// lie in front (regression: a pure tangent move left the facets and leaked light into a closed
 /// cavity). Triangles seen edge-on from the vertex normal (|cos| ≤ [`EDGE_ON_COS`]) do not
 /// count. Vertices with no usable normal or no other triangle keep their position.
-pub(crate) fn ray_starts(positions: &[Vec3], normals: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+pub(crate) fn ray_starts(
+    positions: &[Vec3],
+    normals: &[Vec3],
+    triangles: &[[u32; 3]],
+) -> Vec<Vec3> {
     let mut sum = vec![Vec3::ZERO; positions.len()];
     let mut count = vec![0_u32; positions.len()];
     for t in triangles {
