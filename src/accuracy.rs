@@ -104,7 +104,8 @@ pub struct SweepOptions {
     /// Measure at most this many vertices (every k-th global vertex); 0 = all. The whole scene
     /// still occludes.
     pub max_vertices: usize,
-    /// Timing: repeat a bake until this much time has been spent (median is kept)…
+    /// Timing: repeat a bake until this much time has been spent (the median is kept, without
+    /// the first, cold run when there were three or more)…
     pub min_seconds: f64,
     /// …or this many repetitions were made.
     pub max_repetitions: usize,
@@ -129,7 +130,7 @@ impl Default for SweepOptions {
             reference_samples: 0,
             seed: 1,
             max_vertices: 0,
-            min_seconds: 0.3,
+            min_seconds: 1.0,
             max_repetitions: 5,
             max_bands: 8,
             band_vertices: 96,
@@ -411,9 +412,13 @@ fn timed(opts: &SweepOptions, mut f: impl FnMut() -> Transfer) -> (Transfer, f64
             break;
         }
     }
+    let runs = times.len();
+    if runs > 2 {
+        // The first run of a configuration also pays for cold caches and page faults.
+        times.remove(0);
+    }
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
-    let runs = times.len();
     // `first` is always set: the loop runs at least once.
     let t = first.unwrap_or(Transfer {
         bands: 0,
