@@ -3,6 +3,8 @@
 //! the band sweep reproduces closed forms, and the chart files are valid PNG / SVG.
 //! `cargo test --release --test accuracy -- --nocapture` prints the measured numbers.
 
+mod common;
+
 use glam::Vec3;
 use shbake::accuracy::{self, Strategy, SweepOptions};
 use shbake::env::{self, EnvMap};
@@ -258,5 +260,69 @@ fn charts_are_valid_png_and_svg() {
             }
             other => panic!("unexpected chart {other:?}"),
         }
+    }
+}
+
+#[test]
+fn cli_writes_json_charts_and_a_table_and_refuses_bad_arguments() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = box_on_plane();
+    // One .gltf with both meshes merged (the helper writes one primitive).
+    let mut positions = Vec::new();
+    let mut normals = Vec::new();
+    let mut indices = Vec::new();
+    for pl in &scene.placements {
+        let base = positions.len() as u32;
+        positions.extend(pl.positions.iter().map(|p| p.to_array()));
+        normals.extend(pl.normals.iter().map(|n| n.to_array()));
+        indices.extend(pl.triangles.iter().flatten().map(|i| base + i));
+    }
+    let input = dir.path().join("tiny.gltf");
+    common::write_mesh_gltf(&input, &positions, Some(&normals), &indices);
+    let out = dir.path().join("acc");
+    let args = [
+        "accuracy".to_string(),
+        input.display().to_string(),
+        "--samples".into(),
+        "16,64".into(),
+        "--reference-samples".into(),
+        "512".into(),
+        "--strategies".into(),
+        "sobol+cosine,uniform+uniform".into(),
+        "--max-bands".into(),
+        "2".into(),
+        "--band-vertices".into(),
+        "4".into(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    let run = common::shbake(&args);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert!(run.stdout.contains("sobol+cosine") && run.stdout.contains("reference:"));
+    for name in [
+        "accuracy.json",
+        "error_time.png",
+        "error_time.svg",
+        "error_samples.png",
+        "error_samples.svg",
+        "error_bands.png",
+        "error_bands.svg",
+    ] {
+        let len = std::fs::metadata(out.join(name)).map_or(0, |m| m.len());
+        assert!(len > 1000, "{name}: {len} bytes");
+    }
+    let input_s = input.display().to_string();
+    for (bad, code, needle) in [
+        (vec!["accuracy", &input_s, "--samples", "0"], 2, "--samples"),
+        (
+            vec!["accuracy", &input_s, "--strategies", "nope"],
+            2,
+            "--strategies",
+        ),
+        (vec!["accuracy", &input_s, "--bands", "0"], 2, "--bands"),
+        (vec!["accuracy", "missing.gltf"], 3, "missing.gltf"),
+    ] {
+        let run = common::shbake(&bad);
+        common::assert_fails(&run, &bad, code, &[needle]);
     }
 }
