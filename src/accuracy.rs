@@ -27,9 +27,10 @@
 //! truncated SH product, L and g from the reference strategy) against a brute-force radiance
 //! E = ∫ L(ω)·V(ω)·max(n·ω, 0)/π dω computed without SH: a deterministic quadrature over the
 //! pixels of the (solid-angle-weighted, downsampled) equirectangular map, one ray per
-//! sub-pixel, bright pixels split into up to 32×32 sub-pixels so a shadow edge across the sun
-//! costs at most ~1e-4 of the total. Both sides use the same piecewise-constant map, so the
-//! difference is the truncation error plus the (reported) Monte Carlo noise of g.
+//! sub-pixel, a pixel of weight w_p split into k×k sub-pixels, k = ⌈w_p/(10⁻⁴·Σw)⌉ ≤ 32, so a
+//! shadow edge across it misjudges at most ~max(10⁻⁴·Σw, w_p/32) (a sun pixel of the default
+//! sky at 512×256 holds ~5% of Σw: ≤ 0.15% each). Both sides use the same piecewise-constant
+//! map, so the difference is the truncation error plus the (reported) Monte Carlo noise of g.
 
 use crate::accel::Accel;
 use crate::env::{self, EnvMap, ShRgb};
