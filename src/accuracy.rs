@@ -427,6 +427,7 @@ fn timed(opts: &SweepOptions, mut f: impl FnMut() -> Transfer) -> (Transfer, f64
         coeffs: Vec::new(),
         rays: 0,
         interreflection: None,
+        clear_vertices: 0,
     });
     (t, median, runs)
 }
