@@ -162,6 +162,8 @@ pub struct Record {
     pub seconds: f64,
     pub repetitions: usize,
     pub rays: u64,
+    /// Measured vertices whose upper hemisphere is free of geometry: exact transfer, no rays.
+    pub clear_vertices: u64,
     pub coeff_rms: f64,
     pub radiance_rms: f64,
     pub max_vertex: f64,
@@ -327,6 +329,7 @@ pub fn sweep(
                 seconds,
                 repetitions,
                 rays: t.rays,
+                clear_vertices: t.clear_vertices,
                 coeff_rms: e.coeff_rms,
                 radiance_rms: e.radiance_rms,
                 max_vertex: e.max_vertex,

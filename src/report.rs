@@ -33,14 +33,34 @@ pub struct Report {
     pub buffer_bytes: u64,
     /// Meshes copied because several nodes placed them.
     pub duplicated_meshes: u64,
-    /// `--quantize`: the storage chosen and its error (filled by the quantization code; `null`
-    /// when the coefficients are stored as f32).
-    pub quantization: Option<serde_json::Value>,
+    /// `--quantize`: the storage chosen and every measured candidate's error.
+    pub quantization: Quantization,
+    /// Estimated peak memory of the bake in bytes (`--max-memory` is checked against it).
+    pub memory_estimate: u64,
     /// Warnings of the writer, each naming its mesh/primitive.
     pub warnings: Vec<String>,
     /// Wall times in seconds (`--report-timing` only; absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timing: Option<Timing>,
+}
+
+/// `--quantize`: what was stored and what each candidate storage would have cost.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Quantization {
+    /// "f32", "u16" or "u8".
+    pub storage: String,
+    /// The tolerance `auto` chose against.
+    pub tolerance: f64,
+    pub candidates: Vec<QuantizationCandidate>,
+}
+
+/// One storage `--quantize` measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct QuantizationCandidate {
+    pub storage: String,
+    pub bytes_per_vertex: usize,
+    /// Relative RMS error of the shaded radiance, worst over the environments.
+    pub error: f64,
 }
 
 /// Band count of the asset.
@@ -170,7 +190,21 @@ impl Report {
             bytes_added: r.write.bytes_added,
             buffer_bytes: r.write.buffer_bytes,
             duplicated_meshes: r.write.duplicated_meshes as u64,
-            quantization: None,
+            quantization: Quantization {
+                storage: r.quantization.chosen.name().into(),
+                tolerance: r.quantization.tolerance,
+                candidates: r
+                    .quantization
+                    .candidates
+                    .iter()
+                    .map(|c| QuantizationCandidate {
+                        storage: c.storage.name().into(),
+                        bytes_per_vertex: c.bytes_per_vertex,
+                        error: c.error,
+                    })
+                    .collect(),
+            },
+            memory_estimate: r.memory.total(),
             warnings: r.write.warnings.clone(),
             timing: timing.then_some(Timing {
                 import: r.import_time.as_secs_f64(),

@@ -70,7 +70,13 @@ fn sweep_errors_fall_with_samples_and_the_reference_is_far_better() {
             r.coeff_rms.is_finite() && r.radiance_rms > 0.0 && r.max_vertex >= r.radiance_rms,
             "{r:?}"
         );
-        assert_eq!(r.rays, (report.vertices * r.samples) as u64, "{r:?}");
+        // Clear vertices (nothing above their tangent plane) take the exact path and trace none.
+        assert!(r.clear_vertices < report.vertices as u64, "{r:?}");
+        assert_eq!(
+            r.rays,
+            (report.vertices as u64 - r.clear_vertices) * r.samples as u64,
+            "{r:?}"
+        );
         assert!(r.seconds > 0.0);
     }
     for s in &strategies {

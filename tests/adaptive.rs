@@ -612,6 +612,8 @@ fn the_report_is_byte_identical_across_runs_and_thread_counts() {
             "auto",
             "--max-bands",
             "4",
+            "--quantize",
+            "auto",
             "--threads",
             threads,
             "--report",
@@ -646,10 +648,24 @@ fn the_report_is_byte_identical_across_runs_and_thread_counts() {
         .sum();
     assert_eq!(Some(hist), r["vertices"].as_u64());
     assert!(r["bytes_added"].as_u64().unwrap() > 0);
+    assert!(r["memory_estimate"].as_u64().unwrap() > 0);
+    // --quantize auto: every candidate measured, the chosen one within the tolerance.
+    let q = &r["quantization"];
+    let cands = q["candidates"].as_array().unwrap();
+    assert_eq!(cands.len(), 3, "{q}");
+    let chosen_q = cands
+        .iter()
+        .find(|c| c["storage"] == q["storage"])
+        .expect("chosen candidate listed");
+    assert!(chosen_q["error"].as_f64().unwrap() <= 0.01, "{q}");
     // The stored band count is the chosen one.
     let doc = common::read_doc(&d.path().join("o0.glb"));
-    let (bands, _) = doc.coefficients(0, 0);
-    assert_eq!(bands as u64, chosen);
+    let ext = &doc.prim(0, 0)["extensions"]["EXT_sh_radiance_transfer"];
+    assert_eq!(ext["bands"].as_u64(), Some(chosen), "{ext}");
+    assert_eq!(
+        ext["quantization"]["componentType"], 5123,
+        "u16 chosen: {ext}"
+    );
     // --report-timing adds (only) the timing key.
     let rep = d.path().join("t.json");
     let run = common::shbake(&[
