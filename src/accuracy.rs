@@ -932,6 +932,7 @@ mod tests {
             seconds,
             repetitions: 1,
             rays: 0,
+            clear_vertices: 0,
             coeff_rms: err,
             radiance_rms: err,
             max_vertex: err,
