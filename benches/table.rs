@@ -1,12 +1,17 @@
-//! The issue-10 table: `cargo bench --bench table` (release). Environment:
-//! `SHBAKE_BENCH_FILES` (`:`-separated glTF paths; default ReciprocatingSaw and DamagedHelmet
-//! from ../shared/corpus; `-` for none), `SHBAKE_BENCH_GEN` (comma-separated triangle counts of generated
-//! torus knots, default `10000,100000,1000000`), `SHBAKE_BENCH_K` (256), `SHBAKE_BENCH_REPS` (3),
-//! `SHBAKE_BENCH_THREADS` (all cores), `SHBAKE_BENCH_EMBREE` (`0` to skip Embree; default: run
-//! ../shared/tools/embree_rays/run.sh when present), `SHBAKE_BENCH_REFERENCE` (`0` to skip the
-//! stock obvhs traversal).
+//! The Embree comparison table, the scaling table and the peak-memory table (see README
+//! "Performance"). `SHBAKE_BENCH_GEN=10000,100000 SHBAKE_BENCH_REPS=3 cargo bench --bench table`.
+//!
+//! Environment: `SHBAKE_BENCH_FILES` (`:`-separated glTF/GLB, `-` for none; default the saw and
+//! the helmet from ../shared), `SHBAKE_BENCH_GEN` (generated torus-knot triangle counts),
+//! `SHBAKE_BENCH_K` (rays per vertex, 256), `SHBAKE_BENCH_THREADS`, `SHBAKE_BENCH_REPS`,
+//! `SHBAKE_BENCH_EMBREE=0` (skip Embree), `SHBAKE_BENCH_REFERENCE=0` (skip stock obvhs),
+//! `SHBAKE_BENCH_BAKE=0` (skip whole bakes), `SHBAKE_BENCH_SCALING_K` (samples of the
+//! scaling-vs-samples table, `-` to skip), `SHBAKE_BENCH_MEMORY=0` (skip `/usr/bin/time -v`).
 
-use shbake::bench::{run, table, BenchOptions};
+use shbake::bench::{
+    memory_table, peak_memory, run, scaling, scaling_table, table, BenchOptions, MemoryRow,
+};
+use shbake::scene::{asset, import};
 use std::path::{Path, PathBuf};
 
 fn var(name: &str) -> Option<String> {
@@ -36,11 +41,14 @@ fn main() {
     };
     let num =
         |name: &str, default: usize| var(name).and_then(|s| s.parse().ok()).unwrap_or(default);
-    let generated = var("SHBAKE_BENCH_GEN")
-        .unwrap_or_else(|| "10000,100000,1000000".into())
-        .split(',')
-        .filter_map(|s| s.trim().parse().ok())
-        .collect();
+    let list = |name: &str, default: &str| -> Vec<usize> {
+        var(name)
+            .unwrap_or_else(|| default.into())
+            .split(',')
+            .filter_map(|s| s.trim().parse().ok())
+            .collect()
+    };
+    let generated = list("SHBAKE_BENCH_GEN", "10000,100000,1000000");
     let script = shared.join("tools/embree_rays/run.sh");
     let embree =
         (var("SHBAKE_BENCH_EMBREE").as_deref() != Some("0") && script.exists()).then_some(script);
@@ -58,12 +66,59 @@ fn main() {
         reference: var("SHBAKE_BENCH_REFERENCE").as_deref() != Some("0"),
         embree,
         work_dir: std::env::temp_dir().join("shbake-bench"),
+        bake: var("SHBAKE_BENCH_BAKE").as_deref() != Some("0"),
     };
-    match run(&opts, &mut std::io::stderr()) {
-        Ok(rows) => print!("{}", table(&rows, threads)),
-        Err(e) => {
-            eprintln!("bench failed: {e}");
-            std::process::exit(1);
+    let fail = |e: shbake::error::Error| -> ! {
+        eprintln!("bench failed: {e}");
+        std::process::exit(1);
+    };
+    let rows = run(&opts, &mut std::io::stderr()).unwrap_or_else(|e| fail(e));
+    print!("{}", table(&rows, threads));
+
+    // Scaling: every generated mesh at K (vs vertices), the middle one at every K of
+    // SHBAKE_BENCH_SCALING_K (vs samples), each at 1 and T threads (vs threads).
+    let ks = list("SHBAKE_BENCH_SCALING_K", "64,128,256,512,1024");
+    let gen: Vec<_> = rows.iter().filter(|r| r.mesh.starts_with("torusknot")).collect();
+    if !gen.is_empty() && var("SHBAKE_BENCH_SCALING_K").as_deref() != Some("-") {
+        let mut srows = Vec::new();
+        let tlist = if threads > 1 { vec![1, threads] } else { vec![1] };
+        let mid = gen[gen.len().saturating_sub(1) / 2].mesh.clone();
+        for r in &gen {
+            let scene = asset::read(&r.file)
+                .and_then(|a| import::import(&a, None))
+                .unwrap_or_else(|e| fail(e));
+            let mine: Vec<usize> = if r.mesh == mid { ks.clone() } else { vec![opts.k] };
+            eprintln!("scaling {} K {:?}", r.mesh, mine);
+            let got = scaling(&r.mesh, &scene, &mine, &tlist, opts.reps).unwrap_or_else(|e| fail(e));
+            srows.extend(got);
+        }
+        println!();
+        print!("{}", scaling_table(&srows));
+    }
+
+    // Peak memory of the real CLI on each generated mesh (shadowed and unshadowed).
+    let time = Path::new("/usr/bin/time");
+    if var("SHBAKE_BENCH_MEMORY").as_deref() != Some("0") && time.exists() {
+        let exe = Path::new(env!("CARGO_BIN_EXE_shbake"));
+        let mut mrows = Vec::new();
+        for r in &gen {
+            for transfer in ["shadowed", "unshadowed"] {
+                let out = opts.work_dir.join(format!("{}.{transfer}.baked.glb", r.mesh));
+                let peak = peak_memory(time, exe, &r.file, transfer, opts.k, &out)
+                    .unwrap_or_else(|e| fail(e));
+                mrows.push(MemoryRow {
+                    mesh: r.mesh.clone(),
+                    triangles: r.triangles,
+                    verts: r.verts,
+                    transfer: transfer.into(),
+                    samples: opts.k,
+                    peak_bytes: peak,
+                });
+            }
+        }
+        if !mrows.is_empty() {
+            println!();
+            print!("{}", memory_table(&mrows));
         }
     }
 }

@@ -106,6 +106,26 @@ struct TriPack {
     c: [[f32; 8]; 9],
 }
 
+/// Rays sorted together by [`Accel::occluded_bundle`] (indices fit the key's low 16 bits).
+const BUNDLE: usize = 256;
+
+/// A packet with at most this many live rays finishes its subtree ray by ray.
+const SOLO: usize = 1;
+
+/// A sort key grouping similar directions: each component of d/‖d‖∞ quantized to 3 bits
+/// (8 cells over [−1, 1]) and the three interleaved (Morton order), so rays of one packet of
+/// 16 consecutive keys point into neighbouring cells.
+fn dir_key(d: Vec3) -> u32 {
+    let m = d.abs().max_element();
+    let q = |c: f32| (((c / m + 1.0) * 4.0) as u32).min(7);
+    let (x, y, z) = (q(d.x), q(d.y), q(d.z));
+    let mut key = 0;
+    for b in 0..3 {
+        key |= ((x >> b) & 1) << (3 * b) | ((y >> b) & 1) << (3 * b + 1) | ((z >> b) & 1) << (3 * b + 2);
+    }
+    key
+}
+
 /// Bits of [`Node8::count`] holding a leaf's triangle count; the bits above hold its first
 /// [`TriPack`].
 const COUNT_BITS: u32 = 8;
@@ -274,6 +294,8 @@ pub struct Accel {
     packs: Vec<TriPack>,
     /// The CPU has AVX (for the 8-lane slab test).
     avx: bool,
+    /// The CPU has AVX-512F (for the 16-ray bundle traversal of [`Accel::occluded_bundle`]).
+    avx512: bool,
     /// Triangles in `bvh.primitive_indices` order (the single place the reordering happens).
     tris: Vec<Tri>,
     /// Input index of each entry of `tris`.
@@ -335,6 +357,7 @@ impl Accel {
                 nodes: Vec::new(),
                 packs: Vec::new(),
                 avx: false,
+                avx512: false,
                 tris,
                 original,
                 offset_abs,
@@ -370,6 +393,7 @@ impl Accel {
             nodes,
             packs,
             avx: has_avx(),
+            avx512: has_avx512(),
             tris,
             original,
             offset_abs,
@@ -381,6 +405,14 @@ impl Accel {
     /// lane-by-lane slab test (same arithmetic, same answers). For tests and benchmarks.
     pub fn set_simd(&mut self, on: bool) {
         self.avx = on && has_avx();
+        self.avx512 = on && has_avx512();
+    }
+
+    /// True when [`Accel::occluded_bundle`] traces 16-ray packets with AVX-512 (otherwise it
+    /// answers ray by ray with [`Accel::occluded`]; the answers are the same).
+    #[must_use]
+    pub fn has_bundle_simd(&self) -> bool {
+        self.avx512 && !self.nodes.is_empty()
     }
 
     /// True when queries use the 8-wide BVH (false only for an empty scene or a tree too deep
@@ -479,7 +511,7 @@ impl Accel {
             // SAFETY: `avx` was set from `is_x86_feature_detected!("avx")`.
             return unsafe { self.occluded_avx(o, d, tmax) };
         }
-        self.occluded_wide(o, d, tmax, slab8_scalar, |first, count| {
+        self.occluded_wide(0, o, d, tmax, slab8_scalar, |first, count| {
             let n = (count & ((1 << COUNT_BITS) - 1)) as usize;
             self.tris[first..first + n]
                 .iter()
@@ -489,9 +521,239 @@ impl Accel {
 
     /// [`Accel::occluded`] for rays sharing one origin (e.g. all rays of a vertex):
     /// `out[k] = occluded(origin, dirs[k], tmax)` for k < min(dirs.len(), out.len()).
+    ///
+    /// With AVX-512 the rays are sorted by direction ([`dir_key`]) into packets of 16 and each
+    /// packet traverses the wide BVH together ([`Accel::packet16`]): one node is fetched once per
+    /// packet, its 8 boxes are each slab-tested against all 16 rays in one vector, and a leaf's
+    /// triangles are Möller–Trumbore-tested 16 rays at a time with the origin-only terms (tvec,
+    /// qvec, e2·qvec) computed once per triangle. Every lane does the scalar test's operations
+    /// in its order, so each answer is bit-identical to [`Accel::occluded`] (the box tests may
+    /// differ only in which conservative boxes are entered, which cannot change an any-hit
+    /// answer). Without AVX-512 the rays are traced one by one.
     pub fn occluded_bundle(&self, origin: Vec3, dirs: &[Vec3], tmax: f32, out: &mut [bool]) {
+        let n = dirs.len().min(out.len());
+        let (dirs, out) = (&dirs[..n], &mut out[..n]);
+        #[cfg(target_arch = "x86_64")]
+        if self.has_bundle_simd() {
+            // SAFETY: `avx512` was set from `is_x86_feature_detected!("avx512f")` and "avx".
+            unsafe { self.occluded_bundle_avx512(origin, dirs, tmax, out) };
+            return;
+        }
         for (o, d) in out.iter_mut().zip(dirs) {
             *o = self.occluded(origin, *d, tmax);
+        }
+    }
+
+    /// [`Accel::occluded_bundle`] with AVX-512: sorts (direction key, index) pairs of up to
+    /// [`BUNDLE`] rays at a time on the stack and traces them 16 at a time.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F and AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx")]
+    unsafe fn occluded_bundle_avx512(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        tmax: f32,
+        out: &mut [bool],
+    ) {
+        out.fill(false);
+        if !origin.is_finite() || tmax.is_nan() {
+            return;
+        }
+        let o = Vec3A::from(origin);
+        let mut keys = [0_u32; BUNDLE];
+        for (cdirs, cout) in dirs.chunks(BUNDLE).zip(out.chunks_mut(BUNDLE)) {
+            let mut m = 0;
+            for (i, d) in cdirs.iter().enumerate() {
+                // Rays `Accel::ray` rejects never hit: leave them out of every packet.
+                if d.is_finite() && *d != Vec3::ZERO {
+                    keys[m] = (dir_key(*d) << 16) | i as u32;
+                    m += 1;
+                }
+            }
+            let keys = &mut keys[..m];
+            keys.sort_unstable();
+            for pk in keys.chunks(16) {
+                // SAFETY: AVX-512F and AVX are enabled here (caller's contract).
+                let hits = unsafe { self.packet16(o, cdirs, pk, tmax) };
+                for (lane, &k) in pk.iter().enumerate() {
+                    if let Some(slot) = cout.get_mut((k & 0xffff) as usize) {
+                        *slot = (hits >> lane) & 1 != 0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Any-hit traversal of one packet: the rays `dirs[idx[l] & 0xffff]` (l < 16, all finite
+    /// and nonzero) from origin `o`. Returns the occluded lanes as a bit mask.
+    ///
+    /// A stack entry is a node and the lanes whose ray entered its box and were not occluded
+    /// yet; a popped entry drops lanes occluded meanwhile, and when at most [`SOLO`] lanes are
+    /// left they finish the subtree one by one with the single-ray traversal (a nearly empty
+    /// packet would waste most lanes). Children are pushed so that the one with the nearest
+    /// entry distance (over the packet's lanes) is visited first.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F and AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx")]
+    unsafe fn packet16(&self, o: Vec3A, dirs: &[Vec3], idx: &[u32], tmax: f32) -> u32 {
+        use std::arch::x86_64::*;
+        let mut d = [[0.0_f32; 16]; 3];
+        let mut inv = [[0.0_f32; 16]; 3];
+        let mut solo = [Vec3A::ZERO; 16];
+        for (lane, &k) in idx.iter().take(16).enumerate() {
+            let dir = dirs.get((k & 0xffff) as usize).copied().unwrap_or(Vec3::X);
+            let r = SlabRay::new(o, dir.into());
+            for c in 0..3 {
+                d[c][lane] = dir[c];
+                inv[c][lane] = r.inv[c];
+            }
+            solo[lane] = dir.into();
+        }
+        let live: u32 = if idx.len() >= 16 {
+            0xffff
+        } else {
+            (1 << idx.len()) - 1
+        };
+        // SAFETY: AVX-512F and AVX are enabled (caller's contract); all loads are of local
+        // arrays of 16 f32 (unaligned loads) or of 32-byte aligned node rows of 8 f32.
+        unsafe {
+            let ld = |a: &[f32; 16]| _mm512_loadu_ps(a.as_ptr());
+            let (dx, dy, dz) = (ld(&d[0]), ld(&d[1]), ld(&d[2]));
+            let (ix, iy, iz) = (ld(&inv[0]), ld(&inv[1]), ld(&inv[2]));
+            let zero = _mm512_setzero_ps();
+            let vtmax = _mm512_set1_ps(tmax);
+            let (lo, hi) = (
+                _mm512_set1_ps(-BARY_SLACK),
+                _mm512_set1_ps(1.0 + BARY_SLACK),
+            );
+            let (mul, sub, add) = (_mm512_mul_ps, _mm512_sub_ps, _mm512_add_ps);
+            let (min, max) = (_mm512_min_ps, _mm512_max_ps);
+            let s1 = _mm512_set1_ps;
+            let o8 = [_mm256_set1_ps(o.x), _mm256_set1_ps(o.y), _mm256_set1_ps(o.z)];
+
+            let mut occ: u32 = 0;
+            let mut stack = [(0_u32, 0_u32); STACK];
+            let mut tnear = [0.0_f32; STACK];
+            let mut sp = 0;
+            let (mut node, mut mask) = (0_u32, live);
+            loop {
+                mask &= !occ;
+                if mask.count_ones() as usize <= SOLO {
+                    let mut m = mask;
+                    while m != 0 {
+                        let lane = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        if self.occluded_avx_from(node, o, solo[lane], tmax) {
+                            occ |= 1 << lane;
+                        }
+                    }
+                } else if let Some(n) = self.nodes.get(node as usize) {
+                    // (plane − o) for the 6 planes of the 8 children, once per packet.
+                    let mut rel = [[0.0_f32; 8]; 6];
+                    for (k, row) in rel.iter_mut().enumerate() {
+                        let v = _mm256_sub_ps(_mm256_load_ps(n.b[k].as_ptr()), o8[k % 3]);
+                        _mm256_storeu_ps(row.as_mut_ptr(), v);
+                    }
+                    let base = sp;
+                    for i in 0..8 {
+                        let c = n.child[i];
+                        if c == 0 {
+                            break; // slots are filled from 0; the rest are empty
+                        }
+                        let (ax, bx) = (mul(s1(rel[0][i]), ix), mul(s1(rel[3][i]), ix));
+                        let (ay, by) = (mul(s1(rel[1][i]), iy), mul(s1(rel[4][i]), iy));
+                        let (az, bz) = (mul(s1(rel[2][i]), iz), mul(s1(rel[5][i]), iz));
+                        let near = max(
+                            max(min(ax, bx), min(ay, by)),
+                            max(min(az, bz), zero),
+                        );
+                        let far = min(
+                            min(max(ax, bx), max(ay, by)),
+                            min(max(az, bz), vtmax),
+                        );
+                        let hm = u32::from(_mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(
+                            mask as __mmask16,
+                            near,
+                            far,
+                        ));
+                        if hm == 0 {
+                            continue;
+                        }
+                        if c & LEAF == 0 {
+                            // Insert keeping [base, sp) sorted by decreasing entry distance.
+                            let e = _mm512_mask_reduce_min_ps(hm as __mmask16, near);
+                            let mut j = sp;
+                            while j > base && tnear[j - 1] < e {
+                                stack[j] = stack[j - 1];
+                                tnear[j] = tnear[j - 1];
+                                j -= 1;
+                            }
+                            stack[j] = (c, hm);
+                            tnear[j] = e;
+                            sp += 1;
+                            continue;
+                        }
+                        let first = (c & !LEAF) as usize;
+                        let count = (n.count[i] & ((1 << COUNT_BITS) - 1)) as usize;
+                        let tris = self.tris.get(first..first + count).unwrap_or_default();
+                        let mut hm = hm;
+                        for tri in tris {
+                            // The origin-only terms of Möller–Trumbore, as the scalar test.
+                            let tv = o - tri.v0;
+                            let q = tv.cross(tri.e1);
+                            let tq = tri.e2.dot(q);
+                            let (e1x, e1y, e1z) = (s1(tri.e1.x), s1(tri.e1.y), s1(tri.e1.z));
+                            let (e2x, e2y, e2z) = (s1(tri.e2.x), s1(tri.e2.y), s1(tri.e2.z));
+                            // pvec = d × e2
+                            let px = sub(mul(dy, e2z), mul(dz, e2y));
+                            let py = sub(mul(dz, e2x), mul(dx, e2z));
+                            let pz = sub(mul(dx, e2y), mul(dy, e2x));
+                            let det = add(add(mul(e1x, px), mul(e1y, py)), mul(e1z, pz));
+                            let rinv = _mm512_div_ps(s1(1.0), det);
+                            let u = mul(
+                                add(
+                                    add(mul(s1(tv.x), px), mul(s1(tv.y), py)),
+                                    mul(s1(tv.z), pz),
+                                ),
+                                rinv,
+                            );
+                            let v = mul(
+                                add(add(mul(dx, s1(q.x)), mul(dy, s1(q.y))), mul(dz, s1(q.z))),
+                                rinv,
+                            );
+                            let t = mul(s1(tq), rinv);
+                            let mut k = hm as __mmask16;
+                            k = _mm512_mask_cmp_ps_mask::<_CMP_NEQ_OQ>(k, det, zero);
+                            k = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, u, lo);
+                            k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, u, hi);
+                            k = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, v, lo);
+                            k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, add(u, v), hi);
+                            k = _mm512_mask_cmp_ps_mask::<_CMP_GT_OQ>(k, t, zero);
+                            k = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(k, t, vtmax);
+                            let k = u32::from(k);
+                            occ |= k;
+                            hm &= !k;
+                            if hm == 0 {
+                                break;
+                            }
+                        }
+                        if occ == live {
+                            return occ;
+                        }
+                        mask &= !occ;
+                    }
+                }
+                if sp == 0 {
+                    return occ;
+                }
+                sp -= 1;
+                (node, mask) = stack[sp];
+            }
         }
     }
 
@@ -503,7 +765,20 @@ impl Accel {
     #[target_feature(enable = "avx")]
     unsafe fn occluded_avx(&self, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
         // SAFETY: AVX is enabled in this function (caller's contract).
+        unsafe { self.occluded_avx_from(0, o, d, tmax) }
+    }
+
+    /// [`Accel::occluded_avx`] of the subtree rooted at wide node `start`.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn occluded_avx_from(&self, start: u32, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
+        // SAFETY: AVX is enabled in this function (caller's contract).
         self.occluded_wide(
+            start,
             o,
             d,
             tmax,
@@ -525,6 +800,7 @@ impl Accel {
     #[inline(always)]
     fn occluded_wide(
         &self,
+        start: u32,
         o: Vec3A,
         d: Vec3A,
         tmax: f32,
@@ -534,7 +810,7 @@ impl Accel {
         let r = SlabRay::new(o, d);
         let mut stack = [0_u32; STACK];
         let mut sp = 0;
-        let mut node = 0_u32;
+        let mut node = start;
         loop {
             let n = &self.nodes[node as usize];
             let (mut mask, _) = slab(n, &r, tmax);
@@ -691,6 +967,18 @@ impl Accel {
             }
         });
         best.map(|(id, t, u, v)| self.hit(id, t, u, v))
+    }
+}
+
+/// True when the 16-ray bundle traversal may use AVX-512F.
+fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 

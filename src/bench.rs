@@ -197,8 +197,10 @@ impl RayBatch {
 /// Which traversal to time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Traversal {
-    /// [`Accel::occluded`] (the bake's path).
+    /// [`Accel::occluded`] ray by ray.
     Fast,
+    /// [`Accel::occluded_bundle`] of each vertex's rays (the bake's path).
+    Bundle,
     /// [`Accel::occluded_reference`] (stock obvhs BVH2 traversal).
     Reference,
 }
@@ -210,13 +212,18 @@ pub fn trace(accel: &Accel, batch: &RayBatch, traversal: Traversal) -> u64 {
     (0..batch.len())
         .into_par_iter()
         .with_min_len(64)
-        .map(|v| {
+        .map_init(Vec::new, |out: &mut Vec<bool>, v| {
             let o = batch.origins[v];
             let dirs = &batch.dirs[batch.starts[v]..batch.starts[v + 1]];
             let occ = |d: &&Vec3| match traversal {
-                Traversal::Fast => accel.occluded(o, **d, f32::INFINITY),
+                Traversal::Fast | Traversal::Bundle => accel.occluded(o, **d, f32::INFINITY),
                 Traversal::Reference => accel.occluded_reference(o, **d, f32::INFINITY),
             };
+            if traversal == Traversal::Bundle {
+                out.resize(dirs.len(), false);
+                accel.occluded_bundle(o, dirs, f32::INFINITY, out);
+                return out.iter().filter(|&&b| b).count() as u64;
+            }
             dirs.iter().filter(occ).count() as u64
         })
         .sum()
@@ -259,15 +266,22 @@ pub struct EmbreeRates {
 #[derive(Debug, Clone, Default)]
 pub struct Row {
     pub mesh: String,
+    /// The glTF/GLB file both shbake and Embree traced.
+    pub file: PathBuf,
     pub triangles: usize,
     pub verts: usize,
     pub rays: u64,
     pub build_ms: f64,
     /// [`Traversal::Reference`] at 1 thread.
     pub reference_1: Rate,
-    /// [`Traversal::Fast`] at 1 and at T threads.
-    pub fast: [Rate; 2],
+    /// [`Traversal::Fast`] (ray by ray) at 1 thread.
+    pub fast_1: Rate,
+    /// [`Traversal::Bundle`] (the bake's path) at 1 and at T threads.
+    pub bundle: [Rate; 2],
     pub occluded_fraction: f64,
+    /// Whole shadowed bake (`transfer::bake`, bands 3, K samples: BVH build, ray starts,
+    /// tracing, SH accumulation) in million vertex·samples per second, at 1 and at T threads.
+    pub bake: [Rate; 2],
     pub embree: Option<EmbreeRates>,
 }
 
@@ -291,6 +305,8 @@ pub struct BenchOptions {
     pub embree: Option<PathBuf>,
     /// Where generated meshes are written as GLB (for Embree).
     pub work_dir: PathBuf,
+    /// Also time the whole shadowed bake of each mesh.
+    pub bake: bool,
 }
 
 /// Times `traversal` over all rays of `mesh` on a pool of `threads` threads, `reps` times;
@@ -432,6 +448,7 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
     let accel = accel.ok_or_else(|| Error::invalid(file, "no build"))?;
     let mut row = Row {
         mesh: mesh.name.clone(),
+        file: file.to_path_buf(),
         triangles: mesh.triangles.len(),
         verts: mesh.positions.len(),
         build_ms: Rate::of(builds).median,
@@ -441,15 +458,61 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
         row.reference_1 = time_trace(&accel, mesh, opts, 1, Traversal::Reference)?.0;
     }
     let (r1, rays, occ) = time_trace(&accel, mesh, opts, 1, Traversal::Fast)?;
-    row.fast[0] = r1;
+    row.fast_1 = r1;
     row.rays = rays;
     row.occluded_fraction = occ as f64 / rays.max(1) as f64;
-    row.fast[1] = time_trace(&accel, mesh, opts, opts.threads, Traversal::Fast)?.0;
+    let (b1, _, bocc) = time_trace(&accel, mesh, opts, 1, Traversal::Bundle)?;
+    if bocc != occ {
+        return Err(Error::invalid(
+            file,
+            format!("bundle traversal occluded {bocc} rays, single rays {occ}"),
+        ));
+    }
+    row.bundle = [
+        b1,
+        time_trace(&accel, mesh, opts, opts.threads, Traversal::Bundle)?.0,
+    ];
+    if opts.bake {
+        let scene = import::import(&asset::read(file)?, None)?;
+        for (slot, threads) in [1, opts.threads].into_iter().enumerate() {
+            let secs = time_bake(&scene, opts.k, threads, opts.reps, opts.seed)?;
+            let vs = row.verts as f64 * opts.k as f64 / 1e6;
+            row.bake[slot] = Rate::of(secs.iter().map(|s| vs / s.max(1e-12)).collect());
+        }
+    }
     drop(accel);
     if let Some(script) = &opts.embree {
         row.embree = Some(embree(script, file, opts.k, opts.threads, opts.reps)?);
     }
     Ok(row)
+}
+
+/// Wall times (s) of `reps` whole shadowed bakes (`transfer::bake`, bands 3, `k` samples) of
+/// `scene` on a pool of `threads` threads.
+pub fn time_bake(
+    scene: &crate::scene::Scene,
+    k: usize,
+    threads: usize,
+    reps: usize,
+    seed: u64,
+) -> Result<Vec<f64>> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| Error::invalid("bench", format!("thread pool: {e}")))?;
+    let topts = crate::transfer::TransferOptions {
+        samples: k,
+        seed,
+        ..crate::transfer::TransferOptions::default()
+    };
+    Ok((0..reps.max(1))
+        .map(|_| {
+            let t0 = Instant::now();
+            let t = pool.install(|| crate::transfer::bake(scene, &topts, &|_| {}));
+            std::hint::black_box(&t);
+            t0.elapsed().as_secs_f64()
+        })
+        .collect())
 }
 
 /// Runs every mesh of `opts`, printing each row to `log` as it finishes.
@@ -475,9 +538,10 @@ pub fn run(opts: &BenchOptions, log: &mut dyn std::io::Write) -> Result<Vec<Row>
 
 fn row_line(r: &Row, threads: usize) -> String {
     format!(
-        "{}: {} tris, {} verts, {} rays, build {:.0} ms, fast {:.2} Mrays/s (1T) {:.2} ({threads}T), reference {:.2} (1T), occluded {:.4}",
-        r.mesh, r.triangles, r.verts, r.rays, r.build_ms, r.fast[0].median, r.fast[1].median,
-        r.reference_1.median, r.occluded_fraction
+        "{}: {} tris, {} verts, {} rays, build {:.0} ms, single {:.2} Mrays/s (1T), bundle {:.2} (1T) {:.2} ({threads}T), reference {:.2} (1T), occluded {:.4}, bake {:.2} / {:.2} Mvs/s",
+        r.mesh, r.triangles, r.verts, r.rays, r.build_ms, r.fast_1.median, r.bundle[0].median,
+        r.bundle[1].median, r.reference_1.median, r.occluded_fraction, r.bake[0].median,
+        r.bake[1].median
     )
 }
 
@@ -485,46 +549,210 @@ fn row_line(r: &Row, threads: usize) -> String {
 #[must_use]
 pub fn table(rows: &[Row], threads: usize) -> String {
     let mut s = String::new();
+    let t = threads;
     let _ = writeln!(
         s,
-        "| mesh | tris | verts | build ms | obvhs 1T | shbake 1T | shbake {threads}T | occl. | Embree single 1T / {threads}T | Embree stream 1T / {threads}T | Embree best {threads}T | Embree occl. | ×single 1T | ×single {threads}T | ×best {threads}T |"
+        "| mesh | tris | verts | build ms | obvhs 1T | shbake single 1T | shbake 1T | shbake {t}T | occl. | Embree single 1T / {t}T | Embree stream 1T / {t}T | Embree best 1T / {t}T | Embree occl. | ×single 1T | ×single {t}T | ×best 1T | ×best {t}T | bake Mvs/s 1T / {t}T |"
     );
-    let _ = writeln!(s, "|{}", "---|".repeat(15));
+    let _ = writeln!(s, "|{}", "---|".repeat(18));
     for r in rows {
         let _ = write!(
             s,
-            "| {} | {} | {} | {:.0} | {:.2} | {:.2} | {:.2} | {:.4} ",
+            "| {} | {} | {} | {:.0} | {:.2} | {:.2} | {:.2} | {:.2} | {:.4} ",
             r.mesh,
             r.triangles,
             r.verts,
             r.build_ms,
             r.reference_1.median,
-            r.fast[0].median,
-            r.fast[1].median,
+            r.fast_1.median,
+            r.bundle[0].median,
+            r.bundle[1].median,
             r.occluded_fraction
         );
         match &r.embree {
             Some(e) => {
                 let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
-                let _ = writeln!(
+                let _ = write!(
                     s,
-                    "| {:.2} / {:.2} | {:.2} / {:.2} | {:.2} ({}) | {:.4} | {:.2} | {:.2} | {:.2} |",
+                    "| {:.2} / {:.2} | {:.2} / {:.2} | {:.2} ({}) / {:.2} ({}) | {:.4} | {:.2} | {:.2} | {:.2} | {:.2} ",
                     e.single[0],
                     e.single[1],
                     e.stream[0],
                     e.stream[1],
+                    e.best[0].1,
+                    e.best[0].0,
                     e.best[1].1,
                     e.best[1].0,
                     e.occluded_fraction,
-                    ratio(r.fast[0].median, e.single[0]),
-                    ratio(r.fast[1].median, e.single[1]),
-                    ratio(r.fast[1].median, e.best[1].1),
+                    ratio(r.bundle[0].median, e.single[0]),
+                    ratio(r.bundle[1].median, e.single[1]),
+                    ratio(r.bundle[0].median, e.best[0].1),
+                    ratio(r.bundle[1].median, e.best[1].1),
                 );
             }
             None => {
-                let _ = writeln!(s, "| – | – | – | – | – | – | – |");
+                let _ = write!(s, "| – | – | – | – | – | – | – | – ");
             }
         }
+        let _ = writeln!(s, "| {:.2} / {:.2} |", r.bake[0].median, r.bake[1].median);
+    }
+    s
+}
+
+/// One measurement of the scaling table: a whole shadowed bake of `mesh` at `k` samples on
+/// `threads` threads.
+#[derive(Debug, Clone)]
+pub struct ScalingRow {
+    pub mesh: String,
+    pub verts: usize,
+    pub triangles: usize,
+    pub k: usize,
+    pub threads: usize,
+    /// Median wall time (s).
+    pub seconds: f64,
+}
+
+impl ScalingRow {
+    /// Nanoseconds per vertex·sample.
+    #[must_use]
+    pub fn ns_per_vs(&self) -> f64 {
+        self.seconds * 1e9 / (self.verts as f64 * self.k as f64).max(1.0)
+    }
+}
+
+/// Whole-bake time of `scene` at each `k` of `ks` and each thread count of `threads`.
+pub fn scaling(
+    name: &str,
+    scene: &crate::scene::Scene,
+    ks: &[usize],
+    threads: &[usize],
+    reps: usize,
+) -> Result<Vec<ScalingRow>> {
+    let verts = scene.placements.iter().map(|p| p.positions.len()).sum();
+    let triangles = scene.placements.iter().map(|p| p.triangles.len()).sum();
+    let mut rows = Vec::new();
+    for &k in ks {
+        for &t in threads {
+            let secs = time_bake(scene, k, t, reps, 0)?;
+            rows.push(ScalingRow {
+                mesh: name.to_string(),
+                verts,
+                triangles,
+                k,
+                threads: t,
+                seconds: Rate::of(secs).median,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// A Markdown table of scaling measurements: time, ns per vertex·sample (flat = linear in
+/// vertices and samples) and the speed-up over 1 thread of the same mesh and K.
+#[must_use]
+pub fn scaling_table(rows: &[ScalingRow]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| mesh | tris | verts | K | threads | bake s | ns / vertex·sample | speed-up vs 1T |"
+    );
+    let _ = writeln!(s, "|{}", "---|".repeat(8));
+    for r in rows {
+        let one = rows
+            .iter()
+            .find(|o| o.mesh == r.mesh && o.k == r.k && o.threads == 1)
+            .map_or(f64::NAN, |o| o.seconds / r.seconds.max(1e-12));
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.3} | {:.1} | {:.2} |",
+            r.mesh,
+            r.triangles,
+            r.verts,
+            r.k,
+            r.threads,
+            r.seconds,
+            r.ns_per_vs(),
+            one
+        );
+    }
+    s
+}
+
+/// Peak resident memory of one `shbake bake` process, from `/usr/bin/time -v`.
+#[derive(Debug, Clone)]
+pub struct MemoryRow {
+    pub mesh: String,
+    pub triangles: usize,
+    pub verts: usize,
+    pub transfer: String,
+    pub samples: usize,
+    /// Maximum resident set size (bytes).
+    pub peak_bytes: u64,
+}
+
+/// Runs `time -v EXE bake FILE --transfer KIND --samples K -o OUT` and parses "Maximum resident
+/// set size (kbytes)".
+pub fn peak_memory(
+    time: &Path,
+    exe: &Path,
+    file: &Path,
+    transfer: &str,
+    samples: usize,
+    out: &Path,
+) -> Result<u64> {
+    let o = std::process::Command::new(time)
+        .arg("-v")
+        .arg(exe)
+        .arg("bake")
+        .arg(file)
+        .args(["--transfer", transfer, "--samples", &samples.to_string(), "-o"])
+        .arg(out)
+        .output()
+        .map_err(|e| Error::io(time, e))?;
+    let _ = std::fs::remove_file(out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    if !o.status.success() {
+        let tail: String = err.lines().rev().take(5).collect::<Vec<_>>().join(" | ");
+        return Err(Error::invalid(exe, format!("bake failed: {tail}")));
+    }
+    parse_max_rss(&err).ok_or_else(|| Error::invalid(time, "no \"Maximum resident set size\""))
+}
+
+/// The "Maximum resident set size (kbytes): N" line of GNU time's `-v` report, in bytes.
+#[must_use]
+pub fn parse_max_rss(report: &str) -> Option<u64> {
+    report.lines().find_map(|l| {
+        let (key, val) = l.trim().split_once(':')?;
+        (key == "Maximum resident set size (kbytes)")
+            .then(|| val.trim().parse::<u64>().ok())
+            .flatten()
+            .map(|kb| kb * 1024)
+    })
+}
+
+/// A Markdown table of peak memory, with bytes per triangle and per vertex.
+#[must_use]
+pub fn memory_table(rows: &[MemoryRow]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| mesh | tris | verts | transfer | K | peak RSS MB | MB per M tris | MB per M verts |"
+    );
+    let _ = writeln!(s, "|{}", "---|".repeat(8));
+    for r in rows {
+        let mb = r.peak_bytes as f64 / (1 << 20) as f64;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} |",
+            r.mesh,
+            r.triangles,
+            r.verts,
+            r.transfer,
+            r.samples,
+            mb,
+            mb / (r.triangles as f64 / 1e6).max(1e-9),
+            mb / (r.verts as f64 / 1e6).max(1e-9),
+        );
     }
     s
 }

@@ -213,6 +213,10 @@ pub fn radiance_channels(transfer: &[f32], channels: usize, env: &ShRgb) -> [f32
 struct Scratch {
     /// Stratified points on the unit square for the current vertex.
     points: Vec<DVec2>,
+    /// The current vertex's ray directions, their estimator weights and occlusion answers.
+    dirs: Vec<Vec3>,
+    weights: Vec<f64>,
+    blocked: Vec<bool>,
     y: Vec<f32>,
     acc: Vec<f64>,
 }
@@ -222,6 +226,9 @@ impl Scratch {
     fn new(samples: usize, nc: usize) -> Self {
         Scratch {
             points: Vec::with_capacity(samples),
+            dirs: Vec::with_capacity(samples),
+            weights: Vec::with_capacity(samples),
+            blocked: Vec::with_capacity(samples),
             y: vec![0.0; nc],
             acc: vec![0.0; nc],
         }
@@ -257,7 +264,7 @@ fn vertex_transfer(
         }
         return 0;
     };
-    sample_visibility(
+    sample_visibility_bundle(
         accel,
         basis,
         opts,
@@ -266,7 +273,7 @@ fn vertex_transfer(
         n,
         s,
         out,
-        |origin, dir| accel.occluded(origin, dir, f32::INFINITY),
+        |origin, dirs, blocked| accel.occluded_bundle(origin, dirs, f32::INFINITY, blocked),
     )
 }
 
@@ -275,6 +282,7 @@ fn vertex_transfer(
 /// `opts.importance`), summing w(ω)·y(ω) over the rays for which `blocked(origin, dir)` is
 /// false, divided by N; w = 1 for cosine-weighted directions, 2·cos θ for uniform ones. Writes
 /// n² values into `out` (zeros for an unusable normal or position) and returns the rays traced.
+/// `blocked` is called once per ray, in sample order.
 #[allow(clippy::too_many_arguments)]
 fn sample_visibility(
     accel: &Accel,
@@ -287,6 +295,39 @@ fn sample_visibility(
     out: &mut [f32],
     mut blocked: impl FnMut(Vec3, Vec3) -> bool,
 ) -> u64 {
+    sample_visibility_bundle(
+        accel,
+        basis,
+        opts,
+        global_index,
+        p,
+        n,
+        s,
+        out,
+        |origin, dirs, answers| {
+            for (a, d) in answers.iter_mut().zip(dirs) {
+                *a = blocked(origin, *d);
+            }
+        },
+    )
+}
+
+/// [`sample_visibility`] with the vertex's rays answered all at once: the directions are
+/// generated first, `blocked_all(origin, dirs, answers)` sets `answers[k]` for `dirs[k]` (e.g.
+/// [`Accel::occluded_bundle`]), then the unblocked rays are summed in sample order, so the
+/// result is bit-identical to answering ray by ray with the same answers.
+#[allow(clippy::too_many_arguments)]
+fn sample_visibility_bundle(
+    accel: &Accel,
+    basis: &Basis,
+    opts: &TransferOptions,
+    global_index: u64,
+    p: Vec3,
+    n: Vec3,
+    s: &mut Scratch,
+    out: &mut [f32],
+    blocked_all: impl FnOnce(Vec3, &[Vec3], &mut [bool]),
+) -> u64 {
     out.fill(0.0);
     let Some(n) = unit_normal(n) else {
         return 0;
@@ -298,7 +339,8 @@ fn sample_visibility(
     let origin = accel.offset_origin(p, n.as_vec3());
     let mut rng = Rng::for_element(opts.seed, global_index);
     unit_square(opts.sampler, opts.samples, &mut rng, &mut s.points);
-    s.acc.fill(0.0);
+    s.dirs.clear();
+    s.weights.clear();
     for &u in &s.points {
         let (local, w) = match opts.importance {
             Importance::Cosine => (cosine_hemisphere(u), 1.0),
@@ -307,9 +349,16 @@ fn sample_visibility(
                 (d, 2.0 * d.z)
             }
         };
-        let dir = to_world(local, t, b, n).as_vec3();
-        if !blocked(origin, dir) {
-            basis.eval_f32(dir, &mut s.y);
+        s.dirs.push(to_world(local, t, b, n).as_vec3());
+        s.weights.push(w);
+    }
+    s.blocked.clear();
+    s.blocked.resize(s.dirs.len(), false);
+    blocked_all(origin, &s.dirs, &mut s.blocked);
+    s.acc.fill(0.0);
+    for ((dir, w), blocked) in s.dirs.iter().zip(&s.weights).zip(&s.blocked) {
+        if !blocked {
+            basis.eval_f32(*dir, &mut s.y);
             for (a, y) in s.acc.iter_mut().zip(&s.y) {
                 *a += w * f64::from(*y);
             }
