@@ -78,18 +78,30 @@ fn main() {
     // Scaling: every generated mesh at K (vs vertices), the middle one at every K of
     // SHBAKE_BENCH_SCALING_K (vs samples), each at 1 and T threads (vs threads).
     let ks = list("SHBAKE_BENCH_SCALING_K", "64,128,256,512,1024");
-    let gen: Vec<_> = rows.iter().filter(|r| r.mesh.starts_with("torusknot")).collect();
+    let gen: Vec<_> = rows
+        .iter()
+        .filter(|r| r.mesh.starts_with("torusknot"))
+        .collect();
     if !gen.is_empty() && var("SHBAKE_BENCH_SCALING_K").as_deref() != Some("-") {
         let mut srows = Vec::new();
-        let tlist = if threads > 1 { vec![1, threads] } else { vec![1] };
+        let tlist = if threads > 1 {
+            vec![1, threads]
+        } else {
+            vec![1]
+        };
         let mid = gen[gen.len().saturating_sub(1) / 2].mesh.clone();
         for r in &gen {
             let scene = asset::read(&r.file)
                 .and_then(|a| import::import(&a, None))
                 .unwrap_or_else(|e| fail(e));
-            let mine: Vec<usize> = if r.mesh == mid { ks.clone() } else { vec![opts.k] };
+            let mine: Vec<usize> = if r.mesh == mid {
+                ks.clone()
+            } else {
+                vec![opts.k]
+            };
             eprintln!("scaling {} K {:?}", r.mesh, mine);
-            let got = scaling(&r.mesh, &scene, &mine, &tlist, opts.reps).unwrap_or_else(|e| fail(e));
+            let got =
+                scaling(&r.mesh, &scene, &mine, &tlist, opts.reps).unwrap_or_else(|e| fail(e));
             srows.extend(got);
         }
         println!();
@@ -103,7 +115,9 @@ fn main() {
         let mut mrows = Vec::new();
         for r in &gen {
             for transfer in ["shadowed", "unshadowed"] {
-                let out = opts.work_dir.join(format!("{}.{transfer}.baked.glb", r.mesh));
+                let out = opts
+                    .work_dir
+                    .join(format!("{}.{transfer}.baked.glb", r.mesh));
                 let peak = peak_memory(time, exe, &r.file, transfer, opts.k, &out)
                     .unwrap_or_else(|e| fail(e));
                 mrows.push(MemoryRow {

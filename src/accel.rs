@@ -106,25 +106,9 @@ struct TriPack {
     c: [[f32; 8]; 9],
 }
 
-/// Rays sorted together by [`Accel::occluded_bundle`] (indices fit the key's low 16 bits).
-const BUNDLE: usize = 256;
-
-/// A packet with at most this many live rays finishes its subtree ray by ray.
-const SOLO: usize = 1;
-
-/// A sort key grouping similar directions: each component of d/‖d‖∞ quantized to 3 bits
-/// (8 cells over [−1, 1]) and the three interleaved (Morton order), so rays of one packet of
-/// 16 consecutive keys point into neighbouring cells.
-fn dir_key(d: Vec3) -> u32 {
-    let m = d.abs().max_element();
-    let q = |c: f32| (((c / m + 1.0) * 4.0) as u32).min(7);
-    let (x, y, z) = (q(d.x), q(d.y), q(d.z));
-    let mut key = 0;
-    for b in 0..3 {
-        key |= ((x >> b) & 1) << (3 * b) | ((y >> b) & 1) << (3 * b + 1) | ((z >> b) & 1) << (3 * b + 2);
-    }
-    key
-}
+/// A packet with at most this many live rays finishes its subtree ray by ray (measured on
+/// DamagedHelmet, K = 256: 2 is a few per cent faster than 1, 0 and 4 are slower).
+const SOLO: usize = 2;
 
 /// Bits of [`Node8::count`] holding a leaf's triangle count; the bits above hold its first
 /// [`TriPack`].
@@ -522,8 +506,8 @@ impl Accel {
     /// [`Accel::occluded`] for rays sharing one origin (e.g. all rays of a vertex):
     /// `out[k] = occluded(origin, dirs[k], tmax)` for k < min(dirs.len(), out.len()).
     ///
-    /// With AVX-512 the rays are sorted by direction ([`dir_key`]) into packets of 16 and each
-    /// packet traverses the wide BVH together ([`Accel::packet16`]): one node is fetched once per
+    /// With AVX-512 the rays go in packets of 16 consecutive ones and each packet traverses the
+    /// wide BVH together ([`Accel::packet16`]): one node is fetched once per
     /// packet, its 8 boxes are each slab-tested against all 16 rays in one vector, and a leaf's
     /// triangles are Möller–Trumbore-tested 16 rays at a time with the origin-only terms (tvec,
     /// qvec, e2·qvec) computed once per triangle. Every lane does the scalar test's operations
@@ -544,8 +528,7 @@ impl Accel {
         }
     }
 
-    /// [`Accel::occluded_bundle`] with AVX-512: sorts (direction key, index) pairs of up to
-    /// [`BUNDLE`] rays at a time on the stack and traces them 16 at a time.
+    /// [`Accel::occluded_bundle`] with AVX-512: the rays in packets of 16 consecutive ones.
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX.
@@ -563,32 +546,18 @@ impl Accel {
             return;
         }
         let o = Vec3A::from(origin);
-        let mut keys = [0_u32; BUNDLE];
-        for (cdirs, cout) in dirs.chunks(BUNDLE).zip(out.chunks_mut(BUNDLE)) {
-            let mut m = 0;
-            for (i, d) in cdirs.iter().enumerate() {
-                // Rays `Accel::ray` rejects never hit: leave them out of every packet.
-                if d.is_finite() && *d != Vec3::ZERO {
-                    keys[m] = (dir_key(*d) << 16) | i as u32;
-                    m += 1;
-                }
-            }
-            let keys = &mut keys[..m];
-            keys.sort_unstable();
-            for pk in keys.chunks(16) {
-                // SAFETY: AVX-512F and AVX are enabled here (caller's contract).
-                let hits = unsafe { self.packet16(o, cdirs, pk, tmax) };
-                for (lane, &k) in pk.iter().enumerate() {
-                    if let Some(slot) = cout.get_mut((k & 0xffff) as usize) {
-                        *slot = (hits >> lane) & 1 != 0;
-                    }
-                }
+        for (pd, po) in dirs.chunks(16).zip(out.chunks_mut(16)) {
+            // SAFETY: AVX-512F and AVX are enabled here (caller's contract).
+            let hits = unsafe { self.packet16(o, pd, tmax) };
+            for (lane, slot) in po.iter_mut().enumerate() {
+                *slot = (hits >> lane) & 1 != 0;
             }
         }
     }
 
-    /// Any-hit traversal of one packet: the rays `dirs[idx[l] & 0xffff]` (l < 16, all finite
-    /// and nonzero) from origin `o`. Returns the occluded lanes as a bit mask.
+    /// Any-hit traversal of one packet: the rays `dirs[l]` (l < 16) from the finite origin `o`.
+    /// Returns the occluded lanes as a bit mask. Rays [`Accel::ray`] rejects (non-finite or
+    /// zero direction) are never live, so they never hit.
     ///
     /// A stack entry is a node and the lanes whose ray entered its box and were not occluded
     /// yet; a popped entry drops lanes occluded meanwhile, and when at most [`SOLO`] lanes are
@@ -600,13 +569,17 @@ impl Accel {
     /// The CPU must support AVX-512F and AVX.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx")]
-    unsafe fn packet16(&self, o: Vec3A, dirs: &[Vec3], idx: &[u32], tmax: f32) -> u32 {
+    unsafe fn packet16(&self, o: Vec3A, dirs: &[Vec3], tmax: f32) -> u32 {
         use std::arch::x86_64::*;
         let mut d = [[0.0_f32; 16]; 3];
         let mut inv = [[0.0_f32; 16]; 3];
         let mut solo = [Vec3A::ZERO; 16];
-        for (lane, &k) in idx.iter().take(16).enumerate() {
-            let dir = dirs.get((k & 0xffff) as usize).copied().unwrap_or(Vec3::X);
+        let mut live: u32 = 0;
+        for (lane, &dir) in dirs.iter().take(16).enumerate() {
+            if !dir.is_finite() || dir == Vec3::ZERO {
+                continue;
+            }
+            live |= 1 << lane;
             let r = SlabRay::new(o, dir.into());
             for c in 0..3 {
                 d[c][lane] = dir[c];
@@ -614,11 +587,6 @@ impl Accel {
             }
             solo[lane] = dir.into();
         }
-        let live: u32 = if idx.len() >= 16 {
-            0xffff
-        } else {
-            (1 << idx.len()) - 1
-        };
         // SAFETY: AVX-512F and AVX are enabled (caller's contract); all loads are of local
         // arrays of 16 f32 (unaligned loads) or of 32-byte aligned node rows of 8 f32.
         unsafe {
@@ -634,7 +602,11 @@ impl Accel {
             let (mul, sub, add) = (_mm512_mul_ps, _mm512_sub_ps, _mm512_add_ps);
             let (min, max) = (_mm512_min_ps, _mm512_max_ps);
             let s1 = _mm512_set1_ps;
-            let o8 = [_mm256_set1_ps(o.x), _mm256_set1_ps(o.y), _mm256_set1_ps(o.z)];
+            let o8 = [
+                _mm256_set1_ps(o.x),
+                _mm256_set1_ps(o.y),
+                _mm256_set1_ps(o.z),
+            ];
 
             let mut occ: u32 = 0;
             let mut stack = [(0_u32, 0_u32); STACK];
@@ -668,14 +640,8 @@ impl Accel {
                         let (ax, bx) = (mul(s1(rel[0][i]), ix), mul(s1(rel[3][i]), ix));
                         let (ay, by) = (mul(s1(rel[1][i]), iy), mul(s1(rel[4][i]), iy));
                         let (az, bz) = (mul(s1(rel[2][i]), iz), mul(s1(rel[5][i]), iz));
-                        let near = max(
-                            max(min(ax, bx), min(ay, by)),
-                            max(min(az, bz), zero),
-                        );
-                        let far = min(
-                            min(max(ax, bx), max(ay, by)),
-                            min(max(az, bz), vtmax),
-                        );
+                        let near = max(max(min(ax, bx), min(ay, by)), max(min(az, bz), zero));
+                        let far = min(min(max(ax, bx), max(ay, by)), min(max(az, bz), vtmax));
                         let hm = u32::from(_mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(
                             mask as __mmask16,
                             near,
@@ -716,10 +682,7 @@ impl Accel {
                             let det = add(add(mul(e1x, px), mul(e1y, py)), mul(e1z, pz));
                             let rinv = _mm512_div_ps(s1(1.0), det);
                             let u = mul(
-                                add(
-                                    add(mul(s1(tv.x), px), mul(s1(tv.y), py)),
-                                    mul(s1(tv.z), pz),
-                                ),
+                                add(add(mul(s1(tv.x), px), mul(s1(tv.y), py)), mul(s1(tv.z), pz)),
                                 rinv,
                             );
                             let v = mul(

@@ -705,7 +705,13 @@ pub fn peak_memory(
         .arg(exe)
         .arg("bake")
         .arg(file)
-        .args(["--transfer", transfer, "--samples", &samples.to_string(), "-o"])
+        .args([
+            "--transfer",
+            transfer,
+            "--samples",
+            &samples.to_string(),
+            "-o",
+        ])
         .arg(out)
         .output()
         .map_err(|e| Error::io(time, e))?;

@@ -264,3 +264,50 @@ fn occlusion_is_a_pure_function_of_the_ray() {
     rev.reverse();
     assert_eq!(fwd, rev);
 }
+
+#[test]
+fn bundles_answer_like_single_rays_including_bad_rays() {
+    // Packets of 16 with dead lanes (NaN, infinite, zero directions), partial last packets,
+    // finite tmax, `out` shorter or longer than `dirs`, and a non-finite origin.
+    let m = bench::torus_knot(5_000);
+    let t = Three::new(&m);
+    eprintln!("bundle SIMD: {}", t.simd.has_bundle_simd());
+    let mut rng = Rng::for_element(5, 1);
+    let mut u = || rng.next_f64() as f32;
+    let (mut occ, mut n) = (0, 0);
+    for v in (0..m.positions.len()).step_by(41) {
+        let o = m.positions[v] + m.normals[v] * 0.01;
+        let len = 1 + (v % 53);
+        let dirs: Vec<Vec3> = (0..len)
+            .map(|i| match i % 11 {
+                3 => Vec3::new(f32::NAN, 1.0, 0.0),
+                5 => Vec3::ZERO,
+                7 => Vec3::new(f32::INFINITY, 0.0, 0.0),
+                _ => Vec3::new(u() - 0.5, u() - 0.5, u() - 0.5),
+            })
+            .collect();
+        let tmax = if v % 2 == 0 { f32::INFINITY } else { 0.5 + u() };
+        for acc in [&t.simd, &t.portable] {
+            let mut out = vec![true; len + 3];
+            acc.occluded_bundle(o, &dirs, tmax, &mut out);
+            for (k, d) in dirs.iter().enumerate() {
+                let want = t.occluded(o, *d, tmax);
+                assert_eq!(out[k], want, "vertex {v} ray {k} d {d:?} tmax {tmax}");
+                occ += usize::from(want);
+                n += 1;
+            }
+            // Entries past the rays are left alone.
+            assert!(out[len..].iter().all(|&b| b));
+            let mut short = vec![false; len / 2];
+            acc.occluded_bundle(o, &dirs, tmax, &mut short);
+            for (k, got) in short.iter().enumerate() {
+                assert_eq!(*got, acc.occluded(o, dirs[k], tmax));
+            }
+        }
+    }
+    assert!(occ > n / 20 && occ < n * 19 / 20, "{occ}/{n}");
+    let mut out = vec![true; 4];
+    t.simd
+        .occluded_bundle(Vec3::NAN, &[Vec3::X; 4], f32::INFINITY, &mut out);
+    assert_eq!(out, [false; 4]);
+}

@@ -566,3 +566,73 @@ fn world_mesh(scene: &Scene) -> (Vec<Vec3>, Vec<[u32; 3]>) {
 mod bounce;
 use bounce::StoredHit;
 pub use bounce::{bake_interreflected, Surfaces};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bake's bundle path (directions first, [`Accel::occluded_bundle`], then the sum) gives
+    /// bit for bit the per-ray path (one [`Accel::occluded`] call per direction, summed as it
+    /// goes), for every sampler and importance.
+    #[test]
+    fn bundle_path_is_bit_identical_to_per_ray_path() {
+        let m = crate::bench::torus_knot(2_000);
+        let accel = Accel::build(&m.positions, &m.triangles);
+        let basis = Basis::new(3);
+        let nc = basis.len();
+        let (mut a, mut b) = (vec![0.0_f32; nc], vec![0.0_f32; nc]);
+        let mut s = Scratch::new(64, nc);
+        let (mut blocked, mut total) = (0_u64, 0_u64);
+        for sampler in [PointSet::Stratified, PointSet::Sobol, PointSet::Uniform] {
+            for importance in Importance::ALL {
+                let opts = TransferOptions {
+                    samples: 37,
+                    sampler,
+                    importance,
+                    ..TransferOptions::default()
+                };
+                for v in (0..m.positions.len()).step_by(7) {
+                    let (p, n) = (m.positions[v], m.normals[v]);
+                    let ra = sample_visibility(
+                        &accel,
+                        &basis,
+                        &opts,
+                        v as u64,
+                        p,
+                        n,
+                        &mut s,
+                        &mut a,
+                        |o, d| {
+                            let hit = accel.occluded(o, d, f32::INFINITY);
+                            blocked += u64::from(hit);
+                            total += 1;
+                            hit
+                        },
+                    );
+                    let rb = vertex_transfer(
+                        Some(&accel),
+                        &basis,
+                        &opts,
+                        v as u64,
+                        p,
+                        n,
+                        &mut s,
+                        &mut b,
+                    );
+                    assert_eq!(ra, rb);
+                    let (ba, bb): (Vec<u32>, Vec<u32>) = a
+                        .iter()
+                        .zip(&b)
+                        .map(|(x, y)| (x.to_bits(), y.to_bits()))
+                        .unzip();
+                    assert_eq!(ba, bb, "vertex {v} {sampler:?} {importance:?}");
+                }
+            }
+        }
+        // The mesh shadows itself, so both answers occur.
+        assert!(
+            blocked > total / 20 && blocked < total * 19 / 20,
+            "{blocked}/{total}"
+        );
+    }
+}
