@@ -632,8 +632,7 @@ impl Accel {
                         _mm256_storeu_ps(row.as_mut_ptr(), v);
                     }
                     let base = sp;
-                    for i in 0..8 {
-                        let c = n.child[i];
+                    for (i, &c) in n.child.iter().enumerate() {
                         if c == 0 {
                             break; // slots are filled from 0; the rest are empty
                         }
