@@ -1,5 +1,6 @@
 //! Criterion micro-benchmarks of `Accel`: build, and occlusion of one vertex's 256 bake rays
-//! (fast wide traversal vs the stock obvhs one) on a generated 100k-triangle torus knot.
+//! (16-ray bundles, single rays through the wide BVH, the stock obvhs traversal) on a generated
+//! 100k-triangle torus knot.
 //! `cargo bench --bench trace`.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -18,7 +19,16 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("occlusion_torusknot100k_k256");
     g.throughput(Throughput::Elements(rays as u64));
     let mut out = vec![false; 256];
-    g.bench_function("wide", |b| {
+    g.bench_function("wide_single", |b| {
+        b.iter(|| {
+            for bt in &batches {
+                for d in &bt.dirs {
+                    black_box(accel.occluded(bt.origins[0], *d, f32::INFINITY));
+                }
+            }
+        })
+    });
+    g.bench_function("bundle", |b| {
         b.iter(|| {
             for bt in &batches {
                 accel.occluded_bundle(bt.origins[0], &bt.dirs, f32::INFINITY, &mut out);

@@ -18,6 +18,14 @@
 //! ensures. The slab test uses the same sub-then-multiply arithmetic in both branches (no FMA),
 //! so results do not depend on the CPU.
 //!
+//! Bundles ([`Accel::occluded_bundle`], the shadowed bake's query): all rays of a vertex share
+//! one origin, so with AVX-512 they traverse the wide BVH 16 at a time (packet traversal with
+//! per-ray active masks, Wald et al. 2001 "Interactive Rendering with Coherent Ray Tracing";
+//! over a wide BVH as in Fuetterling et al. 2015): the origin-only terms are computed once per
+//! node (plane − origin) and once per triangle (Möller–Trumbore's tvec, qvec, e2·qvec), each
+//! lane keeps the scalar test's operations and order, lanes drop out as they are occluded, and
+//! packets with at most two live rays finish the subtree ray by ray.
+//!
 //! Robustness:
 //! * triangles with a non-finite vertex, an out-of-range index or zero area (cross product of
 //!   the edges is zero in f32) are left out of the BVH and never hit;

@@ -736,29 +736,50 @@ pub fn parse_max_rss(report: &str) -> Option<u64> {
     })
 }
 
-/// A Markdown table of peak memory, with bytes per triangle and per vertex.
+/// A Markdown table of peak memory: per million triangles and vertices, both as peak ÷ size
+/// and as the slope from the smallest mesh of the same transfer (which removes the fixed cost of
+/// the process: code, thread stacks, the embedded default sky and its projection).
 #[must_use]
 pub fn memory_table(rows: &[MemoryRow]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| mesh | tris | verts | transfer | K | peak RSS MB | MB per M tris | MB per M verts |"
+        "| mesh | tris | verts | transfer | K | peak RSS MB | MB per M tris | MB per M verts | slope MB per M tris | slope MB per M verts |"
     );
-    let _ = writeln!(s, "|{}", "---|".repeat(8));
+    let _ = writeln!(s, "|{}", "---|".repeat(10));
     for r in rows {
-        let mb = r.peak_bytes as f64 / (1 << 20) as f64;
-        let _ = writeln!(
+        let mb = |b: u64| b as f64 / (1 << 20) as f64;
+        let per = |x: f64, n: usize| x / (n as f64 / 1e6).max(1e-9);
+        let _ = write!(
             s,
-            "| {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} |",
+            "| {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} ",
             r.mesh,
             r.triangles,
             r.verts,
             r.transfer,
             r.samples,
-            mb,
-            mb / (r.triangles as f64 / 1e6).max(1e-9),
-            mb / (r.verts as f64 / 1e6).max(1e-9),
+            mb(r.peak_bytes),
+            per(mb(r.peak_bytes), r.triangles),
+            per(mb(r.peak_bytes), r.verts),
         );
+        let first = rows
+            .iter()
+            .filter(|o| o.transfer == r.transfer)
+            .min_by_key(|o| o.triangles);
+        match first {
+            Some(f) if f.triangles < r.triangles => {
+                let d = mb(r.peak_bytes) - mb(f.peak_bytes);
+                let _ = writeln!(
+                    s,
+                    "| {:.0} | {:.0} |",
+                    per(d, r.triangles - f.triangles),
+                    per(d, r.verts.saturating_sub(f.verts))
+                );
+            }
+            _ => {
+                let _ = writeln!(s, "| – | – |");
+            }
+        }
     }
     s
 }

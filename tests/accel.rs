@@ -311,3 +311,14 @@ fn bundles_answer_like_single_rays_including_bad_rays() {
         .occluded_bundle(Vec3::NAN, &[Vec3::X; 4], f32::INFINITY, &mut out);
     assert_eq!(out, [false; 4]);
 }
+
+#[test]
+fn gnu_time_peak_memory_line_is_parsed() {
+    // The peak-memory column of the bench table comes from `/usr/bin/time -v`.
+    let report = "\tCommand being timed: \"shbake bake x.glb\"\n\tMaximum resident set size (kbytes): 123456\n\tAverage resident set size (kbytes): 0\n";
+    assert_eq!(bench::parse_max_rss(report), Some(123_456 * 1024));
+    assert_eq!(
+        bench::parse_max_rss("Average resident set size (kbytes): 7"),
+        None
+    );
+}
