@@ -558,12 +558,16 @@ pub fn table(rows: &[Row], threads: usize) -> String {
     for r in rows {
         let _ = write!(
             s,
-            "| {} | {} | {} | {:.0} | {:.2} | {:.2} | {:.2} | {:.2} | {:.4} ",
+            "| {} | {} | {} | {:.0} | {} | {:.2} | {:.2} | {:.2} | {:.4} ",
             r.mesh,
             r.triangles,
             r.verts,
             r.build_ms,
-            r.reference_1.median,
+            if r.reference_1.median > 0.0 {
+                format!("{:.2}", r.reference_1.median)
+            } else {
+                "–".into()
+            },
             r.fast_1.median,
             r.bundle[0].median,
             r.bundle[1].median,
