@@ -250,6 +250,10 @@ pub fn radiance_channels(transfer: &[f32], channels: usize, env: &ShRgb) -> [f32
 struct Scratch {
     /// The current vertex's points on the unit square.
     points: Vec<DVec2>,
+    /// The current vertex's ray directions, their estimator weights and occlusion answers.
+    dirs: Vec<Vec3>,
+    weights: Vec<f64>,
+    blocked: Vec<bool>,
     y: Vec<f32>,
     acc: Vec<f64>,
 }
@@ -259,6 +263,9 @@ impl Scratch {
     fn new(samples: usize, nc: usize) -> Self {
         Scratch {
             points: Vec::with_capacity(samples),
+            dirs: Vec::with_capacity(samples),
+            weights: Vec::with_capacity(samples),
+            blocked: Vec::with_capacity(samples),
             y: vec![0.0; nc],
             acc: vec![0.0; nc],
         }
@@ -298,7 +305,7 @@ fn vertex_transfer(
     if opts.skip_clear && opts.samples > 0 && adaptive::clear_transfer(accel, basis, p, n, s, out) {
         return (0, true);
     }
-    let rays = sample_visibility(
+    let rays = sample_visibility_bundle(
         accel,
         basis,
         opts,
@@ -307,7 +314,7 @@ fn vertex_transfer(
         n,
         s,
         out,
-        |origin, dir| accel.occluded(origin, dir, f32::INFINITY),
+        |origin, dirs, blocked| accel.occluded_bundle(origin, dirs, f32::INFINITY, blocked),
     );
     (rays, false)
 }
@@ -317,6 +324,7 @@ fn vertex_transfer(
 /// `opts.importance`), summing w(ω)·y(ω) over the rays for which `blocked(origin, dir)` is
 /// false, divided by N; w = 1 for cosine-weighted directions, 2·cos θ for uniform ones. Writes
 /// n² values into `out` (zeros for an unusable normal or position) and returns the rays traced.
+/// `blocked` is called once per ray, in sample order.
 #[allow(clippy::too_many_arguments)]
 fn sample_visibility(
     accel: &Accel,
@@ -329,6 +337,39 @@ fn sample_visibility(
     out: &mut [f32],
     mut blocked: impl FnMut(Vec3, Vec3) -> bool,
 ) -> u64 {
+    sample_visibility_bundle(
+        accel,
+        basis,
+        opts,
+        global_index,
+        p,
+        n,
+        s,
+        out,
+        |origin, dirs, answers| {
+            for (a, d) in answers.iter_mut().zip(dirs) {
+                *a = blocked(origin, *d);
+            }
+        },
+    )
+}
+
+/// [`sample_visibility`] with the vertex's rays answered all at once: the directions are
+/// generated first, `blocked_all(origin, dirs, answers)` sets `answers[k]` for `dirs[k]` (e.g.
+/// [`Accel::occluded_bundle`]), then the unblocked rays are summed in sample order, so the
+/// result is bit-identical to answering ray by ray with the same answers.
+#[allow(clippy::too_many_arguments)]
+fn sample_visibility_bundle(
+    accel: &Accel,
+    basis: &Basis,
+    opts: &TransferOptions,
+    global_index: u64,
+    p: Vec3,
+    n: Vec3,
+    s: &mut Scratch,
+    out: &mut [f32],
+    blocked_all: impl FnOnce(Vec3, &[Vec3], &mut [bool]),
+) -> u64 {
     out.fill(0.0);
     let Some(n) = unit_normal(n) else {
         return 0;
@@ -340,7 +381,8 @@ fn sample_visibility(
     let origin = accel.offset_origin(p, n.as_vec3());
     let mut rng = Rng::for_element(opts.seed, global_index);
     unit_square(opts.sampler, opts.samples, &mut rng, &mut s.points);
-    s.acc.fill(0.0);
+    s.dirs.clear();
+    s.weights.clear();
     for &u in &s.points {
         let (local, w) = match opts.importance {
             Importance::Cosine => (cosine_hemisphere(u), 1.0),
@@ -349,9 +391,16 @@ fn sample_visibility(
                 (d, 2.0 * d.z)
             }
         };
-        let dir = to_world(local, t, b, n).as_vec3();
-        if !blocked(origin, dir) {
-            basis.eval_f32(dir, &mut s.y);
+        s.dirs.push(to_world(local, t, b, n).as_vec3());
+        s.weights.push(w);
+    }
+    s.blocked.clear();
+    s.blocked.resize(s.dirs.len(), false);
+    blocked_all(origin, &s.dirs, &mut s.blocked);
+    s.acc.fill(0.0);
+    for ((dir, w), blocked) in s.dirs.iter().zip(&s.weights).zip(&s.blocked) {
+        if !blocked {
+            basis.eval_f32(*dir, &mut s.y);
             for (a, y) in s.acc.iter_mut().zip(&s.y) {
                 *a += w * f64::from(*y);
             }
@@ -567,3 +616,75 @@ pub mod adaptive;
 mod bounce;
 use bounce::StoredHit;
 pub use bounce::{bake_interreflected, Surfaces};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bake's bundle path (directions first, [`Accel::occluded_bundle`], then the sum) gives
+    /// bit for bit the per-ray path (one [`Accel::occluded`] call per direction, summed as it
+    /// goes), for every sampler and importance.
+    #[test]
+    fn bundle_path_is_bit_identical_to_per_ray_path() {
+        let m = crate::bench::torus_knot(2_000);
+        let accel = Accel::build(&m.positions, &m.triangles);
+        let basis = Basis::new(3);
+        let nc = basis.len();
+        let (mut a, mut b) = (vec![0.0_f32; nc], vec![0.0_f32; nc]);
+        let mut s = Scratch::new(64, nc);
+        let (mut blocked, mut total) = (0_u64, 0_u64);
+        for sampler in [PointSet::Stratified, PointSet::Sobol, PointSet::Uniform] {
+            for importance in Importance::ALL {
+                let opts = TransferOptions {
+                    samples: 37,
+                    sampler,
+                    importance,
+                    // Compare the tracers themselves, not the clear-hemisphere shortcut.
+                    skip_clear: false,
+                    ..TransferOptions::default()
+                };
+                for v in (0..m.positions.len()).step_by(7) {
+                    let (p, n) = (m.positions[v], m.normals[v]);
+                    let ra = sample_visibility(
+                        &accel,
+                        &basis,
+                        &opts,
+                        v as u64,
+                        p,
+                        n,
+                        &mut s,
+                        &mut a,
+                        |o, d| {
+                            let hit = accel.occluded(o, d, f32::INFINITY);
+                            blocked += u64::from(hit);
+                            total += 1;
+                            hit
+                        },
+                    );
+                    let rb = vertex_transfer(
+                        Some(&accel),
+                        &basis,
+                        &opts,
+                        v as u64,
+                        p,
+                        n,
+                        &mut s,
+                        &mut b,
+                    );
+                    assert_eq!((ra, false), rb);
+                    let (ba, bb): (Vec<u32>, Vec<u32>) = a
+                        .iter()
+                        .zip(&b)
+                        .map(|(x, y)| (x.to_bits(), y.to_bits()))
+                        .unzip();
+                    assert_eq!(ba, bb, "vertex {v} {sampler:?} {importance:?}");
+                }
+            }
+        }
+        // The mesh shadows itself, so both answers occur.
+        assert!(
+            blocked > total / 20 && blocked < total * 19 / 20,
+            "{blocked}/{total}"
+        );
+    }
+}
