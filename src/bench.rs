@@ -11,7 +11,7 @@
 use crate::accel::Accel;
 use crate::error::{Error, Result};
 use crate::math::sampling::{cosine_hemisphere, frame, to_world};
-use crate::math::sequence::{unit_square, PointSet, Rng};
+use crate::math::sequence::{unit_square, Rng};
 use crate::scene::{asset, import};
 use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
@@ -143,7 +143,8 @@ pub struct RayBatch {
 }
 
 impl RayBatch {
-    /// Generates the rays of `transfer::bake` for vertices `range` (global indices).
+    /// Generates the rays of `transfer::bake` (default sampler, cosine-weighted) for vertices
+    /// `range` (global indices).
     #[must_use]
     pub fn generate(
         accel: &Accel,
@@ -167,7 +168,7 @@ impl RayBatch {
                 let (t, bt, n) = frame(n / len2.sqrt());
                 b.origins.push(accel.offset_origin(p, n.as_vec3()));
                 let mut rng = Rng::for_element(seed, v as u64);
-                unit_square(PointSet::Stratified, k, &mut rng, &mut points);
+                unit_square(crate::transfer::DEFAULT_SAMPLER, k, &mut rng, &mut points);
                 b.dirs.extend(
                     points
                         .iter()
