@@ -519,6 +519,7 @@ pub fn finish(
         packing: opts.packing,
         storage: quantization.chosen,
         in_place: opts.in_place,
+        tolerance: opts.tolerance,
     };
     let write =
         export::write_with_ibl(asset, &baked, ibl.as_ref().map(|l| (l, opts.scene)), output)?;

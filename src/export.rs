@@ -2,9 +2,11 @@
 //! appends the coefficient accessors and the extension, consolidates buffers, writes atomically.
 //!
 //! What [`write`] does, in order:
-//! 1. Every node after the first that places a given mesh gets its own copy of the mesh (the
-//!    world-space transfer differs per placement); the copy shares the original attribute
-//!    accessors and gets its own SH attributes.
+//! 1. Instancing: every node after the first that places a given mesh shares an already baked
+//!    version of it when their transfers are the same (bit-identical, or for ray-traced
+//!    transfers within [`Baked::tolerance`]; see `share_error`), and otherwise gets its own
+//!    copy of the mesh (the world-space transfer differs per placement); a copy shares the
+//!    original attribute accessors and gets its own SH attributes.
 //! 2. Per placement: attributes listed by an earlier `EXT_sh_radiance_transfer` on the primitive
 //!    are removed (re-bake), the primitive is de-indexed when it was unwelded
 //!    ([`Placement::unweld`]), and the new SH attributes are added after the primitive's own sets
@@ -67,17 +69,46 @@ pub struct Baked<'a> {
     /// Allow the output (and, for .gltf, its .bin) to replace the input's own files
     /// (`--in-place`). The input is already in memory and the write is still atomic.
     pub in_place: bool,
+    /// Instancing: a node may share the baked mesh of another node placing the same mesh when
+    /// their transfers are bit-identical, or, for ray-traced transfers (`kind` not
+    /// "unshadowed"), when the relative RMS difference of their shaded radiance under the
+    /// baked environments is at most this ([`crate::bake::BakeOptions::tolerance`]; 0: only
+    /// bit-identical transfers share).
+    pub tolerance: f64,
+}
+
+/// A node that shares the baked mesh of another node placing the same mesh (instancing).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SharedMesh {
+    /// The sharing node.
+    pub node: usize,
+    /// The mesh the node placed in the input.
+    pub mesh: usize,
+    /// The output mesh it now places (holding `with_node`'s transfer).
+    pub output_mesh: usize,
+    /// The node whose transfer is stored.
+    pub with_node: usize,
+    /// Relative RMS difference of the shaded radiance between the two nodes' transfers, worst
+    /// over the baked environments (0: bit-identical). At most [`Baked::tolerance`].
+    pub error: f64,
 }
 
 /// What [`write`] did.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct WriteSummary {
     /// Files written (output, `.bin`, copied images), in write order.
     pub files: Vec<PathBuf>,
     /// Engine-limit and re-bake warnings, each naming its mesh/primitive.
     pub warnings: Vec<String>,
-    /// Meshes copied because several nodes placed them.
+    /// Meshes copied because several nodes placed them with different transfers.
     pub duplicated_meshes: usize,
+    /// Nodes that share an already baked mesh instead of getting a copy (instancing: their
+    /// transfer is the same, see [`SharedMesh`]).
+    pub shared_meshes: usize,
+    /// Every sharing node, in node order, with the measured difference it costs.
+    pub shared: Vec<SharedMesh>,
+    /// Bytes of SH coefficient data the shared meshes did not add (alignment padding aside).
+    pub bytes_saved: u64,
     /// Primitives de-indexed because they were unwelded.
     pub deindexed_primitives: usize,
     /// Accessors appended (SH coefficients and de-indexed attributes).
@@ -710,6 +741,73 @@ fn f32_number(x: f32) -> Value {
         .unwrap_or(Value::Null)
 }
 
+/// Instancing (issue 7): whether node `b`'s placements of a mesh may share the data baked for
+/// node `a`'s placements of it, and at what cost. `Some(0.0)` when every primitive's transfer
+/// is bit-identical (e.g. unshadowed transfer under pure translations: it depends only on the
+/// world normal). Otherwise, only for a ray-traced transfer, `Some(e)` when
+/// e = √(Σ (r_a − r_b)² / Σ r_a²) ≤ [`Baked::tolerance`], with r_c(v) = Σ_i L_i,c g_i(v) the
+/// shaded radiance (spec eq. 9/13) summed over all vertices and channels of all primitives of
+/// the mesh, worst over the baked environments ([`pack::radiance_error`]). An unshadowed
+/// transfer is exact, so any difference is real and never shared; a ray-traced transfer
+/// already carries Monte Carlo error of the order of the tolerance, which two isolated copies
+/// differ by. `None`: duplicate.
+fn share_error(
+    baked: &Baked,
+    a: &[usize],
+    b: &[usize],
+    n2: usize,
+    channels: usize,
+) -> Result<Option<f64>> {
+    if a.len() != b.len() {
+        return Ok(None);
+    }
+    let mut pairs: Vec<(&[f32], &[f32])> = Vec::with_capacity(b.len());
+    for &pb in b {
+        let (Some(plb), Some(cb)) = (baked.placements.get(pb), baked.transfer.coeffs.get(pb))
+        else {
+            return Ok(None);
+        };
+        let Some((pla, ca)) = a.iter().find_map(|&pa| {
+            let pla = baked.placements.get(pa)?;
+            (pla.primitive == plb.primitive).then_some((pla, baked.transfer.coeffs.get(pa)?))
+        }) else {
+            return Ok(None);
+        };
+        if ca.len() != cb.len()
+            || ca.len() != pla.positions.len() * n2
+            || pla.positions.len() != plb.positions.len()
+            || pla.unweld != plb.unweld
+            || !ca.iter().chain(cb).all(|g| g.is_finite())
+        {
+            return Ok(None);
+        }
+        pairs.push((ca, cb));
+    }
+    let identical = pairs.iter().all(|(x, y)| {
+        x.iter()
+            .zip(y.iter())
+            .all(|(u, v)| u.to_bits() == v.to_bits())
+    });
+    if identical {
+        return Ok(Some(0.0));
+    }
+    if baked.kind == "unshadowed" || baked.tolerance.is_nan() || baked.tolerance <= 0.0 {
+        return Ok(None);
+    }
+    if baked.environments.is_empty() {
+        return Ok(None);
+    }
+    let mut worst = 0.0f64;
+    for env in &baked.environments {
+        let mut sum = pack::ErrorSum::default();
+        for (x, y) in &pairs {
+            sum.add(pack::radiance_error(x, y, n2, channels, &env.coefficients)?);
+        }
+        worst = worst.max(sum.relative_rms());
+    }
+    Ok((worst <= baked.tolerance).then_some(worst))
+}
+
 // ---------------------------------------------------------------------------------------------
 // The document being edited.
 
@@ -1103,12 +1201,14 @@ impl<'a> Doc<'a> {
             )));
         }
 
-        // 1. Which mesh each placement writes to: the first node placing a mesh keeps it.
-        let mut owner: BTreeMap<usize, usize> = BTreeMap::new(); // mesh → first node
-        let mut copies: Vec<(usize, usize)> = Vec::new(); // (node, original mesh), in order
-        let mut target: HashMap<(usize, usize), usize> = HashMap::new(); // (node, mesh) → mesh
+        // 1. Which mesh each placement writes to. The first node placing a mesh keeps it; every
+        //    further node shares an already baked version of the mesh when its transfer is the
+        //    same ([`share_error`]), and gets its own copy otherwise (a mesh is shared or
+        //    duplicated as a whole: all of its baked primitives must qualify).
         let mut seen = BTreeSet::new();
         let meshes = array_len(&self.json, "meshes");
+        // mesh → the nodes placing it (first-seen order), each with its placements.
+        let mut nodes_of: BTreeMap<usize, Vec<(usize, Vec<usize>)>> = BTreeMap::new();
         for (p, pl) in baked.placements.iter().enumerate() {
             let node_mesh = self
                 .json
@@ -1128,14 +1228,49 @@ impl<'a> Doc<'a> {
                     pl.node, pl.mesh, pl.primitive
                 )));
             }
-            let first = *owner.entry(pl.mesh).or_insert(pl.node);
-            if first == pl.node {
-                target.insert((pl.node, pl.mesh), pl.mesh);
-            } else if let std::collections::hash_map::Entry::Vacant(e) =
-                target.entry((pl.node, pl.mesh))
-            {
-                e.insert(meshes + copies.len());
-                copies.push((pl.node, pl.mesh));
+            let nodes = nodes_of.entry(pl.mesh).or_default();
+            match nodes.iter_mut().find(|(node, _)| *node == pl.node) {
+                Some((_, ps)) => ps.push(p),
+                None => nodes.push((pl.node, vec![p])),
+            }
+        }
+        let mut copies: Vec<(usize, usize)> = Vec::new(); // (node, original mesh), in order
+        let mut target: HashMap<(usize, usize), usize> = HashMap::new(); // (node, mesh) → mesh
+                                                                         // Placements whose data are written (false: the node shares another node's mesh).
+        let mut writes = vec![true; baked.placements.len()];
+        let mut shares: Vec<(usize, usize, usize, usize, f64)> = Vec::new();
+        for (&mesh, nodes) in &nodes_of {
+            // The baked versions of this mesh: (output mesh, node whose transfer it stores,
+            // that node's placements).
+            let mut versions: Vec<(usize, usize, &[usize])> = Vec::new();
+            for (node, ps) in nodes {
+                let mut best: Option<(usize, usize, f64)> = None;
+                for &(m, owner, owner_ps) in &versions {
+                    if let Some(e) = share_error(baked, owner_ps, ps, n2, channels)? {
+                        if best.is_none_or(|b| e < b.2) {
+                            best = Some((m, owner, e));
+                        }
+                    }
+                }
+                match best {
+                    Some((m, owner, e)) => {
+                        target.insert((*node, mesh), m);
+                        for &p in ps {
+                            writes[p] = false;
+                        }
+                        shares.push((*node, mesh, m, owner, e));
+                    }
+                    None => {
+                        let m = if versions.is_empty() {
+                            mesh
+                        } else {
+                            copies.push((*node, mesh));
+                            meshes + copies.len() - 1
+                        };
+                        target.insert((*node, mesh), m);
+                        versions.push((m, *node, ps));
+                    }
+                }
             }
         }
         let originals: Vec<Value> = copies
@@ -1143,16 +1278,34 @@ impl<'a> Doc<'a> {
             .map(|&(_, m)| self.asset.json["meshes"][m].clone())
             .collect();
         array_mut(&mut self.json, "meshes")?.extend(originals);
-        for &(node, mesh) in &copies {
-            let m = target[&(node, mesh)];
+        for (&(node, _), &m) in &target {
             if let Some(nd) = self.json["nodes"]
                 .get_mut(node)
                 .and_then(Value::as_object_mut)
             {
-                nd.insert("mesh".into(), Value::from(m as u64));
+                if nd.get("mesh").and_then(Value::as_u64) != Some(m as u64) {
+                    nd.insert("mesh".into(), Value::from(m as u64));
+                }
             }
         }
         summary.duplicated_meshes = copies.len();
+        summary.shared_meshes = shares.len();
+        let bytes_per_vertex = baked.storage.bytes_per_vertex(baked.packing, n2) as u64;
+        summary.bytes_saved = (0..baked.placements.len())
+            .filter(|&p| !writes[p])
+            .map(|p| baked.placements[p].positions.len() as u64 * bytes_per_vertex)
+            .sum();
+        shares.sort_by_key(|s| s.0);
+        summary.shared = shares
+            .into_iter()
+            .map(|(node, mesh, output_mesh, with_node, error)| SharedMesh {
+                node,
+                mesh,
+                output_mesh,
+                with_node,
+                error,
+            })
+            .collect();
 
         // Accessors/bufferViews referenced more than once may not be overwritten in place.
         let (acc_refs, view_refs) = self.reference_counts();
@@ -1165,6 +1318,9 @@ impl<'a> Doc<'a> {
             .zip(&baked.transfer.coeffs)
             .enumerate()
         {
+            if !writes[p] {
+                continue; // Shares another node's baked mesh (step 1).
+            }
             let mesh = target[&(pl.node, pl.mesh)];
             let is_copy = mesh != pl.mesh;
             baked_prims.insert((mesh, pl.primitive));

@@ -31,8 +31,14 @@ pub struct Report {
     pub bytes_added: u64,
     /// Length of the output's consolidated buffer.
     pub buffer_bytes: u64,
-    /// Meshes copied because several nodes placed them.
+    /// Meshes copied because several nodes placed them with different transfers.
     pub duplicated_meshes: u64,
+    /// Nodes sharing another node's baked mesh (instancing; same transfer).
+    pub shared_meshes: u64,
+    /// Coefficient bytes the shared meshes did not add.
+    pub instancing_bytes_saved: u64,
+    /// Largest relative RMS shaded-radiance difference a shared mesh costs (0: bit-identical).
+    pub instancing_max_error: f64,
     /// `--quantize`: the storage chosen and its error (filled by the quantization code; `null`
     /// when the coefficients are stored as f32).
     pub quantization: Option<serde_json::Value>,
@@ -170,6 +176,9 @@ impl Report {
             bytes_added: r.write.bytes_added,
             buffer_bytes: r.write.buffer_bytes,
             duplicated_meshes: r.write.duplicated_meshes as u64,
+            shared_meshes: r.write.shared_meshes as u64,
+            instancing_bytes_saved: r.write.bytes_saved,
+            instancing_max_error: r.write.shared.iter().map(|s| s.error).fold(0.0, f64::max),
             quantization: None,
             warnings: r.write.warnings.clone(),
             timing: timing.then_some(Timing {

@@ -298,6 +298,7 @@ fn baked<'a>(placements: &'a [Placement], transfer: &'a Transfer, packing: Packi
         packing,
         storage: shbake::pack::Storage::F32,
         in_place: false,
+        tolerance: 0.0,
     }
 }
 

@@ -6,7 +6,8 @@
 //! end (existing accessors identical; existing bufferViews identical except `buffer`/`byteOffset`,
 //! re-pointed into the consolidated buffer, and their bytes identical); `buffers` replaced by one
 //! buffer; baked primitives gain SH attributes and the extension object; meshes placed by several
-//! nodes are copied (appended; those nodes' `mesh` repointed); unwelded primitives without NORMAL
+//! nodes with different transfers are copied (appended; those nodes' `mesh` repointed; nodes
+//! with the same transfer share the original or a copy); unwelded primitives without NORMAL
 //! are de-indexed (attributes point at new accessors holding exactly the indexed elements,
 //! `indices` removed, strips/fans become mode 4); in .glb output, images with a `uri` become
 //! `bufferView` + `mimeType` with identical bytes. Everything else is compared as serialised JSON
@@ -474,8 +475,9 @@ fn compare(a: &SourceAsset, b: &SourceAsset, st: &mut Stats) -> Vec<String> {
         compare_mesh(&mut d, &format!("/meshes/{i}"), a, b, x, y, st);
     }
     for (c, origs) in &copy_of {
-        d.check(origs.len() == 1, || {
-            format!("/meshes/{c}: placed by several nodes")
+        // Instancing: a copy may be shared by several nodes placing the same original mesh.
+        d.check(origs.iter().all(|o| Some(o) == origs.first()), || {
+            format!("/meshes/{c}: placed by nodes of different meshes {origs:?}")
         });
         if let (Some(&o), Some(y)) = (origs.first(), mb.get(*c)) {
             st.copied_meshes += 1;
