@@ -44,6 +44,9 @@ const FLOAT: u64 = 5126;
 const BUFFER_ALIGN: usize = 16;
 /// Alignment of each new bufferView (glTF: 4 for vertex attributes).
 const VIEW_ALIGN: usize = 4;
+/// `extras` key and value marking the `EXT_lights_image_based` light and images shbake wrote
+/// (`--ibl-compat`): every bake removes the marked ones of an earlier bake first.
+pub const IBL_MARKER: (&str, &str) = ("shbake", "ibl-compat");
 
 /// Everything the bake produced, to be written into the asset.
 #[derive(Debug, Clone)]
@@ -109,6 +112,9 @@ pub struct WriteSummary {
     pub shared: Vec<SharedMesh>,
     /// Bytes of SH coefficient data the shared meshes did not add (alignment padding aside).
     pub bytes_saved: u64,
+    /// Re-bake: (lights, images, bufferViews) of an earlier bake's `EXT_lights_image_based`
+    /// output that were removed ([`IBL_MARKER`]); a new light, if any, replaces them.
+    pub ibl_removed: (usize, usize, usize),
     /// Primitives de-indexed because they were unwelded.
     pub deindexed_primitives: usize,
     /// Accessors appended (SH coefficients and de-indexed attributes).
@@ -200,6 +206,7 @@ pub fn write_with_ibl(
 
     let mut doc = Doc::new(asset)?;
     let mut summary = WriteSummary::default();
+    doc.strip_ibl(&mut summary)?;
     doc.bake(baked, &mut summary)?;
     if let Some((light, scene)) = ibl {
         doc.add_ibl(light, scene, &mut summary)?;
@@ -820,6 +827,11 @@ struct Doc<'a> {
     /// `first_new_view`) have byteOffsets relative to its start.
     appended: Vec<u8>,
     first_new_view: usize,
+    /// Per original buffer: byte ranges [start, end) dropped by [`Doc::consolidate`] (the data
+    /// of an earlier bake's `EXT_lights_image_based` images, [`Doc::strip_ibl`]); sorted,
+    /// disjoint, no remaining bufferView inside, each a multiple of 16 bytes long or reaching
+    /// the buffer's end (so every later view keeps its alignment).
+    cuts: Vec<Vec<(usize, usize)>>,
 }
 
 fn array_len(json: &Value, key: &str) -> usize {
@@ -884,6 +896,7 @@ impl<'a> Doc<'a> {
             buffers: asset.buffers.clone(),
             appended: Vec::new(),
             first_new_view: array_len(&asset.json, "bufferViews"),
+            cuts: vec![Vec::new(); asset.buffers.len()],
         })
     }
 
@@ -1552,7 +1565,9 @@ impl<'a> Doc<'a> {
     /// `EXT_lights_image_based` compatibility output (spec README, "EXT_lights_image_based
     /// compatibility"): every face of every mip as an RGBD PNG image in a new bufferView, the
     /// light appended to the root extension's `lights`, referenced by the scene, and the
-    /// extension added to `extensionsUsed` only. Existing lights and images are kept.
+    /// extension added to `extensionsUsed` only. The light and its images carry
+    /// `extras.shbake = "ibl-compat"` ([`IBL_MARKER`]) so that a re-bake replaces them
+    /// ([`Doc::strip_ibl`]); other lights and images are kept.
     fn add_ibl(
         &mut self,
         ibl: &crate::env::ibl::Ibl,
@@ -1583,6 +1598,7 @@ impl<'a> Doc<'a> {
                     "bufferView": view,
                     "mimeType": "image/png",
                     "name": format!("{} {} mip {k} face {f}", ibl::NAME, ibl.name),
+                    "extras": { IBL_MARKER.0: IBL_MARKER.1 },
                 }));
                 faces.push(Value::from((images.len() - 1) as u64));
             }
@@ -1603,6 +1619,7 @@ impl<'a> Doc<'a> {
             "irradianceCoefficients": ibl.irradiance,
             "specularImageSize": size,
             "specularImages": mips,
+            "extras": { IBL_MARKER.0: IBL_MARKER.1 },
         });
         let ext = object_mut(&mut self.json, "extensions")
             .ok_or_else(|| Error::invalid_at(&path, "/extensions", "not an object"))?
@@ -1651,6 +1668,307 @@ impl<'a> Doc<'a> {
             used.push(Value::from(ibl::NAME));
         }
         Ok(())
+    }
+
+    /// Re-bake: removes the `EXT_lights_image_based` lights an earlier shbake bake wrote
+    /// (marked [`IBL_MARKER`]), whether or not this bake writes a new one, so lights never
+    /// stack and a light derived from an old environment never outlives it. Their marked images
+    /// that nothing else uses are removed, then the bufferViews only those images used, and the
+    /// views' bytes are cut from the buffer ([`Doc::cuts`]); references to lights (scenes),
+    /// images (textures, texture extensions' `source`, remaining lights) and bufferViews
+    /// (every `bufferView` key) are renumbered. Unmarked lights and images are kept as they are.
+    fn strip_ibl(&mut self, summary: &mut WriteSummary) -> Result<()> {
+        use crate::env::ibl;
+        let marked = |v: &Value| {
+            v.get("extras")
+                .and_then(|e| e.get(IBL_MARKER.0))
+                .and_then(Value::as_str)
+                == Some(IBL_MARKER.1)
+        };
+        let Some(lights) = self
+            .json
+            .get("extensions")
+            .and_then(|e| e.get(ibl::NAME))
+            .and_then(|e| e.get("lights"))
+            .and_then(Value::as_array)
+        else {
+            return Ok(());
+        };
+        let keep_light: Vec<bool> = lights.iter().map(|l| !marked(l)).collect();
+        if keep_light.iter().all(|&k| k) {
+            return Ok(());
+        }
+        let image_refs = |l: &Value| -> Vec<usize> {
+            items(l, "specularImages")
+                .flat_map(|mip| mip.as_array().into_iter().flatten())
+                .filter_map(Value::as_u64)
+                .map(|i| i as usize)
+                .collect()
+        };
+        let mut candidates: BTreeSet<usize> = BTreeSet::new();
+        let mut still_used: BTreeSet<usize> = BTreeSet::new();
+        for (l, &keep) in lights.iter().zip(&keep_light) {
+            if keep {
+                still_used.extend(image_refs(l));
+            } else {
+                candidates.extend(image_refs(l));
+            }
+        }
+        for t in items(&self.json, "textures") {
+            still_used.extend(t.get("source").and_then(Value::as_u64).map(|i| i as usize));
+            for (_, e) in t
+                .get("extensions")
+                .and_then(Value::as_object)
+                .into_iter()
+                .flatten()
+            {
+                still_used.extend(e.get("source").and_then(Value::as_u64).map(|i| i as usize));
+            }
+        }
+        let images = array_len(&self.json, "images");
+        let remove_image: Vec<bool> = (0..images)
+            .map(|i| {
+                candidates.contains(&i)
+                    && !still_used.contains(&i)
+                    && marked(&self.json["images"][i])
+            })
+            .collect();
+
+        let keep_image: Vec<bool> = remove_image.iter().map(|r| !r).collect();
+        let image_map = renumber(&keep_image);
+
+        // Lights and the scenes' references to them.
+        let light_map = renumber(&keep_light);
+        let removed_lights = keep_light.iter().filter(|&&k| !k).count();
+        let mut lights_left = 0;
+        if let Some(ext) = self
+            .json
+            .get_mut("extensions")
+            .and_then(|e| e.get_mut(ibl::NAME))
+            .and_then(Value::as_object_mut)
+        {
+            if let Some(lights) = ext.get_mut("lights").and_then(Value::as_array_mut) {
+                let mut k = 0;
+                lights.retain(|_| {
+                    k += 1;
+                    keep_light[k - 1]
+                });
+                for l in lights.iter_mut() {
+                    remap_images(l, &image_map);
+                }
+                lights_left = lights.len();
+            }
+            if lights_left == 0 {
+                ext.shift_remove("lights");
+            }
+            if ext.is_empty() {
+                if let Some(root) = self
+                    .json
+                    .get_mut("extensions")
+                    .and_then(Value::as_object_mut)
+                {
+                    root.shift_remove(ibl::NAME);
+                }
+            }
+        }
+        for sc in self
+            .json
+            .get_mut("scenes")
+            .and_then(Value::as_array_mut)
+            .into_iter()
+            .flatten()
+        {
+            let Some(exts) = sc.get_mut("extensions").and_then(Value::as_object_mut) else {
+                continue;
+            };
+            let Some(e) = exts.get_mut(ibl::NAME).and_then(Value::as_object_mut) else {
+                continue;
+            };
+            match e.get("light").and_then(Value::as_u64).map(|l| l as usize) {
+                Some(l) => match light_map.get(l).copied().flatten() {
+                    Some(n) if n != l => {
+                        e.insert("light".into(), Value::from(n as u64));
+                    }
+                    Some(_) => {}
+                    None => {
+                        e.shift_remove("light");
+                    }
+                },
+                None => {}
+            }
+            if e.is_empty() {
+                exts.shift_remove(ibl::NAME);
+            }
+            if exts.is_empty() {
+                if let Some(o) = sc.as_object_mut() {
+                    o.shift_remove("extensions");
+                }
+            }
+        }
+        let referenced = self
+            .json
+            .get("extensions")
+            .and_then(|e| e.get(ibl::NAME))
+            .is_some()
+            || items(&self.json, "scenes").any(|sc| {
+                sc.get("extensions")
+                    .and_then(|e| e.get(ibl::NAME))
+                    .is_some()
+            });
+        if !referenced {
+            if let Some(used) = self
+                .json
+                .get_mut("extensionsUsed")
+                .and_then(Value::as_array_mut)
+            {
+                used.retain(|e| e.as_str() != Some(ibl::NAME));
+            }
+        }
+
+        // Images and the textures' references to them.
+        let mut freed_views: BTreeSet<usize> = BTreeSet::new();
+        if let Some(imgs) = self.json.get_mut("images").and_then(Value::as_array_mut) {
+            let mut k = 0;
+            imgs.retain(|im| {
+                k += 1;
+                if !keep_image[k - 1] {
+                    freed_views.extend(
+                        im.get("bufferView")
+                            .and_then(Value::as_u64)
+                            .map(|v| v as usize),
+                    );
+                }
+                keep_image[k - 1]
+            });
+        }
+        for t in self
+            .json
+            .get_mut("textures")
+            .and_then(Value::as_array_mut)
+            .into_iter()
+            .flatten()
+        {
+            remap_key(t, "source", &image_map);
+            if let Some(exts) = t.get_mut("extensions").and_then(Value::as_object_mut) {
+                for (_, e) in exts.iter_mut() {
+                    remap_key(e, "source", &image_map);
+                }
+            }
+        }
+        let removed_images = remove_image.iter().filter(|&&r| r).count();
+        if images > 0
+            && self
+                .json
+                .get("images")
+                .and_then(Value::as_array)
+                .is_some_and(Vec::is_empty)
+        {
+            if let Some(root) = self.json.as_object_mut() {
+                root.shift_remove("images");
+            }
+        }
+
+        // BufferViews only the removed images used; their bytes are cut from the buffer.
+        let mut counts: HashMap<usize, usize> = HashMap::new();
+        count_key(&self.json, "bufferView", &mut counts);
+        let views = array_len(&self.json, "bufferViews");
+        let remove_view: Vec<bool> = (0..views)
+            .map(|v| freed_views.contains(&v) && counts.get(&v).copied().unwrap_or(0) == 0)
+            .collect();
+        // Extensions that refer to bufferViews by keys other than `bufferView`.
+        let other_keys = [
+            "EXT_structural_metadata",
+            "EXT_meshopt_compression",
+            "KHR_meshopt_compression",
+        ]
+        .iter()
+        .any(|x| items(&self.json, "extensionsUsed").any(|e| e.as_str() == Some(x)));
+        let removed_views = if other_keys {
+            summary.warnings.push(format!(
+                "{}: the bufferViews of the earlier bake's light images stay in the file, unused (an extension of the asset may refer to bufferViews)",
+                ibl::NAME
+            ));
+            0
+        } else {
+            self.drop_views(&remove_view)?
+        };
+        summary.ibl_removed = (removed_lights, removed_images, removed_views);
+        Ok(())
+    }
+
+    /// Removes the bufferViews marked in `remove` (all within the original buffers), records
+    /// their byte ranges as [`Doc::cuts`] and renumbers every `bufferView` key; returns how many
+    /// were removed.
+    fn drop_views(&mut self, remove: &[bool]) -> Result<usize> {
+        let path = self.asset.path.clone();
+        let range = |bv: &Value| -> Option<(usize, usize, usize)> {
+            let b = bv.get("buffer")?.as_u64()? as usize;
+            let o = bv.get("byteOffset").map_or(Some(0), Value::as_u64)? as usize;
+            let l = bv.get("byteLength")?.as_u64()? as usize;
+            Some((b, o, o.checked_add(l)?))
+        };
+        let all: Vec<Value> = items(&self.json, "bufferViews").cloned().collect();
+        let mut dropped: Vec<Vec<(usize, usize)>> = vec![Vec::new(); self.buffers.len()];
+        let mut kept: Vec<Vec<(usize, usize)>> = vec![Vec::new(); self.buffers.len()];
+        for (k, bv) in all.iter().enumerate() {
+            let (b, s, e) = range(bv).ok_or_else(|| {
+                Error::invalid_at(&path, format!("/bufferViews/{k}"), "invalid buffer range")
+            })?;
+            let list = if remove.get(k).copied().unwrap_or(false) {
+                &mut dropped
+            } else {
+                &mut kept
+            };
+            list.get_mut(b)
+                .ok_or_else(|| {
+                    Error::invalid_at(&path, format!("/bufferViews/{k}"), "no such buffer")
+                })?
+                .push((s, e));
+        }
+        for (b, mut ranges) in dropped.into_iter().enumerate() {
+            ranges.sort_unstable();
+            // Merge ranges separated by view alignment padding only.
+            let mut merged: Vec<(usize, usize)> = Vec::new();
+            for (s, e) in ranges {
+                match merged.last_mut() {
+                    Some(last) if s <= last.1 + VIEW_ALIGN => last.1 = last.1.max(e),
+                    _ => merged.push((s, e)),
+                }
+            }
+            let len = self.buffers[b].len();
+            let mut cuts = Vec::new();
+            for (s, e) in merged {
+                let e = e.min(len);
+                let (s, e) = if e == len {
+                    // Nothing follows: also drop the padding after the last view kept before.
+                    let before = kept[b].iter().map(|k| k.1).filter(|&ke| ke <= s).max();
+                    (before.unwrap_or(0), e)
+                } else {
+                    // Later views move by a multiple of 16 bytes and keep their alignment.
+                    (s, s + (e.saturating_sub(s)) / BUFFER_ALIGN * BUFFER_ALIGN)
+                };
+                if e > s && !kept[b].iter().any(|&(ks, ke)| ks < e && s < ke) {
+                    cuts.push((s, e));
+                }
+            }
+            self.cuts[b] = cuts;
+        }
+        let keep: Vec<bool> = remove.iter().map(|r| !r).collect();
+        let map = renumber(&keep);
+        if let Some(views) = self
+            .json
+            .get_mut("bufferViews")
+            .and_then(Value::as_array_mut)
+        {
+            let mut k = 0;
+            views.retain(|_| {
+                k += 1;
+                keep.get(k - 1).copied().unwrap_or(true)
+            });
+        }
+        remap_all(&mut self.json, "bufferView", &map);
+        self.first_new_view = array_len(&self.json, "bufferViews");
+        Ok(remove.iter().filter(|&&r| r).count())
     }
 
     /// Images: `.glb` embeds every image file (and data URI) as a bufferView; `.gltf` keeps URIs
@@ -1751,10 +2069,15 @@ impl<'a> Doc<'a> {
     fn consolidate(&mut self, bin_uri: Option<&str>) -> Result<Vec<u8>> {
         let mut out = Vec::new();
         let mut offsets = Vec::with_capacity(self.buffers.len());
-        for b in &self.buffers {
+        for (b, cuts) in self.buffers.iter().zip(&self.cuts) {
             out.resize(out.len().div_ceil(BUFFER_ALIGN) * BUFFER_ALIGN, 0);
             offsets.push(out.len());
-            out.extend_from_slice(b);
+            let mut pos = 0;
+            for &(start, end) in cuts {
+                out.extend_from_slice(b.get(pos..start).unwrap_or_default());
+                pos = end;
+            }
+            out.extend_from_slice(b.get(pos..).unwrap_or_default());
         }
         if !self.appended.is_empty() {
             out.resize(out.len().div_ceil(BUFFER_ALIGN) * BUFFER_ALIGN, 0);
@@ -1774,15 +2097,22 @@ impl<'a> Doc<'a> {
             let old = bv.get("byteOffset").map_or(Some(0), Value::as_u64);
             let old =
                 old.ok_or_else(|| Error::invalid_at(&path, &ptr, "invalid byteOffset"))? as usize;
-            let base = if k >= first_new {
-                appended_at
+            let (base, old) = if k >= first_new {
+                (appended_at, old)
             } else {
                 let b = bv
                     .get("buffer")
                     .and_then(Value::as_u64)
-                    .and_then(|b| offsets.get(b as usize))
+                    .map(|b| b as usize)
+                    .filter(|&b| b < offsets.len())
                     .ok_or_else(|| Error::invalid_at(&path, &ptr, "invalid buffer"))?;
-                *b
+                // Bytes cut out before this view (no view lies inside a cut).
+                let cut: usize = self.cuts[b]
+                    .iter()
+                    .filter(|c| c.1 <= old)
+                    .map(|c| c.1 - c.0)
+                    .sum();
+                (offsets[b], old - cut)
             };
             if bv.get("buffer").and_then(Value::as_u64) != Some(0) {
                 bv.insert("buffer".into(), Value::from(0u64));
@@ -1815,6 +2145,90 @@ impl<'a> Doc<'a> {
         buffer.insert("byteLength".into(), Value::from(out.len() as u64));
         root.insert("buffers".into(), Value::Array(vec![Value::Object(buffer)]));
         Ok(out)
+    }
+}
+
+/// Old index → new index after removing the elements whose `keep` is false.
+fn renumber(keep: &[bool]) -> Vec<Option<usize>> {
+    let mut next = 0;
+    keep.iter()
+        .map(|&k| {
+            k.then(|| {
+                next += 1;
+                next - 1
+            })
+        })
+        .collect()
+}
+
+/// Renumbers the index `v[key]` by `map` (an index that maps to nothing or beyond is kept).
+fn remap_key(v: &mut Value, key: &str, map: &[Option<usize>]) {
+    let Some(obj) = v.as_object_mut() else { return };
+    let Some(i) = obj.get(key).and_then(Value::as_u64).map(|i| i as usize) else {
+        return;
+    };
+    if let Some(Some(n)) = map.get(i) {
+        if *n != i {
+            obj.insert(key.into(), Value::from(*n as u64));
+        }
+    }
+}
+
+/// Renumbers the image indices of a light's `specularImages`.
+fn remap_images(light: &mut Value, map: &[Option<usize>]) {
+    for mip in light
+        .get_mut("specularImages")
+        .and_then(Value::as_array_mut)
+        .into_iter()
+        .flatten()
+    {
+        for f in mip.as_array_mut().into_iter().flatten() {
+            if let Some(Some(n)) = f.as_u64().and_then(|i| map.get(i as usize)) {
+                if f.as_u64() != Some(*n as u64) {
+                    *f = Value::from(*n as u64);
+                }
+            }
+        }
+    }
+}
+
+/// Renumbers every integer `key` member of every object in `v`.
+fn remap_all(v: &mut Value, key: &str, map: &[Option<usize>]) {
+    match v {
+        Value::Object(o) => {
+            for (k, x) in o.iter_mut() {
+                if k == key && x.is_u64() {
+                    if let Some(Some(n)) = x.as_u64().and_then(|i| map.get(i as usize)) {
+                        if x.as_u64() != Some(*n as u64) {
+                            *x = Value::from(*n as u64);
+                        }
+                    }
+                } else {
+                    remap_all(x, key, map);
+                }
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(|x| remap_all(x, key, map)),
+        _ => {}
+    }
+}
+
+/// Counts every integer `key` member of every object in `v`.
+fn count_key(v: &Value, key: &str, counts: &mut HashMap<usize, usize>) {
+    match v {
+        Value::Object(o) => {
+            for (k, x) in o {
+                if k == key {
+                    if let Some(i) = x.as_u64() {
+                        *counts.entry(i as usize).or_default() += 1;
+                    }
+                } else {
+                    count_key(x, key, counts);
+                }
+            }
+        }
+        Value::Array(a) => a.iter().for_each(|x| count_key(x, key, counts)),
+        _ => {}
     }
 }
 

@@ -570,3 +570,196 @@ fn cli_flag_writes_the_light_and_checks_the_size() {
     let run = common::shbake(&bad);
     common::assert_fails(&run, &bad, 2, &["--ibl-size 48"]);
 }
+
+/// Every bufferView is used by an accessor or an image, and every image by the light.
+fn assert_no_orphans(doc: &common::Doc) {
+    let j = &doc.json;
+    let mut used = std::collections::BTreeSet::new();
+    for a in j["accessors"].as_array().into_iter().flatten() {
+        used.extend(a["bufferView"].as_u64());
+    }
+    for im in j["images"].as_array().into_iter().flatten() {
+        used.extend(im["bufferView"].as_u64());
+    }
+    let views = j["bufferViews"].as_array().map_or(0, Vec::len) as u64;
+    assert_eq!(used, (0..views).collect(), "unused bufferViews");
+    let mut images = std::collections::BTreeSet::new();
+    for l in j["extensions"][ibl::NAME]["lights"]
+        .as_array()
+        .into_iter()
+        .flatten()
+    {
+        for mip in l["specularImages"].as_array().unwrap() {
+            images.extend(mip.as_array().unwrap().iter().filter_map(|v| v.as_u64()));
+        }
+    }
+    let n = j["images"].as_array().map_or(0, Vec::len) as u64;
+    assert_eq!(images, (0..n).collect(), "unused images");
+}
+
+#[test]
+fn rebake_replaces_the_light_and_a_plain_rebake_removes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("box.glb");
+    shbake::samples::write_glb(
+        &input,
+        &[(
+            "box",
+            shbake::samples::cuboid(glam::Vec3::splat(-0.5), glam::Vec3::splat(0.5)),
+            [0.8, 0.8, 0.8, 1.0],
+        )],
+    )
+    .unwrap();
+    let plain_opts = BakeOptions {
+        transfer: TransferOptions {
+            kind: TransferKind::Unshadowed,
+            bands: 3,
+            ..TransferOptions::default()
+        },
+        ..BakeOptions::default()
+    };
+    let ibl_opts = BakeOptions {
+        ibl: Some(IblOptions { size: 16 }),
+        ..plain_opts.clone()
+    };
+    let env = EnvInput::default_env(64, 32);
+    let mut turned = env.clone();
+    turned.rotation = DQuat::from_rotation_y(0.7);
+    let bake = |i: &std::path::Path, o: &str, e: &EnvInput, opts: &BakeOptions| {
+        let out = dir.path().join(o);
+        let r = shbake::bake::bake(i, &out, std::slice::from_ref(e), opts, &|_, _| {}).unwrap();
+        (out, r.write)
+    };
+    let lights = |d: &common::Doc| {
+        d.json["extensions"][ibl::NAME]["lights"]
+            .as_array()
+            .map_or(0, Vec::len)
+    };
+    let images = |d: &common::Doc| d.json["images"].as_array().map_or(0, Vec::len);
+
+    let (first, _) = bake(&input, "first.glb", &env, &ibl_opts);
+    let d1 = common::read_doc(&first);
+    assert_eq!((lights(&d1), images(&d1)), (1, 12));
+    assert_no_orphans(&d1);
+
+    // Re-bake with --ibl-compat under a turned environment: the light is replaced.
+    let (second, w2) = bake(&first, "second.glb", &turned, &ibl_opts);
+    assert_eq!(w2.ibl_removed, (1, 12, 12));
+    common::validate(&second);
+    let d2 = common::read_doc(&second);
+    assert_eq!((lights(&d2), images(&d2)), (1, 12));
+    assert_no_orphans(&d2);
+    let light = &d2.json["extensions"][ibl::NAME]["lights"][0];
+    assert_eq!(light["rotation"][1].as_f64(), Some(turned.rotation.y));
+    assert_eq!(light["extras"]["shbake"], "ibl-compat");
+    let scene = d2.json["scene"].as_u64().unwrap_or(0) as usize;
+    assert_eq!(
+        d2.json["scenes"][scene]["extensions"][ibl::NAME]["light"],
+        0
+    );
+    // Used extensions listed once; the old light's bytes are gone from the buffer.
+    let used: Vec<&str> = d2.json["extensionsUsed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|v| v.as_str())
+        .collect();
+    assert_eq!(used.iter().filter(|&&e| e == ibl::NAME).count(), 1);
+    let (_, w1b) = bake(&input, "first_again.glb", &turned, &ibl_opts);
+    assert_eq!(w2.buffer_bytes, w1b.buffer_bytes, "no stale image bytes");
+
+    // Re-bake without --ibl-compat: the light shbake wrote is removed, and the file is the
+    // one a plain bake of the original gives, byte for byte.
+    let (third, w3) = bake(&second, "third.glb", &env, &plain_opts);
+    assert_eq!(w3.ibl_removed, (1, 12, 12));
+    common::validate(&third);
+    let d3 = common::read_doc(&third);
+    assert_eq!((lights(&d3), images(&d3)), (0, 0));
+    assert!(d3.json["extensions"].get(ibl::NAME).is_none());
+    assert_no_orphans(&d3);
+    let (plain, _) = bake(&input, "plain.glb", &env, &plain_opts);
+    assert!(
+        std::fs::read(&third).unwrap() == std::fs::read(&plain).unwrap(),
+        "{}\nvs\n{}",
+        serde_json::to_string_pretty(&d3.json).unwrap(),
+        serde_json::to_string_pretty(&common::read_doc(&plain).json).unwrap()
+    );
+}
+
+#[test]
+fn rebake_keeps_lights_shbake_did_not_write() {
+    // A user's own light (no marker) and its image survive a re-bake with --ibl-compat; the
+    // new light is appended after it and the scene refers to the new one.
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("box.glb");
+    shbake::samples::write_glb(
+        &input,
+        &[(
+            "box",
+            shbake::samples::cuboid(glam::Vec3::splat(-0.5), glam::Vec3::splat(0.5)),
+            [0.8, 0.8, 0.8, 1.0],
+        )],
+    )
+    .unwrap();
+    let opts = BakeOptions {
+        transfer: TransferOptions {
+            kind: TransferKind::Unshadowed,
+            bands: 3,
+            ..TransferOptions::default()
+        },
+        ibl: Some(IblOptions { size: 16 }),
+        ..BakeOptions::default()
+    };
+    let env = EnvInput::default_env(64, 32);
+    let first = dir.path().join("first.gltf");
+    shbake::bake::bake(
+        &input,
+        &first,
+        std::slice::from_ref(&env),
+        &opts,
+        &|_, _| {},
+    )
+    .unwrap();
+    // Make the light and its images the user's: drop the markers.
+    let mut j: serde_json::Value = serde_json::from_slice(&std::fs::read(&first).unwrap()).unwrap();
+    j["extensions"][ibl::NAME]["lights"][0]
+        .as_object_mut()
+        .unwrap()
+        .remove("extras");
+    j["extensions"][ibl::NAME]["lights"][0]["name"] = "mine".into();
+    for im in j["images"].as_array_mut().unwrap() {
+        im.as_object_mut().unwrap().remove("extras");
+    }
+    std::fs::write(&first, serde_json::to_vec_pretty(&j).unwrap()).unwrap();
+    let second = dir.path().join("second.gltf");
+    let r = shbake::bake::bake(
+        &first,
+        &second,
+        std::slice::from_ref(&env),
+        &opts,
+        &|_, _| {},
+    )
+    .unwrap();
+    assert_eq!(r.write.ibl_removed, (0, 0, 0));
+    let third = dir.path().join("third.gltf");
+    let r = shbake::bake::bake(
+        &second,
+        &third,
+        std::slice::from_ref(&env),
+        &opts,
+        &|_, _| {},
+    )
+    .unwrap();
+    assert_eq!(r.write.ibl_removed, (1, 12, 12));
+    common::validate(&third);
+    let d = common::read_doc(&third);
+    let lights = d.json["extensions"][ibl::NAME]["lights"]
+        .as_array()
+        .unwrap();
+    assert_eq!(lights.len(), 2);
+    assert_eq!(lights[0]["name"], "mine");
+    assert_eq!(d.json["images"].as_array().unwrap().len(), 24);
+    let scene = d.json["scene"].as_u64().unwrap_or(0) as usize;
+    assert_eq!(d.json["scenes"][scene]["extensions"][ibl::NAME]["light"], 1);
+    assert_no_orphans(&d);
+}
