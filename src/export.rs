@@ -1784,17 +1784,17 @@ impl<'a> Doc<'a> {
             let Some(e) = exts.get_mut(ibl::NAME).and_then(Value::as_object_mut) else {
                 continue;
             };
-            match e.get("light").and_then(Value::as_u64).map(|l| l as usize) {
-                Some(l) => match light_map.get(l).copied().flatten() {
-                    Some(n) if n != l => {
-                        e.insert("light".into(), Value::from(n as u64));
+            if let Some(l) = e.get("light").and_then(Value::as_u64).map(|l| l as usize) {
+                // An index out of range (invalid input) is left as it was.
+                match light_map.get(l) {
+                    Some(Some(n)) if *n != l => {
+                        e.insert("light".into(), Value::from(*n as u64));
                     }
-                    Some(_) => {}
-                    None => {
+                    Some(None) => {
                         e.shift_remove("light");
                     }
-                },
-                None => {}
+                    _ => {}
+                }
             }
             if e.is_empty() {
                 exts.shift_remove(ibl::NAME);

@@ -72,8 +72,8 @@ fn relative_rms(a: &[Vec<f32>], b: &[Vec<f32>], env: &[[f64; 3]], n2: usize) -> 
     for (pa, pb) in a.iter().zip(b) {
         for (va, vb) in pa.chunks(n2).zip(pb.chunks(n2)) {
             for c in 0..3 {
-                let ra: f64 = (0..n2).map(|i| env[i][c] * f64::from(va[i])).sum();
-                let rb: f64 = (0..n2).map(|i| env[i][c] * f64::from(vb[i])).sum();
+                let ra: f64 = env.iter().zip(va).map(|(l, g)| l[c] * f64::from(*g)).sum();
+                let rb: f64 = env.iter().zip(vb).map(|(l, g)| l[c] * f64::from(*g)).sum();
                 e2 += (ra - rb) * (ra - rb);
                 r2 += ra * ra;
             }
