@@ -868,6 +868,10 @@ fn summary(
     if r.write.duplicated_meshes > 0 {
         let _ = writeln!(s, "{} meshes placed by several nodes were duplicated, one per placement (world-space transfer differs).", r.write.duplicated_meshes);
     }
+    if r.write.ibl_removed.0 > 0 {
+        let (l, i, v) = r.write.ibl_removed;
+        let _ = writeln!(s, "re-bake: removed the EXT_lights_image_based output of the earlier bake ({l} light, {i} images, {v} bufferViews).");
+    }
     if r.write.shared_meshes > 0 {
         let worst = r.write.shared.iter().map(|m| m.error).fold(0.0, f64::max);
         let _ = writeln!(s, "{} nodes share another node's baked mesh (same transfer; largest shaded-radiance difference {:.3}%), saving {} bytes.", r.write.shared_meshes, worst * 100.0, r.write.bytes_saved);

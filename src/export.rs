@@ -2,6 +2,9 @@
 //! appends the coefficient accessors and the extension, consolidates buffers, writes atomically.
 //!
 //! What [`write`] does, in order:
+//! 0. Re-bake: an `EXT_lights_image_based` light an earlier `--ibl-compat` bake wrote (marked
+//!    [`IBL_MARKER`]) is removed with its images, their bufferViews and bytes; later image and
+//!    bufferView indices are renumbered (the only case where existing indices change).
 //! 1. Instancing: every node after the first that places a given mesh shares an already baked
 //!    version of it when their transfers are the same (bit-identical, or for ray-traced
 //!    transfers within [`Baked::tolerance`]; see `share_error`), and otherwise gets its own
