@@ -31,12 +31,18 @@ pub struct Report {
     pub bytes_added: u64,
     /// Length of the output's consolidated buffer.
     pub buffer_bytes: u64,
-    /// Meshes copied because several nodes placed them.
+    /// Meshes copied because several nodes placed them with different transfers.
     pub duplicated_meshes: u64,
     /// `--quantize`: the storage chosen and every measured candidate's error.
     pub quantization: Quantization,
     /// Estimated peak memory of the bake in bytes (`--max-memory` is checked against it).
     pub memory_estimate: u64,
+    /// Nodes sharing another node's baked mesh (instancing; same transfer).
+    pub shared_meshes: u64,
+    /// Coefficient bytes the shared meshes did not add.
+    pub instancing_bytes_saved: u64,
+    /// Largest relative RMS shaded-radiance difference a shared mesh costs (0: bit-identical).
+    pub instancing_max_error: f64,
     /// Warnings of the writer, each naming its mesh/primitive.
     pub warnings: Vec<String>,
     /// Wall times in seconds (`--report-timing` only; absent otherwise).
@@ -205,6 +211,9 @@ impl Report {
                     .collect(),
             },
             memory_estimate: r.memory.total(),
+            shared_meshes: r.write.shared_meshes as u64,
+            instancing_bytes_saved: r.write.bytes_saved,
+            instancing_max_error: r.write.shared.iter().map(|s| s.error).fold(0.0, f64::max),
             warnings: r.write.warnings.clone(),
             timing: timing.then_some(Timing {
                 import: r.import_time.as_secs_f64(),
