@@ -493,6 +493,59 @@ fn interreflected_textured_models_validate_and_render() {
 // ---------------------------------------------------------------------------------------------
 // 2. Determinism across thread counts and runs
 
+/// Issue 9: every corpus asset that bakes gives the same bytes at `--threads 1`, `2` and `4`
+/// (more threads than this machine's cores: the split of work changes, the result must not) and
+/// across two runs at the same count, for shadowed (bundle tracing) and interreflected (closest
+/// hits and the coupled bounce pass) transfer.
+#[test]
+fn every_corpus_asset_is_byte_identical_at_1_2_4_threads_and_across_runs() {
+    let Some(corpus) = corpus() else { return };
+    let dir = corpus.join("models");
+    let out = tempdir();
+    let samples = if cfg!(debug_assertions) { "2" } else { "16" };
+    let mut checked = 0;
+    for rel in models(&dir) {
+        let input = dir.join(&rel);
+        if !required_compression(&json_of(&input)).is_empty() {
+            continue;
+        }
+        for transfer in ["shadowed", "interreflected"] {
+            let base = out.path().join(flat_name(&rel)).join(transfer);
+            let mut glbs = Vec::new();
+            for (run, threads) in [("a", "1"), ("b", "2"), ("c", "4"), ("d", "4")] {
+                let o = base.join(run).join("out.glb");
+                let args = [
+                    "--transfer",
+                    transfer,
+                    "--bounces",
+                    "1",
+                    "--samples",
+                    samples,
+                    "--threads",
+                    threads,
+                ];
+                bake_ok(&input, &o, &args);
+                glbs.push(std::fs::read(&o).unwrap());
+            }
+            assert!(
+                glbs[0] == glbs[1],
+                "{rel} {transfer}: --threads 1 and 2 differ"
+            );
+            assert!(
+                glbs[1] == glbs[2],
+                "{rel} {transfer}: --threads 2 and 4 differ"
+            );
+            assert!(
+                glbs[2] == glbs[3],
+                "{rel} {transfer}: two runs at --threads 4 differ"
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked >= 20, "only {checked} corpus assets baked");
+    eprintln!("{checked} corpus assets byte-identical at --threads 1, 2, 4 and across runs");
+}
+
 #[test]
 fn outputs_are_byte_identical_across_threads_and_runs() {
     let Some(corpus) = corpus() else { return };
