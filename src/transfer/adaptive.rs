@@ -31,14 +31,14 @@
 //! only on its own rays and that sum, so results are bit-identical at any thread count.
 
 use super::{
-    ray_starts, unit_normal, world_mesh, world_normals, Importance, Scratch, Transfer,
-    TransferOptions, CHUNK,
+    accumulate, ray_starts, split_by_placement, unit_normal, warp, world_mesh, world_normals,
+    write_unshadowed, Scratch, Transfer, TransferOptions, CHUNK,
 };
 use crate::accel::Accel;
 use crate::env::ShRgb;
-use crate::math::sampling::{cosine_hemisphere, frame, to_world, uniform_hemisphere};
+use crate::math::sampling::{frame, to_world};
 use crate::math::sequence::{OwenSobol, Rng};
-use crate::math::sh::{self, Basis};
+use crate::math::sh::Basis;
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -130,11 +130,7 @@ pub(super) fn clear_transfer(
     if !accel.hemisphere_clear(p, unit.as_vec3()) {
         return false;
     }
-    sh::unshadowed_transfer(basis, unit, &mut s.acc);
-    out.fill(0.0);
-    for (o, g) in out.iter_mut().zip(&s.acc) {
-        *o = *g as f32;
-    }
+    write_unshadowed(basis, unit, &mut s.acc, out);
     true
 }
 
@@ -237,28 +233,31 @@ fn vertex(
     // The same stream as a fixed `--sampler sobol` bake: a vertex that stops at N rays has
     // exactly the value of that bake with N samples.
     let sobol = OwenSobol::new(&mut Rng::for_element(opts.seed, g));
-    let trace = |from: usize, to: usize, acc: &mut [f64], y: &mut [f32]| {
-        acc.fill(0.0);
+    // Points [from, to) traced as one bundle (the fixed bake's path; answers are bit-identical
+    // to single rays) and summed in point order into `acc`.
+    let trace = |from: usize, to: usize, acc: &mut [f64], base: &mut Scratch| {
+        base.dirs.clear();
+        base.weights.clear();
         for i in from..to {
-            let u = sobol.point(i as u32);
-            let (local, w) = match opts.importance {
-                Importance::Cosine => (cosine_hemisphere(u), 1.0),
-                Importance::Uniform => {
-                    let d = uniform_hemisphere(u);
-                    (d, 2.0 * d.z)
-                }
-            };
-            let dir = to_world(local, t, b, nn).as_vec3();
-            if !accel.occluded(origin, dir, f32::INFINITY) {
-                basis.eval_f32(dir, y);
-                for (x, y) in acc.iter_mut().zip(y.iter()) {
-                    *x += w * f64::from(*y);
-                }
-            }
+            let (local, w) = warp(opts.importance, sobol.point(i as u32));
+            base.dirs.push(to_world(local, t, b, nn).as_vec3());
+            base.weights.push(w);
         }
+        base.blocked.clear();
+        base.blocked.resize(base.dirs.len(), false);
+        accel.occluded_bundle(origin, &base.dirs, f32::INFINITY, &mut base.blocked);
+        acc.fill(0.0);
+        accumulate(
+            basis,
+            &base.dirs,
+            &base.weights,
+            &base.blocked,
+            &mut base.y,
+            acc,
+        );
     };
     if pilot {
-        trace(0, PILOT_POINTS, &mut s.sums[..nc], &mut s.base.y);
+        trace(0, PILOT_POINTS, &mut s.sums[..nc], &mut s.base);
         let inv = 1.0 / PILOT_POINTS as f64;
         for (o, x) in out.iter_mut().zip(&s.sums[..nc]) {
             *o = (x * inv) as f32;
@@ -271,7 +270,7 @@ fn vertex(
             k * m,
             (k + 1) * m,
             &mut s.sums[k * nc..(k + 1) * nc],
-            &mut s.base.y,
+            &mut s.base,
         );
     }
     let unconverged = loop {
@@ -289,7 +288,7 @@ fn vertex(
         }
         for k in r / 2..r {
             let (from, to) = (k * 2 * m, (k + 1) * 2 * m);
-            trace(from, to, &mut s.sums[k * nc..(k + 1) * nc], &mut s.base.y);
+            trace(from, to, &mut s.sums[k * nc..(k + 1) * nc], &mut s.base);
         }
         m *= 2;
     };
@@ -307,7 +306,7 @@ fn vertex(
 /// `opts.sampler` are ignored (the rays are always progressive Owen-scrambled Sobol').
 ///
 /// # Panics
-/// If `opts.bands` is 0 or above [`sh::MAX_BANDS`].
+/// If `opts.bands` is 0 or above [`crate::math::sh::MAX_BANDS`].
 pub fn bake_adaptive(
     scene: &Scene,
     opts: &TransferOptions,
@@ -398,16 +397,7 @@ pub fn bake_adaptive(
     };
     let (rays, clear_vertices, unconverged) = pass(&mut all, &mut samples, &thr, false, progress);
     let rays = rays + pilot.get();
-    let mut rest = all.as_slice();
-    let coeffs = scene
-        .placements
-        .iter()
-        .map(|pl| {
-            let (mine, tail) = rest.split_at(pl.positions.len() * nc);
-            rest = tail;
-            mine.to_vec()
-        })
-        .collect();
+    let coeffs = split_by_placement(scene, &all, nc);
     AdaptiveBake {
         transfer: Transfer {
             bands: opts.bands,

@@ -279,6 +279,64 @@ fn unit_normal(n: Vec3) -> Option<DVec3> {
     (len2.is_finite() && len2 > 1e-24).then(|| n / len2.sqrt())
 }
 
+/// Writes the exact unshadowed transfer of unit normal `n` into `out` (n² values), through the
+/// f64 scratch `acc`.
+fn write_unshadowed(basis: &Basis, n: DVec3, acc: &mut [f64], out: &mut [f32]) {
+    sh::unshadowed_transfer(basis, n, acc);
+    for (o, g) in out.iter_mut().zip(acc.iter()) {
+        *o = *g as f32;
+    }
+}
+
+/// The hemisphere warp of `importance` for a point `u` of the unit square: the local direction
+/// (z along the normal) and its estimator weight w — 1 for cosine-weighted directions (pdf
+/// cos θ/π), 2·cos θ for uniform ones (pdf 1/(2π)), so that (1/N)·Σ w·V·y estimates eq. 8.
+#[inline]
+fn warp(importance: Importance, u: DVec2) -> (DVec3, f64) {
+    match importance {
+        Importance::Cosine => (cosine_hemisphere(u), 1.0),
+        Importance::Uniform => {
+            let d = uniform_hemisphere(u);
+            (d, 2.0 * d.z)
+        }
+    }
+}
+
+/// Adds w_k·y(dir_k) into `acc` for every ray k that is not `blocked`, in ray order (`y` is
+/// n² scratch for the basis values).
+fn accumulate(
+    basis: &Basis,
+    dirs: &[Vec3],
+    weights: &[f64],
+    blocked: &[bool],
+    y: &mut [f32],
+    acc: &mut [f64],
+) {
+    for ((dir, w), blocked) in dirs.iter().zip(weights).zip(blocked) {
+        if !blocked {
+            basis.eval_f32(*dir, y);
+            for (a, y) in acc.iter_mut().zip(y.iter()) {
+                *a += w * f64::from(*y);
+            }
+        }
+    }
+}
+
+/// The per-placement arrays of a scene-wide result: `all` holds `stride` values per vertex,
+/// placements one after another (as [`world_mesh`] concatenates them).
+fn split_by_placement(scene: &Scene, all: &[f32], stride: usize) -> Vec<Vec<f32>> {
+    let mut rest = all;
+    scene
+        .placements
+        .iter()
+        .map(|pl| {
+            let (mine, tail) = rest.split_at((pl.positions.len() * stride).min(rest.len()));
+            rest = tail;
+            mine.to_vec()
+        })
+        .collect()
+}
+
 /// Writes one vertex's transfer into `out` (n² values) and returns the rays traced and whether
 /// it took the clear-hemisphere shortcut.
 #[allow(clippy::too_many_arguments)]
@@ -295,10 +353,7 @@ fn vertex_transfer(
     let Some(accel) = accel else {
         out.fill(0.0);
         if let Some(n) = unit_normal(n) {
-            sh::unshadowed_transfer(basis, n, &mut s.acc);
-            for (o, g) in out.iter_mut().zip(&s.acc) {
-                *o = *g as f32;
-            }
+            write_unshadowed(basis, n, &mut s.acc, out);
         }
         return (0, false);
     };
@@ -384,13 +439,7 @@ fn sample_visibility_bundle(
     s.dirs.clear();
     s.weights.clear();
     for &u in &s.points {
-        let (local, w) = match opts.importance {
-            Importance::Cosine => (cosine_hemisphere(u), 1.0),
-            Importance::Uniform => {
-                let d = uniform_hemisphere(u);
-                (d, 2.0 * d.z)
-            }
-        };
+        let (local, w) = warp(opts.importance, u);
         s.dirs.push(to_world(local, t, b, n).as_vec3());
         s.weights.push(w);
     }
@@ -398,14 +447,7 @@ fn sample_visibility_bundle(
     s.blocked.resize(s.dirs.len(), false);
     blocked_all(origin, &s.dirs, &mut s.blocked);
     s.acc.fill(0.0);
-    for ((dir, w), blocked) in s.dirs.iter().zip(&s.weights).zip(&s.blocked) {
-        if !blocked {
-            basis.eval_f32(*dir, &mut s.y);
-            for (a, y) in s.acc.iter_mut().zip(&s.y) {
-                *a += w * f64::from(*y);
-            }
-        }
-    }
+    accumulate(basis, &s.dirs, &s.weights, &s.blocked, &mut s.y, &mut s.acc);
     let inv = 1.0 / opts.samples as f64;
     for (o, a) in out.iter_mut().zip(&s.acc) {
         *o = (a * inv) as f32;
@@ -481,16 +523,7 @@ pub fn bake_vertices(
             },
         )
         .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-    let mut rest = all.as_slice();
-    let coeffs = scene
-        .placements
-        .iter()
-        .map(|pl| {
-            let (mine, tail) = rest.split_at(pl.positions.len() * nc);
-            rest = tail;
-            mine.to_vec()
-        })
-        .collect();
+    let coeffs = split_by_placement(scene, &all, nc);
     Transfer {
         bands: opts.bands,
         channels: 1,
