@@ -13,33 +13,13 @@ use shbake::env::{EnvMap, Layout, LayoutMap, ShRgb};
 use shbake::math::sampling::{frame, to_world, uniform_hemisphere};
 use shbake::math::sequence::{PointSet, Rng};
 use shbake::samples::{self, MeshData};
-use shbake::scene::{Placement, Scene};
+use shbake::scene::Scene;
 use shbake::transfer::adaptive::{bake_adaptive, AdaptiveOptions, SampleStats};
 use shbake::transfer::{self, Transfer, TransferKind, TransferOptions};
 use std::path::Path;
 
-fn placement(m: MeshData) -> Placement {
-    Placement {
-        node: 0,
-        mesh: 0,
-        primitive: 0,
-        triangles: m
-            .indices
-            .chunks_exact(3)
-            .map(|t| [t[0], t[1], t[2]])
-            .collect(),
-        positions: m.positions,
-        normals: m.normals,
-        unweld: None,
-        material: None,
-    }
-}
-
 fn scene(meshes: Vec<MeshData>) -> Scene {
-    Scene {
-        placements: meshes.into_iter().map(placement).collect(),
-        skipped: Vec::new(),
-    }
+    common::scene_of(meshes)
 }
 
 /// The sample scene's objects (samples::sample_scene) — at full resolution in release builds,

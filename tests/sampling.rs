@@ -1,5 +1,7 @@
 //! Warps (sample, pdf, inverse), the tangent frame, point sets and the RNG.
 
+mod common;
+
 use glam::{DVec2, DVec3};
 use shbake::math::quadrature::{gauss_legendre, sphere_product};
 use shbake::math::sampling::{
@@ -589,32 +591,15 @@ fn owen_scramble_is_nested_and_uniform() {
 // Per-vertex determinism of every sampler × importance, and where the choice is recorded
 
 fn small_scene() -> shbake::scene::Scene {
-    use shbake::samples::{cuboid, plane, sphere as uv_sphere, MeshData};
-    let place = |m: MeshData| shbake::scene::Placement {
-        node: 0,
-        mesh: 0,
-        primitive: 0,
-        positions: m.positions,
-        normals: m.normals,
-        triangles: m
-            .indices
-            .chunks_exact(3)
-            .map(|t| [t[0], t[1], t[2]])
-            .collect(),
-        unweld: None,
-        material: None,
-    };
-    shbake::scene::Scene {
-        placements: vec![
-            place(plane(1.5, 12)),
-            place(uv_sphere(glam::Vec3::new(-0.4, 0.5, 0.2), 0.5, 8)),
-            place(cuboid(
-                glam::Vec3::new(0.2, 0.0, -0.8),
-                glam::Vec3::new(0.9, 0.6, -0.2),
-            )),
-        ],
-        skipped: Vec::new(),
-    }
+    use shbake::samples::{cuboid, plane, sphere as uv_sphere};
+    common::scene_of(vec![
+        plane(1.5, 12),
+        uv_sphere(glam::Vec3::new(-0.4, 0.5, 0.2), 0.5, 8),
+        cuboid(
+            glam::Vec3::new(0.2, 0.0, -0.8),
+            glam::Vec3::new(0.9, 0.6, -0.2),
+        ),
+    ])
 }
 
 #[test]

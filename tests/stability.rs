@@ -23,7 +23,7 @@ use shbake::math::sequence::PointSet;
 use shbake::math::sh::{self, Basis, MAX_BANDS};
 use shbake::math::window::{self, fibonacci_sphere, WindowKind};
 use shbake::samples::{self, MeshData};
-use shbake::scene::{Placement, Scene};
+use shbake::scene::Scene;
 use shbake::transfer::{self, Importance, Transfer, TransferKind, TransferOptions};
 use std::f64::consts::PI;
 use std::path::Path;
@@ -33,28 +33,8 @@ const Y00: f64 = 0.282_094_791_773_878_14;
 
 const RELEASE: bool = !cfg!(debug_assertions);
 
-fn placement(m: MeshData) -> Placement {
-    Placement {
-        node: 0,
-        mesh: 0,
-        primitive: 0,
-        positions: m.positions,
-        normals: m.normals,
-        triangles: m
-            .indices
-            .chunks_exact(3)
-            .map(|t| [t[0], t[1], t[2]])
-            .collect(),
-        unweld: None,
-        material: None,
-    }
-}
-
 fn scene(meshes: Vec<MeshData>) -> Scene {
-    Scene {
-        placements: meshes.into_iter().map(placement).collect(),
-        skipped: Vec::new(),
-    }
+    common::scene_of(meshes)
 }
 
 fn shadowed(

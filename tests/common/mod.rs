@@ -448,3 +448,29 @@ pub fn write_mesh_gltf(
     });
     std::fs::write(path, serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
 }
+
+/// A world-space placement of a generated mesh (node, mesh and primitive 0, no material).
+pub fn placement(m: shbake::samples::MeshData) -> shbake::scene::Placement {
+    shbake::scene::Placement {
+        node: 0,
+        mesh: 0,
+        primitive: 0,
+        triangles: m
+            .indices
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect(),
+        positions: m.positions,
+        normals: m.normals,
+        unweld: None,
+        material: None,
+    }
+}
+
+/// A scene of one [`placement`] per mesh.
+pub fn scene_of(meshes: Vec<shbake::samples::MeshData>) -> shbake::scene::Scene {
+    shbake::scene::Scene {
+        placements: meshes.into_iter().map(placement).collect(),
+        skipped: Vec::new(),
+    }
+}
