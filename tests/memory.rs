@@ -25,6 +25,33 @@ fn memory_line(stderr: &str) -> Option<(u64, u64)> {
     ))
 }
 
+/// Bakes `input` into `out` with `extra` options and asserts the printed estimate bounds the
+/// printed measured peak from above, by less than `factor`.
+fn assert_estimate_bounds_peak(input: &Path, out: &Path, extra: &[&str], factor: f64) {
+    let label = format!("{} {extra:?}", input.display());
+    let mut args = vec![
+        "bake".to_string(),
+        input.display().to_string(),
+        "-o".into(),
+        out.display().to_string(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let run = shbake(&args);
+    assert_eq!(run.code, 0, "{label}: {}", run.stderr);
+    let (peak, est) = memory_line(&run.stderr).expect("memory line");
+    eprintln!(
+        "{label}: peak {} estimate {} ({:.2}×)",
+        format_size(peak),
+        format_size(est),
+        est as f64 / peak as f64
+    );
+    assert!(est >= peak, "{label}: estimate {est} below the peak {peak}");
+    assert!(
+        (est as f64) < factor * peak as f64,
+        "{label}: estimate {est} more than {factor}× the peak {peak}"
+    );
+}
+
 /// A sphere of about 2·rings² triangles as .glb.
 fn sphere_glb(dir: &Path, rings: u32) -> std::path::PathBuf {
     let path = dir.join(format!("sphere-{rings}.glb"));
@@ -133,30 +160,7 @@ fn estimate_bounds_the_measured_peak() {
         ),
     ];
     for (extra, factor) in cases {
-        let mut args = vec![
-            "bake".to_string(),
-            input.display().to_string(),
-            "-o".into(),
-            out.display().to_string(),
-        ];
-        args.extend(extra.iter().map(|s| s.to_string()));
-        let run = shbake(&args);
-        assert_eq!(run.code, 0, "{extra:?}: {}", run.stderr);
-        let (peak, est) = memory_line(&run.stderr).expect("memory line");
-        eprintln!(
-            "{extra:?}: peak {} estimate {} ({:.2}×)",
-            format_size(peak),
-            format_size(est),
-            est as f64 / peak as f64
-        );
-        assert!(
-            est >= peak,
-            "{extra:?}: estimate {est} below the peak {peak}"
-        );
-        assert!(
-            (est as f64) < factor * peak as f64,
-            "{extra:?}: estimate {est} more than {factor}× the peak {peak}"
-        );
+        assert_estimate_bounds_peak(&input, &out, extra, factor);
     }
 }
 
@@ -180,34 +184,8 @@ fn estimate_bounds_the_peak_on_corpus_assets() {
     ] {
         let input = corpus.join("models").join(model);
         for transfer in ["shadowed", "interreflected"] {
-            let run = shbake(&[
-                "bake",
-                input.to_str().expect("utf-8"),
-                "-o",
-                out.to_str().expect("utf-8"),
-                "--transfer",
-                transfer,
-                "--samples",
-                "16",
-                "--bounces",
-                "1",
-            ]);
-            assert_eq!(run.code, 0, "{model} {transfer}: {}", run.stderr);
-            let (peak, est) = memory_line(&run.stderr).expect("memory line");
-            eprintln!(
-                "{model} {transfer}: peak {} estimate {} ({:.2}×)",
-                format_size(peak),
-                format_size(est),
-                est as f64 / peak as f64
-            );
-            assert!(
-                est >= peak,
-                "{model} {transfer}: estimate {est} < peak {peak}"
-            );
-            assert!(
-                (est as f64) < factor * peak as f64,
-                "{model} {transfer}: estimate {est} above {factor}× the peak {peak}"
-            );
+            let extra = ["--transfer", transfer, "--samples", "16", "--bounces", "1"];
+            assert_estimate_bounds_peak(&input, &out, &extra, factor);
         }
     }
 }
