@@ -82,6 +82,21 @@ fn random_coeffs(rng: &mut Lcg, bands: usize) -> Vec<[f64; 3]> {
         .collect()
 }
 
+/// A unit cube centred at the origin, written as `dir/box.glb`.
+fn box_glb(dir: &std::path::Path) -> std::path::PathBuf {
+    let input = dir.join("box.glb");
+    shbake::samples::write_glb(
+        &input,
+        &[(
+            "box",
+            shbake::samples::cuboid(glam::Vec3::splat(-0.5), glam::Vec3::splat(0.5)),
+            [0.8, 0.8, 0.8, 1.0],
+        )],
+    )
+    .unwrap();
+    input
+}
+
 #[test]
 fn irradiance_coefficients_reconstruct_our_irradiance_in_babylons_basis() {
     let mut rng = Lcg(5);
@@ -389,16 +404,7 @@ fn decode_png(bytes: &[u8]) -> (u32, Vec<u8>) {
 #[test]
 fn bake_writes_a_valid_ext_lights_image_based_light() {
     let dir = tempfile::tempdir().unwrap();
-    let input = dir.path().join("box.glb");
-    shbake::samples::write_glb(
-        &input,
-        &[(
-            "box",
-            shbake::samples::cuboid(glam::Vec3::splat(-0.5), glam::Vec3::splat(0.5)),
-            [0.8, 0.8, 0.8, 1.0],
-        )],
-    )
-    .unwrap();
+    let input = box_glb(dir.path());
     let out = dir.path().join("box.baked.glb");
     let mut env = EnvInput::default_env(128, 64);
     env.rotation = shbake::math::rotate::quat_from_euler_xyz_deg(10.0, 35.0, 0.0);
@@ -528,16 +534,7 @@ fn bake_writes_a_valid_ext_lights_image_based_light() {
 #[test]
 fn cli_flag_writes_the_light_and_checks_the_size() {
     let dir = tempfile::tempdir().unwrap();
-    let input = dir.path().join("box.glb");
-    shbake::samples::write_glb(
-        &input,
-        &[(
-            "box",
-            shbake::samples::cuboid(glam::Vec3::splat(-0.5), glam::Vec3::splat(0.5)),
-            [0.8, 0.8, 0.8, 1.0],
-        )],
-    )
-    .unwrap();
+    let input = box_glb(dir.path());
     let out = dir.path().join("o.gltf");
     let args = [
         "bake",
@@ -600,16 +597,7 @@ fn assert_no_orphans(doc: &common::Doc) {
 #[test]
 fn rebake_replaces_the_light_and_a_plain_rebake_removes_it() {
     let dir = tempfile::tempdir().unwrap();
-    let input = dir.path().join("box.glb");
-    shbake::samples::write_glb(
-        &input,
-        &[(
-            "box",
-            shbake::samples::cuboid(glam::Vec3::splat(-0.5), glam::Vec3::splat(0.5)),
-            [0.8, 0.8, 0.8, 1.0],
-        )],
-    )
-    .unwrap();
+    let input = box_glb(dir.path());
     let plain_opts = BakeOptions {
         transfer: TransferOptions {
             kind: TransferKind::Unshadowed,
@@ -691,16 +679,7 @@ fn rebake_keeps_lights_shbake_did_not_write() {
     // A user's own light (no marker) and its image survive a re-bake with --ibl-compat; the
     // new light is appended after it and the scene refers to the new one.
     let dir = tempfile::tempdir().unwrap();
-    let input = dir.path().join("box.glb");
-    shbake::samples::write_glb(
-        &input,
-        &[(
-            "box",
-            shbake::samples::cuboid(glam::Vec3::splat(-0.5), glam::Vec3::splat(0.5)),
-            [0.8, 0.8, 0.8, 1.0],
-        )],
-    )
-    .unwrap();
+    let input = box_glb(dir.path());
     let opts = BakeOptions {
         transfer: TransferOptions {
             kind: TransferKind::Unshadowed,
