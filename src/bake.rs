@@ -62,26 +62,37 @@ impl EnvInput {
     /// Projects the map onto `bands` bands (rotated, scaled, windowed) as an extension
     /// environment object. The window actually applied is recorded in it.
     pub fn project(&self, bands: usize) -> Result<Environment> {
+        Ok(self.windowed(self.project_raw(bands)?))
+    }
+
+    /// The map projected onto `bands` bands, rotated and scaled, before windowing.
+    fn project_raw(&self, bands: usize) -> Result<env::ShRgb> {
         let mut sh = self
             .map
             .project(bands, self.rotation)
             .map_err(|m| Error::invalid(&self.source, m))?;
         sh.scale(self.scale);
+        Ok(sh)
+    }
+
+    /// `sh` (from [`EnvInput::project_raw`]) deringed by this input's window family, as an
+    /// extension environment that records the window applied.
+    fn windowed(&self, mut sh: env::ShRgb) -> Environment {
         let window = window::dering(self.window, &sh.coeffs);
         window.apply(&mut sh.coeffs);
         let q = self.rotation;
-        Ok(Environment {
+        Environment {
             name: self.name.clone(),
             source: self.source.clone(),
             basis: extension::BASIS.into(),
-            bands,
+            bands: sh.bands,
             coefficients: sh.coeffs,
             rotation: [q.x, q.y, q.z, q.w],
             window: (window.kind != WindowKind::None).then(|| extension::Window {
                 kind: window.kind.name().into(),
                 parameter: window.parameter,
             }),
-        })
+        }
     }
 }
 
@@ -287,15 +298,29 @@ pub fn choose_bands(
     let max = transfer.bands;
     let ch = transfer.channels.max(1);
     let stride = ch * max * max;
+    // One pass over each map: an n-band projection is the first n² coefficients of the
+    // max-band one to rounding (`tests/adaptive.rs` checks 1e-12); only the window depends on
+    // n. The stored environment is projected afresh at the chosen n.
+    let raw: Vec<env::ShRgb> = environments
+        .iter()
+        .map(|e| e.project_raw(max))
+        .collect::<Result<_>>()?;
+    let at = |e: &EnvInput, raw: &env::ShRgb, n: usize| {
+        sh_of(&e.windowed(env::ShRgb {
+            bands: n,
+            coeffs: raw.coeffs[..n * n].to_vec(),
+        }))
+    };
     let reference: Vec<env::ShRgb> = environments
         .iter()
-        .map(|e| e.project(max).map(|x| sh_of(&x)))
-        .collect::<Result<_>>()?;
+        .zip(&raw)
+        .map(|(e, r)| at(e, r, max))
+        .collect();
     let mut candidates = Vec::with_capacity(max);
     for n in 1..=max {
         let mut worst = 0.0_f64;
-        for (e, full) in environments.iter().zip(&reference) {
-            let trunc = sh_of(&e.project(n)?);
+        for ((e, full), r) in environments.iter().zip(&reference).zip(&raw) {
+            let trunc = at(e, r, n);
             let (mut num, mut den) = (0.0_f64, 0.0_f64);
             for g in transfer.coeffs.iter().flat_map(|c| c.chunks_exact(stride)) {
                 let a = transfer::radiance_channels(g, ch, full);

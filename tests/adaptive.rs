@@ -677,3 +677,29 @@ fn the_report_is_byte_identical_across_runs_and_thread_counts() {
     ]);
     assert_eq!(run.code, 4, "{}", run.stderr);
 }
+
+/// `choose_bands` projects each map once at the most bands and truncates: an n-band projection
+/// equals the first n² coefficients of a higher-band one to rounding (not bit for bit: the
+/// rotated projection sums in a different order).
+#[test]
+fn lower_band_projection_is_the_prefix_of_a_higher_band_one() {
+    let mut e = shbake::bake::EnvInput::default_env(256, 128);
+    e.rotation = shbake::math::rotate::quat_from_euler_xyz_deg(20.0, -35.0, 10.0);
+    e.scale = 1.7;
+    let full = e.project(6).unwrap();
+    for n in 1..6 {
+        let low = e.project(n).unwrap();
+        assert_eq!(low.coefficients.len(), n * n);
+        for (i, (a, b)) in low.coefficients.iter().zip(&full.coefficients).enumerate() {
+            for c in 0..3 {
+                let scale = b[c].abs().max(full.coefficients[0][c].abs());
+                assert!(
+                    (a[c] - b[c]).abs() <= 1e-12 * scale,
+                    "{n} bands, coefficient {i}, channel {c}: {} vs {}",
+                    a[c],
+                    b[c]
+                );
+            }
+        }
+    }
+}
