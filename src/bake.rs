@@ -155,6 +155,63 @@ pub struct AutoOptions {
 /// Default `--max-bands`.
 pub const DEFAULT_MAX_BANDS: usize = 6;
 
+/// Share of the tolerance `--quantize auto` gets when other choices are automatic too: u16
+/// costs ~1e-5 relative (README "Automatic choices"), so this only decides whether u8 (~4e-3)
+/// fits; a small share leaves the rest to the bands and samples, which cost rays and bytes.
+pub const QUANTIZE_SHARE: f64 = 0.2;
+
+/// How the tolerance T is shared among the automatic choices so that the stored result meets T
+/// as a whole (spec/conventions.md eq. C2). Band truncation (a bias of the environment's missing
+/// bands against the transfer's), sampling noise and quantization rounding are independent, so
+/// their squared relative errors add: each automatic choice `k` is held to `s_k·T` with
+/// Σ s_k² = 1 over the automatic ones (quantization [`QUANTIZE_SHARE`], bands and samples equal
+/// shares of the rest). A fixed choice gets no share: its error is the user's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budget {
+    /// The whole tolerance T.
+    pub tolerance: f64,
+    /// Error allowed to `--bands auto`'s truncation, `--samples auto`'s standard error and
+    /// `--quantize auto`'s rounding (each T when it is the only automatic choice).
+    pub bands: f64,
+    pub samples: f64,
+    pub quantize: f64,
+}
+
+impl Budget {
+    /// The shares of `opts.tolerance` for the choices `opts` makes automatically.
+    #[must_use]
+    pub fn of(opts: &BakeOptions) -> Self {
+        let bands = opts.auto.max_bands.is_some();
+        let samples =
+            opts.auto.samples.is_some() && opts.transfer.kind == transfer::TransferKind::Shadowed;
+        let quantize = opts.quantize == QuantizeChoice::Auto;
+        Self::shares(opts.tolerance, bands, samples, quantize)
+    }
+
+    /// Shares of `tolerance` for the given automatic choices (see [`Budget`]).
+    #[must_use]
+    pub fn shares(tolerance: f64, bands: bool, samples: bool, quantize: bool) -> Self {
+        let others = usize::from(bands) + usize::from(samples);
+        let q = match (quantize, others) {
+            (false, _) => 0.0,
+            (true, 0) => 1.0,
+            (true, _) => QUANTIZE_SHARE,
+        };
+        let rest = if others == 0 {
+            0.0
+        } else {
+            ((1.0 - q * q) / others as f64).sqrt()
+        };
+        let share = |on: bool, s: f64| if on { s } else { tolerance };
+        Budget {
+            tolerance,
+            bands: share(bands, rest * tolerance),
+            samples: share(samples, rest * tolerance),
+            quantize: share(quantize, q * tolerance),
+        }
+    }
+}
+
 /// The band count stored and, for `--bands auto`, every candidate's truncation error.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BandChoice {
@@ -165,6 +222,19 @@ pub struct BandChoice {
     pub max_bands: usize,
     /// (bands n, error of n against `max_bands`), n = 1..=max_bands.
     pub candidates: Vec<(usize, f64)>,
+    /// The error the choice was held to (its [`Budget`] share; 0 for fixed bands).
+    pub tolerance: f64,
+}
+
+impl BandChoice {
+    /// True when a band count below `max_bands` met the tolerance, so bands beyond the chosen
+    /// ones were measured to matter less than it. False for `--bands auto` when none did: the
+    /// stored `max_bands` are then the best on offer, not a result shown to be within the
+    /// tolerance of more bands (the environment × transfer has detail past `max_bands`).
+    #[must_use]
+    pub fn converged(&self) -> bool {
+        !self.auto || self.bands < self.max_bands
+    }
 }
 
 /// What the automatic choices chose and measured (also filled for fixed counts).
@@ -196,6 +266,7 @@ impl Choices {
                 auto: false,
                 max_bands: opts.transfer.bands,
                 candidates: Vec::new(),
+                tolerance: 0.0,
             },
             samples: SampleStats::fixed(vertices, traced, samples),
             samples_auto: false,
@@ -345,6 +416,7 @@ pub fn choose_bands(
         auto: true,
         max_bands: max,
         candidates,
+        tolerance,
     })
 }
 
@@ -399,9 +471,14 @@ pub fn bake(
     if let Some(max) = opts.auto.max_bands {
         opts.transfer.bands = max;
     }
+    let budget = Budget::of(&opts);
     let mut adaptive_counts = None;
     let transfer = match (opts.transfer.kind, &opts.auto.samples) {
         (transfer::TransferKind::Shadowed, Some(a)) => {
+            let a = &AdaptiveOptions {
+                tolerance: budget.samples,
+                ..a.clone()
+            };
             let envs: Vec<env::ShRgb> = environments
                 .iter()
                 .map(|e| e.project(opts.transfer.bands).map(|x| sh_of(&x)))
@@ -442,7 +519,7 @@ pub fn bake(
         opts.transfer.samples = choices.samples.max as usize;
     }
     let transfer = if opts.auto.max_bands.is_some() {
-        choices.bands = choose_bands(&transfer, environments, opts.tolerance)?;
+        choices.bands = choose_bands(&transfer, environments, budget.bands)?;
         opts.transfer.bands = choices.bands.bands;
         truncate(&transfer, choices.bands.bands)
     } else {
@@ -514,7 +591,7 @@ pub fn finish(
     let env_coeffs: Vec<&[[f64; 3]]> = envs.iter().map(|e| e.coefficients.as_slice()).collect();
     let quantization = pack::decide(
         opts.quantize,
-        opts.tolerance,
+        Budget::of(opts).quantize,
         &primitives,
         transfer.bands * transfer.bands * transfer.channels,
         transfer.channels,

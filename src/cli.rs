@@ -777,10 +777,28 @@ fn choices_summary(c: &shbake::bake::Choices) -> String {
             .collect();
         let _ = writeln!(
             s,
-            "bands auto: truncation error of the shaded result per band count {}; chose {} bands.",
+            "bands auto: truncation error of the shaded result per band count {}; held to {:.3}%, chose {} bands.",
             errs.join(", "),
+            100.0 * c.bands.tolerance,
             c.bands.bands
         );
+        if !c.bands.converged() {
+            let below = c.bands.bands.saturating_sub(1);
+            let err = c
+                .bands
+                .candidates
+                .get(below.saturating_sub(1))
+                .map_or(0.0, |(_, e)| *e);
+            let _ = writeln!(
+                s,
+                "warning: bands auto did not converge: {below} bands are {:.3}% from {}, above the {:.3}% allowed, so the shaded result has detail past --max-bands {} and {} bands are not shown to meet --tolerance; raise --max-bands or --tolerance.",
+                100.0 * err,
+                c.bands.bands,
+                100.0 * c.bands.tolerance,
+                c.bands.max_bands,
+                c.bands.bands,
+            );
+        }
     }
     let st = &c.samples;
     if c.samples_auto || c.clear_vertices > 0 {

@@ -82,6 +82,11 @@ pub struct Bands {
     pub error: f64,
     /// `--bands auto`: every candidate's truncation error of the shaded result.
     pub candidates: Vec<BandCandidate>,
+    /// `--bands auto`: the error the choice was held to (its share of the tolerance).
+    pub tolerance: f64,
+    /// False when no band count below `max_bands` met `tolerance`: the stored bands are the
+    /// most allowed, not a result measured to be within the tolerance of more bands.
+    pub converged: bool,
 }
 
 /// One candidate band count of `--bands auto`.
@@ -106,6 +111,8 @@ pub struct Samples {
     pub clear_vertices: u64,
     /// `--samples auto`: vertices that stopped at `max_samples` above the tolerance.
     pub unconverged_vertices: u64,
+    /// `--samples auto`: the standard error the vertices were held to (share of the tolerance).
+    pub tolerance: Option<f64>,
     pub min: u64,
     pub median: u64,
     pub mean: f64,
@@ -166,6 +173,8 @@ impl Report {
                     .iter()
                     .map(|&(bands, error)| BandCandidate { bands, error })
                     .collect(),
+                tolerance: c.bands.tolerance,
+                converged: c.bands.converged(),
             },
             samples: Samples {
                 mode: if unshadowed {
@@ -182,6 +191,7 @@ impl Report {
                 replicas: auto.map(|a| a.replicas),
                 clear_vertices: c.clear_vertices,
                 unconverged_vertices: c.unconverged_vertices,
+                tolerance: auto.map(|_| crate::bake::Budget::of(opts).samples),
                 min: s.min,
                 median: s.median,
                 mean: s.mean,

@@ -703,3 +703,137 @@ fn lower_band_projection_is_the_prefix_of_a_higher_band_one() {
         }
     }
 }
+
+/// Shaded radiance of every baked vertex of a written asset, as an engine shows it (each
+/// primitive under its stored environment, dequantized).
+fn shaded_file(path: &Path) -> Vec<[f32; 3]> {
+    shbake::preview::shade_file(path, None)
+        .unwrap()
+        .into_iter()
+        .flat_map(|s| s.radiance)
+        .collect()
+}
+
+#[test]
+fn all_auto_choices_together_meet_the_tolerance_against_a_many_band_reference() {
+    // Issue 7: `--bands auto --samples auto --quantize auto` share the tolerance (spec eq. 22),
+    // so the stored result as a whole — truncation, noise and rounding — is within T of a
+    // bake with more bands and far more rays. CIE overcast sky, shadowed.
+    let d = tempfile::tempdir().unwrap();
+    let (scene, _) = write_assets(d.path());
+    let env = env_of("overcast", |d| (1.0 + 2.0 * d.y.max(0.0)) / 3.0);
+    let tol = 0.02;
+    let base = bake::BakeOptions {
+        transfer: opts(TransferKind::Shadowed, 3, 0, PointSet::Sobol),
+        tolerance: tol,
+        ..bake::BakeOptions::default()
+    };
+    let auto_opts = bake::BakeOptions {
+        quantize: shbake::pack::QuantizeChoice::Auto,
+        auto: bake::AutoOptions {
+            samples: Some(AdaptiveOptions::default()),
+            max_bands: Some(6),
+        },
+        ..base.clone()
+    };
+    let auto_out = d.path().join("auto.glb");
+    let r = bake::bake(
+        &scene,
+        &auto_out,
+        std::slice::from_ref(&env),
+        &auto_opts,
+        &|_, _| {},
+    )
+    .unwrap();
+    let budget = bake::Budget::of(&auto_opts);
+    let sq = |x: f64| (x / tol) * (x / tol);
+    assert!((sq(budget.bands) + sq(budget.samples) + sq(budget.quantize) - 1.0).abs() < 1e-12);
+    assert!(r.choices.bands.converged(), "{:?}", r.choices.bands);
+    assert!(r.choices.bands.bands < 6);
+
+    let reference_out = d.path().join("reference.glb");
+    let reference_opts = bake::BakeOptions {
+        transfer: TransferOptions {
+            seed: 99,
+            ..opts(TransferKind::Shadowed, 8, 4096, PointSet::Sobol)
+        },
+        ..base
+    };
+    let reference = bake::bake(
+        &scene,
+        &reference_out,
+        std::slice::from_ref(&env),
+        &reference_opts,
+        &|_, _| {},
+    )
+    .unwrap();
+    let (a, b) = (shaded_file(&auto_out), shaded_file(&reference_out));
+    assert_eq!(a.len(), b.len());
+    let err = rel_rms(&a, &b, |_| true);
+    eprintln!(
+        "all auto at T = {tol}: {} bands, {} rays ({} for the reference), {} B added \
+         ({} for the reference), storage {}, error against 8 bands × 4096 rays {err:.4}",
+        r.choices.bands.bands,
+        r.rays,
+        reference.rays,
+        r.write.bytes_added,
+        reference.write.bytes_added,
+        r.quantization.chosen.name(),
+    );
+    assert!(err <= tol, "{err} > {tol}");
+}
+
+#[test]
+fn bands_auto_says_when_no_band_count_below_the_maximum_meets_the_tolerance() {
+    // Under the default sky's sun, 2 bands are far from 3: the choice is the maximum, and the
+    // report and the warning say it is not shown to meet the tolerance.
+    let d = tempfile::tempdir().unwrap();
+    let (scene, _) = write_assets(d.path());
+    let (out, rep) = (d.path().join("o.glb"), d.path().join("r.json"));
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let run = common::shbake(&[
+        "bake",
+        &s(&scene),
+        "-o",
+        &s(&out),
+        "--samples",
+        "64",
+        "--bands",
+        "auto",
+        "--max-bands",
+        "3",
+        "--report",
+        &s(&rep),
+    ]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let r = report(&rep);
+    assert_eq!(r["bands"]["bands"], 3, "{r}");
+    assert_eq!(r["bands"]["converged"], false, "{r}");
+    assert_eq!(r["bands"]["tolerance"], 0.01, "{r}");
+    assert!(
+        run.stderr.contains("bands auto did not converge"),
+        "{}",
+        run.stderr
+    );
+    // With room to converge, the same scene under a uniform sky converges at once.
+    let white = d.path().join("white.hdr");
+    shbake::env::load::write_hdr(&white, &EnvMap::from_fn(64, 32, |_| [1.0; 3])).unwrap();
+    let run = common::shbake(&[
+        "bake",
+        &s(&scene),
+        "-o",
+        &s(&out),
+        "--samples",
+        "64",
+        "--bands",
+        "auto",
+        "--env",
+        &s(&white),
+        "--report",
+        &s(&rep),
+    ]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let r = report(&rep);
+    assert_eq!(r["bands"]["converged"], true, "{r}");
+    assert!(!run.stderr.contains("did not converge"), "{}", run.stderr);
+}
