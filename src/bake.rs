@@ -477,7 +477,7 @@ pub fn bake(
         (transfer::TransferKind::Shadowed, Some(a)) => {
             let a = &AdaptiveOptions {
                 tolerance: budget.samples,
-                ..a.clone()
+                ..*a
             };
             let envs: Vec<env::ShRgb> = environments
                 .iter()
