@@ -227,13 +227,15 @@ pub struct BandChoice {
 }
 
 impl BandChoice {
-    /// True when a band count below `max_bands` met the tolerance, so bands beyond the chosen
-    /// ones were measured to matter less than it. False for `--bands auto` when none did: the
-    /// stored `max_bands` are then the best on offer, not a result shown to be within the
-    /// tolerance of more bands (the environment × transfer has detail past `max_bands`).
+    /// True when the chosen count is at least two below `max_bands`, so at least two more
+    /// bands, one of them even, were measured to change the result by less than the tolerance.
+    /// One is not enough: above l = 1 the clamped cosine's odd bands vanish (Â_3 = Â_5 = 0), so
+    /// for unshadowed-like transfer n and n + 1 bands can agree exactly while band n + 1 (l even)
+    /// still matters. False for `--bands auto` otherwise: the stored bands are then the best on
+    /// offer, not a result shown to be within the tolerance of more bands.
     #[must_use]
     pub fn converged(&self) -> bool {
-        !self.auto || self.bands < self.max_bands
+        !self.auto || self.bands + 2 <= self.max_bands
     }
 }
 

@@ -783,17 +783,10 @@ fn choices_summary(c: &shbake::bake::Choices) -> String {
             c.bands.bands
         );
         if !c.bands.converged() {
-            let below = c.bands.bands.saturating_sub(1);
-            let err = c
-                .bands
-                .candidates
-                .get(below.saturating_sub(1))
-                .map_or(0.0, |(_, e)| *e);
             let _ = writeln!(
                 s,
-                "warning: bands auto did not converge: {below} bands are {:.3}% from {}, above the {:.3}% allowed, so the shaded result has detail past --max-bands {} and {} bands are not shown to meet --tolerance; raise --max-bands or --tolerance.",
-                100.0 * err,
-                c.bands.bands,
+                "warning: bands auto did not converge: no count at least two below --max-bands {} is within {:.3}% of it, so the shaded result may have detail past {} bands and the {} stored are not shown to meet --tolerance; raise --max-bands or --tolerance.",
+                c.bands.max_bands,
                 100.0 * c.bands.tolerance,
                 c.bands.max_bands,
                 c.bands.bands,

@@ -837,3 +837,33 @@ fn bands_auto_says_when_no_band_count_below_the_maximum_meets_the_tolerance() {
     assert_eq!(r["bands"]["converged"], true, "{r}");
     assert!(!run.stderr.contains("did not converge"), "{}", run.stderr);
 }
+
+#[test]
+fn a_vanishing_odd_band_does_not_count_as_convergence() {
+    // Unshadowed transfer is the clamped cosine: its bands l = 3, 5 vanish, so 5 bands (l ≤ 4)
+    // equal 6 exactly while l = 6 still matters under a peaked sky. Choosing 5 of 6 must not
+    // be called converged.
+    let s = scene(vec![samples::sphere(Vec3::ZERO, 1.0, 24)]);
+    let lobe = env_of("lobe", |d| (12.0 * (d.y - 1.0)).exp());
+    let t = transfer::bake(
+        &s,
+        &opts(TransferKind::Unshadowed, 6, 0, PointSet::Sobol),
+        &|_| {},
+    );
+    let c = bake::choose_bands(&t, std::slice::from_ref(&lobe), 0.01).unwrap();
+    let e = |n: usize| c.candidates[n - 1].1;
+    assert!(e(5) < 1e-6, "{:?}", c.candidates);
+    assert!(e(4) > 0.01, "{:?}", c.candidates);
+    assert_eq!(c.bands, 5);
+    assert!(!c.converged(), "{c:?}");
+    // With two more bands to compare against, 7 of 8 (l = 7 vanishes) is not converged either,
+    // and the measured l = 6 band is what 5 bands lack.
+    let t8 = transfer::bake(
+        &s,
+        &opts(TransferKind::Unshadowed, 8, 0, PointSet::Sobol),
+        &|_| {},
+    );
+    let c8 = bake::choose_bands(&t8, std::slice::from_ref(&lobe), 0.01).unwrap();
+    assert!(c8.candidates[4].1 > 1e-4, "{:?}", c8.candidates);
+    assert!(c8.bands == 7 || c8.converged(), "{c8:?}");
+}

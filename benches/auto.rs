@@ -1,0 +1,368 @@
+//! Issue 7's check on every corpus asset: does `bake --bands auto --samples auto --quantize auto`
+//! meet `--tolerance` against a bake with more bands and far more rays, and what does it cost
+//! beside the fixed defaults? `cargo bench --bench auto` (README "Automatic choices").
+//!
+//! For each corpus model that bakes (compressed ones are refused by design and skipped) and each
+//! environment, it runs the real CLI three ways: the reference (`--bands R --samples S --sampler
+//! sobol --seed 99`), the fixed defaults (no options), and all-auto at each tolerance. Every
+//! output is shaded as an engine would show it (`preview::shade_file`: each primitive under its
+//! stored environment, dequantized) and compared with the reference: relative RMS of the shaded
+//! radiance over all vertices and channels, the `--tolerance` measure. Rays and bytes come from
+//! `--report`, times are the process's wall time.
+//!
+//! It fails (exit 1) if an all-auto bake whose bands converged misses its tolerance, or if one
+//! that misses it did not say so (`bands.converged: false` and the warning).
+//!
+//! Environment: `SHBAKE_AUTO_ENVS` (`:`-separated maps, `default` for the embedded sky; default
+//! `default:` royal_esplanade_1k.hdr from ../shared), `SHBAKE_AUTO_TOLERANCES` (`0.01,0.05`),
+//! `SHBAKE_AUTO_MAX_BANDS` (6, the CLI default), `SHBAKE_AUTO_REF_BANDS` (8),
+//! `SHBAKE_AUTO_REF_SAMPLES` (4096), `SHBAKE_AUTO_MODELS` (only models whose path contains one of
+//! these `,`-separated strings).
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+fn var(name: &str) -> Option<String> {
+    std::env::var(name).ok().filter(|s| !s.is_empty())
+}
+
+fn models(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let mut entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    entries.sort();
+    for p in entries {
+        if p.is_dir() {
+            models(&p, out);
+        } else if p.extension().is_some_and(|e| e == "gltf" || e == "glb") {
+            out.push(p);
+        }
+    }
+}
+
+/// One bake through the CLI: exit code, stderr, the report and the wall time.
+struct Run {
+    code: i32,
+    stderr: String,
+    report: Value,
+    seconds: f64,
+}
+
+fn bake(input: &Path, output: &Path, env: &str, args: &[String]) -> Run {
+    let report = output.with_extension("json");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_shbake"));
+    cmd.arg("bake").arg(input).arg("-o").arg(output);
+    if env != "default" {
+        cmd.arg("--env").arg(env);
+    }
+    cmd.args(args).arg("--report").arg(&report);
+    let t = Instant::now();
+    let out = cmd.output().expect("run shbake");
+    let seconds = t.elapsed().as_secs_f64();
+    let report = std::fs::read_to_string(&report)
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+        .unwrap_or(Value::Null);
+    Run {
+        code: out.status.code().unwrap_or(-1),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        report,
+        seconds,
+    }
+}
+
+fn shaded(path: &Path) -> Vec<[f32; 3]> {
+    shbake::preview::shade_file(path, None)
+        .unwrap_or_else(|e| panic!("shading {}: {e}", path.display()))
+        .into_iter()
+        .flat_map(|s| s.radiance)
+        .collect()
+}
+
+/// √(Σ|a−r|²/Σ|r|²) over every vertex and channel.
+fn rel_rms(a: &[[f32; 3]], r: &[[f32; 3]]) -> f64 {
+    assert_eq!(a.len(), r.len(), "vertex counts differ");
+    let (mut num, mut den) = (0.0, 0.0);
+    for (a, r) in a.iter().zip(r) {
+        for c in 0..3 {
+            let (a, r) = (f64::from(a[c]), f64::from(r[c]));
+            num += (a - r) * (a - r);
+            den += r * r;
+        }
+    }
+    if den > 0.0 {
+        (num / den).sqrt()
+    } else {
+        0.0
+    }
+}
+
+struct Row {
+    model: String,
+    vertices: u64,
+    env: String,
+    tolerance: f64,
+    fixed: (u64, u64, u64, f64, f64),
+    auto: (u64, u64, u64, f64, f64, String, bool),
+}
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let corpus = root.join("../shared/corpus");
+    if !corpus.exists() {
+        eprintln!(
+            "skipping: {} not found (the corpus lives beside the project)",
+            corpus.display()
+        );
+        return;
+    }
+    let envs: Vec<String> = var("SHBAKE_AUTO_ENVS")
+        .map(|s| s.split(':').map(str::to_string).collect())
+        .unwrap_or_else(|| {
+            vec![
+                "default".into(),
+                corpus
+                    .join("env/hdr_polyhaven_1k/royal_esplanade_1k.hdr")
+                    .to_string_lossy()
+                    .into_owned(),
+            ]
+        });
+    let tolerances: Vec<f64> = var("SHBAKE_AUTO_TOLERANCES")
+        .unwrap_or_else(|| "0.01,0.05".into())
+        .split(',')
+        .filter_map(|s| s.trim().parse().ok())
+        .collect();
+    let num = |name: &str, d: usize| var(name).and_then(|s| s.parse().ok()).unwrap_or(d);
+    let max_bands = num("SHBAKE_AUTO_MAX_BANDS", shbake::bake::DEFAULT_MAX_BANDS);
+    let ref_bands = num("SHBAKE_AUTO_REF_BANDS", 8);
+    let ref_samples = num("SHBAKE_AUTO_REF_SAMPLES", 4096);
+    let filter: Vec<String> = var("SHBAKE_AUTO_MODELS")
+        .map(|s| s.split(',').map(str::to_string).collect())
+        .unwrap_or_default();
+
+    let mut all = Vec::new();
+    models(&corpus.join("models"), &mut all);
+    all.retain(|p| {
+        let s = p.to_string_lossy();
+        filter.is_empty() || filter.iter().any(|f| s.contains(f.as_str()))
+    });
+    let work = std::env::temp_dir().join("shbake-bench-auto");
+    let _ = std::fs::remove_dir_all(&work);
+    std::fs::create_dir_all(&work).expect("work dir");
+    let s = |x: usize| x.to_string();
+    let mut rows = Vec::new();
+    let mut failures = Vec::new();
+    for (mi, model) in all.iter().enumerate() {
+        let name = model
+            .strip_prefix(corpus.join("models"))
+            .unwrap_or(model)
+            .to_string_lossy()
+            .into_owned();
+        for (ei, env) in envs.iter().enumerate() {
+            let env_name = Path::new(env)
+                .file_stem()
+                .map_or(env.clone(), |s| s.to_string_lossy().into_owned());
+            let dir = work.join(format!("{mi}-{ei}"));
+            std::fs::create_dir_all(&dir).expect("dir");
+            let fixed_out = dir.join("fixed.glb");
+            let fixed = bake(model, &fixed_out, env, &[]);
+            if fixed.code == 4 {
+                eprintln!(
+                    "skipping {name}: refused by design ({})",
+                    fixed.stderr.trim()
+                );
+                break;
+            }
+            assert_eq!(fixed.code, 0, "{name}: {}", fixed.stderr);
+            let ref_out = dir.join("reference.glb");
+            let reference = bake(
+                model,
+                &ref_out,
+                env,
+                &[
+                    "--bands".into(),
+                    s(ref_bands),
+                    "--samples".into(),
+                    s(ref_samples),
+                    "--sampler".into(),
+                    "sobol".into(),
+                    "--seed".into(),
+                    "99".into(),
+                ],
+            );
+            assert_eq!(reference.code, 0, "{name}: {}", reference.stderr);
+            let r = shaded(&ref_out);
+            let num = |v: &Value, k: &str| v[k].as_u64().unwrap_or(0);
+            let fixed_err = rel_rms(&shaded(&fixed_out), &r);
+            for &t in &tolerances {
+                let auto_out = dir.join(format!("auto-{t}.glb"));
+                let auto = bake(
+                    model,
+                    &auto_out,
+                    env,
+                    &[
+                        "--bands".into(),
+                        "auto".into(),
+                        "--max-bands".into(),
+                        s(max_bands),
+                        "--samples".into(),
+                        "auto".into(),
+                        "--quantize".into(),
+                        "auto".into(),
+                        "--tolerance".into(),
+                        t.to_string(),
+                    ],
+                );
+                assert_eq!(auto.code, 0, "{name}: {}", auto.stderr);
+                let err = rel_rms(&shaded(&auto_out), &r);
+                let converged = auto.report["bands"]["converged"].as_bool().unwrap_or(false);
+                let warned = auto.stderr.contains("bands auto did not converge");
+                if converged && err > t {
+                    failures.push(format!(
+                        "{name} under {env_name}: converged auto bake is {err:.4} from the reference, above {t}"
+                    ));
+                }
+                if err > t && (converged || !warned) {
+                    failures.push(format!(
+                        "{name} under {env_name}: error {err:.4} above {t} without the not-converged warning"
+                    ));
+                }
+                let row = Row {
+                    model: name.clone(),
+                    vertices: num(&fixed.report, "vertices"),
+                    env: env_name.clone(),
+                    tolerance: t,
+                    fixed: (
+                        num(&fixed.report["bands"], "bands"),
+                        num(&fixed.report, "rays"),
+                        num(&fixed.report, "bytes_added"),
+                        fixed.seconds,
+                        fixed_err,
+                    ),
+                    auto: (
+                        num(&auto.report["bands"], "bands"),
+                        num(&auto.report, "rays"),
+                        num(&auto.report, "bytes_added"),
+                        auto.seconds,
+                        err,
+                        auto.report["quantization"]["storage"]
+                            .as_str()
+                            .unwrap_or("?")
+                            .into(),
+                        converged,
+                    ),
+                };
+                eprintln!(
+                    "{name} [{env_name}, T {t}]: fixed {} bands {} rays {} B {:.4}; auto {} bands {} {} rays {} B {:.4}{} (reference {:.1} s)",
+                    row.fixed.0, row.fixed.1, row.fixed.2, row.fixed.4,
+                    row.auto.0, row.auto.5, row.auto.1, row.auto.2, row.auto.4,
+                    if converged { "" } else { " (not converged, warned)" },
+                    reference.seconds
+                );
+                rows.push(row);
+            }
+        }
+    }
+    print!("{}", table(&rows));
+    if failures.is_empty() {
+        println!("\nevery converged all-auto bake met its tolerance; every other one said it had not converged");
+    } else {
+        for f in &failures {
+            println!("FAIL {f}");
+        }
+        std::process::exit(1);
+    }
+}
+
+fn mb(b: u64) -> String {
+    format!("{:.3}", b as f64 / 1e6)
+}
+
+fn table(rows: &[Row]) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| model | verts | environment | T | fixed bands | fixed rays M | fixed MB added | fixed s | fixed error | auto bands | storage | auto rays M | auto MB added | auto s | auto error | converged | meets T | bytes ÷ fixed | rays ÷ fixed |"
+    );
+    let _ = writeln!(s, "|{}", "---|".repeat(19));
+    for r in rows {
+        let ratio = |a: u64, b: u64| {
+            if b == 0 {
+                if a == 0 {
+                    "0 / 0".into()
+                } else {
+                    "–".into()
+                }
+            } else {
+                format!("{:.2}", a as f64 / b as f64)
+            }
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {:.2} | {} | {:.2} | {:.4} | {} | {} | {:.2} | {} | {:.2} | {:.4} | {} | {} | {} | {} |",
+            r.model,
+            r.vertices,
+            r.env,
+            r.tolerance,
+            r.fixed.0,
+            r.fixed.1 as f64 / 1e6,
+            mb(r.fixed.2),
+            r.fixed.3,
+            r.fixed.4,
+            r.auto.0,
+            r.auto.5,
+            r.auto.1 as f64 / 1e6,
+            mb(r.auto.2),
+            r.auto.3,
+            r.auto.4,
+            if r.auto.6 { "yes" } else { "no" },
+            if r.auto.4 <= r.tolerance { "yes" } else { "no" },
+            ratio(r.auto.2, r.fixed.2),
+            ratio(r.auto.1, r.fixed.1),
+        );
+    }
+    // One line per environment × tolerance.
+    let mut keys: Vec<(String, String)> = rows
+        .iter()
+        .map(|r| (r.env.clone(), r.tolerance.to_string()))
+        .collect();
+    keys.dedup();
+    keys.sort();
+    keys.dedup();
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
+        "| environment | T | models | auto meets T | auto not converged (warned) | fixed defaults meet T | auto fewer bytes | auto fewer rays (or both none) | fixed error range | auto error range |"
+    );
+    let _ = writeln!(s, "|{}", "---|".repeat(10));
+    for (env, t) in keys {
+        let g: Vec<&Row> = rows
+            .iter()
+            .filter(|r| r.env == env && r.tolerance.to_string() == t)
+            .collect();
+        let count = |f: &dyn Fn(&Row) -> bool| g.iter().filter(|r| f(r)).count();
+        let range = |f: &dyn Fn(&Row) -> f64| {
+            let v: Vec<f64> = g.iter().map(|r| f(r)).collect();
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(0.0, f64::max);
+            format!("{:.2}–{:.2}%", 100.0 * lo, 100.0 * hi)
+        };
+        let _ = writeln!(
+            s,
+            "| {env} | {t} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            g.len(),
+            count(&|r| r.auto.4 <= r.tolerance),
+            count(&|r| !r.auto.6),
+            count(&|r| r.fixed.4 <= r.tolerance),
+            count(&|r| r.auto.2 < r.fixed.2),
+            count(&|r| r.auto.1 < r.fixed.1 || (r.fixed.1 == 0 && r.auto.1 == 0)),
+            range(&|r| r.fixed.4),
+            range(&|r| r.auto.4),
+        );
+    }
+    s
+}
