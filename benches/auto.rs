@@ -277,16 +277,12 @@ fn main() {
     }
 }
 
-fn mb(b: u64) -> String {
-    format!("{:.3}", b as f64 / 1e6)
-}
-
 fn table(rows: &[Row]) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| model | verts | environment | T | fixed bands | fixed rays M | fixed MB added | fixed s | fixed error | auto bands | storage | auto rays M | auto MB added | auto s | auto error | converged | meets T | bytes ÷ fixed | rays ÷ fixed |"
+        "| model | verts | environment | T | fixed bands | fixed rays M | fixed bytes added | fixed s | fixed error | auto bands | storage | auto rays M | auto bytes added | auto s | auto error | converged | meets T | bytes ÷ fixed | rays ÷ fixed |"
     );
     let _ = writeln!(s, "|{}", "---|".repeat(19));
     for r in rows {
@@ -310,13 +306,13 @@ fn table(rows: &[Row]) -> String {
             r.tolerance,
             r.fixed.0,
             r.fixed.1 as f64 / 1e6,
-            mb(r.fixed.2),
+            r.fixed.2,
             r.fixed.3,
             r.fixed.4,
             r.auto.0,
             r.auto.5,
             r.auto.1 as f64 / 1e6,
-            mb(r.auto.2),
+            r.auto.2,
             r.auto.3,
             r.auto.4,
             if r.auto.6 { "yes" } else { "no" },
@@ -336,9 +332,9 @@ fn table(rows: &[Row]) -> String {
     let _ = writeln!(s);
     let _ = writeln!(
         s,
-        "| environment | T | models | auto meets T | auto not converged (warned) | fixed defaults meet T | auto fewer bytes | auto fewer rays (or both none) | fixed error range | auto error range |"
+        "| environment | T | models | auto meets T | auto not converged (warned) | fixed defaults meet T | where they do, auto meets T with fewer bytes and no more rays | auto fewer bytes | auto fewer rays (or both none) | fixed error range | auto error range |"
     );
-    let _ = writeln!(s, "|{}", "---|".repeat(10));
+    let _ = writeln!(s, "|{}", "---|".repeat(11));
     for (env, t) in keys {
         let g: Vec<&Row> = rows
             .iter()
@@ -353,11 +349,15 @@ fn table(rows: &[Row]) -> String {
         };
         let _ = writeln!(
             s,
-            "| {env} | {t} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {env} | {t} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             g.len(),
             count(&|r| r.auto.4 <= r.tolerance),
             count(&|r| !r.auto.6),
             count(&|r| r.fixed.4 <= r.tolerance),
+            count(&|r| r.fixed.4 <= r.tolerance
+                && r.auto.4 <= r.tolerance
+                && r.auto.2 < r.fixed.2
+                && r.auto.1 <= r.fixed.1),
             count(&|r| r.auto.2 < r.fixed.2),
             count(&|r| r.auto.1 < r.fixed.1 || (r.fixed.1 == 0 && r.auto.1 == 0)),
             range(&|r| r.fixed.4),

@@ -6,10 +6,13 @@
 //! `SHBAKE_BENCH_K` (rays per vertex, 256), `SHBAKE_BENCH_THREADS`, `SHBAKE_BENCH_REPS`,
 //! `SHBAKE_BENCH_EMBREE=0` (skip Embree), `SHBAKE_BENCH_REFERENCE=0` (skip stock obvhs),
 //! `SHBAKE_BENCH_BAKE=0` (skip whole bakes), `SHBAKE_BENCH_SCALING_K` (samples of the
-//! scaling-vs-samples table, `-` to skip), `SHBAKE_BENCH_MEMORY=0` (skip `/usr/bin/time -v`).
+//! scaling-vs-samples table, `-` to skip), `SHBAKE_BENCH_MEMORY=0` (skip `/usr/bin/time -v`),
+//! `SHBAKE_BENCH_E2E=0` (skip the end-to-end table), `SHBAKE_BENCH_E2E_VERTICES` (vertices its
+//! error sweep measures, 1024).
 
 use shbake::bench::{
-    memory_table, peak_memory, run, scaling, scaling_table, table, BenchOptions, MemoryRow,
+    end_to_end, end_to_end_table, memory_table, peak_memory, run, scaling, scaling_table, table,
+    BenchOptions, MemoryRow,
 };
 use shbake::scene::{asset, import};
 use std::path::{Path, PathBuf};
@@ -74,6 +77,28 @@ fn main() {
     };
     let rows = run(&opts, &mut std::io::stderr()).unwrap_or_else(|e| fail(e));
     print!("{}", table(&rows, threads));
+
+    // End to end (issue 10): rays each strategy needs for 1% error, Embree's time for a plain
+    // bake's rays against shbake's whole bake, on the files (not the generated meshes).
+    if var("SHBAKE_BENCH_E2E").as_deref() != Some("0") {
+        let mut e2e = Vec::new();
+        for r in rows.iter().filter(|r| !r.mesh.starts_with("torusknot")) {
+            eprintln!("end to end {}", r.mesh);
+            let got = end_to_end(
+                r,
+                0.01,
+                threads,
+                opts.reps,
+                num("SHBAKE_BENCH_E2E_VERTICES", 1024),
+            )
+            .unwrap_or_else(|e| fail(e));
+            e2e.extend(got);
+        }
+        if !e2e.is_empty() {
+            println!();
+            print!("{}", end_to_end_table(&e2e));
+        }
+    }
 
     // Scaling: every generated mesh at K (vs vertices), the middle one at every K of
     // SHBAKE_BENCH_SCALING_K (vs samples), each at 1 and T threads (vs threads).
