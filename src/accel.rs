@@ -571,7 +571,8 @@ impl Accel {
     /// yet; a popped entry drops lanes occluded meanwhile, and when at most [`SOLO`] lanes are
     /// left they finish the subtree one by one with the single-ray traversal (a nearly empty
     /// packet would waste most lanes). Children are pushed so that the one with the nearest
-    /// entry distance (over the packet's lanes) is visited first.
+    /// entry distance (over the packet's lanes) is visited first (measured on the saw and the
+    /// helmet, 1 thread: ~15% faster than unsorted, ~5% faster than most-live-lanes first).
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX.
