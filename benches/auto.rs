@@ -100,13 +100,44 @@ fn rel_rms(a: &[[f32; 3]], r: &[[f32; 3]]) -> f64 {
     }
 }
 
+/// What one bake stored and cost, and its error against the reference.
+struct Outcome {
+    bands: u64,
+    rays: u64,
+    bytes: u64,
+    seconds: f64,
+    error: f64,
+    /// "f32", "u16" or "u8".
+    storage: String,
+    /// `bands.converged` of the report (true for fixed bands).
+    converged: bool,
+}
+
+impl Outcome {
+    fn of(run: &Run, error: f64) -> Self {
+        let num = |v: &Value, k: &str| v[k].as_u64().unwrap_or(0);
+        Outcome {
+            bands: num(&run.report["bands"], "bands"),
+            rays: num(&run.report, "rays"),
+            bytes: num(&run.report, "bytes_added"),
+            seconds: run.seconds,
+            error,
+            storage: run.report["quantization"]["storage"]
+                .as_str()
+                .unwrap_or("?")
+                .into(),
+            converged: run.report["bands"]["converged"].as_bool().unwrap_or(true),
+        }
+    }
+}
+
 struct Row {
     model: String,
     vertices: u64,
     env: String,
     tolerance: f64,
-    fixed: (u64, u64, u64, f64, f64),
-    auto: (u64, u64, u64, f64, f64, String, bool),
+    fixed: Outcome,
+    auto: Outcome,
 }
 
 fn main() {
@@ -195,7 +226,6 @@ fn main() {
             );
             assert_eq!(reference.code, 0, "{name}: {}", reference.stderr);
             let r = shaded(&ref_out);
-            let num = |v: &Value, k: &str| v[k].as_u64().unwrap_or(0);
             let fixed_err = rel_rms(&shaded(&fixed_out), &r);
             for &t in &tolerances {
                 let auto_out = dir.join(format!("auto-{t}.glb"));
@@ -232,33 +262,16 @@ fn main() {
                 }
                 let row = Row {
                     model: name.clone(),
-                    vertices: num(&fixed.report, "vertices"),
+                    vertices: fixed.report["vertices"].as_u64().unwrap_or(0),
                     env: env_name.clone(),
                     tolerance: t,
-                    fixed: (
-                        num(&fixed.report["bands"], "bands"),
-                        num(&fixed.report, "rays"),
-                        num(&fixed.report, "bytes_added"),
-                        fixed.seconds,
-                        fixed_err,
-                    ),
-                    auto: (
-                        num(&auto.report["bands"], "bands"),
-                        num(&auto.report, "rays"),
-                        num(&auto.report, "bytes_added"),
-                        auto.seconds,
-                        err,
-                        auto.report["quantization"]["storage"]
-                            .as_str()
-                            .unwrap_or("?")
-                            .into(),
-                        converged,
-                    ),
+                    fixed: Outcome::of(&fixed, fixed_err),
+                    auto: Outcome::of(&auto, err),
                 };
                 eprintln!(
                     "{name} [{env_name}, T {t}]: fixed {} bands {} rays {} B {:.4}; auto {} bands {} {} rays {} B {:.4}{} (reference {:.1} s)",
-                    row.fixed.0, row.fixed.1, row.fixed.2, row.fixed.4,
-                    row.auto.0, row.auto.5, row.auto.1, row.auto.2, row.auto.4,
+                    row.fixed.bands, row.fixed.rays, row.fixed.bytes, row.fixed.error,
+                    row.auto.bands, row.auto.storage, row.auto.rays, row.auto.bytes, row.auto.error,
                     if converged { "" } else { " (not converged, warned)" },
                     reference.seconds
                 );
@@ -304,21 +317,21 @@ fn table(rows: &[Row]) -> String {
             r.vertices,
             r.env,
             r.tolerance,
-            r.fixed.0,
-            r.fixed.1 as f64 / 1e6,
-            r.fixed.2,
-            r.fixed.3,
-            r.fixed.4,
-            r.auto.0,
-            r.auto.5,
-            r.auto.1 as f64 / 1e6,
-            r.auto.2,
-            r.auto.3,
-            r.auto.4,
-            if r.auto.6 { "yes" } else { "no" },
-            if r.auto.4 <= r.tolerance { "yes" } else { "no" },
-            ratio(r.auto.2, r.fixed.2),
-            ratio(r.auto.1, r.fixed.1),
+            r.fixed.bands,
+            r.fixed.rays as f64 / 1e6,
+            r.fixed.bytes,
+            r.fixed.seconds,
+            r.fixed.error,
+            r.auto.bands,
+            r.auto.storage,
+            r.auto.rays as f64 / 1e6,
+            r.auto.bytes,
+            r.auto.seconds,
+            r.auto.error,
+            if r.auto.converged { "yes" } else { "no" },
+            if r.auto.error <= r.tolerance { "yes" } else { "no" },
+            ratio(r.auto.bytes, r.fixed.bytes),
+            ratio(r.auto.rays, r.fixed.rays),
         );
     }
     // One line per environment × tolerance.
@@ -351,17 +364,17 @@ fn table(rows: &[Row]) -> String {
             s,
             "| {env} | {t} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             g.len(),
-            count(&|r| r.auto.4 <= r.tolerance),
-            count(&|r| !r.auto.6),
-            count(&|r| r.fixed.4 <= r.tolerance),
-            count(&|r| r.fixed.4 <= r.tolerance
-                && r.auto.4 <= r.tolerance
-                && r.auto.2 < r.fixed.2
-                && r.auto.1 <= r.fixed.1),
-            count(&|r| r.auto.2 < r.fixed.2),
-            count(&|r| r.auto.1 < r.fixed.1 || (r.fixed.1 == 0 && r.auto.1 == 0)),
-            range(&|r| r.fixed.4),
-            range(&|r| r.auto.4),
+            count(&|r| r.auto.error <= r.tolerance),
+            count(&|r| !r.auto.converged),
+            count(&|r| r.fixed.error <= r.tolerance),
+            count(&|r| r.fixed.error <= r.tolerance
+                && r.auto.error <= r.tolerance
+                && r.auto.bytes < r.fixed.bytes
+                && r.auto.rays <= r.fixed.rays),
+            count(&|r| r.auto.bytes < r.fixed.bytes),
+            count(&|r| r.auto.rays < r.fixed.rays || (r.fixed.rays == 0 && r.auto.rays == 0)),
+            range(&|r| r.fixed.error),
+            range(&|r| r.auto.error),
         );
     }
     s
