@@ -10,8 +10,8 @@
 //! radiance over all vertices and channels, the `--tolerance` measure. Rays and bytes come from
 //! `--report`, times are the process's wall time.
 //!
-//! It fails (exit 1) if an all-auto bake whose bands converged misses its tolerance, or if one
-//! that misses it did not say so (`bands.converged: false` and the warning).
+//! It fails (exit 1) if an all-auto bake whose bands converged misses its tolerance, or if its
+//! report (`bands.converged`) and its warning disagree.
 //!
 //! Environment: `SHBAKE_AUTO_ENVS` (`:`-separated maps, `default` for the embedded sky; default
 //! `default:` royal_esplanade_1k.hdr from ../shared), `SHBAKE_AUTO_TOLERANCES` (`0.01,0.05`),
@@ -20,6 +20,7 @@
 //! these `,`-separated strings).
 
 use serde_json::Value;
+use shbake::pack::ErrorSum;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -80,24 +81,6 @@ fn shaded(path: &Path) -> Vec<[f32; 3]> {
         .into_iter()
         .flat_map(|s| s.radiance)
         .collect()
-}
-
-/// √(Σ|a−r|²/Σ|r|²) over every vertex and channel.
-fn rel_rms(a: &[[f32; 3]], r: &[[f32; 3]]) -> f64 {
-    assert_eq!(a.len(), r.len(), "vertex counts differ");
-    let (mut num, mut den) = (0.0, 0.0);
-    for (a, r) in a.iter().zip(r) {
-        for c in 0..3 {
-            let (a, r) = (f64::from(a[c]), f64::from(r[c]));
-            num += (a - r) * (a - r);
-            den += r * r;
-        }
-    }
-    if den > 0.0 {
-        (num / den).sqrt()
-    } else {
-        0.0
-    }
 }
 
 /// What one bake stored and cost, and its error against the reference.
@@ -226,7 +209,7 @@ fn main() {
             );
             assert_eq!(reference.code, 0, "{name}: {}", reference.stderr);
             let r = shaded(&ref_out);
-            let fixed_err = rel_rms(&shaded(&fixed_out), &r);
+            let fixed_err = ErrorSum::between(&r, &shaded(&fixed_out)).relative_rms();
             for &t in &tolerances {
                 let auto_out = dir.join(format!("auto-{t}.glb"));
                 let auto = bake(
@@ -247,19 +230,7 @@ fn main() {
                     ],
                 );
                 assert_eq!(auto.code, 0, "{name}: {}", auto.stderr);
-                let err = rel_rms(&shaded(&auto_out), &r);
-                let converged = auto.report["bands"]["converged"].as_bool().unwrap_or(false);
-                let warned = auto.stderr.contains("bands auto did not converge");
-                if converged && err > t {
-                    failures.push(format!(
-                        "{name} under {env_name}: converged auto bake is {err:.4} from the reference, above {t}"
-                    ));
-                }
-                if err > t && (converged || !warned) {
-                    failures.push(format!(
-                        "{name} under {env_name}: error {err:.4} above {t} without the not-converged warning"
-                    ));
-                }
+                let err = ErrorSum::between(&r, &shaded(&auto_out)).relative_rms();
                 let row = Row {
                     model: name.clone(),
                     vertices: fixed.report["vertices"].as_u64().unwrap_or(0),
@@ -268,11 +239,26 @@ fn main() {
                     fixed: Outcome::of(&fixed, fixed_err),
                     auto: Outcome::of(&auto, err),
                 };
+                // The report and the warning agree, and only a bake that says it did not
+                // converge may miss the tolerance.
+                let warned = auto.stderr.contains("bands auto did not converge");
+                if row.auto.converged == warned {
+                    failures.push(format!(
+                        "{name} under {env_name}: report says converged = {}, but the warning was {}printed",
+                        row.auto.converged,
+                        if warned { "" } else { "not " }
+                    ));
+                }
+                if row.auto.converged && err > t {
+                    failures.push(format!(
+                        "{name} under {env_name}: converged auto bake is {err:.4} from the reference, above {t}"
+                    ));
+                }
                 eprintln!(
                     "{name} [{env_name}, T {t}]: fixed {} bands {} rays {} B {:.4}; auto {} bands {} {} rays {} B {:.4}{} (reference {:.1} s)",
                     row.fixed.bands, row.fixed.rays, row.fixed.bytes, row.fixed.error,
                     row.auto.bands, row.auto.storage, row.auto.rays, row.auto.bytes, row.auto.error,
-                    if converged { "" } else { " (not converged, warned)" },
+                    if row.auto.converged { "" } else { " (not converged, warned)" },
                     reference.seconds
                 );
                 rows.push(row);

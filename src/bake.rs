@@ -394,18 +394,14 @@ pub fn choose_bands(
         let mut worst = 0.0_f64;
         for ((e, full), r) in environments.iter().zip(&reference).zip(&raw) {
             let trunc = at(e, r, n);
-            let (mut num, mut den) = (0.0_f64, 0.0_f64);
+            let mut sum = pack::ErrorSum::default();
             for g in transfer.coeffs.iter().flat_map(|c| c.chunks_exact(stride)) {
-                let a = transfer::radiance_channels(g, ch, full);
-                let b = transfer::radiance_channels(&g[..ch * n * n], ch, &trunc);
-                for c in 0..3 {
-                    let (a, b) = (f64::from(a[c]), f64::from(b[c]));
-                    num += (a - b) * (a - b);
-                    den += a * a;
-                }
+                sum.push(
+                    transfer::radiance_channels(g, ch, full),
+                    transfer::radiance_channels(&g[..ch * n * n], ch, &trunc),
+                );
             }
-            let err = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
-            worst = worst.max(err);
+            worst = worst.max(sum.relative_rms());
         }
         candidates.push((n, worst));
     }

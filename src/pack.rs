@@ -469,6 +469,29 @@ impl ErrorSum {
         self.reference2 += other.reference2;
     }
 
+    /// Adds one vertex: its shaded RGB under the reference and under the other result.
+    pub fn push(&mut self, reference: [f32; 3], other: [f32; 3]) {
+        for (r, o) in reference.iter().zip(&other) {
+            let (r, o) = (f64::from(*r), f64::from(*o));
+            self.error2 += (r - o) * (r - o);
+            self.reference2 += r * r;
+        }
+    }
+
+    /// The sums over paired vertices of shaded RGB (`reference[v]` against `other[v]`).
+    ///
+    /// # Panics
+    /// If the two lists differ in length.
+    #[must_use]
+    pub fn between(reference: &[[f32; 3]], other: &[[f32; 3]]) -> Self {
+        assert_eq!(reference.len(), other.len(), "vertex counts differ");
+        let mut sum = ErrorSum::default();
+        for (r, o) in reference.iter().zip(other) {
+            sum.push(*r, *o);
+        }
+        sum
+    }
+
     /// √(error2 / reference2): the relative RMS error of the shaded result (0 when both are 0,
     /// infinite when only the reference is 0).
     #[must_use]
@@ -723,6 +746,22 @@ pub fn limit_warnings(packing: Packing, names: &[String], existing: usize) -> Ve
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn error_sum_between_is_the_relative_rms_of_the_shaded_pairs() {
+        let r = [[1.0, 2.0, 2.0], [0.0, 0.0, 0.0]];
+        let same = super::ErrorSum::between(&r, &r);
+        assert_eq!(same.relative_rms(), 0.0);
+        // Every value 10% high: relative RMS exactly 0.1 (in f64 of the f32 inputs).
+        let high = [[1.1_f32, 2.2, 2.2], [0.0, 0.0, 0.0]];
+        let e = super::ErrorSum::between(&r, &high).relative_rms();
+        assert!((e - 0.1).abs() < 1e-6, "{e}");
+        // Zero reference, non-zero other: infinite, not 0.
+        let z = [[0.0_f32; 3]];
+        assert!(super::ErrorSum::between(&z, &[[1.0, 0.0, 0.0]])
+            .relative_rms()
+            .is_infinite());
+    }
+
     use super::*;
 
     #[test]
