@@ -571,8 +571,9 @@ impl Accel {
     /// yet; a popped entry drops lanes occluded meanwhile, and when at most [`SOLO`] lanes are
     /// left they finish the subtree one by one with the single-ray traversal (a nearly empty
     /// packet would waste most lanes). Children are pushed so that the one with the nearest
-    /// entry distance (over the packet's lanes) is visited first (measured on the saw and the
-    /// helmet, 1 thread: ~15% faster than unsorted, ~5% faster than most-live-lanes first).
+    /// entry distance (over the packet's lanes) is visited first (a one-off A/B on the saw and
+    /// the helmet, 1 thread, with a temporary patch: ~15% faster than unsorted, ~5% faster than
+    /// most-live-lanes first; README "Performance").
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX.

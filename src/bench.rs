@@ -881,9 +881,7 @@ pub fn end_to_end(
         .last()
         .and_then(|(_, k)| *k)
         .map_or(max_samples, |k| k.ceil() as usize);
-    let secs = time_bake(&scene, fib, threads, reps, 0)?;
-    let mut secs = secs;
-    secs.sort_by(f64::total_cmp);
+    let seconds = Rate::of(time_bake(&scene, fib, threads, reps, 0)?).median;
     Ok(Some(EndToEnd {
         mesh: row.mesh.clone(),
         verts: row.verts,
@@ -893,7 +891,7 @@ pub fn end_to_end(
         max_samples,
         embree_best: embree.best[usize::from(threads > 1)].clone(),
         shbake_k: fib,
-        shbake_seconds: secs[secs.len() / 2],
+        shbake_seconds: seconds,
     }))
 }
 
