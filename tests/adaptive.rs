@@ -866,4 +866,13 @@ fn a_vanishing_odd_band_does_not_count_as_convergence() {
     let c8 = bake::choose_bands(&t8, std::slice::from_ref(&lobe), 0.01).unwrap();
     assert!(c8.candidates[4].1 > 1e-4, "{:?}", c8.candidates);
     assert!(c8.bands == 7 || c8.converged(), "{c8:?}");
+    // Every odd l > 1 vanishes: n = 3, 5, 7 bands equal n + 1 to rounding. Measured against 8,
+    // 5 bands (missing only l = 6) are within 1%, and with l = 6 and 7 beyond them that counts
+    // as converged.
+    let e8 = |n: usize| c8.candidates[n - 1].1;
+    for n in [3, 5, 7] {
+        assert!((e8(n) - e8(n + 1)).abs() < 1e-6, "{:?}", c8.candidates);
+    }
+    assert_eq!(c8.bands, 5, "{c8:?}");
+    assert!(c8.converged(), "{c8:?}");
 }
