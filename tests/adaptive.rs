@@ -544,29 +544,30 @@ fn report(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// `shbake bake INPUT -o DIR/o.glb ARGS --report DIR/r.json`, which must succeed: its stderr
+/// and the report.
+fn bake_reporting(input: &Path, dir: &Path, args: &[&str]) -> (String, Value) {
+    let (out, rep) = (dir.join("o.glb"), dir.join("r.json"));
+    let s = |p: &Path| p.to_string_lossy().into_owned();
+    let (input, out, rep) = (s(input), s(&out), s(&rep));
+    let mut all = vec!["bake", input.as_str(), "-o", out.as_str()];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--report", rep.as_str()]);
+    let run = common::shbake(&all);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    (run.stderr, report(&dir.join("r.json")))
+}
+
 #[test]
 fn a_convex_asset_under_samples_auto_traces_no_rays() {
     let d = tempfile::tempdir().unwrap();
     let (_, ball) = write_assets(d.path());
-    let (out, rep) = (d.path().join("o.glb"), d.path().join("r.json"));
-    let s = |p: &Path| p.to_string_lossy().into_owned();
-    let run = common::shbake(&[
-        "bake",
-        &s(&ball),
-        "-o",
-        &s(&out),
-        "--samples",
-        "auto",
-        "--report",
-        &s(&rep),
-    ]);
-    assert_eq!(run.code, 0, "{}", run.stderr);
-    let r = report(&rep);
+    let (stderr, r) = bake_reporting(&ball, d.path(), &["--samples", "auto"]);
     assert_eq!(r["rays"], 0, "{r}");
     assert_eq!(r["samples"]["mode"], "auto");
     assert_eq!(r["samples"]["clear_vertices"], r["vertices"]);
     assert_eq!(r["samples"]["max"], 0);
-    assert!(run.stderr.contains("vertices clear"), "{}", run.stderr);
+    assert!(stderr.contains("vertices clear"), "{stderr}");
 }
 
 #[test]
@@ -789,53 +790,23 @@ fn bands_auto_says_when_no_band_count_below_the_maximum_meets_the_tolerance() {
     // report and the warning say it is not shown to meet the tolerance.
     let d = tempfile::tempdir().unwrap();
     let (scene, _) = write_assets(d.path());
-    let (out, rep) = (d.path().join("o.glb"), d.path().join("r.json"));
-    let s = |p: &Path| p.to_string_lossy().into_owned();
-    let run = common::shbake(&[
-        "bake",
-        &s(&scene),
-        "-o",
-        &s(&out),
-        "--samples",
-        "64",
-        "--bands",
-        "auto",
-        "--max-bands",
-        "3",
-        "--report",
-        &s(&rep),
-    ]);
-    assert_eq!(run.code, 0, "{}", run.stderr);
-    let r = report(&rep);
+    let args = ["--samples", "64", "--bands", "auto"];
+    let (stderr, r) = bake_reporting(
+        &scene,
+        d.path(),
+        &[&args[..], &["--max-bands", "3"]].concat(),
+    );
     assert_eq!(r["bands"]["bands"], 3, "{r}");
     assert_eq!(r["bands"]["converged"], false, "{r}");
     assert_eq!(r["bands"]["tolerance"], 0.01, "{r}");
-    assert!(
-        run.stderr.contains("bands auto did not converge"),
-        "{}",
-        run.stderr
-    );
+    assert!(stderr.contains("bands auto did not converge"), "{stderr}");
     // With room to converge, the same scene under a uniform sky converges at once.
     let white = d.path().join("white.hdr");
     shbake::env::load::write_hdr(&white, &EnvMap::from_fn(64, 32, |_| [1.0; 3])).unwrap();
-    let run = common::shbake(&[
-        "bake",
-        &s(&scene),
-        "-o",
-        &s(&out),
-        "--samples",
-        "64",
-        "--bands",
-        "auto",
-        "--env",
-        &s(&white),
-        "--report",
-        &s(&rep),
-    ]);
-    assert_eq!(run.code, 0, "{}", run.stderr);
-    let r = report(&rep);
+    let white = white.to_string_lossy().into_owned();
+    let (stderr, r) = bake_reporting(&scene, d.path(), &[&args[..], &["--env", &white]].concat());
     assert_eq!(r["bands"]["converged"], true, "{r}");
-    assert!(!run.stderr.contains("did not converge"), "{}", run.stderr);
+    assert!(!stderr.contains("did not converge"), "{stderr}");
 }
 
 #[test]
