@@ -878,19 +878,7 @@ fn glsl_mutations_are_detected() {
 /// compiler, in both packing variants. Skipped when glslangValidator is not installed.
 #[test]
 fn glsl_is_valid_es300_for_glslang() {
-    use std::io::Write;
-    use std::process::{Command, Stdio};
     let src = read_shader("sh_transfer.glsl");
-    let custom = src.replacen(
-        "#version 300 es\n",
-        "#version 300 es\n#define SH_PACKING_CUSTOM\n",
-        1,
-    );
-    let rgb = src.replacen(
-        "#version 300 es\n",
-        "#version 300 es\n#define SH_CHANNELS_RGB\n",
-        1,
-    );
     let with = |defines: &str| {
         src.replacen(
             "#version 300 es\n",
@@ -900,8 +888,8 @@ fn glsl_is_valid_es300_for_glslang() {
     };
     for (what, text) in [
         ("texcoord", src.clone()),
-        ("custom", custom),
-        ("custom RGB", rgb),
+        ("custom", with("#define SH_PACKING_CUSTOM\n")),
+        ("custom RGB", with("#define SH_CHANNELS_RGB\n")),
         ("texcoord quantized", with("#define SH_QUANTIZED\n")),
         (
             "custom quantized",
@@ -912,33 +900,49 @@ fn glsl_is_valid_es300_for_glslang() {
             with("#define SH_QUANTIZED\n#define SH_CHANNELS_RGB\n"),
         ),
     ] {
-        let child = Command::new("glslangValidator")
-            .args(["--stdin", "-S", "vert"])
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn();
-        let mut child = match child {
-            Ok(c) => c,
-            Err(e) => {
-                eprintln!("skipping: glslangValidator not available ({e})");
-                return;
-            }
+        let Some(result) = glslang_vert(&text) else {
+            return;
         };
-        child
-            .stdin
-            .take()
-            .expect("stdin")
-            .write_all(text.as_bytes())
-            .expect("write shader");
-        let out = child.wait_with_output().expect("glslangValidator runs");
-        assert!(
-            out.status.success(),
-            "glslangValidator rejects the {what} variant:\n{}{}",
+        if let Err(log) = result {
+            panic!("glslangValidator rejects the {what} variant:\n{log}");
+        }
+    }
+}
+
+/// `glslangValidator` on `text` as a vertex shader: `Err(its output)` when it rejects it, `None`
+/// (with a skip message) when it is not installed.
+fn glslang_vert(text: &str) -> Option<Result<(), String>> {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let child = Command::new("glslangValidator")
+        .args(["--stdin", "-S", "vert"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn();
+    let mut child = match child {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("skipping: glslangValidator not available ({e})");
+            return None;
+        }
+    };
+    child
+        .stdin
+        .take()
+        .expect("stdin")
+        .write_all(text.as_bytes())
+        .expect("write shader");
+    let out = child.wait_with_output().expect("glslangValidator runs");
+    Some(if out.status.success() {
+        Ok(())
+    } else {
+        Err(format!(
+            "{}{}",
             String::from_utf8_lossy(&out.stdout),
             String::from_utf8_lossy(&out.stderr)
-        );
-    }
+        ))
+    })
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1021,34 +1025,9 @@ fn light_and_rotation_libraries_validate_with_naga() {
 
 #[test]
 fn light_and_rotation_libraries_are_valid_es300_for_glslang() {
-    use std::io::Write;
-    use std::process::{Command, Stdio};
-    let child = Command::new("glslangValidator")
-        .args(["--stdin", "-S", "vert"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn();
-    let mut child = match child {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("skipping: glslangValidator not available ({e})");
-            return;
-        }
-    };
-    child
-        .stdin
-        .take()
-        .expect("stdin")
-        .write_all(glsl_library_harness(true).as_bytes())
-        .expect("write shader");
-    let out = child.wait_with_output().expect("glslangValidator runs");
-    assert!(
-        out.status.success(),
-        "glslangValidator rejects the light/rotation libraries:\n{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    if let Some(Err(log)) = glslang_vert(&glsl_library_harness(true)) {
+        panic!("glslangValidator rejects the light/rotation libraries:\n{log}");
+    }
 }
 
 /// Line-by-line f32 transliterations of sh_lights.glsl / sh_lights.wgsl (same statement order;
