@@ -389,15 +389,25 @@ pub fn choose_bands(
         .zip(&raw)
         .map(|(e, r)| at(e, r, max))
         .collect();
+    let vertices = || transfer.coeffs.iter().flat_map(|c| c.chunks_exact(stride));
+    // The max-band radiance of every vertex, once per environment (not once per candidate).
+    let shaded: Vec<Vec<[f32; 3]>> = reference
+        .iter()
+        .map(|full| {
+            vertices()
+                .map(|g| transfer::radiance_channels(g, ch, full))
+                .collect()
+        })
+        .collect();
     let mut candidates = Vec::with_capacity(max);
     for n in 1..=max {
         let mut worst = 0.0_f64;
-        for ((e, full), r) in environments.iter().zip(&reference).zip(&raw) {
+        for ((e, full), r) in environments.iter().zip(&shaded).zip(&raw) {
             let trunc = at(e, r, n);
             let mut sum = pack::ErrorSum::default();
-            for g in transfer.coeffs.iter().flat_map(|c| c.chunks_exact(stride)) {
+            for (g, a) in vertices().zip(full) {
                 sum.push(
-                    transfer::radiance_channels(g, ch, full),
+                    *a,
                     transfer::radiance_channels(&g[..ch * n * n], ch, &trunc),
                 );
             }
