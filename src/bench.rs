@@ -877,8 +877,11 @@ pub fn end_to_end(
             (name, reach)
         })
         .collect();
+    // shbake bakes with its default sampler, at the count that strategy needs.
+    let default_name = strategy(crate::transfer::DEFAULT_SAMPLER).name();
     let fib = needed
-        .last()
+        .iter()
+        .find(|(name, _)| *name == default_name)
         .and_then(|(_, k)| *k)
         .map_or(max_samples, |k| k.ceil() as usize);
     let seconds = Rate::of(time_bake(&scene, fib, threads, reps, 0)?).median;
