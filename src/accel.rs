@@ -118,6 +118,57 @@ struct TriPack {
 /// DamagedHelmet, K = 256: 2 is a few per cent faster than 1, 0 and 4 are slower).
 const SOLO: usize = 2;
 
+/// Rays of a bundle are regrouped by direction in chunks of at most this many (see
+/// [`bin_by_direction`]).
+const BIN_CHUNK: usize = 256;
+
+/// Cells per axis of [`bin_by_direction`]'s grid within an octant, as a power of two (8×8
+/// cells; 4×4 and 16×16 measured within noise of it on the saw and the helmet).
+const BIN_BITS: u32 = 3;
+
+/// Writes to `order` a permutation of `0..dirs.len()` (≤ [`BIN_CHUNK`]) that lists the
+/// directions octant by octant (sign bits of x, y, z), and within an octant cell by cell along
+/// a Z-order curve over (|x|, |z|)/‖d‖₁, the octahedral map's coordinates (Meyer et al. 2010).
+/// So 16 consecutive entries mostly share their direction signs and span a small solid angle:
+/// a packet of them from one origin is a narrow frustum that enters fewer boxes and loses fewer
+/// lanes than 16 rays spread over the hemisphere (ray sorting by direction as in Garanzha &
+/// Loop 2010; Embree's ray streams also group by octant). A counting sort: stable, O(n + cells),
+/// no allocation. Only the grouping changes, never a ray's answer.
+fn bin_by_direction(dirs: &[Vec3], order: &mut [u16]) {
+    debug_assert!(dirs.len() <= BIN_CHUNK && order.len() == dirs.len());
+    const CELLS: usize = 1 << BIN_BITS;
+    const KEYS: usize = 8 << (2 * BIN_BITS);
+    // Octant (sign bits) first, then a Z-order grid over (|x|, |z|) / |d|₁ within it.
+    let key = |d: &Vec3| -> u16 {
+        let l1 = d.x.abs() + d.y.abs() + d.z.abs();
+        if !(l1 > 0.0 && l1.is_finite()) {
+            return 0;
+        }
+        let oct = u16::from(d.x < 0.0) | u16::from(d.y < 0.0) << 1 | u16::from(d.z < 0.0) << 2;
+        let q = |x: f32| ((x / l1) * CELLS as f32).clamp(0.0, (CELLS - 1) as f32) as u16;
+        let (a, b) = (q(d.x.abs()), q(d.z.abs()));
+        let spread = |x: u16| {
+            let x = (x | (x << 4)) & 0x0f0f;
+            let x = (x | (x << 2)) & 0x3333;
+            (x | (x << 1)) & 0x5555
+        };
+        oct << (2 * BIN_BITS) | spread(a) | (spread(b) << 1)
+    };
+    let mut keys = [0_u16; BIN_CHUNK];
+    let mut start = [0_u16; KEYS + 1];
+    for (k, d) in keys.iter_mut().zip(dirs) {
+        *k = key(d);
+        start[*k as usize + 1] += 1;
+    }
+    for c in 1..=KEYS {
+        start[c] += start[c - 1];
+    }
+    for (i, &k) in keys[..dirs.len()].iter().enumerate() {
+        order[start[k as usize] as usize] = i as u16;
+        start[k as usize] += 1;
+    }
+}
+
 /// Bits of [`Node8::count`] holding a leaf's triangle count; the bits above hold its first
 /// [`TriPack`].
 const COUNT_BITS: u32 = 8;
@@ -514,7 +565,8 @@ impl Accel {
     /// [`Accel::occluded`] for rays sharing one origin (e.g. all rays of a vertex):
     /// `out[k] = occluded(origin, dirs[k], tmax)` for k < min(dirs.len(), out.len()).
     ///
-    /// With AVX-512 the rays go in packets of 16 consecutive ones and each packet traverses the
+    /// With AVX-512 the rays are regrouped by direction ([`bin_by_direction`]), go in packets of
+    /// 16 consecutive ones of that order, and each packet traverses the
     /// wide BVH together ([`Accel::packet16`]): one node is fetched once per
     /// packet, its 8 boxes are each slab-tested against all 16 rays in one vector, and a leaf's
     /// triangles are Möller–Trumbore-tested 16 rays at a time with the origin-only terms (tvec,
@@ -536,7 +588,8 @@ impl Accel {
         }
     }
 
-    /// [`Accel::occluded_bundle`] with AVX-512: the rays in packets of 16 consecutive ones.
+    /// [`Accel::occluded_bundle`] with AVX-512: the rays, regrouped by direction 256 at a time,
+    /// in packets of 16.
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX.
@@ -554,11 +607,20 @@ impl Accel {
             return;
         }
         let o = Vec3A::from(origin);
-        for (pd, po) in dirs.chunks(16).zip(out.chunks_mut(16)) {
-            // SAFETY: AVX-512F and AVX are enabled here (caller's contract).
-            let hits = unsafe { self.packet16(o, pd, tmax) };
-            for (lane, slot) in po.iter_mut().enumerate() {
-                *slot = (hits >> lane) & 1 != 0;
+        let mut order = [0_u16; BIN_CHUNK];
+        let mut sorted = [Vec3::ZERO; BIN_CHUNK];
+        for (cd, co) in dirs.chunks(BIN_CHUNK).zip(out.chunks_mut(BIN_CHUNK)) {
+            let order = &mut order[..cd.len()];
+            bin_by_direction(cd, order);
+            for (s, &k) in sorted.iter_mut().zip(order.iter()) {
+                *s = cd[k as usize];
+            }
+            for (pd, po) in sorted[..cd.len()].chunks(16).zip(order.chunks(16)) {
+                // SAFETY: AVX-512F and AVX are enabled here (caller's contract).
+                let hits = unsafe { self.packet16(o, pd, tmax) };
+                for (lane, &k) in po.iter().enumerate() {
+                    co[k as usize] = (hits >> lane) & 1 != 0;
+                }
             }
         }
     }
@@ -1119,5 +1181,78 @@ impl Accel {
             }
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bin_by_direction_is_a_stable_permutation_grouped_by_octant() {
+        // Directions over the whole sphere plus ones without a direction (zero, NaN, ∞).
+        let mut dirs: Vec<Vec3> = (0..250)
+            .map(|i| {
+                let (a, b) = (i as f32 * 2.399_963, (i as f32 + 0.5) / 125.0 - 1.0);
+                let r = (1.0 - b * b).sqrt();
+                Vec3::new(r * a.cos(), b, r * a.sin())
+            })
+            .collect();
+        dirs.extend([
+            Vec3::ZERO,
+            Vec3::NAN,
+            Vec3::INFINITY,
+            -Vec3::Y,
+            Vec3::X,
+            Vec3::X,
+        ]);
+        let mut order = vec![0_u16; dirs.len()];
+        bin_by_direction(&dirs, &mut order);
+        let mut seen = vec![false; dirs.len()];
+        for &k in &order {
+            assert!(!seen[k as usize], "{k} listed twice");
+            seen[k as usize] = true;
+        }
+        let octant = |d: Vec3| (d.x < 0.0, d.y < 0.0, d.z < 0.0);
+        // Each octant of the real directions forms one contiguous run.
+        let runs: Vec<_> = order
+            .iter()
+            .map(|&k| dirs[k as usize])
+            .filter(|d| d.is_finite() && *d != Vec3::ZERO)
+            .map(octant)
+            .collect::<Vec<_>>()
+            .chunk_by(|a, b| a == b)
+            .map(|r| r[0])
+            .collect();
+        let mut distinct = runs.clone();
+        distinct.sort();
+        distinct.dedup();
+        assert_eq!(runs.len(), distinct.len(), "an octant is split: {runs:?}");
+        assert_eq!(runs.len(), 8);
+        // Equal directions keep their input order (the sort is stable).
+        let xs: Vec<u16> = order
+            .iter()
+            .copied()
+            .filter(|&k| dirs[k as usize] == Vec3::X)
+            .collect();
+        assert_eq!(xs, [254, 255]);
+        // A packet of 16 consecutive rays spans far less of the sphere: on average its rays are
+        // 29° from their mean direction (in the spiral's own order: 56°).
+        let spread = |ids: &[u16]| {
+            let ds: Vec<Vec3> = ids.iter().map(|&k| dirs[k as usize]).collect();
+            let mean = ds.iter().copied().sum::<Vec3>().normalize();
+            ds.iter()
+                .map(|d| d.dot(mean).clamp(-1.0, 1.0).acos())
+                .sum::<f32>()
+                / ds.len() as f32
+        };
+        let real: Vec<u16> = order.iter().copied().filter(|&k| k < 250).collect();
+        let binned = real.chunks(16).map(spread).sum::<f32>() / 16.0;
+        let plain: Vec<u16> = (0..250).collect();
+        let unsorted = plain.chunks(16).map(spread).sum::<f32>() / 16.0;
+        assert!(
+            binned < 0.55 && binned < 0.6 * unsorted,
+            "{binned} vs {unsorted}"
+        );
     }
 }

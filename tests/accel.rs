@@ -268,6 +268,7 @@ fn occlusion_is_a_pure_function_of_the_ray() {
 #[test]
 fn bundles_answer_like_single_rays_including_bad_rays() {
     // Packets of 16 with dead lanes (NaN, infinite, zero directions), partial last packets,
+    // bundles longer than one regrouping chunk,
     // finite tmax, `out` shorter or longer than `dirs`, and a non-finite origin.
     let m = bench::torus_knot(5_000);
     let t = Three::new(&m);
@@ -277,7 +278,12 @@ fn bundles_answer_like_single_rays_including_bad_rays() {
     let (mut occ, mut n) = (0, 0);
     for v in (0..m.positions.len()).step_by(41) {
         let o = m.positions[v] + m.normals[v] * 0.01;
-        let len = 1 + (v % 53);
+        // Mostly short bundles; every fifth one crosses the 256-ray regrouping chunk.
+        let len = if v % 5 == 0 {
+            257 + v % 300
+        } else {
+            1 + (v % 53)
+        };
         let dirs: Vec<Vec3> = (0..len)
             .map(|i| match i % 11 {
                 3 => Vec3::new(f32::NAN, 1.0, 0.0),
