@@ -7,6 +7,7 @@
 //! `SHBAKE_BENCH_EMBREE=0` (skip Embree), `SHBAKE_BENCH_REFERENCE=0` (skip stock obvhs),
 //! `SHBAKE_BENCH_BAKE=0` (skip whole bakes), `SHBAKE_BENCH_SCALING_K` (samples of the
 //! scaling-vs-samples table, `-` to skip), `SHBAKE_BENCH_MEMORY=0` (skip `/usr/bin/time -v`),
+//! `SHBAKE_BENCH_CHARTS` (directory of the scaling chart, default `target/tmp/charts`),
 //! `SHBAKE_BENCH_E2E=0` (skip the end-to-end table), `SHBAKE_BENCH_E2E_VERTICES` (vertices its
 //! error sweep measures, 1024).
 
@@ -131,6 +132,17 @@ fn main() {
         }
         println!();
         print!("{}", scaling_table(&srows));
+        let dir = var("SHBAKE_BENCH_CHARTS").map_or_else(
+            || Path::new(env!("CARGO_TARGET_TMPDIR")).join("charts"),
+            PathBuf::from,
+        );
+        if let Err(e) = std::fs::create_dir_all(&dir) {
+            eprintln!("bench failed: {}: {e}", dir.display());
+            std::process::exit(1);
+        }
+        for p in shbake::chart::write_scaling_chart(&srows, &dir).unwrap_or_else(|e| fail(e)) {
+            eprintln!("wrote {}", p.display());
+        }
     }
 
     // Peak memory of the real CLI on each generated mesh (shadowed and unshadowed).

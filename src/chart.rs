@@ -1,4 +1,4 @@
-//! Charts of an accuracy [`Report`](crate::accuracy::Report), drawn with `plotters` into PNG
+//! Charts of an accuracy [`Report`](crate::accuracy::Report) and of the benchmark's scaling rows, drawn with `plotters` into PNG
 //! (bitmap backend, encoded with the `png` crate) and SVG:
 //!
 //! * `error_time`: radiance RMS error against bake time, log-log, one line per strategy;
@@ -6,13 +6,16 @@
 //!   the QMC slope N^-1 drawn for reference (Owen-scrambled nets reach N^-3/4 on smooth
 //!   integrands, visibility edges pull every method toward N^-1/2… N^-3/4);
 //! * `error_bands`: SH truncation error against band count n (vs the brute-force reference),
-//!   with the Monte Carlo noise floor of the SH side.
+//!   with the Monte Carlo noise floor of the SH side;
+//! * `scaling` (from the bench's scaling rows, [`write_scaling_chart`]): whole-bake time against
+//!   vertices × samples, log-log, with a slope-1 line.
 //!
 //! Text uses DejaVu Sans embedded by the `dejavu` crate (licence: Bitstream Vera / public
 //! domain, see that crate), registered with plotters' `ab_glyph` backend: no system font
 //! lookup.
 
 use crate::accuracy::{strategies, Report};
+use crate::bench::ScalingRow;
 use crate::error::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -96,12 +99,45 @@ pub fn write_charts(report: &Report, dir: &Path, prefix: &str) -> Result<Vec<Pat
 /// # Errors
 /// When drawing or encoding fails.
 pub fn png_bytes(report: &Report, kind: Kind) -> Result<Vec<u8>> {
+    png_with(|root| draw(root, report, kind))
+}
+
+/// The chart as an SVG document.
+///
+/// # Errors
+/// When drawing fails.
+pub fn svg_string(report: &Report, kind: Kind) -> Result<String> {
+    svg_with(|root| draw(root, report, kind))
+}
+
+/// Writes the scaling chart of the bench's scaling rows as `DIR/scaling.png` and `.svg`:
+/// whole-bake wall time against vertices × samples, log-log, one line per sweep (samples on one
+/// mesh, vertices across meshes at one K) and thread count, with a line of slope 1 (time
+/// proportional to the work) for reference. Returns the paths written.
+///
+/// # Errors
+/// [`Error::Output`] when a file cannot be written; [`Error::Internal`] when drawing fails.
+pub fn write_scaling_chart(rows: &[ScalingRow], dir: &Path) -> Result<Vec<PathBuf>> {
+    let png = dir.join("scaling.png");
+    crate::fsutil::write_bytes_atomically(&png, &png_with(|root| draw_scaling(root, rows))?)?;
+    let svg = dir.join("scaling.svg");
+    crate::fsutil::write_bytes_atomically(
+        &svg,
+        svg_with(|root| draw_scaling(root, rows))?.as_bytes(),
+    )?;
+    Ok(vec![png, svg])
+}
+
+/// Draws with `draw` into an RGB bitmap of [`SIZE`] and encodes it as PNG.
+fn png_with(
+    draw: impl for<'b> Fn(&DrawingArea<BitMapBackend<'b>, Shift>) -> Result<()>,
+) -> Result<Vec<u8>> {
     register_font()?;
     let (w, h) = SIZE;
     let mut rgb = vec![0_u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
-        draw(&root, report, kind)?;
+        draw(&root)?;
         root.present().map_err(|e| draw_error(&e))?;
     }
     let mut out = Vec::new();
@@ -120,19 +156,199 @@ pub fn png_bytes(report: &Report, kind: Kind) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-/// The chart as an SVG document.
-///
-/// # Errors
-/// When drawing fails.
-pub fn svg_string(report: &Report, kind: Kind) -> Result<String> {
+/// Draws with `draw` into an SVG document of [`SIZE`].
+fn svg_with(
+    draw: impl for<'b> Fn(&DrawingArea<SVGBackend<'b>, Shift>) -> Result<()>,
+) -> Result<String> {
     register_font()?;
     let mut s = String::new();
     {
         let root = SVGBackend::with_string(&mut s, SIZE).into_drawing_area();
-        draw(&root, report, kind)?;
+        draw(&root)?;
         root.present().map_err(|e| draw_error(&e))?;
     }
     Ok(s)
+}
+
+/// One line of the scaling chart.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    pub label: String,
+    pub threads: usize,
+    /// True for the vertex sweep (drawn dashed), false for the samples sweep.
+    pub across_meshes: bool,
+    /// (vertices × K, seconds), by increasing work.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// The sweeps of the scaling chart. Samples: every mesh measured at more than one K, per
+/// thread count. Vertices: the K that every mesh was measured at, across meshes, per thread
+/// count (when there are several meshes).
+#[must_use]
+pub fn scaling_sweeps(rows: &[ScalingRow]) -> Vec<Sweep> {
+    let mut meshes: Vec<&str> = Vec::new();
+    let mut threads: Vec<usize> = Vec::new();
+    for r in rows {
+        if !meshes.contains(&r.mesh.as_str()) {
+            meshes.push(&r.mesh);
+        }
+        if !threads.contains(&r.threads) {
+            threads.push(r.threads);
+        }
+    }
+    threads.sort_unstable();
+    let point = |r: &ScalingRow| (r.verts as f64 * r.k as f64, r.seconds);
+    let ks_of = |m: &str| {
+        let mut ks: Vec<usize> = rows.iter().filter(|r| r.mesh == m).map(|r| r.k).collect();
+        ks.sort_unstable();
+        ks.dedup();
+        ks
+    };
+    let mut out = Vec::new();
+    for &t in &threads {
+        let th = if t == 1 { "thread" } else { "threads" };
+        for &m in &meshes {
+            let ks = ks_of(m);
+            if ks.len() > 1 {
+                let mut pts: Vec<_> = rows
+                    .iter()
+                    .filter(|r| r.mesh == m && r.threads == t)
+                    .map(point)
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let (k0, k1) = (ks[0], ks[ks.len() - 1]);
+                out.push(Sweep {
+                    label: format!("{m}, K = {k0}…{k1}, {t} {th}"),
+                    threads: t,
+                    across_meshes: false,
+                    points: pts,
+                });
+            }
+        }
+        let common = ks_of(meshes.first().copied().unwrap_or_default())
+            .into_iter()
+            .find(|&k| meshes.iter().all(|m| ks_of(m).contains(&k)));
+        if let (Some(k), true) = (common, meshes.len() > 1) {
+            let mut pts: Vec<_> = rows
+                .iter()
+                .filter(|r| r.k == k && r.threads == t)
+                .map(point)
+                .collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let (v0, v1) = (
+                pts.first().map_or(0.0, |p| p.0),
+                pts.last().map_or(0.0, |p| p.0),
+            );
+            out.push(Sweep {
+                label: format!(
+                    "K = {k}, {:.0}k → {:.0}k vertices, {t} {th}",
+                    v0 / k as f64 / 1e3,
+                    v1 / k as f64 / 1e3
+                ),
+                threads: t,
+                across_meshes: true,
+                points: pts,
+            });
+        }
+    }
+    out
+}
+
+/// A log axis label only at 1, 2 and 5 × 10^k (blank elsewhere, so labels do not collide).
+fn one_two_five(x: f64) -> String {
+    let m = x / 10_f64.powf(x.log10().floor());
+    if [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .any(|&t| (m - t).abs() < 1e-6 * t)
+    {
+        format!("{x}")
+    } else {
+        String::new()
+    }
+}
+
+fn draw_scaling<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[ScalingRow],
+) -> Result<()> {
+    root.fill(&WHITE).map_err(|e| draw_error(&e))?;
+    let sweeps = scaling_sweeps(rows);
+    let all = || sweeps.iter().flat_map(|s| s.points.iter().copied());
+    let (x0, x1) = log_bounds(all().map(|p| p.0));
+    let (y0, y1) = log_bounds(all().map(|p| p.1));
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            "Whole shadowed bake: wall time vs vertices × samples",
+            ("sans-serif", 22),
+        )
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(|e| draw_error(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("vertices × samples per vertex (rays)")
+        .y_desc("bake wall time, s (median)")
+        .x_label_formatter(&|x| one_two_five(*x))
+        .y_label_formatter(&|y| one_two_five(*y))
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| draw_error(&e))?;
+    let mut threads: Vec<usize> = sweeps.iter().map(|s| s.threads).collect();
+    threads.dedup();
+    for sw in &sweeps {
+        let (label, t, dashed, pts) = (&sw.label, &sw.threads, &sw.across_meshes, &sw.points);
+        let colour = PALETTE[threads.iter().position(|x| x == t).unwrap_or(0) % PALETTE.len()];
+        let style = colour.stroke_width(2);
+        let series = if *dashed {
+            chart.draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
+        } else {
+            chart.draw_series(LineSeries::new(pts.clone(), style))
+        };
+        let dashed = *dashed;
+        series
+            .map_err(|e| draw_error(&e))?
+            .label(label.clone())
+            .legend(move |(x, y)| {
+                let gap = if dashed { 6 } else { 0 };
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (8, 0)], style)
+                    + PathElement::new(vec![(8 + gap, 0), (22, 0)], style)
+            });
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+            .map_err(|e| draw_error(&e))?;
+    }
+    // Slope 1 through the smallest single-thread point: time proportional to the work.
+    if let Some(&(px, py)) = sweeps
+        .iter()
+        .filter(|s| s.threads == threads.first().copied().unwrap_or(1))
+        .flat_map(|s| s.points.iter())
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+    {
+        let style = RGBColor(90, 90, 90).stroke_width(1);
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(px, py), (x1, py * x1 / px)],
+                3,
+                4,
+                style,
+            ))
+            .map_err(|e| draw_error(&e))?
+            .label("slope 1: time ∝ vertices × samples")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(|e| draw_error(&e))?;
+    Ok(())
 }
 
 fn draw_error(e: &impl std::fmt::Display) -> Error {

@@ -332,3 +332,56 @@ fn cli_writes_json_charts_and_a_table_and_refuses_bad_arguments() {
         common::assert_fails(&run, &bad, code, &[needle]);
     }
 }
+
+#[test]
+fn scaling_chart_has_one_line_per_sweep_and_thread_count() {
+    use shbake::bench::ScalingRow;
+    let row = |mesh: &str, verts: usize, k: usize, threads: usize, seconds: f64| ScalingRow {
+        mesh: mesh.into(),
+        verts,
+        triangles: verts * 2,
+        k,
+        threads,
+        seconds,
+    };
+    // The bench's shape: the small mesh at three K, the large one at K = 256; 1 and 2 threads.
+    let mut rows = Vec::new();
+    for t in [1, 2] {
+        for k in [64, 256, 1024] {
+            rows.push(row("knot-10k", 5000, k, t, k as f64 * 1e-3 / t as f64));
+        }
+        rows.push(row("knot-100k", 50_000, 256, t, 2.7 / t as f64));
+    }
+    let sweeps = shbake::chart::scaling_sweeps(&rows);
+    let labels: Vec<&str> = sweeps.iter().map(|s| s.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "knot-10k, K = 64…1024, 1 thread",
+            "K = 256, 5k → 50k vertices, 1 thread",
+            "knot-10k, K = 64…1024, 2 threads",
+            "K = 256, 5k → 50k vertices, 2 threads",
+        ]
+    );
+    // Samples sweep: x = vertices × K in increasing order; vertex sweep: the two meshes at 256.
+    let xs = |i: usize| sweeps[i].points.iter().map(|p| p.0).collect::<Vec<_>>();
+    assert_eq!(xs(0), [320_000.0, 1_280_000.0, 5_120_000.0]);
+    assert_eq!(xs(1), [1_280_000.0, 12_800_000.0]);
+    assert_eq!(sweeps[3].points[1].1, 1.35);
+    assert!(sweeps[1].across_meshes && !sweeps[0].across_meshes);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let written = shbake::chart::write_scaling_chart(&rows, dir.path()).expect("chart");
+    assert_eq!(written.len(), 2);
+    let svg = std::fs::read_to_string(dir.path().join("scaling.svg")).expect("svg");
+    assert!(svg.starts_with("<svg") && svg.contains("slope 1"));
+    assert!(svg.contains("5k → 50k vertices, 2 threads"));
+    let png = std::fs::read(dir.path().join("scaling.png")).expect("png");
+    let mut reader = png::Decoder::new(std::io::Cursor::new(&png))
+        .read_info()
+        .expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let info = reader.next_frame(&mut buf).expect("png data");
+    assert_eq!((info.width, info.height), shbake::chart::SIZE);
+    // A single mesh at a single K has no sweep to draw.
+    assert!(shbake::chart::scaling_sweeps(&rows[3..4]).is_empty());
+}
