@@ -197,7 +197,16 @@ pub fn scaling_sweeps(rows: &[ScalingRow]) -> Vec<Sweep> {
         }
     }
     threads.sort_unstable();
-    let point = |r: &ScalingRow| (r.verts as f64 * r.k as f64, r.seconds);
+    // (vertices × K, seconds) of the rows `keep` selects, by increasing work.
+    let points = |keep: &dyn Fn(&ScalingRow) -> bool| {
+        let mut pts: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| keep(r))
+            .map(|r| (r.verts as f64 * r.k as f64, r.seconds))
+            .collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        pts
+    };
     let ks_of = |m: &str| {
         let mut ks: Vec<usize> = rows.iter().filter(|r| r.mesh == m).map(|r| r.k).collect();
         ks.sort_unstable();
@@ -210,12 +219,7 @@ pub fn scaling_sweeps(rows: &[ScalingRow]) -> Vec<Sweep> {
         for &m in &meshes {
             let ks = ks_of(m);
             if ks.len() > 1 {
-                let mut pts: Vec<_> = rows
-                    .iter()
-                    .filter(|r| r.mesh == m && r.threads == t)
-                    .map(point)
-                    .collect();
-                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let pts = points(&|r| r.mesh == m && r.threads == t);
                 let (k0, k1) = (ks[0], ks[ks.len() - 1]);
                 out.push(Sweep {
                     label: format!("{m}, K = {k0}…{k1}, {t} {th}"),
@@ -229,12 +233,7 @@ pub fn scaling_sweeps(rows: &[ScalingRow]) -> Vec<Sweep> {
             .into_iter()
             .find(|&k| meshes.iter().all(|m| ks_of(m).contains(&k)));
         if let (Some(k), true) = (common, meshes.len() > 1) {
-            let mut pts: Vec<_> = rows
-                .iter()
-                .filter(|r| r.k == k && r.threads == t)
-                .map(point)
-                .collect();
-            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let pts = points(&|r| r.k == k && r.threads == t);
             let (v0, v1) = (
                 pts.first().map_or(0.0, |p| p.0),
                 pts.last().map_or(0.0, |p| p.0),
@@ -276,16 +275,12 @@ fn draw_scaling<DB: DrawingBackend>(
     let all = || sweeps.iter().flat_map(|s| s.points.iter().copied());
     let (x0, x1) = log_bounds(all().map(|p| p.0));
     let (y0, y1) = log_bounds(all().map(|p| p.1));
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            "Whole shadowed bake: wall time vs vertices × samples",
-            ("sans-serif", 22),
-        )
-        .margin(14)
-        .x_label_area_size(48)
-        .y_label_area_size(72)
-        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-        .map_err(|e| draw_error(&e))?;
+    let mut chart = log_log(
+        root,
+        "Whole shadowed bake: wall time vs vertices × samples",
+        (x0, x1),
+        (y0, y1),
+    )?;
     chart
         .configure_mesh()
         .x_desc("vertices × samples per vertex (rays)")
@@ -340,15 +335,41 @@ fn draw_scaling<DB: DrawingBackend>(
             .label("slope 1: time ∝ vertices × samples")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
     }
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)
+}
+
+/// The coordinates of a log-log chart.
+type LogLog = Cartesian2d<LogCoord<f64>, LogCoord<f64>>;
+
+/// A log-log chart over `x` × `y` with the caption and margins every chart uses.
+fn log_log<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> Result<ChartContext<'a, DB, LogLog>> {
+    ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(|e| draw_error(&e))
+}
+
+/// The series legend every chart draws, at `position`.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<()> {
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(position)
         .label_font(("sans-serif", 13))
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .draw()
-        .map_err(|e| draw_error(&e))?;
-    Ok(())
+        .map_err(|e| draw_error(&e))
 }
 
 fn draw_error(e: &impl std::fmt::Display) -> Error {
@@ -425,13 +446,7 @@ fn draw_sweep<DB: DrawingBackend>(
         ),
         _ => "rays per vertex N".to_string(),
     };
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 22))
-        .margin(14)
-        .x_label_area_size(48)
-        .y_label_area_size(72)
-        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-        .map_err(|e| draw_error(&e))?;
+    let mut chart = log_log(root, &title, (x0, x1), (y0, y1))?;
     chart
         .configure_mesh()
         .x_desc(x_desc)
@@ -541,15 +556,7 @@ fn draw_sweep<DB: DrawingBackend>(
             ))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerLeft)
-        .label_font(("sans-serif", 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(180, 180, 180))
-        .draw()
-        .map_err(|e| draw_error(&e))?;
-    Ok(())
+    legend(&mut chart, SeriesLabelPosition::LowerLeft)
 }
 
 fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report) -> Result<()> {
@@ -633,13 +640,5 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
             ))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(180, 180, 180))
-        .draw()
-        .map_err(|e| draw_error(&e))?;
-    Ok(())
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
