@@ -313,10 +313,11 @@ struct BakeArgs {
     /// Add wall times to --report (under "timing"; makes the report differ between runs).
     #[arg(long = "report-timing")]
     report_timing: bool,
-    /// Points each vertex warps to its hemisphere of rays (default: the measured best, see
-    /// shbake::transfer::DEFAULT_SAMPLER; `--samples auto` always uses sobol).
-    #[arg(long, value_enum, default_value_t = SamplerArg::Fibonacci)]
-    sampler: SamplerArg,
+    /// Points each vertex warps to its hemisphere of rays [default: fibonacci, the measured
+    /// best, see shbake::transfer::DEFAULT_SAMPLER]. `--samples auto` always draws progressive
+    /// sobol points, so it refuses any other --sampler.
+    #[arg(long, value_enum)]
+    sampler: Option<SamplerArg>,
     /// Hemisphere warp of the rays (interreflected bakes always use cosine).
     #[arg(long, value_enum, default_value_t = ImportanceArg::Cosine)]
     importance: ImportanceArg,
@@ -640,6 +641,14 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             args.tolerance
         )));
     }
+    if let (Some(sampler), Some(_)) = (args.sampler, &auto.samples) {
+        if sampler != SamplerArg::Sobol {
+            return Err(Error::Usage(format!(
+                "--sampler {}: --samples auto always draws progressive Owen-scrambled Sobol' points (it stops each vertex at its own count); drop --sampler or give --sampler sobol",
+                sampler.point_set().name()
+            )));
+        }
+    }
     if (parts.is_some() || args.shard.is_some())
         && (auto.samples.is_some() || auto.max_bands.is_some())
     {
@@ -679,7 +688,7 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             bands,
             samples,
             seed: args.seed,
-            sampler: args.sampler.point_set(),
+            sampler: args.sampler.unwrap_or(SamplerArg::Fibonacci).point_set(),
             importance: match args.importance {
                 ImportanceArg::Cosine => shbake::transfer::Importance::Cosine,
                 ImportanceArg::Uniform => shbake::transfer::Importance::Uniform,

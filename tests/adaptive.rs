@@ -571,6 +571,41 @@ fn a_convex_asset_under_samples_auto_traces_no_rays() {
 }
 
 #[test]
+fn samples_auto_refuses_a_sampler_it_would_ignore() {
+    // --samples auto always draws progressive Sobol' points: another --sampler is an error that
+    // names the option and writes nothing; --sampler sobol is accepted.
+    let d = tempfile::tempdir().unwrap();
+    let (_, ball) = write_assets(d.path());
+    let out = d.path().join("refused.glb");
+    let (ball_s, out_s) = (ball.to_string_lossy(), out.to_string_lossy());
+    for sampler in ["uniform", "stratified", "fibonacci"] {
+        let run = common::shbake(&[
+            "bake",
+            &ball_s,
+            "-o",
+            &out_s,
+            "--samples",
+            "auto",
+            "--sampler",
+            sampler,
+        ]);
+        assert_eq!(run.code, 2, "{sampler}: {}", run.stderr);
+        assert!(
+            run.stderr.contains(&format!("--sampler {sampler}")) && run.stderr.contains("sobol"),
+            "{}",
+            run.stderr
+        );
+        assert!(!out.exists(), "{sampler}: wrote an output");
+    }
+    let (_, r) = bake_reporting(
+        &ball,
+        d.path(),
+        &["--samples", "auto", "--sampler", "sobol"],
+    );
+    assert_eq!(r["samples"]["mode"], "auto");
+}
+
+#[test]
 fn the_report_is_byte_identical_across_runs_and_thread_counts() {
     let d = tempfile::tempdir().unwrap();
     let (scene, _) = write_assets(d.path());
