@@ -347,13 +347,6 @@ pub fn check_memory(
 }
 
 /// The environment of an extension object as SH coefficients.
-fn sh_of(env: &Environment) -> env::ShRgb {
-    env::ShRgb {
-        bands: env.bands,
-        coeffs: env.coefficients.clone(),
-    }
-}
-
 /// `--bands auto`: for n = 1..=max, the truncation error of the shaded result
 ///
 ///   e(n) = max over environments √( Σ_v Σ_c (S_n(v)_c − S_max(v)_c)² / Σ_v Σ_c S_max(v)_c² ),
@@ -379,10 +372,11 @@ pub fn choose_bands(
         .map(|e| e.project_raw(max))
         .collect::<Result<_>>()?;
     let at = |e: &EnvInput, raw: &env::ShRgb, n: usize| {
-        sh_of(&e.windowed(env::ShRgb {
+        e.windowed(env::ShRgb {
             bands: n,
             coeffs: raw.coeffs[..n * n].to_vec(),
-        }))
+        })
+        .sh()
     };
     let reference: Vec<env::ShRgb> = environments
         .iter()
@@ -489,7 +483,7 @@ pub fn bake(
             };
             let envs: Vec<env::ShRgb> = environments
                 .iter()
-                .map(|e| e.project(opts.transfer.bands).map(|x| sh_of(&x)))
+                .map(|e| e.project(opts.transfer.bands).map(|x| x.sh()))
                 .collect::<Result<_>>()?;
             let baked = adaptive::bake_adaptive(&scene, &opts.transfer, a, &envs, &report_progress);
             adaptive_counts = Some((baked.samples, baked.unconverged));

@@ -831,11 +831,7 @@ pub fn end_to_end(
     };
     let scene = import::import(&asset::read(&row.file)?, None)?;
     let env = crate::bake::EnvInput::default_env(1024, 512);
-    let sh = env.project(3)?;
-    let sh = crate::env::ShRgb {
-        bands: 3,
-        coeffs: sh.coefficients,
-    };
+    let sh = env.project(3)?.sh();
     let strategy = |sampler| Strategy {
         sampler,
         importance: Importance::Cosine,

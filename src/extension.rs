@@ -40,6 +40,17 @@ pub struct Environment {
     pub window: Option<Window>,
 }
 
+impl Environment {
+    /// The coefficients as the shading code's [`crate::env::ShRgb`].
+    #[must_use]
+    pub fn sh(&self) -> crate::env::ShRgb {
+        crate::env::ShRgb {
+            bands: self.bands,
+            coeffs: self.coefficients.clone(),
+        }
+    }
+}
+
 /// A deringing window: σ_l multiplies band l of the coefficients (spec/environment.md,
 /// "Windowing").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

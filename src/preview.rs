@@ -5,9 +5,8 @@
 //! Textures and COLOR_0 are not sampled by the preview (documented in the README).
 
 use crate::bake::EnvInput;
-use crate::env::ShRgb;
 use crate::error::{Error, Result};
-use crate::extension::{self, Environment};
+use crate::extension;
 use crate::inspect::{self, Summary};
 use crate::render::{self, Camera, Mesh};
 use crate::scene::{accessor, asset, import};
@@ -75,7 +74,7 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
             ));
         }
         let sh = match env {
-            Some(e) => sh_of(&e.project(ext.bands)?),
+            Some(e) => e.project(ext.bands)?.sh(),
             None => {
                 let e = root
                     .as_ref()
@@ -87,7 +86,7 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
                             format!("environment {} not found", ext.environment),
                         )
                     })?;
-                sh_of(e)
+                e.sh()
             }
         };
         let base = base_colour(&asset.json, p.material);
@@ -106,13 +105,6 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
         });
     }
     Ok(out)
-}
-
-fn sh_of(e: &Environment) -> ShRgb {
-    ShRgb {
-        bands: e.bands,
-        coeffs: e.coefficients.clone(),
-    }
 }
 
 /// The material's linear baseColorFactor RGB (white when absent).
