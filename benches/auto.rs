@@ -14,7 +14,7 @@
 //! report (`bands.converged`) and its warning disagree.
 //!
 //! Environment: `SHBAKE_AUTO_ENVS` (`:`-separated maps, `default` for the embedded sky; default
-//! `default:` royal_esplanade_1k.hdr from ../shared), `SHBAKE_AUTO_TOLERANCES` (`0.01,0.05`),
+//! `default:` royal_esplanade_1k.hdr from ../shared), `SHBAKE_AUTO_TOLERANCES` (`0.01,0.05,0.25`, the README's),
 //! `SHBAKE_AUTO_MAX_BANDS` (6, the CLI default), `SHBAKE_AUTO_REF_BANDS` (8),
 //! `SHBAKE_AUTO_REF_SAMPLES` (4096), `SHBAKE_AUTO_MODELS` (only models whose path contains one of
 //! these `,`-separated strings).
@@ -145,7 +145,7 @@ fn main() {
             ]
         });
     let tolerances: Vec<f64> = var("SHBAKE_AUTO_TOLERANCES")
-        .unwrap_or_else(|| "0.01,0.05".into())
+        .unwrap_or_else(|| "0.01,0.05,0.25".into())
         .split(',')
         .filter_map(|s| s.trim().parse().ok())
         .collect();
@@ -325,7 +325,6 @@ fn table(rows: &[Row]) -> String {
         .iter()
         .map(|r| (r.env.clone(), r.tolerance.to_string()))
         .collect();
-    keys.dedup();
     keys.sort();
     keys.dedup();
     let _ = writeln!(s);
