@@ -1,5 +1,5 @@
-//! Charts of an accuracy [`Report`](crate::accuracy::Report) and of the benchmark's scaling rows, drawn with `plotters` into PNG
-//! (bitmap backend, encoded with the `png` crate) and SVG:
+//! Charts of an accuracy [`Report`](crate::accuracy::Report) and of the benchmark's scaling
+//! rows, drawn with `plotters` into PNG (bitmap backend, encoded with the `png` crate) and SVG:
 //!
 //! * `error_time`: radiance RMS error against bake time, log-log, one line per strategy;
 //! * `error_samples`: the same against rays per vertex, with the Monte Carlo slope N^-1/2 and
@@ -213,6 +213,11 @@ pub fn scaling_sweeps(rows: &[ScalingRow]) -> Vec<Sweep> {
         ks.dedup();
         ks
     };
+    // The K every mesh was measured at (the vertex sweep's), when there are several meshes.
+    let common = ks_of(meshes.first().copied().unwrap_or_default())
+        .into_iter()
+        .find(|&k| meshes.iter().all(|m| ks_of(m).contains(&k)))
+        .filter(|_| meshes.len() > 1);
     let mut out = Vec::new();
     for &t in &threads {
         let th = if t == 1 { "thread" } else { "threads" };
@@ -229,10 +234,7 @@ pub fn scaling_sweeps(rows: &[ScalingRow]) -> Vec<Sweep> {
                 });
             }
         }
-        let common = ks_of(meshes.first().copied().unwrap_or_default())
-            .into_iter()
-            .find(|&k| meshes.iter().all(|m| ks_of(m).contains(&k)));
-        if let (Some(k), true) = (common, meshes.len() > 1) {
+        if let Some(k) = common {
             let pts = points(&|r| r.k == k && r.threads == t);
             let (v0, v1) = (
                 pts.first().map_or(0.0, |p| p.0),
@@ -296,22 +298,7 @@ fn draw_scaling<DB: DrawingBackend>(
     for sw in &sweeps {
         let (label, t, dashed, pts) = (&sw.label, &sw.threads, &sw.across_meshes, &sw.points);
         let colour = PALETTE[threads.iter().position(|x| x == t).unwrap_or(0) % PALETTE.len()];
-        let style = colour.stroke_width(2);
-        let series = if *dashed {
-            chart.draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
-        } else {
-            chart.draw_series(LineSeries::new(pts.clone(), style))
-        };
-        let dashed = *dashed;
-        series
-            .map_err(|e| draw_error(&e))?
-            .label(label.clone())
-            .legend(move |(x, y)| {
-                let gap = if dashed { 6 } else { 0 };
-                EmptyElement::at((x, y))
-                    + PathElement::new(vec![(0, 0), (8, 0)], style)
-                    + PathElement::new(vec![(8 + gap, 0), (22, 0)], style)
-            });
+        line(&mut chart, pts, colour, *dashed, label)?;
         chart
             .draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))
             .map_err(|e| draw_error(&e))?;
@@ -355,6 +342,32 @@ fn log_log<'a, DB: DrawingBackend>(
         .y_label_area_size(72)
         .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
         .map_err(|e| draw_error(&e))
+}
+
+/// A 2-px line through `pts` (dashed or solid) with its legend entry `label`.
+fn line<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, LogLog>,
+    pts: &[(f64, f64)],
+    colour: RGBColor,
+    dashed: bool,
+    label: &str,
+) -> Result<()> {
+    let style = colour.stroke_width(2);
+    let series = if dashed {
+        chart.draw_series(DashedLineSeries::new(pts.to_vec(), 8, 5, style))
+    } else {
+        chart.draw_series(LineSeries::new(pts.to_vec(), style))
+    };
+    series
+        .map_err(|e| draw_error(&e))?
+        .label(label)
+        .legend(move |(x, y)| {
+            let gap = if dashed { 6 } else { 0 };
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (8, 0)], style)
+                + PathElement::new(vec![(8 + gap, 0), (22, 0)], style)
+        });
+    Ok(())
 }
 
 /// The series legend every chart draws, at `position`.
@@ -476,23 +489,7 @@ fn draw_sweep<DB: DrawingBackend>(
             .map(|r| (x_of(r), r.radiance_rms))
             .collect();
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let style = colour.stroke_width(2);
-        let anno = if dashed {
-            chart
-                .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
-                .map_err(|e| draw_error(&e))?
-        } else {
-            chart
-                .draw_series(LineSeries::new(pts.clone(), style))
-                .map_err(|e| draw_error(&e))?
-        };
-        anno.label(name.clone()).legend(move |(x, y)| {
-            let style = colour.stroke_width(2);
-            let gap = if dashed { 6 } else { 0 };
-            EmptyElement::at((x, y))
-                + PathElement::new(vec![(0, 0), (8, 0)], style)
-                + PathElement::new(vec![(8 + gap, 0), (22, 0)], style)
-        });
+        line(&mut chart, &pts, colour, dashed, &name)?;
         if dashed {
             chart
                 .draw_series(
