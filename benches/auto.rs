@@ -14,8 +14,8 @@
 //! report (`bands.converged`) and its warning disagree.
 //!
 //! Environment: `SHBAKE_AUTO_ENVS` (`:`-separated maps, `default` for the embedded sky; default
-//! `default:` royal_esplanade_1k.hdr from ../shared), `SHBAKE_AUTO_TOLERANCES` (`0.01,0.05,0.25`, the README's),
-//! `SHBAKE_AUTO_MAX_BANDS` (6, the CLI default), `SHBAKE_AUTO_REF_BANDS` (8),
+//! `default:` royal_esplanade_1k.hdr from ../shared), `SHBAKE_AUTO_TOLERANCES` (`0.01,0.05,0.25`,
+//! the README's), `SHBAKE_AUTO_MAX_BANDS` (6, the CLI default), `SHBAKE_AUTO_REF_BANDS` (8),
 //! `SHBAKE_AUTO_REF_SAMPLES` (4096), `SHBAKE_AUTO_MODELS` (only models whose path contains one of
 //! these `,`-separated strings).
 

@@ -1247,9 +1247,10 @@ mod tests {
                 / ds.len() as f32
         };
         let real: Vec<u16> = order.iter().copied().filter(|&k| k < 250).collect();
-        let binned = real.chunks(16).map(spread).sum::<f32>() / 16.0;
-        let plain: Vec<u16> = (0..250).collect();
-        let unsorted = plain.chunks(16).map(spread).sum::<f32>() / 16.0;
+        let mean_spread =
+            |ids: &[u16]| ids.chunks(16).map(spread).sum::<f32>() / ids.chunks(16).len() as f32;
+        let binned = mean_spread(&real);
+        let unsorted = mean_spread(&(0..250).collect::<Vec<u16>>());
         assert!(
             binned < 0.55 && binned < 0.6 * unsorted,
             "{binned} vs {unsorted}"

@@ -160,12 +160,12 @@ pub const DEFAULT_MAX_BANDS: usize = 6;
 /// fits; a small share leaves the rest to the bands and samples, which cost rays and bytes.
 pub const QUANTIZE_SHARE: f64 = 0.2;
 
-/// How the tolerance T is shared among the automatic choices so that the stored result meets T
-/// as a whole (spec/EXT_sh_radiance_transfer/README.md, "Tolerance", eq. 22). Band truncation (a bias of the environment's missing
-/// bands against the transfer's), sampling noise and quantization rounding are independent, so
-/// their squared relative errors add: each automatic choice `k` is held to `s_k·T` with
-/// Σ s_k² = 1 over the automatic ones (quantization [`QUANTIZE_SHARE`], bands and samples equal
-/// shares of the rest). A fixed choice gets no share: its error is the user's.
+/// How the tolerance T is shared among the automatic choices so that the stored result meets T as a
+/// whole (spec/EXT_sh_radiance_transfer/README.md, "Tolerance", eq. 22). Band truncation (a bias of
+/// the environment's missing bands against the transfer's), sampling noise and quantization
+/// rounding are independent, so their squared relative errors add: each automatic choice `k` is
+/// held to `s_k·T` with Σ s_k² = 1 over the automatic ones (quantization [`QUANTIZE_SHARE`], bands
+/// and samples equal shares of the rest). A fixed choice gets no share: its error is the user's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Budget {
     /// The whole tolerance T.

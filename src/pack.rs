@@ -746,23 +746,23 @@ pub fn limit_warnings(packing: Packing, names: &[String], existing: usize) -> Ve
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn error_sum_between_is_the_relative_rms_of_the_shaded_pairs() {
         let r = [[1.0, 2.0, 2.0], [0.0, 0.0, 0.0]];
-        let same = super::ErrorSum::between(&r, &r);
+        let same = ErrorSum::between(&r, &r);
         assert_eq!(same.relative_rms(), 0.0);
         // Every value 10% high: relative RMS exactly 0.1 (in f64 of the f32 inputs).
         let high = [[1.1_f32, 2.2, 2.2], [0.0, 0.0, 0.0]];
-        let e = super::ErrorSum::between(&r, &high).relative_rms();
+        let e = ErrorSum::between(&r, &high).relative_rms();
         assert!((e - 0.1).abs() < 1e-6, "{e}");
         // Zero reference, non-zero other: infinite, not 0.
         let z = [[0.0_f32; 3]];
-        assert!(super::ErrorSum::between(&z, &[[1.0, 0.0, 0.0]])
+        assert!(ErrorSum::between(&z, &[[1.0, 0.0, 0.0]])
             .relative_rms()
             .is_infinite());
     }
-
-    use super::*;
 
     #[test]
     fn counts_are_ceilings() {

@@ -772,15 +772,11 @@ fn all_auto_choices_together_meet_the_tolerance_against_a_many_band_reference() 
         },
         ..base.clone()
     };
+    let run = |out: &Path, o: &bake::BakeOptions| {
+        bake::bake(&scene, out, std::slice::from_ref(&env), o, &|_, _| {}).unwrap()
+    };
     let auto_out = d.path().join("auto.glb");
-    let r = bake::bake(
-        &scene,
-        &auto_out,
-        std::slice::from_ref(&env),
-        &auto_opts,
-        &|_, _| {},
-    )
-    .unwrap();
+    let r = run(&auto_out, &auto_opts);
     let budget = bake::Budget::of(&auto_opts);
     let sq = |x: f64| (x / tol) * (x / tol);
     assert!((sq(budget.bands) + sq(budget.samples) + sq(budget.quantize) - 1.0).abs() < 1e-12);
@@ -795,14 +791,7 @@ fn all_auto_choices_together_meet_the_tolerance_against_a_many_band_reference() 
         },
         ..base
     };
-    let reference = bake::bake(
-        &scene,
-        &reference_out,
-        std::slice::from_ref(&env),
-        &reference_opts,
-        &|_, _| {},
-    )
-    .unwrap();
+    let reference = run(&reference_out, &reference_opts);
     let (a, b) = (shaded_file(&auto_out), shaded_file(&reference_out));
     assert_eq!(a.len(), b.len());
     let err = rel_rms(&a, &b, |_| true);
