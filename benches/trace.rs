@@ -1,5 +1,5 @@
 //! Criterion micro-benchmarks of `Accel`: build, and occlusion of one vertex's 256 bake rays
-//! (16-ray bundles, single rays through the wide BVH, the stock obvhs traversal) on a generated
+//! (ray-stream bundles, single rays through the wide BVH, the stock obvhs traversal) on a generated
 //! 100k-triangle torus knot.
 //! `cargo bench --bench trace`.
 

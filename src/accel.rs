@@ -19,12 +19,12 @@
 //! so results do not depend on the CPU.
 //!
 //! Bundles ([`Accel::occluded_bundle`], the shadowed bake's query): all rays of a vertex share
-//! one origin, so with AVX-512 they traverse the wide BVH 16 at a time (packet traversal with
-//! per-ray active masks, Wald et al. 2001 "Interactive Rendering with Coherent Ray Tracing";
-//! over a wide BVH as in Fuetterling et al. 2015): the origin-only terms are computed once per
-//! node (plane − origin) and once per triangle (Möller–Trumbore's tvec, qvec, e2·qvec), each
-//! lane keeps the scalar test's operations and order, lanes drop out as they are occluded, and
-//! packets with at most two live rays finish the subtree ray by ray.
+//! one origin, so with AVX-512 they traverse the wide BVH up to 64 at a time as a ray stream
+//! (one node fetch per group, then one 8-lane test per live ray; Fuetterling et al. 2015,
+//! "Accelerated Single Ray Tracing for Wide Vector Units", and Embree's ray streams): the
+//! origin-only terms are computed once per node (plane − origin) and once per 8 triangles
+//! (everything of the triangle test but three dot products with the direction), each ray
+//! keeps the scalar test's operations and order, and rays drop out as they are occluded.
 //!
 //! Robustness:
 //! * triangles with a non-finite vertex, an out-of-range index or zero area (cross product of
@@ -114,13 +114,13 @@ struct TriPack {
     c: [[f32; 8]; 9],
 }
 
-/// A packet with at most this many live rays finishes its subtree ray by ray (measured on
-/// DamagedHelmet, K = 256: 2 is a few per cent faster than 1, 0 and 4 are slower).
-const SOLO: usize = 2;
-
 /// Rays of a bundle are regrouped by direction in chunks of at most this many (see
 /// [`bin_by_direction`]).
 const BIN_CHUNK: usize = 256;
+
+/// Most rays in one group of [`Accel::stream`] (one bit each in a `u64` mask; measured a few
+/// per cent faster than 32 on the saw and the helmet).
+const GROUP: usize = 64;
 
 /// Cells per axis of [`bin_by_direction`]'s grid within an octant, as a power of two (8×8
 /// cells; 4×4 and 16×16 measured within noise of it on the saw and the helmet).
@@ -129,10 +129,9 @@ const BIN_BITS: u32 = 3;
 /// Writes to `order` a permutation of `0..dirs.len()` (≤ [`BIN_CHUNK`]) that lists the
 /// directions octant by octant (sign bits of x, y, z), and within an octant cell by cell along
 /// a Z-order curve over (|x|, |z|)/‖d‖₁, the octahedral map's coordinates (Meyer et al. 2010).
-/// So 16 consecutive entries mostly share their direction signs and span a small solid angle:
-/// a packet of them from one origin is a narrow frustum that enters fewer boxes and loses fewer
-/// lanes than 16 rays spread over the hemisphere (ray sorting by direction as in Garanzha &
-/// Loop 2010; Embree's ray streams also group by octant). A counting sort: stable, O(n + cells),
+/// So consecutive entries share their direction signs and span a small solid angle: a group of
+/// them from one origin is a narrow frustum, whose rays mostly enter the same boxes (ray
+/// sorting by direction as in Garanzha & Loop 2010; Embree's ray streams also group by octant). A counting sort: stable, O(n + cells),
 /// no allocation. Only the grouping changes, never a ray's answer.
 fn bin_by_direction(dirs: &[Vec3], order: &mut [u16]) {
     debug_assert!(dirs.len() <= BIN_CHUNK && order.len() == dirs.len());
@@ -195,20 +194,22 @@ unsafe fn pack_hit_avx(p: &TriPack, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
         );
         let (e1x, e1y, e1z) = (ld(3), ld(4), ld(5));
         let (e2x, e2y, e2z) = (ld(6), ld(7), ld(8));
-        // pvec = d × e2
-        let px = sub(mul(dy, e2z), mul(dz, e2y));
-        let py = sub(mul(dz, e2x), mul(dx, e2z));
-        let pz = sub(mul(dx, e2y), mul(dy, e2x));
-        let det = dot(e1x, e1y, e1z, px, py, pz);
-        let inv = _mm256_div_ps(_mm256_set1_ps(1.0), det);
         let tx = sub(_mm256_set1_ps(o.x), ld(0));
         let ty = sub(_mm256_set1_ps(o.y), ld(1));
         let tz = sub(_mm256_set1_ps(o.z), ld(2));
-        let u = mul(dot(tx, ty, tz, px, py, pz), inv);
-        // qvec = tvec × e1
-        let qx = sub(mul(ty, e1z), mul(tz, e1y));
-        let qy = sub(mul(tz, e1x), mul(tx, e1z));
-        let qz = sub(mul(tx, e1y), mul(ty, e1x));
+        let cross = |ax, ay, az, bx, by, bz| {
+            (
+                sub(mul(ay, bz), mul(az, by)),
+                sub(mul(az, bx), mul(ax, bz)),
+                sub(mul(ax, by), mul(ay, bx)),
+            )
+        };
+        let (bx, by, bz) = cross(e2x, e2y, e2z, e1x, e1y, e1z);
+        let det = dot(dx, dy, dz, bx, by, bz);
+        let inv = _mm256_div_ps(_mm256_set1_ps(1.0), det);
+        let (ax, ay, az) = cross(e2x, e2y, e2z, tx, ty, tz);
+        let u = mul(dot(dx, dy, dz, ax, ay, az), inv);
+        let (qx, qy, qz) = cross(tx, ty, tz, e1x, e1y, e1z);
         let v = mul(dot(dx, dy, dz, qx, qy, qz), inv);
         let t = mul(dot(e2x, e2y, e2z, qx, qy, qz), inv);
         let lo = _mm256_set1_ps(-BARY_SLACK);
@@ -326,6 +327,46 @@ unsafe fn slab8_avx(n: &Node8, r: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
     }
 }
 
+/// The rays of one [`BIN_CHUNK`] in [`bin_by_direction`] order, as structure of arrays for
+/// [`Accel::stream`]: direction, the slab test's safe reciprocal ([`SlabRay::new`]), and the
+/// octant (sign bits of the reciprocal: x, y, z) or [`GroupRays::DEAD`] for a ray
+/// [`Accel::ray`] would reject.
+struct GroupRays {
+    d: [[f32; BIN_CHUNK]; 3],
+    inv: [[f32; BIN_CHUNK]; 3],
+    octant: [u8; BIN_CHUNK],
+}
+
+impl GroupRays {
+    /// Octant of a ray that is never live (zero or non-finite direction).
+    const DEAD: u8 = 8;
+
+    /// Fills the first `order.len()` entries with `dirs[order[i]]`.
+    #[inline(always)]
+    fn fill(&mut self, dirs: &[Vec3], order: &[u16]) {
+        for (i, &k) in order.iter().enumerate() {
+            let dir = dirs[k as usize];
+            let r = SlabRay::new(Vec3A::ZERO, dir.into());
+            for c in 0..3 {
+                self.d[c][i] = dir[c];
+                self.inv[c][i] = r.inv[c];
+            }
+            self.octant[i] = if !dir.is_finite() || dir == Vec3::ZERO {
+                Self::DEAD
+            } else {
+                (0..3).map(|c| u8::from(r.near[c] != c) << c).sum()
+            };
+        }
+    }
+}
+
+/// Traversal stack of [`Accel::stream`]: node and ray mask, and the entry distance used to
+/// keep siblings ordered; allocated once per bundle.
+struct StreamStack {
+    node: [(u32, u64); STACK],
+    tnear: [f32; STACK],
+}
+
 /// A BVH over world-space triangles.
 pub struct Accel {
     /// `None` when no triangle is valid.
@@ -337,7 +378,8 @@ pub struct Accel {
     packs: Vec<TriPack>,
     /// The CPU has AVX (for the 8-lane slab test).
     avx: bool,
-    /// The CPU has AVX-512F (for the 16-ray bundle traversal of [`Accel::occluded_bundle`]).
+    /// The CPU has AVX-512F and AVX-512VL (for the ray-stream traversal of
+    /// [`Accel::occluded_bundle`]).
     avx512: bool,
     /// Triangles in `bvh.primitive_indices` order (the single place the reordering happens).
     tris: Vec<Tri>,
@@ -451,7 +493,7 @@ impl Accel {
         self.avx512 = on && has_avx512();
     }
 
-    /// True when [`Accel::occluded_bundle`] traces 16-ray packets with AVX-512 (otherwise it
+    /// True when [`Accel::occluded_bundle`] traces ray streams with AVX-512 (otherwise it
     /// answers ray by ray with [`Accel::occluded`]; the answers are the same).
     #[must_use]
     pub fn has_bundle_simd(&self) -> bool {
@@ -518,14 +560,13 @@ impl Accel {
     /// and NaN (from degenerate rays) fall through every comparison and miss.
     #[inline(always)]
     fn intersect(tri: &Tri, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32, f32, f32)> {
-        let pvec = d.cross(tri.e2);
-        let det = tri.e1.dot(pvec);
+        let det = d.dot(tri.e2.cross(tri.e1));
         if det == 0.0 {
             return None;
         }
         let inv = 1.0 / det;
         let tvec = o - tri.v0;
-        let u = tvec.dot(pvec) * inv;
+        let u = d.dot(tri.e2.cross(tvec)) * inv;
         if !(-BARY_SLACK..=1.0 + BARY_SLACK).contains(&u) {
             return None;
         }
@@ -565,21 +606,20 @@ impl Accel {
     /// [`Accel::occluded`] for rays sharing one origin (e.g. all rays of a vertex):
     /// `out[k] = occluded(origin, dirs[k], tmax)` for k < min(dirs.len(), out.len()).
     ///
-    /// With AVX-512 the rays are regrouped by direction ([`bin_by_direction`]), go in packets of
-    /// 16 consecutive ones of that order, and each packet traverses the
-    /// wide BVH together ([`Accel::packet16`]): one node is fetched once per
-    /// packet, its 8 boxes are each slab-tested against all 16 rays in one vector, and a leaf's
-    /// triangles are Möller–Trumbore-tested 16 rays at a time with the origin-only terms (tvec,
-    /// qvec, e2·qvec) computed once per triangle. Every lane does the scalar test's operations
-    /// in its order, so each answer is bit-identical to [`Accel::occluded`] (the box tests may
-    /// differ only in which conservative boxes are entered, which cannot change an any-hit
-    /// answer). Without AVX-512 the rays are traced one by one.
+    /// With AVX-512 the rays are regrouped by direction ([`bin_by_direction`]) and cut into
+    /// groups of at most [`GROUP`] consecutive rays with the same direction signs, and each
+    /// group traverses the wide BVH together ([`Accel::stream`]). Every ray's triangle tests
+    /// do the scalar test's operations in its order, so each answer is bit-identical to
+    /// [`Accel::occluded`] (the box tests may differ only in which conservative boxes are
+    /// entered, which cannot change an any-hit answer). Without AVX-512 the rays are traced
+    /// one by one.
     pub fn occluded_bundle(&self, origin: Vec3, dirs: &[Vec3], tmax: f32, out: &mut [bool]) {
         let n = dirs.len().min(out.len());
         let (dirs, out) = (&dirs[..n], &mut out[..n]);
         #[cfg(target_arch = "x86_64")]
         if self.has_bundle_simd() {
-            // SAFETY: `avx512` was set from `is_x86_feature_detected!("avx512f")` and "avx".
+            // SAFETY: `avx512` was set from `is_x86_feature_detected!` of AVX-512F, AVX-512VL
+            // and AVX.
             unsafe { self.occluded_bundle_avx512(origin, dirs, tmax, out) };
             return;
         }
@@ -588,13 +628,13 @@ impl Accel {
         }
     }
 
-    /// [`Accel::occluded_bundle`] with AVX-512: the rays, regrouped by direction 256 at a time,
-    /// in packets of 16.
+    /// [`Accel::occluded_bundle`] with AVX-512: the rays, regrouped by direction
+    /// [`BIN_CHUNK`] at a time, in groups of equal direction signs.
     ///
     /// # Safety
-    /// The CPU must support AVX-512F and AVX.
+    /// The CPU must support AVX-512F, AVX-512VL and AVX.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx")]
+    #[target_feature(enable = "avx512f,avx512vl,avx")]
     unsafe fn occluded_bundle_avx512(
         &self,
         origin: Vec3,
@@ -608,178 +648,198 @@ impl Accel {
         }
         let o = Vec3A::from(origin);
         let mut order = [0_u16; BIN_CHUNK];
-        let mut sorted = [Vec3::ZERO; BIN_CHUNK];
+        let mut rays = GroupRays {
+            d: [[0.0; BIN_CHUNK]; 3],
+            inv: [[0.0; BIN_CHUNK]; 3],
+            octant: [0; BIN_CHUNK],
+        };
+        let mut stack = StreamStack {
+            node: [(0, 0); STACK],
+            tnear: [0.0; STACK],
+        };
         for (cd, co) in dirs.chunks(BIN_CHUNK).zip(out.chunks_mut(BIN_CHUNK)) {
             let order = &mut order[..cd.len()];
             bin_by_direction(cd, order);
-            for (s, &k) in sorted.iter_mut().zip(order.iter()) {
-                *s = cd[k as usize];
-            }
-            for (pd, po) in sorted[..cd.len()].chunks(16).zip(order.chunks(16)) {
-                // SAFETY: AVX-512F and AVX are enabled here (caller's contract).
-                let hits = unsafe { self.packet16(o, pd, tmax) };
-                for (lane, &k) in po.iter().enumerate() {
+            rays.fill(cd, order);
+            let mut i = 0;
+            while i < cd.len() {
+                let oct = rays.octant[i];
+                let mut j = i + 1;
+                while j < cd.len() && j - i < GROUP && rays.octant[j] == oct {
+                    j += 1;
+                }
+                // SAFETY: AVX-512F/VL and AVX are enabled here (caller's contract).
+                let hits = unsafe { self.stream(o, &rays, i..j, tmax, &mut stack) };
+                for (lane, &k) in order[i..j].iter().enumerate() {
                     co[k as usize] = (hits >> lane) & 1 != 0;
                 }
+                i = j;
             }
         }
     }
 
-    /// Any-hit traversal of one packet: the rays `dirs[l]` (l < 16) from the finite origin `o`.
-    /// Returns the occluded lanes as a bit mask. Rays [`Accel::ray`] rejects (non-finite or
-    /// zero direction) are never live, so they never hit.
+    /// Any-hit traversal of the group `range` of `rays` (at most [`GROUP`] rays from the
+    /// finite origin `o`, all with the octant `rays.octant[range.start]` unless they are not
+    /// live). Returns the occluded rays as a bit mask over the range.
     ///
-    /// A stack entry is a node and the lanes whose ray entered its box and were not occluded
-    /// yet; a popped entry drops lanes occluded meanwhile, and when at most [`SOLO`] lanes are
-    /// left they finish the subtree one by one with the single-ray traversal (a nearly empty
-    /// packet would waste most lanes). Children are pushed so that the one with the nearest
-    /// entry distance (over the packet's lanes) is visited first (a one-off A/B on the saw and
-    /// the helmet, 1 thread, with a temporary patch: ~15% faster than unsorted, ~5% faster than
-    /// most-live-lanes first; README "Performance").
+    /// Ray-stream traversal (Fuetterling et al. 2015, as Embree's ray streams): a stack entry
+    /// is a node and the mask of the group's rays that entered its box and are not occluded
+    /// yet. A popped node costs, once for the group, the planes' offsets from the shared origin
+    /// (plane − o, which is what makes one node cheap for many rays) and then, per live ray,
+    /// one 8-lane slab test of all its children; the rays that entered each child form that
+    /// child's mask. Inner children are pushed so that the one with the nearest entry (over
+    /// the rays) is popped first (measured ~13% faster than child order on the saw and the
+    /// helmet, 1 thread, one-off A/B with a temporary patch; README "Performance"). A leaf's
+    /// triangles are tested 8 at a time per ray, with the origin-only terms of
+    /// [`Accel::intersect`] (tvec, e2 × e1, e2 × tvec, tvec × e1, e2·qvec) computed once per
+    /// 8 triangles for the group; what remains per ray is three dot products, a division and
+    /// the comparisons, in the scalar test's order. A ray drops out of every mask once occluded.
     ///
     /// # Safety
-    /// The CPU must support AVX-512F and AVX.
+    /// The CPU must support AVX-512F, AVX-512VL and AVX.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx")]
-    unsafe fn packet16(&self, o: Vec3A, dirs: &[Vec3], tmax: f32) -> u32 {
+    #[target_feature(enable = "avx512f,avx512vl,avx")]
+    unsafe fn stream(
+        &self,
+        o: Vec3A,
+        rays: &GroupRays,
+        range: std::ops::Range<usize>,
+        tmax: f32,
+        st: &mut StreamStack,
+    ) -> u64 {
         use std::arch::x86_64::*;
-        let mut d = [[0.0_f32; 16]; 3];
-        let mut inv = [[0.0_f32; 16]; 3];
-        let mut solo = [Vec3A::ZERO; 16];
-        let mut live: u32 = 0;
-        for (lane, &dir) in dirs.iter().take(16).enumerate() {
-            if !dir.is_finite() || dir == Vec3::ZERO {
-                continue;
-            }
-            live |= 1 << lane;
-            let r = SlabRay::new(o, dir.into());
-            for c in 0..3 {
-                d[c][lane] = dir[c];
-                inv[c][lane] = r.inv[c];
-            }
-            solo[lane] = dir.into();
+        debug_assert!(range.len() <= GROUP);
+        let sl = |a: &[f32; BIN_CHUNK]| -> [f32; GROUP] {
+            let mut g = [0.0; GROUP];
+            g[..range.len()].copy_from_slice(&a[range.clone()]);
+            g
+        };
+        let (dx, dy, dz) = (sl(&rays.d[0]), sl(&rays.d[1]), sl(&rays.d[2]));
+        let (ix, iy, iz) = (sl(&rays.inv[0]), sl(&rays.inv[1]), sl(&rays.inv[2]));
+        let mut live: u64 = 0;
+        for (lane, &oct) in rays.octant[range.clone()].iter().enumerate() {
+            live |= u64::from(oct != GroupRays::DEAD) << lane;
         }
-        // SAFETY: AVX-512F and AVX are enabled (caller's contract); all loads are of local
-        // arrays of 16 f32 (unaligned loads) or of 32-byte aligned node rows of 8 f32.
+        if live == 0 {
+            return 0;
+        }
+        // Near and far planes of each axis, from the group's direction signs (SlabRay::new).
+        let oct = rays.octant[range.start];
+        let near = [0, 1, 2].map(|c| if oct >> c & 1 == 0 { c } else { c + 3 });
+        let far = near.map(|k| if k < 3 { k + 3 } else { k - 3 });
+        // SAFETY: AVX-512F/VL and AVX are enabled (caller's contract); node and pack rows are
+        // 32-byte aligned rows of 8 f32.
         unsafe {
-            let ld = |a: &[f32; 16]| _mm512_loadu_ps(a.as_ptr());
-            let (dx, dy, dz) = (ld(&d[0]), ld(&d[1]), ld(&d[2]));
-            let (ix, iy, iz) = (ld(&inv[0]), ld(&inv[1]), ld(&inv[2]));
-            let zero = _mm512_setzero_ps();
-            let vtmax = _mm512_set1_ps(tmax);
-            let (lo, hi) = (
-                _mm512_set1_ps(-BARY_SLACK),
-                _mm512_set1_ps(1.0 + BARY_SLACK),
-            );
-            let (mul, sub, add) = (_mm512_mul_ps, _mm512_sub_ps, _mm512_add_ps);
-            let (min, max) = (_mm512_min_ps, _mm512_max_ps);
-            let s1 = _mm512_set1_ps;
-            let o8 = [
-                _mm256_set1_ps(o.x),
-                _mm256_set1_ps(o.y),
-                _mm256_set1_ps(o.z),
-            ];
+            let (mul, sub, add) = (_mm256_mul_ps, _mm256_sub_ps, _mm256_add_ps);
+            let (min, max) = (_mm256_min_ps, _mm256_max_ps);
+            let s1 = _mm256_set1_ps;
+            let zero = _mm256_setzero_ps();
+            let vtmax = s1(tmax);
+            let (lo, hi) = (s1(-BARY_SLACK), s1(1.0 + BARY_SLACK));
+            let o8 = [s1(o.x), s1(o.y), s1(o.z)];
+            let dot = |ax, ay, az, bx, by, bz| add(add(mul(ax, bx), mul(ay, by)), mul(az, bz));
+            let cross = |ax, ay, az, bx, by, bz| {
+                (
+                    sub(mul(ay, bz), mul(az, by)),
+                    sub(mul(az, bx), mul(ax, bz)),
+                    sub(mul(ax, by), mul(ay, bx)),
+                )
+            };
 
-            let mut occ: u32 = 0;
-            let mut stack = [(0_u32, 0_u32); STACK];
-            let mut tnear = [0.0_f32; STACK];
+            let StreamStack { node: stack, tnear } = st;
+            let mut occ: u64 = 0;
             let mut sp = 0;
             let (mut node, mut mask) = (0_u32, live);
             loop {
                 mask &= !occ;
-                if mask.count_ones() as usize <= SOLO {
+                if let (true, Some(n)) = (mask != 0, self.nodes.get(node as usize)) {
+                    let plane = |k: usize| sub(_mm256_load_ps(n.b[k].as_ptr()), o8[k % 3]);
+                    let (nx, ny, nz) = (plane(near[0]), plane(near[1]), plane(near[2]));
+                    let (fx, fy, fz) = (plane(far[0]), plane(far[1]), plane(far[2]));
+                    // Per child, the rays that enter its box, and their nearest entry.
+                    let mut entered = _mm512_setzero_si512();
+                    let mut entry = s1(f32::INFINITY);
                     let mut m = mask;
                     while m != 0 {
-                        let lane = m.trailing_zeros() as usize;
+                        let r = m.trailing_zeros() as usize;
                         m &= m - 1;
-                        if self.occluded_avx_from(node, o, solo[lane], tmax) {
-                            occ |= 1 << lane;
-                        }
+                        let (jx, jy, jz) = (s1(ix[r]), s1(iy[r]), s1(iz[r]));
+                        let tn = max(max(mul(nx, jx), mul(ny, jy)), max(mul(nz, jz), zero));
+                        let tf = min(min(mul(fx, jx), mul(fy, jy)), min(mul(fz, jz), vtmax));
+                        let k = _mm256_cmp_ps_mask::<_CMP_LE_OQ>(tn, tf);
+                        let bit = _mm512_set1_epi64(1 << r);
+                        entered = _mm512_mask_or_epi64(entered, k, entered, bit);
+                        entry = _mm256_mask_min_ps(entry, k, entry, tn);
                     }
-                } else if let Some(n) = self.nodes.get(node as usize) {
-                    // (plane − o) for the 6 planes of the 8 children, once per packet.
-                    let mut rel = [[0.0_f32; 8]; 6];
-                    for (k, row) in rel.iter_mut().enumerate() {
-                        let v = _mm256_sub_ps(_mm256_load_ps(n.b[k].as_ptr()), o8[k % 3]);
-                        _mm256_storeu_ps(row.as_mut_ptr(), v);
-                    }
+                    let mut child_rays = [0_u64; 8];
+                    _mm512_storeu_si512(child_rays.as_mut_ptr().cast(), entered);
+                    let mut child_entry = [0.0_f32; 8];
+                    _mm256_storeu_ps(child_entry.as_mut_ptr(), entry);
                     let base = sp;
-                    for (i, &c) in n.child.iter().enumerate() {
-                        if c == 0 {
-                            break; // slots are filled from 0; the rest are empty
-                        }
-                        let (ax, bx) = (mul(s1(rel[0][i]), ix), mul(s1(rel[3][i]), ix));
-                        let (ay, by) = (mul(s1(rel[1][i]), iy), mul(s1(rel[4][i]), iy));
-                        let (az, bz) = (mul(s1(rel[2][i]), iz), mul(s1(rel[5][i]), iz));
-                        let near = max(max(min(ax, bx), min(ay, by)), max(min(az, bz), zero));
-                        let far = min(min(max(ax, bx), max(ay, by)), min(max(az, bz), vtmax));
-                        let hm = u32::from(_mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(
-                            mask as __mmask16,
-                            near,
-                            far,
-                        ));
-                        if hm == 0 {
+                    let mut hit_children = _mm512_test_epi64_mask(entered, entered);
+                    while hit_children != 0 {
+                        let i = hit_children.trailing_zeros() as usize;
+                        hit_children &= hit_children - 1;
+                        let mut rs = child_rays[i] & !occ;
+                        if rs == 0 {
                             continue;
                         }
+                        let c = n.child[i];
                         if c & LEAF == 0 {
                             // Insert keeping [base, sp) sorted by decreasing entry distance.
-                            let e = _mm512_mask_reduce_min_ps(hm as __mmask16, near);
+                            let e = child_entry[i];
                             let mut j = sp;
                             while j > base && tnear[j - 1] < e {
                                 stack[j] = stack[j - 1];
                                 tnear[j] = tnear[j - 1];
                                 j -= 1;
                             }
-                            stack[j] = (c, hm);
+                            stack[j] = (c, rs);
                             tnear[j] = e;
                             sp += 1;
                             continue;
                         }
-                        let first = (c & !LEAF) as usize;
+                        let first = (n.count[i] >> COUNT_BITS) as usize;
                         let count = (n.count[i] & ((1 << COUNT_BITS) - 1)) as usize;
-                        let tris = self.tris.get(first..first + count).unwrap_or_default();
-                        let mut hm = hm;
-                        for tri in tris {
-                            // The origin-only terms of Möller–Trumbore, as the scalar test.
-                            let tv = o - tri.v0;
-                            let q = tv.cross(tri.e1);
-                            let tq = tri.e2.dot(q);
-                            let (e1x, e1y, e1z) = (s1(tri.e1.x), s1(tri.e1.y), s1(tri.e1.z));
-                            let (e2x, e2y, e2z) = (s1(tri.e2.x), s1(tri.e2.y), s1(tri.e2.z));
-                            // pvec = d × e2
-                            let px = sub(mul(dy, e2z), mul(dz, e2y));
-                            let py = sub(mul(dz, e2x), mul(dx, e2z));
-                            let pz = sub(mul(dx, e2y), mul(dy, e2x));
-                            let det = add(add(mul(e1x, px), mul(e1y, py)), mul(e1z, pz));
-                            let rinv = _mm512_div_ps(s1(1.0), det);
-                            let u = mul(
-                                add(add(mul(s1(tv.x), px), mul(s1(tv.y), py)), mul(s1(tv.z), pz)),
-                                rinv,
-                            );
-                            let v = mul(
-                                add(add(mul(dx, s1(q.x)), mul(dy, s1(q.y))), mul(dz, s1(q.z))),
-                                rinv,
-                            );
-                            let t = mul(s1(tq), rinv);
-                            let mut k = hm as __mmask16;
-                            k = _mm512_mask_cmp_ps_mask::<_CMP_NEQ_OQ>(k, det, zero);
-                            k = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, u, lo);
-                            k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, u, hi);
-                            k = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, v, lo);
-                            k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, add(u, v), hi);
-                            k = _mm512_mask_cmp_ps_mask::<_CMP_GT_OQ>(k, t, zero);
-                            k = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(k, t, vtmax);
-                            let k = u32::from(k);
-                            occ |= k;
-                            hm &= !k;
-                            if hm == 0 {
+                        let packs = self.packs.get(first..first + count.div_ceil(8));
+                        for p in packs.unwrap_or_default() {
+                            let ld = |k: usize| _mm256_load_ps(p.c[k].as_ptr());
+                            let (e1x, e1y, e1z) = (ld(3), ld(4), ld(5));
+                            let (e2x, e2y, e2z) = (ld(6), ld(7), ld(8));
+                            // The origin-only terms of Accel::intersect, once per 8 triangles.
+                            let (tx, ty, tz) =
+                                (sub(o8[0], ld(0)), sub(o8[1], ld(1)), sub(o8[2], ld(2)));
+                            let (bx, by, bz) = cross(e2x, e2y, e2z, e1x, e1y, e1z);
+                            let (ax, ay, az) = cross(e2x, e2y, e2z, tx, ty, tz);
+                            let (qx, qy, qz) = cross(tx, ty, tz, e1x, e1y, e1z);
+                            let tq = dot(e2x, e2y, e2z, qx, qy, qz);
+                            let mut m = rs;
+                            while m != 0 {
+                                let r = m.trailing_zeros() as usize;
+                                m &= m - 1;
+                                let (ex, ey, ez) = (s1(dx[r]), s1(dy[r]), s1(dz[r]));
+                                let det = dot(ex, ey, ez, bx, by, bz);
+                                let rinv = _mm256_div_ps(s1(1.0), det);
+                                let u = mul(dot(ex, ey, ez, ax, ay, az), rinv);
+                                let v = mul(dot(ex, ey, ez, qx, qy, qz), rinv);
+                                let t = mul(tq, rinv);
+                                let mut k = _mm256_cmp_ps_mask::<_CMP_NEQ_OQ>(det, zero);
+                                k = _mm256_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, u, lo);
+                                k = _mm256_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, u, hi);
+                                k = _mm256_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, v, lo);
+                                k = _mm256_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, add(u, v), hi);
+                                k = _mm256_mask_cmp_ps_mask::<_CMP_GT_OQ>(k, t, zero);
+                                k = _mm256_mask_cmp_ps_mask::<_CMP_LT_OQ>(k, t, vtmax);
+                                occ |= u64::from(k != 0) << r;
+                            }
+                            rs &= !occ;
+                            if rs == 0 {
                                 break;
                             }
                         }
                         if occ == live {
                             return occ;
                         }
-                        mask &= !occ;
                     }
                 }
                 if sp == 0 {
@@ -1004,11 +1064,13 @@ impl Accel {
     }
 }
 
-/// True when the 16-ray bundle traversal may use AVX-512F.
+/// True when the ray-stream bundle traversal may use AVX-512F and AVX-512VL.
 fn has_avx512() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx")
+        std::is_x86_feature_detected!("avx512f")
+            && std::is_x86_feature_detected!("avx512vl")
+            && std::is_x86_feature_detected!("avx")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -1236,7 +1298,7 @@ mod tests {
             .filter(|&k| dirs[k as usize] == Vec3::X)
             .collect();
         assert_eq!(xs, [254, 255]);
-        // A packet of 16 consecutive rays spans far less of the sphere: on average its rays are
+        // A run of 16 consecutive rays spans far less of the sphere: on average its rays are
         // 29° from their mean direction (in the spiral's own order: 56°).
         let spread = |ids: &[u16]| {
             let ds: Vec<Vec3> = ids.iter().map(|&k| dirs[k as usize]).collect();
