@@ -558,6 +558,13 @@ impl Accel {
 
     /// Möller–Trumbore: (t, u, v) for a hit with t ∈ (0, tmax), else `None`. Zero determinants
     /// and NaN (from degenerate rays) fall through every comparison and miss.
+    ///
+    /// The triple products are grouped by what they depend on (scalar triple product identity
+    /// a·(b×c) = b·(c×a)): det = d·(e2×e1), u·det = d·(e2×tvec), v·det = d·(tvec×e1),
+    /// t·det = e2·(tvec×e1). Every vector left of d depends only on the origin and the
+    /// triangle, so [`Accel::stream`] computes them once for a group of rays from one origin
+    /// and each ray pays three dot products. All the vector versions of this test keep these
+    /// operations in this order, so they answer bit for bit like it.
     #[inline(always)]
     fn intersect(tri: &Tri, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32, f32, f32)> {
         let det = d.dot(tri.e2.cross(tri.e1));
