@@ -12,9 +12,9 @@
 //! it, detected at run time; the same arithmetic lane by lane otherwise). Leaves are the BVH2
 //! leaves; for occlusion with AVX their triangles are also packed 8 to a structure-of-arrays
 //! block and tested 8 lanes at once with the operations, in the order, of the scalar
-//! Möller–Trumbore (bit-identical per lane). Otherwise they use that scalar test. So the fast
-//! path and the simple obvhs traversal ([`Accel::occluded_reference`], [`Accel::closest_hit_reference`], kept for
-//! tests) answer identically whenever both box tests are conservative, which the padding below
+//! Möller–Trumbore (bit-identical per lane, [`PackTerms`]). Otherwise they use that scalar
+//! test. So the fast path and the simple obvhs traversal ([`Accel::occluded_reference`],
+//! [`Accel::closest_hit_reference`], kept for tests) answer identically whenever both box tests are conservative, which the padding below
 //! ensures. The slab test uses the same sub-then-multiply arithmetic in both branches (no FMA),
 //! so results do not depend on the CPU.
 //!
@@ -131,8 +131,8 @@ const BIN_BITS: u32 = 3;
 /// a Z-order curve over (|x|, |z|)/‖d‖₁, the octahedral map's coordinates (Meyer et al. 2010).
 /// So consecutive entries share their direction signs and span a small solid angle: a group of
 /// them from one origin is a narrow frustum, whose rays mostly enter the same boxes (ray
-/// sorting by direction as in Garanzha & Loop 2010; Embree's ray streams also group by octant). A counting sort: stable, O(n + cells),
-/// no allocation. Only the grouping changes, never a ray's answer.
+/// sorting by direction as in Garanzha & Loop 2010; Embree's ray streams also group by
+/// octant). A counting sort: stable, O(n + cells), no allocation. Only the grouping changes, never a ray's answer.
 fn bin_by_direction(dirs: &[Vec3], order: &mut [u16]) {
     debug_assert!(dirs.len() <= BIN_CHUNK && order.len() == dirs.len());
     const CELLS: usize = 1 << BIN_BITS;
@@ -172,69 +172,136 @@ fn bin_by_direction(dirs: &[Vec3], order: &mut [u16]) {
 /// [`TriPack`].
 const COUNT_BITS: u32 = 8;
 
-/// The 8-lane Möller–Trumbore any-hit test of one [`TriPack`], with exactly the operations and
-/// operation order of [`Accel::intersect`] (glam's `cross` and `dot` on `Vec3A`, no FMA), so each
-/// lane answers bit for bit like the scalar test of the same triangle.
+/// The origin-only terms of [`Accel::intersect`] for the 8 triangles of one [`TriPack`] and one
+/// ray origin: e2 × e1, e2 × tvec, tvec × e1 and e2·(tvec × e1), 8 lanes each. What is left per
+/// ray is [`PackTerms::hits`]: three dot products with the direction, a division and the
+/// comparisons, with exactly the operations and operation order of [`Accel::intersect`] (glam's
+/// `cross` and `dot` on `Vec3A`, no FMA), so each lane answers bit for bit like the scalar test
+/// of the same triangle. The single-ray traversal builds one per ray and pack; the bundle
+/// stream builds one per group and pack and reuses it for every ray of the group.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct PackTerms {
+    b: [std::arch::x86_64::__m256; 3],
+    a: [std::arch::x86_64::__m256; 3],
+    q: [std::arch::x86_64::__m256; 3],
+    tq: std::arch::x86_64::__m256,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl PackTerms {
+    /// # Safety
+    /// The CPU must support AVX.
+    #[inline(always)]
+    unsafe fn new(p: &TriPack, o: Vec3A) -> Self {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX is available (caller's contract); rows are 32-byte aligned.
+        unsafe {
+            let ld = |k: usize| _mm256_load_ps(p.c[k].as_ptr());
+            let (e1, e2) = ([ld(3), ld(4), ld(5)], [ld(6), ld(7), ld(8)]);
+            let tv = [
+                _mm256_sub_ps(_mm256_set1_ps(o.x), ld(0)),
+                _mm256_sub_ps(_mm256_set1_ps(o.y), ld(1)),
+                _mm256_sub_ps(_mm256_set1_ps(o.z), ld(2)),
+            ];
+            let q = cross8(tv, e1);
+            PackTerms {
+                b: cross8(e2, e1),
+                a: cross8(e2, tv),
+                q,
+                tq: dot8(e2, q),
+            }
+        }
+    }
+
+    /// The lanes (triangles) hit by the ray with direction `d` at t ∈ (0, tmax), as a bit mask.
+    /// Unused lanes are all zero, so their determinant is 0 and they never hit.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[inline(always)]
+    unsafe fn hits(&self, d: [f32; 3], tmax: f32) -> u32 {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX is available (caller's contract).
+        unsafe {
+            let (mul, add, and) = (_mm256_mul_ps, _mm256_add_ps, _mm256_and_ps);
+            let d = [
+                _mm256_set1_ps(d[0]),
+                _mm256_set1_ps(d[1]),
+                _mm256_set1_ps(d[2]),
+            ];
+            let det = dot8(d, self.b);
+            let inv = _mm256_div_ps(_mm256_set1_ps(1.0), det);
+            let u = mul(dot8(d, self.a), inv);
+            let v = mul(dot8(d, self.q), inv);
+            let t = mul(self.tq, inv);
+            let (zero, lo, hi) = (
+                _mm256_setzero_ps(),
+                _mm256_set1_ps(-BARY_SLACK),
+                _mm256_set1_ps(1.0 + BARY_SLACK),
+            );
+            let m = and(
+                and(
+                    _mm256_cmp_ps::<_CMP_NEQ_OQ>(det, zero),
+                    and(
+                        _mm256_cmp_ps::<_CMP_GE_OQ>(u, lo),
+                        _mm256_cmp_ps::<_CMP_LE_OQ>(u, hi),
+                    ),
+                ),
+                and(
+                    and(
+                        _mm256_cmp_ps::<_CMP_GE_OQ>(v, lo),
+                        _mm256_cmp_ps::<_CMP_LE_OQ>(add(u, v), hi),
+                    ),
+                    and(
+                        _mm256_cmp_ps::<_CMP_GT_OQ>(t, zero),
+                        _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax)),
+                    ),
+                ),
+            );
+            _mm256_movemask_ps(m) as u32
+        }
+    }
+}
+
+/// a × b over 8 lanes in glam's order: (a.y·b.z − a.z·b.y, a.z·b.x − a.x·b.z, a.x·b.y − a.y·b.x).
 ///
 /// # Safety
 /// The CPU must support AVX.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn pack_hit_avx(p: &TriPack, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
+unsafe fn cross8(
+    a: [std::arch::x86_64::__m256; 3],
+    b: [std::arch::x86_64::__m256; 3],
+) -> [std::arch::x86_64::__m256; 3] {
     use std::arch::x86_64::*;
-    // SAFETY: AVX is available (caller's contract); rows are 32-byte aligned.
+    // SAFETY: AVX is available (caller's contract).
     unsafe {
-        let ld = |k: usize| _mm256_load_ps(p.c[k].as_ptr());
-        let (mul, sub, add) = (_mm256_mul_ps, _mm256_sub_ps, _mm256_add_ps);
-        let dot = |ax, ay, az, bx, by, bz| add(add(mul(ax, bx), mul(ay, by)), mul(az, bz));
-        let (dx, dy, dz) = (
-            _mm256_set1_ps(d.x),
-            _mm256_set1_ps(d.y),
-            _mm256_set1_ps(d.z),
-        );
-        let (e1x, e1y, e1z) = (ld(3), ld(4), ld(5));
-        let (e2x, e2y, e2z) = (ld(6), ld(7), ld(8));
-        let tx = sub(_mm256_set1_ps(o.x), ld(0));
-        let ty = sub(_mm256_set1_ps(o.y), ld(1));
-        let tz = sub(_mm256_set1_ps(o.z), ld(2));
-        let cross = |ax, ay, az, bx, by, bz| {
-            (
-                sub(mul(ay, bz), mul(az, by)),
-                sub(mul(az, bx), mul(ax, bz)),
-                sub(mul(ax, by), mul(ay, bx)),
-            )
-        };
-        let (bx, by, bz) = cross(e2x, e2y, e2z, e1x, e1y, e1z);
-        let det = dot(dx, dy, dz, bx, by, bz);
-        let inv = _mm256_div_ps(_mm256_set1_ps(1.0), det);
-        let (ax, ay, az) = cross(e2x, e2y, e2z, tx, ty, tz);
-        let u = mul(dot(dx, dy, dz, ax, ay, az), inv);
-        let (qx, qy, qz) = cross(tx, ty, tz, e1x, e1y, e1z);
-        let v = mul(dot(dx, dy, dz, qx, qy, qz), inv);
-        let t = mul(dot(e2x, e2y, e2z, qx, qy, qz), inv);
-        let lo = _mm256_set1_ps(-BARY_SLACK);
-        let hi = _mm256_set1_ps(1.0 + BARY_SLACK);
-        let and = _mm256_and_ps;
-        let m = and(
-            and(
-                _mm256_cmp_ps::<_CMP_NEQ_OQ>(det, _mm256_setzero_ps()),
-                and(
-                    _mm256_cmp_ps::<_CMP_GE_OQ>(u, lo),
-                    _mm256_cmp_ps::<_CMP_LE_OQ>(u, hi),
-                ),
-            ),
-            and(
-                and(
-                    _mm256_cmp_ps::<_CMP_GE_OQ>(v, lo),
-                    _mm256_cmp_ps::<_CMP_LE_OQ>(add(u, v), hi),
-                ),
-                and(
-                    _mm256_cmp_ps::<_CMP_GT_OQ>(t, _mm256_setzero_ps()),
-                    _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax)),
-                ),
-            ),
-        );
-        _mm256_movemask_ps(m) != 0
+        [
+            _mm256_sub_ps(_mm256_mul_ps(a[1], b[2]), _mm256_mul_ps(a[2], b[1])),
+            _mm256_sub_ps(_mm256_mul_ps(a[2], b[0]), _mm256_mul_ps(a[0], b[2])),
+            _mm256_sub_ps(_mm256_mul_ps(a[0], b[1]), _mm256_mul_ps(a[1], b[0])),
+        ]
+    }
+}
+
+/// (a·b) over 8 lanes in glam's order: (x·x + y·y) + z·z.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn dot8(
+    a: [std::arch::x86_64::__m256; 3],
+    b: [std::arch::x86_64::__m256; 3],
+) -> std::arch::x86_64::__m256 {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX is available (caller's contract).
+    unsafe {
+        _mm256_add_ps(
+            _mm256_add_ps(_mm256_mul_ps(a[0], b[0]), _mm256_mul_ps(a[1], b[1])),
+            _mm256_mul_ps(a[2], b[2]),
+        )
     }
 }
 
@@ -737,21 +804,12 @@ impl Accel {
         // SAFETY: AVX-512F/VL and AVX are enabled (caller's contract); node and pack rows are
         // 32-byte aligned rows of 8 f32.
         unsafe {
-            let (mul, sub, add) = (_mm256_mul_ps, _mm256_sub_ps, _mm256_add_ps);
+            let (mul, sub) = (_mm256_mul_ps, _mm256_sub_ps);
             let (min, max) = (_mm256_min_ps, _mm256_max_ps);
             let s1 = _mm256_set1_ps;
             let zero = _mm256_setzero_ps();
             let vtmax = s1(tmax);
-            let (lo, hi) = (s1(-BARY_SLACK), s1(1.0 + BARY_SLACK));
             let o8 = [s1(o.x), s1(o.y), s1(o.z)];
-            let dot = |ax, ay, az, bx, by, bz| add(add(mul(ax, bx), mul(ay, by)), mul(az, bz));
-            let cross = |ax, ay, az, bx, by, bz| {
-                (
-                    sub(mul(ay, bz), mul(az, by)),
-                    sub(mul(az, bx), mul(ax, bz)),
-                    sub(mul(ax, by), mul(ay, bx)),
-                )
-            };
 
             let StreamStack { node: stack, tnear } = st;
             let mut occ: u64 = 0;
@@ -810,34 +868,13 @@ impl Accel {
                         let count = (n.count[i] & ((1 << COUNT_BITS) - 1)) as usize;
                         let packs = self.packs.get(first..first + count.div_ceil(8));
                         for p in packs.unwrap_or_default() {
-                            let ld = |k: usize| _mm256_load_ps(p.c[k].as_ptr());
-                            let (e1x, e1y, e1z) = (ld(3), ld(4), ld(5));
-                            let (e2x, e2y, e2z) = (ld(6), ld(7), ld(8));
-                            // The origin-only terms of Accel::intersect, once per 8 triangles.
-                            let (tx, ty, tz) =
-                                (sub(o8[0], ld(0)), sub(o8[1], ld(1)), sub(o8[2], ld(2)));
-                            let (bx, by, bz) = cross(e2x, e2y, e2z, e1x, e1y, e1z);
-                            let (ax, ay, az) = cross(e2x, e2y, e2z, tx, ty, tz);
-                            let (qx, qy, qz) = cross(tx, ty, tz, e1x, e1y, e1z);
-                            let tq = dot(e2x, e2y, e2z, qx, qy, qz);
+                            let terms = PackTerms::new(p, o);
                             let mut m = rs;
                             while m != 0 {
                                 let r = m.trailing_zeros() as usize;
                                 m &= m - 1;
-                                let (ex, ey, ez) = (s1(dx[r]), s1(dy[r]), s1(dz[r]));
-                                let det = dot(ex, ey, ez, bx, by, bz);
-                                let rinv = _mm256_div_ps(s1(1.0), det);
-                                let u = mul(dot(ex, ey, ez, ax, ay, az), rinv);
-                                let v = mul(dot(ex, ey, ez, qx, qy, qz), rinv);
-                                let t = mul(tq, rinv);
-                                let mut k = _mm256_cmp_ps_mask::<_CMP_NEQ_OQ>(det, zero);
-                                k = _mm256_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, u, lo);
-                                k = _mm256_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, u, hi);
-                                k = _mm256_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, v, lo);
-                                k = _mm256_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, add(u, v), hi);
-                                k = _mm256_mask_cmp_ps_mask::<_CMP_GT_OQ>(k, t, zero);
-                                k = _mm256_mask_cmp_ps_mask::<_CMP_LT_OQ>(k, t, vtmax);
-                                occ |= u64::from(k != 0) << r;
+                                let hit = terms.hits([dx[r], dy[r], dz[r]], tmax);
+                                occ |= u64::from(hit != 0) << r;
                             }
                             rs &= !occ;
                             if rs == 0 {
@@ -891,7 +928,7 @@ impl Accel {
                 );
                 self.packs[first..first + n.div_ceil(8) as usize]
                     .iter()
-                    .any(|p| unsafe { pack_hit_avx(p, o, d, tmax) })
+                    .any(|p| unsafe { PackTerms::new(p, o).hits(d.into(), tmax) != 0 })
             },
         )
     }
