@@ -133,36 +133,52 @@ const BIN_BITS: u32 = 3;
 /// them from one origin is a narrow frustum, whose rays mostly enter the same boxes (ray
 /// sorting by direction as in Garanzha & Loop 2010; Embree's ray streams also group by
 /// octant). A counting sort: stable, O(n + cells), no allocation. Only the grouping changes, never a ray's answer.
+#[cfg(test)]
 fn bin_by_direction(dirs: &[Vec3], order: &mut [u16]) {
     debug_assert!(dirs.len() <= BIN_CHUNK && order.len() == dirs.len());
-    const CELLS: usize = 1 << BIN_BITS;
-    const KEYS: usize = 8 << (2 * BIN_BITS);
-    // Octant (sign bits) first, then a Z-order grid over (|x|, |z|) / |d|₁ within it.
-    let key = |d: &Vec3| -> u16 {
-        let l1 = d.x.abs() + d.y.abs() + d.z.abs();
-        if !(l1 > 0.0 && l1.is_finite()) {
-            return 0;
-        }
-        let oct = u16::from(d.x < 0.0) | u16::from(d.y < 0.0) << 1 | u16::from(d.z < 0.0) << 2;
-        let q = |x: f32| ((x / l1) * CELLS as f32).clamp(0.0, (CELLS - 1) as f32) as u16;
-        let (a, b) = (q(d.x.abs()), q(d.z.abs()));
-        let spread = |x: u16| {
-            let x = (x | (x << 4)) & 0x0f0f;
-            let x = (x | (x << 2)) & 0x3333;
-            (x | (x << 1)) & 0x5555
-        };
-        oct << (2 * BIN_BITS) | spread(a) | (spread(b) << 1)
-    };
     let mut keys = [0_u16; BIN_CHUNK];
-    let mut start = [0_u16; KEYS + 1];
     for (k, d) in keys.iter_mut().zip(dirs) {
-        *k = key(d);
-        start[*k as usize + 1] += 1;
+        *k = direction_key(*d);
+    }
+    counting_sort(&keys[..dirs.len()], order);
+}
+
+/// Number of distinct [`direction_key`]s: 8 octants × 2^(2·BIN_BITS) cells.
+const KEYS: usize = 8 << (2 * BIN_BITS);
+
+/// [`bin_by_direction`]'s key of one direction: octant (sign bits, `d < 0`) first, then the
+/// cell of a Z-order grid over (|x|, |z|) / ‖d‖₁ within it; 0 for a zero or non-finite
+/// direction. [`GroupRays::prepare`] computes the same keys 16 at a time.
+#[cfg(test)]
+fn direction_key(d: Vec3) -> u16 {
+    const CELLS: usize = 1 << BIN_BITS;
+    let l1 = d.x.abs() + d.y.abs() + d.z.abs();
+    if !(l1 > 0.0 && l1.is_finite()) {
+        return 0;
+    }
+    let oct = u16::from(d.x < 0.0) | u16::from(d.y < 0.0) << 1 | u16::from(d.z < 0.0) << 2;
+    let q = |x: f32| ((x / l1) * CELLS as f32).clamp(0.0, (CELLS - 1) as f32) as u16;
+    oct << (2 * BIN_BITS) | spread3(q(d.x.abs())) | (spread3(q(d.z.abs())) << 1)
+}
+
+/// The 3 low bits of `x` moved to bits 0, 2 and 4 (one axis of a Z-order index).
+#[cfg(test)]
+fn spread3(x: u16) -> u16 {
+    (x & 1) | (x & 2) << 1 | (x & 4) << 2
+}
+
+/// Stable counting sort: writes to `order` the indices of `keys` (each < [`KEYS`]) by
+/// increasing key. O(n + KEYS), no allocation.
+#[inline(always)]
+fn counting_sort(keys: &[u16], order: &mut [u16]) {
+    let mut start = [0_u16; KEYS + 1];
+    for &k in keys {
+        start[k as usize + 1] += 1;
     }
     for c in 1..=KEYS {
         start[c] += start[c - 1];
     }
-    for (i, &k) in keys[..dirs.len()].iter().enumerate() {
+    for (i, &k) in keys.iter().enumerate() {
         order[start[k as usize] as usize] = i as u16;
         start[k as usize] += 1;
     }
@@ -408,8 +424,139 @@ impl GroupRays {
     /// Octant of a ray that is never live (zero or non-finite direction).
     const DEAD: u8 = 8;
 
-    /// Fills the first `order.len()` entries with `dirs[order[i]]`.
-    #[inline(always)]
+    /// Bins `dirs` (at most [`BIN_CHUNK`]) like [`bin_by_direction`], writing the
+    /// permutation to `order[..dirs.len()]`, and fills the first `dirs.len()` entries in that
+    /// order like [`GroupRays::fill`] (same keys, same reciprocals, same octants; a unit test
+    /// compares them), 16 rays at a time: keys from the directions in input order, a counting
+    /// sort, then the sorted directions gathered and their reciprocals and octants computed.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn prepare(&mut self, dirs: &[Vec3], order: &mut [u16; BIN_CHUNK]) {
+        use std::arch::x86_64::*;
+        /// Lane i of component c is float 3i + c of 48: from the first two 16-float rows when
+        /// 3i + c < 32 (`second` false: index into rows 0 and 1), else from row 2 (`second`
+        /// true: lanes already placed keep their index i, the others take 16 + 3i + c − 32).
+        const fn perm(c: i32, second: bool) -> [i32; 16] {
+            let mut p = [0; 16];
+            let mut i = 0;
+            while i < 16 {
+                let f = 3 * i + c;
+                p[i as usize] = match (second, f < 32) {
+                    (false, true) => f,
+                    (false, false) => 0,
+                    (true, true) => i,
+                    (true, false) => 16 + f - 32,
+                };
+                i += 1;
+            }
+            p
+        }
+        const PERM: [[[i32; 16]; 2]; 3] = [
+            [perm(0, false), perm(0, true)],
+            [perm(1, false), perm(1, true)],
+            [perm(2, false), perm(2, true)],
+        ];
+        const TINY: f32 = 1.0 / (1u64 << 63) as f32 / 2.0;
+        let n = dirs.len();
+        debug_assert!(n <= BIN_CHUNK);
+        let f = dirs.as_ptr().cast::<f32>();
+        let lanes = |len: usize| {
+            if len >= 16 {
+                0xffff
+            } else {
+                (1_u16 << len) - 1
+            }
+        };
+        // SAFETY: AVX-512F is available (caller's contract). `Vec3` is three packed f32
+        // (`repr(C)`), so `f` addresses 3·n floats; every load, gather and store is masked to
+        // the lanes of existing rays, and masked-off lanes are not accessed.
+        unsafe {
+            let (zero, inf) = (_mm512_setzero_ps(), _mm512_set1_ps(f32::INFINITY));
+            let mut keys = [0_u16; BIN_CHUNK];
+            for base in (0..n).step_by(16) {
+                let m = lanes(n - base);
+                let floats = 3 * (n - base).min(16);
+                let row = |k: usize| {
+                    let len = floats.saturating_sub(16 * k);
+                    let p = f.wrapping_add(3 * base + 16 * k);
+                    _mm512_maskz_loadu_ps(lanes(len), p)
+                };
+                let rows = [row(0), row(1), row(2)];
+                let comp = |c: usize| {
+                    let [a, b] = PERM[c].map(|p| _mm512_loadu_si512(p.as_ptr().cast()));
+                    let lo = _mm512_permutex2var_ps(rows[0], a, rows[1]);
+                    _mm512_permutex2var_ps(lo, b, rows[2])
+                };
+                let d = [comp(0), comp(1), comp(2)];
+                let ad = d.map(|x| _mm512_abs_ps(x));
+                let l1 = _mm512_add_ps(_mm512_add_ps(ad[0], ad[1]), ad[2]);
+                let valid = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(l1, zero)
+                    & _mm512_cmp_ps_mask::<_CMP_LT_OQ>(l1, inf);
+                let cells = _mm512_set1_ps((1 << BIN_BITS) as f32);
+                let top = _mm512_set1_ps(((1 << BIN_BITS) - 1) as f32);
+                let q = |x: __m512| {
+                    let c = _mm512_mul_ps(_mm512_div_ps(x, l1), cells);
+                    let q = _mm512_cvttps_epi32(_mm512_min_ps(_mm512_max_ps(c, zero), top));
+                    let bit = |b: i32, sh: u32| {
+                        _mm512_sll_epi32(
+                            _mm512_and_si512(q, _mm512_set1_epi32(b)),
+                            _mm_cvtsi32_si128(sh as i32),
+                        )
+                    };
+                    _mm512_or_si512(_mm512_or_si512(bit(1, 0), bit(2, 1)), bit(4, 2))
+                };
+                let neg = |c: usize, bit: u32| {
+                    let k = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(d[c], zero);
+                    _mm512_maskz_mov_epi32(k, _mm512_set1_epi32(1 << (2 * BIN_BITS + bit)))
+                };
+                let oct = _mm512_or_si512(_mm512_or_si512(neg(0, 0), neg(1, 1)), neg(2, 2));
+                let cell = _mm512_or_si512(q(ad[0]), _mm512_slli_epi32::<1>(q(ad[2])));
+                let key = _mm512_maskz_mov_epi32(valid, _mm512_or_si512(oct, cell));
+                _mm512_mask_cvtepi32_storeu_epi16(keys.as_mut_ptr().add(base).cast(), m, key);
+            }
+            counting_sort(&keys[..n], &mut order[..n]);
+
+            let sign = _mm512_set1_epi32(i32::MIN);
+            let tiny = _mm512_set1_ps(TINY);
+            let one = _mm512_set1_ps(1.0);
+            for base in (0..n).step_by(16) {
+                let m = lanes(n - base);
+                // base + 16 ≤ BIN_CHUNK: base is a multiple of 16 below n ≤ BIN_CHUNK.
+                let k = _mm256_loadu_si256(order.as_ptr().add(base).cast());
+                let k = _mm512_cvtepu16_epi32(k);
+                let k3 = _mm512_add_epi32(_mm512_add_epi32(k, k), k);
+                let mut dead_or_zero = 0xffff_u16;
+                let (mut finite, mut oct) = (m, _mm512_setzero_si512());
+                for c in 0..3 {
+                    let x = _mm512_mask_i32gather_ps::<4>(zero, m, k3, f.add(c).cast());
+                    // SlabRay::new: |x| < TINY is replaced by ±TINY before 1/x.
+                    let small = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(_mm512_abs_ps(x), tiny);
+                    let signed_tiny = _mm512_castsi512_ps(_mm512_or_si512(
+                        _mm512_and_si512(_mm512_castps_si512(x), sign),
+                        _mm512_castps_si512(tiny),
+                    ));
+                    let inv = _mm512_div_ps(one, _mm512_mask_mov_ps(x, small, signed_tiny));
+                    _mm512_mask_storeu_ps(self.d[c].as_mut_ptr().add(base), m, x);
+                    _mm512_mask_storeu_ps(self.inv[c].as_mut_ptr().add(base), m, inv);
+                    finite &= _mm512_cmp_ps_mask::<_CMP_LT_OQ>(_mm512_abs_ps(x), inf);
+                    dead_or_zero &= _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(x, zero);
+                    // near[c] != c exactly when !(inv >= 0).
+                    let far_first = _mm512_cmp_ps_mask::<_CMP_NGE_UQ>(inv, zero);
+                    oct = _mm512_mask_or_epi32(oct, far_first, oct, _mm512_set1_epi32(1 << c));
+                }
+                let dead = !finite | dead_or_zero;
+                let oct = _mm512_mask_mov_epi32(oct, dead, _mm512_set1_epi32(Self::DEAD.into()));
+                _mm512_mask_cvtepi32_storeu_epi8(self.octant.as_mut_ptr().add(base).cast(), m, oct);
+            }
+        }
+    }
+
+    /// Fills the first `order.len()` entries with `dirs[order[i]]` (the reference
+    /// [`GroupRays::prepare`] is tested against).
+    #[cfg(test)]
     fn fill(&mut self, dirs: &[Vec3], order: &[u16]) {
         for (i, &k) in order.iter().enumerate() {
             let dir = dirs[k as usize];
@@ -732,9 +879,9 @@ impl Accel {
             tnear: [0.0; STACK],
         };
         for (cd, co) in dirs.chunks(BIN_CHUNK).zip(out.chunks_mut(BIN_CHUNK)) {
-            let order = &mut order[..cd.len()];
-            bin_by_direction(cd, order);
-            rays.fill(cd, order);
+            // SAFETY: AVX-512F is enabled here (caller's contract).
+            unsafe { rays.prepare(cd, &mut order) };
+            let order = &order[..cd.len()];
             let mut i = 0;
             while i < cd.len() {
                 let oct = rays.octant[i];
@@ -1361,5 +1508,81 @@ mod tests {
             binned < 0.55 && binned < 0.6 * unsorted,
             "{binned} vs {unsorted}"
         );
+    }
+
+    /// The AVX-512 preparation of a bundle chunk equals the scalar reference: the same
+    /// permutation as [`bin_by_direction`] and, in that order, the same directions,
+    /// reciprocals (bit for bit) and octants as [`GroupRays::fill`]; for every chunk length
+    /// from 0 to [`BIN_CHUNK`] (the masked tails) and rays with zero, tiny, signed-zero, NaN and
+    /// infinite components.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn prepare_matches_bin_by_direction_and_fill() {
+        if !has_avx512() {
+            eprintln!("skipping: this CPU has no AVX-512F/VL");
+            return;
+        }
+        let mut dirs: Vec<Vec3> = (0..BIN_CHUNK - 12)
+            .map(|i| {
+                let (a, b) = (i as f32 * 2.399_963, (i as f32 + 0.5) / 122.0 - 1.0);
+                let r = (1.0 - b * b).sqrt();
+                Vec3::new(r * a.cos(), b, r * a.sin()) * (0.5 + (i % 7) as f32)
+            })
+            .collect();
+        let odd = [
+            Vec3::ZERO,
+            Vec3::NAN,
+            Vec3::INFINITY,
+            Vec3::new(-0.0, 1.0, 0.0),
+            Vec3::new(1e-30, -1e-25, 1.0),
+            Vec3::new(-1e-20, 0.0, -0.0),
+            Vec3::new(f32::NEG_INFINITY, 0.0, 1.0),
+            Vec3::new(0.3, f32::NAN, -0.2),
+            Vec3::X,
+            -Vec3::Y,
+            Vec3::new(f32::MAX, f32::MAX, 1.0),
+            Vec3::new(f32::MIN_POSITIVE, -f32::MIN_POSITIVE, 0.0),
+        ];
+        // Spread the odd rays through the chunk so every 16-lane block sees some.
+        for (k, d) in odd.into_iter().enumerate() {
+            dirs.insert(k * 21, d);
+        }
+        assert_eq!(dirs.len(), BIN_CHUNK);
+        let mut rays = GroupRays {
+            d: [[0.0; BIN_CHUNK]; 3],
+            inv: [[0.0; BIN_CHUNK]; 3],
+            octant: [0; BIN_CHUNK],
+        };
+        let mut want = GroupRays {
+            d: [[0.0; BIN_CHUNK]; 3],
+            inv: [[0.0; BIN_CHUNK]; 3],
+            octant: [0; BIN_CHUNK],
+        };
+        for n in 0..=BIN_CHUNK {
+            let dirs = &dirs[BIN_CHUNK - n..];
+            let mut order = [0_u16; BIN_CHUNK];
+            // SAFETY: has_avx512() checked AVX-512F above.
+            unsafe { rays.prepare(dirs, &mut order) };
+            let mut expect = vec![0_u16; n];
+            bin_by_direction(dirs, &mut expect);
+            assert_eq!(&order[..n], &expect[..], "order, n = {n}");
+            want.fill(dirs, &expect);
+            for i in 0..n {
+                for c in 0..3 {
+                    assert_eq!(
+                        rays.d[c][i].to_bits(),
+                        want.d[c][i].to_bits(),
+                        "d n = {n} i = {i}"
+                    );
+                    assert_eq!(
+                        rays.inv[c][i].to_bits(),
+                        want.inv[c][i].to_bits(),
+                        "inv n = {n} i = {i} {:?}",
+                        dirs[expect[i] as usize]
+                    );
+                }
+                assert_eq!(rays.octant[i], want.octant[i], "octant n = {n} i = {i}");
+            }
+        }
     }
 }
