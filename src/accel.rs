@@ -1,10 +1,11 @@
 //! Ray queries against the whole scene. The only module of shbake that touches `obvhs`.
 //!
-//! A binary BVH (obvhs PLOC build with reinsertion, `very_slow_build` preset) over padded
-//! triangle boxes; leaves are intersected with our own Möller–Trumbore test ("Fast, Minimum
-//! Storage Ray/Triangle Intersection", 1997) so that the ray's `tmin` is honoured exactly (BVH2
-//! box tests ignore `tmin` and are conservative, so near hits are never lost; obvhs' CWBVH node
-//! test would drop hits closer than 1e-4 world units).
+//! A binary BVH (obvhs PLOC build with reinsertion, `very_slow_build` preset with larger
+//! leaves, [`COLLAPSE_TRAVERSAL_COST`]) over padded triangle boxes; leaves are intersected with
+//! our own Möller–Trumbore test ("Fast, Minimum Storage Ray/Triangle Intersection", 1997) so
+//! that the ray's `tmin` is honoured exactly (BVH2 box tests ignore `tmin` and are
+//! conservative, so near hits are never lost; obvhs' CWBVH node test would drop hits closer
+//! than 1e-4 world units).
 //!
 //! Traversal: the BVH2 is collapsed into an 8-wide BVH (Wald, Benthin & Boulos 2008, "Getting
 //! rid of packets"; the greedy largest-area-child collapse of Pinto 2010) whose child boxes are
@@ -70,6 +71,14 @@ const OFFSET_ULPS: f32 = 16.0;
 /// Absolute origin offset relative to the scene extent, used for coordinates close to 0 where
 /// [`OFFSET_ULPS`] ULPs would be too small to clear the rounding error of the triangle test.
 const OFFSET_ABS_REL: f32 = 1.0 / (1 << 20) as f32;
+
+/// SAH cost of a node visit relative to one triangle test when obvhs merges BVH2 subtrees into
+/// leaves (at most 8 triangles; its preset uses 3). Here a leaf's triangles are tested 8 lanes
+/// at once ([`PackTerms`]), so a leaf of 1 triangle costs about what one of 8 does, and about
+/// what one 8-wide node test costs: 8. Measured against 3 (same-session A/B, best of 3
+/// alternated rounds, 1 thread, K = 256): bundles +10% on the saw and +5% on the helmet,
+/// single rays +2% and +9%; 12 and 16 were no better than 8.
+const COLLAPSE_TRAVERSAL_COST: f32 = 8.0;
 
 /// Tag of a leaf in [`Node8::child`]; the low bits are the first triangle in `Accel::tris`.
 const LEAF: u32 = 1 << 31;
@@ -676,7 +685,10 @@ impl Accel {
             .collect();
         let bvh = build_bvh2(
             &aabbs,
-            BvhBuildParams::very_slow_build(),
+            BvhBuildParams {
+                collapse_traversal_cost: COLLAPSE_TRAVERSAL_COST,
+                ..BvhBuildParams::very_slow_build()
+            },
             &mut Duration::default(),
         );
         // Reorder once so leaves index `tris` directly. `primitive_indices` may repeat entries
