@@ -583,11 +583,9 @@ impl GroupRays {
     }
 }
 
-/// Traversal stack of [`Accel::stream`]: node and ray mask, and the entry distance used to
-/// keep siblings ordered; allocated once per bundle.
+/// Traversal stack of [`Accel::stream`]: node and ray mask; allocated once per bundle.
 struct StreamStack {
     node: [(u32, u64); STACK],
-    tnear: [f32; STACK],
 }
 
 /// A BVH over world-space triangles.
@@ -888,7 +886,6 @@ impl Accel {
         };
         let mut stack = StreamStack {
             node: [(0, 0); STACK],
-            tnear: [0.0; STACK],
         };
         for (cd, co) in dirs.chunks(BIN_CHUNK).zip(out.chunks_mut(BIN_CHUNK)) {
             // SAFETY: AVX-512F is enabled here (caller's contract).
@@ -920,10 +917,12 @@ impl Accel {
     /// yet. A popped node costs, once for the group, the planes' offsets from the shared origin
     /// (plane − o, which is what makes one node cheap for many rays) and then, per live ray,
     /// one 8-lane slab test of all its children; the rays that entered each child form that
-    /// child's mask. Inner children are pushed so that the one with the nearest entry (over
-    /// the rays) is popped first (measured ~13% faster than child order on the saw and the
-    /// helmet, 1 thread, one-off A/B with a temporary patch; README "Performance"). A leaf's
-    /// triangles are tested 8 at a time per ray, with the origin-only terms of
+    /// child's mask. The node's leaves are tested first, then its inner children that still
+    /// have live rays are pushed, placed by rank (no branches on the order) so that the one
+    /// with the nearest entry (over the rays) is popped first (nearest-first measured ~13%
+    /// faster than child order on the saw and the helmet; leaves first with ranked pushes
+    /// another 5–7% on the saw, neutral on the helmet; 1 thread, one-off A/Bs with temporary
+    /// patches; README "Performance"). A leaf's triangles are tested 8 at a time per ray, with the origin-only terms of
     /// [`Accel::intersect`] (tvec, e2 × e1, e2 × tvec, tvec × e1, e2·qvec) computed once per
     /// 8 triangles for the group; what remains per ray is three dot products, a division and
     /// the comparisons, in the scalar test's order. A ray drops out of every mask once occluded.
@@ -970,7 +969,7 @@ impl Accel {
             let vtmax = s1(tmax);
             let o8 = [s1(o.x), s1(o.y), s1(o.z)];
 
-            let StreamStack { node: stack, tnear } = st;
+            let StreamStack { node: stack } = st;
             let mut occ: u64 = 0;
             let mut sp = 0;
             let (mut node, mut mask) = (0_u32, live);
@@ -999,28 +998,18 @@ impl Accel {
                     _mm512_storeu_si512(child_rays.as_mut_ptr().cast(), entered);
                     let mut child_entry = [0.0_f32; 8];
                     _mm256_storeu_ps(child_entry.as_mut_ptr(), entry);
-                    let base = sp;
-                    let mut hit_children = _mm512_test_epi64_mask(entered, entered);
-                    while hit_children != 0 {
-                        let i = hit_children.trailing_zeros() as usize;
-                        hit_children &= hit_children - 1;
-                        let mut rs = child_rays[i] & !occ;
+                    let hit_children = u32::from(_mm512_test_epi64_mask(entered, entered));
+                    // Bit 31 of a child entry is LEAF: the sign bits are the leaf mask.
+                    let child = _mm256_load_si256(n.child.as_ptr().cast());
+                    let is_leaf = _mm256_movemask_ps(_mm256_castsi256_ps(child)) as u32;
+                    // Leaves first, so that the rays they occlude leave the inner children's
+                    // masks before those are pushed.
+                    let mut leaves = hit_children & is_leaf;
+                    while leaves != 0 {
+                        let i = leaves.trailing_zeros() as usize;
+                        leaves &= leaves - 1;
+                        let rs = child_rays[i] & !occ;
                         if rs == 0 {
-                            continue;
-                        }
-                        let c = n.child[i];
-                        if c & LEAF == 0 {
-                            // Insert keeping [base, sp) sorted by decreasing entry distance.
-                            let e = child_entry[i];
-                            let mut j = sp;
-                            while j > base && tnear[j - 1] < e {
-                                stack[j] = stack[j - 1];
-                                tnear[j] = tnear[j - 1];
-                                j -= 1;
-                            }
-                            stack[j] = (c, rs);
-                            tnear[j] = e;
-                            sp += 1;
                             continue;
                         }
                         let first = (n.count[i] >> COUNT_BITS) as usize;
@@ -1028,22 +1017,38 @@ impl Accel {
                         let packs = self.packs.get(first..first + count.div_ceil(8));
                         for p in packs.unwrap_or_default() {
                             let terms = PackTerms::new(p, o);
-                            let mut m = rs;
+                            let mut m = rs & !occ;
                             while m != 0 {
                                 let r = m.trailing_zeros() as usize;
                                 m &= m - 1;
                                 let hit = terms.hits([dx[r], dy[r], dz[r]], tmax);
                                 occ |= u64::from(hit != 0) << r;
                             }
-                            rs &= !occ;
-                            if rs == 0 {
-                                break;
-                            }
                         }
                         if occ == live {
                             return occ;
                         }
                     }
+                    // Inner children that still have live rays, pushed so that the nearest
+                    // entry is popped first: child i goes above every child that is entered
+                    // farther, or equally far with a lower slot (its rank among them).
+                    let still = _mm512_test_epi64_mask(entered, _mm512_set1_epi64(!occ as i64));
+                    let inner = hit_children & !is_leaf & u32::from(still);
+                    let mut m = inner;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        let e = s1(child_entry[i]);
+                        let farther = _mm256_mask_cmp_ps_mask::<_CMP_GT_OQ>(inner as u8, entry, e);
+                        let tie = _mm256_mask_cmp_ps_mask::<_CMP_EQ_OQ>(
+                            (inner & ((1 << i) - 1)) as u8,
+                            entry,
+                            e,
+                        );
+                        let rank = (farther | tie).count_ones() as usize;
+                        stack[sp + rank] = (n.child[i], child_rays[i] & !occ);
+                    }
+                    sp += inner.count_ones() as usize;
                 }
                 if sp == 0 {
                     return occ;
