@@ -124,15 +124,16 @@ struct TriPack {
 }
 
 /// Rays of a bundle are regrouped by direction in chunks of at most this many (see
-/// [`bin_by_direction`]).
+/// [`GroupRays::prepare`]).
 const BIN_CHUNK: usize = 256;
 
 /// Most rays in one group of [`Accel::stream`] (one bit each in a `u64` mask; measured a few
 /// per cent faster than 32 on the saw and the helmet).
 const GROUP: usize = 64;
 
-/// Cells per axis of [`bin_by_direction`]'s grid within an octant, as a power of two (8×8
-/// cells; 4×4 and 16×16 measured within noise of it on the saw and the helmet).
+/// Cells per axis of the direction binning's grid within an octant ([`GroupRays::prepare`]),
+/// as a power of two (8×8 cells; 4×4 and 16×16 measured within noise of it on the saw and the
+/// helmet).
 const BIN_BITS: u32 = 3;
 
 /// Writes to `order` a permutation of `0..dirs.len()` (≤ [`BIN_CHUNK`]) that lists the
@@ -141,7 +142,9 @@ const BIN_BITS: u32 = 3;
 /// So consecutive entries share their direction signs and span a small solid angle: a group of
 /// them from one origin is a narrow frustum, whose rays mostly enter the same boxes (ray
 /// sorting by direction as in Garanzha & Loop 2010; Embree's ray streams also group by
-/// octant). A counting sort: stable, O(n + cells), no allocation. Only the grouping changes, never a ray's answer.
+/// octant). A counting sort: stable, O(n + cells), no allocation. Only the grouping changes,
+/// never a ray's answer. The scalar reference that the bundle path's vectorised
+/// [`GroupRays::prepare`] is tested against.
 #[cfg(test)]
 fn bin_by_direction(dirs: &[Vec3], order: &mut [u16]) {
     debug_assert!(dirs.len() <= BIN_CHUNK && order.len() == dirs.len());
@@ -419,10 +422,10 @@ unsafe fn slab8_avx(n: &Node8, r: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
     }
 }
 
-/// The rays of one [`BIN_CHUNK`] in [`bin_by_direction`] order, as structure of arrays for
-/// [`Accel::stream`]: direction, the slab test's safe reciprocal ([`SlabRay::new`]), and the
-/// octant (sign bits of the reciprocal: x, y, z) or [`GroupRays::DEAD`] for a ray
-/// [`Accel::ray`] would reject.
+/// The rays of one [`BIN_CHUNK`] in direction-binned order ([`GroupRays::prepare`]), as
+/// structure of arrays for [`Accel::stream`]: direction, the slab test's safe reciprocal
+/// ([`SlabRay::new`]), and the octant (sign bits of the reciprocal: x, y, z) or
+/// [`GroupRays::DEAD`] for a ray [`Accel::ray`] would reject.
 struct GroupRays {
     d: [[f32; BIN_CHUNK]; 3],
     inv: [[f32; BIN_CHUNK]; 3],
@@ -837,9 +840,9 @@ impl Accel {
     /// [`Accel::occluded`] for rays sharing one origin (e.g. all rays of a vertex):
     /// `out[k] = occluded(origin, dirs[k], tmax)` for k < min(dirs.len(), out.len()).
     ///
-    /// With AVX-512 the rays are regrouped by direction ([`bin_by_direction`]) and cut into
-    /// groups of at most [`GROUP`] consecutive rays with the same direction signs, and each
-    /// group traverses the wide BVH together ([`Accel::stream`]). Every ray's triangle tests
+    /// With AVX-512 the rays are regrouped by direction (octant, then a Z-order grid of the
+    /// octahedral map within it) and cut into groups of at most [`GROUP`] consecutive rays
+    /// with the same direction signs, and each group traverses the wide BVH together ([`Accel::stream`]). Every ray's triangle tests
     /// do the scalar test's operations in its order, so each answer is bit-identical to
     /// [`Accel::occluded`] (the box tests may differ only in which conservative boxes are
     /// entered, which cannot change an any-hit answer). Without AVX-512 the rays are traced
