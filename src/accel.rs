@@ -82,6 +82,8 @@ const COLLAPSE_TRAVERSAL_COST: f32 = 8.0;
 
 /// Tag of a leaf in [`Node8::child`]; the low bits are the first triangle in `Accel::tris`.
 const LEAF: u32 = 1 << 31;
+// `Accel::stream` reads the leaf tags of a node as the sign bits of its 8 child entries.
+const _: () = assert!(LEAF == 1 << 31);
 
 /// Traversal stack depth of the wide BVH. Each node pushes at most 7 more entries than it pops,
 /// so trees deeper than (STACK − 1)/7 levels fall back to the reference traversal (never seen:
@@ -343,28 +345,53 @@ struct SlabRay {
     far: [usize; 3],
 }
 
+/// Direction components with |d_c| below this (2⁻⁶⁴) are treated as ±2⁻⁶⁴ (sign kept) before
+/// 1/d, so the reciprocal stays finite: then (plane − o)·(1/d) is never NaN, and the ray moves
+/// by at most 2⁻⁶⁴·t sideways, far inside the box padding. [`SlabRay::new`] and
+/// [`GroupRays::prepare`] both apply it.
+const SLAB_TINY: f32 = 1.0 / (1u64 << 63) as f32 / 2.0;
+
+/// Octant bit c of a ray whose reciprocal direction component is `inv_c`: set unless
+/// inv_c ≥ 0, i.e. when the ray enters a box through its maximum plane on axis c.
+#[inline(always)]
+fn octant_bit(inv_c: f32) -> bool {
+    inv_c < 0.0 || inv_c.is_nan()
+}
+
+/// Indices into [`Node8::b`] of the near (entry) and far (exit) plane per axis for a ray of
+/// octant `oct` ([`octant_bit`]s x, y, z): the minimum plane is entered first on an axis whose
+/// bit is clear, the maximum plane on one whose bit is set.
+#[inline(always)]
+fn slab_planes(oct: u8) -> ([usize; 3], [usize; 3]) {
+    let near = [0, 1, 2].map(|c| if oct >> c & 1 == 0 { c } else { c + 3 });
+    (near, near.map(|k| if k < 3 { k + 3 } else { k - 3 }))
+}
+
 impl SlabRay {
-    /// Directions with |d_c| below 2⁻⁶⁴ are treated as ±2⁻⁶⁴ (sign kept) so 1/d stays finite:
-    /// then (plane − o)·(1/d) is never NaN, and the ray moves by at most 2⁻⁶⁴·t sideways, far
-    /// inside the box padding.
+    /// A ray from `o` along `d`, its reciprocal safe by [`SLAB_TINY`].
     #[inline(always)]
     fn new(o: Vec3A, d: Vec3A) -> Self {
-        const TINY: f32 = 1.0 / (1u64 << 63) as f32 / 2.0;
         let inv = |x: f32| {
-            if x.abs() < TINY {
-                1.0 / TINY.copysign(x)
+            if x.abs() < SLAB_TINY {
+                1.0 / SLAB_TINY.copysign(x)
             } else {
                 1.0 / x
             }
         };
         let inv = [inv(d.x), inv(d.y), inv(d.z)];
-        let near = [0, 1, 2].map(|c| if inv[c] >= 0.0 { c } else { c + 3 });
+        let (near, far) = slab_planes(SlabRay::octant(inv));
         SlabRay {
             o: [o.x, o.y, o.z],
             inv,
             near,
-            far: near.map(|k| if k < 3 { k + 3 } else { k - 3 }),
+            far,
         }
+    }
+
+    /// The octant of reciprocal direction `inv` ([`octant_bit`] of x, y, z).
+    #[inline(always)]
+    fn octant(inv: [f32; 3]) -> u8 {
+        (0..3).map(|c| u8::from(octant_bit(inv[c])) << c).sum()
     }
 }
 
@@ -436,6 +463,15 @@ impl GroupRays {
     /// Octant of a ray that is never live (zero or non-finite direction).
     const DEAD: u8 = 8;
 
+    /// Empty arrays, filled by [`GroupRays::prepare`].
+    fn new() -> Self {
+        GroupRays {
+            d: [[0.0; BIN_CHUNK]; 3],
+            inv: [[0.0; BIN_CHUNK]; 3],
+            octant: [0; BIN_CHUNK],
+        }
+    }
+
     /// Bins `dirs` (at most [`BIN_CHUNK`]) like [`bin_by_direction`], writing the
     /// permutation to `order[..dirs.len()]`, and fills the first `dirs.len()` entries in that
     /// order like [`GroupRays::fill`] (same keys, same reciprocals, same octants; a unit test
@@ -471,7 +507,6 @@ impl GroupRays {
             [perm(1, false), perm(1, true)],
             [perm(2, false), perm(2, true)],
         ];
-        const TINY: f32 = 1.0 / (1u64 << 63) as f32 / 2.0;
         let n = dirs.len();
         debug_assert!(n <= BIN_CHUNK);
         let f = dirs.as_ptr().cast::<f32>();
@@ -532,7 +567,7 @@ impl GroupRays {
             counting_sort(&keys[..n], &mut order[..n]);
 
             let sign = _mm512_set1_epi32(i32::MIN);
-            let tiny = _mm512_set1_ps(TINY);
+            let tiny = _mm512_set1_ps(SLAB_TINY);
             let one = _mm512_set1_ps(1.0);
             for base in (0..n).step_by(16) {
                 let m = lanes(n - base);
@@ -544,7 +579,7 @@ impl GroupRays {
                 let (mut finite, mut oct) = (m, _mm512_setzero_si512());
                 for c in 0..3 {
                     let x = _mm512_mask_i32gather_ps::<4>(zero, m, k3, f.add(c).cast());
-                    // SlabRay::new: |x| < TINY is replaced by ±TINY before 1/x.
+                    // SlabRay::new: |x| < SLAB_TINY is replaced by ±SLAB_TINY before 1/x.
                     let small = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(_mm512_abs_ps(x), tiny);
                     let signed_tiny = _mm512_castsi512_ps(_mm512_or_si512(
                         _mm512_and_si512(_mm512_castps_si512(x), sign),
@@ -555,7 +590,7 @@ impl GroupRays {
                     _mm512_mask_storeu_ps(self.inv[c].as_mut_ptr().add(base), m, inv);
                     finite &= _mm512_cmp_ps_mask::<_CMP_LT_OQ>(_mm512_abs_ps(x), inf);
                     dead_or_zero &= _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(x, zero);
-                    // near[c] != c exactly when !(inv >= 0).
+                    // octant_bit: inv < 0 or NaN.
                     let far_first = _mm512_cmp_ps_mask::<_CMP_NGE_UQ>(inv, zero);
                     oct = _mm512_mask_or_epi32(oct, far_first, oct, _mm512_set1_epi32(1 << c));
                 }
@@ -580,7 +615,7 @@ impl GroupRays {
             self.octant[i] = if !dir.is_finite() || dir == Vec3::ZERO {
                 Self::DEAD
             } else {
-                (0..3).map(|c| u8::from(r.near[c] != c) << c).sum()
+                SlabRay::octant(r.inv)
             };
         }
     }
@@ -882,11 +917,7 @@ impl Accel {
         }
         let o = Vec3A::from(origin);
         let mut order = [0_u16; BIN_CHUNK];
-        let mut rays = GroupRays {
-            d: [[0.0; BIN_CHUNK]; 3],
-            inv: [[0.0; BIN_CHUNK]; 3],
-            octant: [0; BIN_CHUNK],
-        };
+        let mut rays = GroupRays::new();
         let mut stack = StreamStack {
             node: [(0, 0); STACK],
         };
@@ -958,10 +989,8 @@ impl Accel {
         if live == 0 {
             return 0;
         }
-        // Near and far planes of each axis, from the group's direction signs (SlabRay::new).
-        let oct = rays.octant[range.start];
-        let near = [0, 1, 2].map(|c| if oct >> c & 1 == 0 { c } else { c + 3 });
-        let far = near.map(|k| if k < 3 { k + 3 } else { k - 3 });
+        // Near and far planes of each axis, from the group's direction signs (as SlabRay::new).
+        let (near, far) = slab_planes(rays.octant[range.start]);
         // SAFETY: AVX-512F/VL and AVX are enabled (caller's contract); node and pack rows are
         // 32-byte aligned rows of 8 f32.
         unsafe {
@@ -1002,7 +1031,7 @@ impl Accel {
                     let mut child_entry = [0.0_f32; 8];
                     _mm256_storeu_ps(child_entry.as_mut_ptr(), entry);
                     let hit_children = u32::from(_mm512_test_epi64_mask(entered, entered));
-                    // Bit 31 of a child entry is LEAF: the sign bits are the leaf mask.
+                    // LEAF is bit 31 (asserted at its definition): the sign bits are the leaf mask.
                     let child = _mm256_load_si256(n.child.as_ptr().cast());
                     let is_leaf = _mm256_movemask_ps(_mm256_castsi256_ps(child)) as u32;
                     // Leaves first, so that the rays they occlude leave the inner children's
@@ -1036,7 +1065,7 @@ impl Accel {
                     // entry is popped first: child i goes above every child that is entered
                     // farther, or equally far with a lower slot (its rank among them).
                     let still = _mm512_test_epi64_mask(entered, _mm512_set1_epi64(!occ as i64));
-                    let inner = hit_children & !is_leaf & u32::from(still);
+                    let inner = u32::from(still) & !is_leaf;
                     let mut m = inner;
                     while m != 0 {
                         let i = m.trailing_zeros() as usize;
@@ -1532,9 +1561,9 @@ mod tests {
 
     /// The AVX-512 preparation of a bundle chunk equals the scalar reference: the same
     /// permutation as [`bin_by_direction`] and, in that order, the same directions,
-    /// reciprocals (bit for bit) and octants as [`GroupRays::fill`]; for every chunk length
-    /// from 0 to [`BIN_CHUNK`] (the masked tails) and rays with zero, tiny, signed-zero, NaN and
-    /// infinite components.
+    /// reciprocals (bit for bit) and octants as [`GroupRays::fill`], and nothing written past
+    /// the chunk; for every chunk length from 0 to [`BIN_CHUNK`] (the masked tails) and rays
+    /// with zero, tiny, signed-zero, NaN and infinite components.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn prepare_matches_bin_by_direction_and_fill() {
@@ -1568,21 +1597,26 @@ mod tests {
             dirs.insert(k * 21, d);
         }
         assert_eq!(dirs.len(), BIN_CHUNK);
-        let mut rays = GroupRays {
-            d: [[0.0; BIN_CHUNK]; 3],
-            inv: [[0.0; BIN_CHUNK]; 3],
-            octant: [0; BIN_CHUNK],
-        };
-        let mut want = GroupRays {
-            d: [[0.0; BIN_CHUNK]; 3],
-            inv: [[0.0; BIN_CHUNK]; 3],
-            octant: [0; BIN_CHUNK],
-        };
+        let mut want = GroupRays::new();
         for n in 0..=BIN_CHUNK {
             let dirs = &dirs[BIN_CHUNK - n..];
-            let mut order = [0_u16; BIN_CHUNK];
+            // Sentinels past the chunk show that the masked tails write nothing there.
+            let mut rays = GroupRays {
+                d: [[f32::from_bits(0x7fc0_dead); BIN_CHUNK]; 3],
+                inv: [[f32::from_bits(0x7fc0_beef); BIN_CHUNK]; 3],
+                octant: [0xa5; BIN_CHUNK],
+            };
+            let mut order = [0xffff_u16; BIN_CHUNK];
             // SAFETY: has_avx512() checked AVX-512F above.
             unsafe { rays.prepare(dirs, &mut order) };
+            let untouched = |i: usize| {
+                (0..3).all(|c| {
+                    rays.d[c][i].to_bits() == 0x7fc0_dead && rays.inv[c][i].to_bits() == 0x7fc0_beef
+                }) && rays.octant[i] == 0xa5
+                    && order[i] == 0xffff
+            };
+            let written = (n..BIN_CHUNK).find(|&i| !untouched(i));
+            assert_eq!(written, None, "wrote past the chunk of {n} rays");
             let mut expect = vec![0_u16; n];
             bin_by_direction(dirs, &mut expect);
             assert_eq!(&order[..n], &expect[..], "order, n = {n}");
