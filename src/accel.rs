@@ -1,18 +1,19 @@
 //! Ray queries against the whole scene. The only module of shbake that touches `obvhs`.
 //!
-//! A binary BVH (obvhs PLOC build with reinsertion, `very_slow_build` preset with larger
-//! leaves, [`COLLAPSE_TRAVERSAL_COST`]) over padded triangle boxes; leaves are intersected with
+//! A binary BVH (obvhs: large triangles pre-split into several boxes, PLOC build with
+//! reinsertion; [`build_binary`]) over padded boxes; leaves are intersected with
 //! our own Möller–Trumbore test ("Fast, Minimum Storage Ray/Triangle Intersection", 1997) so
 //! that the ray's `tmin` is honoured exactly (BVH2 box tests ignore `tmin` and are
 //! conservative, so near hits are never lost; obvhs' CWBVH node test would drop hits closer
 //! than 1e-4 world units).
 //!
-//! Traversal: the BVH2 is collapsed into an 8-wide BVH (Wald, Benthin & Boulos 2008, "Getting
-//! rid of packets"; the greedy largest-area-child collapse of Pinto 2010) whose child boxes are
+//! Traversal: the BVH2 is collapsed into the SAH-optimal 8-wide BVH (Wald, Benthin & Boulos
+//! 2008, "Getting rid of packets"; the dynamic programme of Ylitie, Karras & Laine 2017, which
+//! also picks the leaves, [`collapse`]) whose child boxes are
 //! stored as structure-of-arrays, so one node is a single 8-lane slab test (AVX when the CPU has
-//! it, detected at run time; the same arithmetic lane by lane otherwise). Leaves are the BVH2
-//! leaves; for occlusion with AVX their triangles are also packed 8 to a structure-of-arrays
-//! block and tested 8 lanes at once with the operations, in the order, of the scalar
+//! it, detected at run time; the same arithmetic lane by lane otherwise). A leaf holds the
+//! triangles of a BVH2 subtree (up to [`MAX_LEAF`]); for occlusion with AVX they are also packed
+//! 8 to a structure-of-arrays block and tested 8 lanes at once with the operations, in the order, of the scalar
 //! Möller–Trumbore (bit-identical per lane, [`PackTerms`]). Otherwise they use that scalar
 //! test. So the fast path and the simple obvhs traversal ([`Accel::occluded_reference`],
 //! [`Accel::closest_hit_reference`], kept for tests) answer identically whenever both box tests are conservative, which the padding below
@@ -37,8 +38,9 @@
 //!   near the coordinate origin scaled by the scene extent instead of a fixed 1/65536.
 
 use glam::{Vec3, Vec3A};
-use obvhs::{aabb::Aabb, bvh2::builder::build_bvh2, bvh2::Bvh2, ray::Ray, BvhBuildParams};
-use std::time::Duration;
+use obvhs::bvh2::{node::Bvh2Node, reinsertion::ReinsertionOptimizer, Bvh2};
+use obvhs::{aabb::Aabb, ploc::PlocBuilder, ray::Ray, splits, triangle::Triangle};
+use obvhs::{Boundable, BvhBuildParams};
 
 /// A closest hit: triangle index (into the triangle list given to [`Accel::build`]), distance
 /// and barycentrics (u, v) of vertices 1 and 2: the hit point is (1−u−v)·p0 + u·p1 + v·p2.
@@ -72,13 +74,15 @@ const OFFSET_ULPS: f32 = 16.0;
 /// [`OFFSET_ULPS`] ULPs would be too small to clear the rounding error of the triangle test.
 const OFFSET_ABS_REL: f32 = 1.0 / (1 << 20) as f32;
 
-/// SAH cost of a node visit relative to one triangle test when obvhs merges BVH2 subtrees into
-/// leaves (at most 8 triangles; its preset uses 3). Here a leaf's triangles are tested 8 lanes
-/// at once ([`PackTerms`]), so a leaf of 1 triangle costs about what one of 8 does, and about
-/// what one 8-wide node test costs: 8. Measured against 3 (same-session A/B, best of 3
-/// alternated rounds, 1 thread, K = 256): bundles +10% on the saw and +5% on the helmet,
-/// single rays +2% and +9%; 12 and 16 were no better than 8.
-const COLLAPSE_TRAVERSAL_COST: f32 = 8.0;
+/// Cost of one ray's test against one 8-lane [`TriPack`] relative to one 8-wide node test, in
+/// the SAH cost of [`collapse`]. The profile of the stream puts the per-ray loops at about 13
+/// and 7 cycles; measured (same-session A/B, best of alternated rounds, 1 thread, K = 256):
+/// 1.0, 1.5, 2.0 and 3.0 within noise of each other on the saw.
+const PACK_COST: f32 = 1.5;
+
+/// Most triangles [`collapse`] merges into one wide leaf (two packs): +1–2% over one pack on
+/// both corpus meshes in the same A/B.
+const MAX_LEAF: u32 = 16;
 
 /// Tag of a leaf in [`Node8::child`]; the low bits are the first triangle in `Accel::tris`.
 const LEAF: u32 = 1 << 31;
@@ -640,7 +644,8 @@ pub struct Accel {
     /// The CPU has AVX-512F and AVX-512VL (for the ray-stream traversal of
     /// [`Accel::occluded_bundle`]).
     avx512: bool,
-    /// Triangles in `bvh.primitive_indices` order (the single place the reordering happens).
+    /// Triangles in leaf order: each wide leaf and each BVH2 leaf is a contiguous run (split
+    /// triangles appear once per leaf they are in).
     tris: Vec<Tri>,
     /// Input index of each entry of `tris`.
     original: Vec<u32>,
@@ -709,32 +714,14 @@ impl Accel {
             };
         }
 
-        let pad_abs = extent * (1.0 / (1 << 20) as f32);
-        let aabbs: Vec<Aabb> = tris
-            .iter()
-            .map(|t| {
-                let (p0, p1, p2) = (t.v0, t.v0 + t.e1, t.v0 + t.e2);
-                let (mn, mx) = (p0.min(p1).min(p2), p0.max(p1).max(p2));
-                let pad = Vec3A::splat(pad_abs) + mn.abs().max(mx.abs()) * f32::EPSILON * 4.0;
-                Aabb::new(mn - pad, mx + pad)
-            })
-            .collect();
-        let bvh = build_bvh2(
-            &aabbs,
-            BvhBuildParams {
-                collapse_traversal_cost: COLLAPSE_TRAVERSAL_COST,
-                ..BvhBuildParams::very_slow_build()
-            },
-            &mut Duration::default(),
-        );
-        // Reorder once so leaves index `tris` directly. `primitive_indices` may repeat entries
-        // (spatial splits), so the reordered arrays take its length.
-        let (tris, original): (Vec<Tri>, Vec<u32>) = bvh
-            .primitive_indices
+        let mut bvh = build_binary(&tris, extent * (1.0 / (1 << 20) as f32));
+        // `collapse` lays out each wide leaf's triangles as one run (split triangles once per
+        // leaf they are in) and re-points the BVH2 leaves to match.
+        let (nodes, packs, order) = collapse(&mut bvh, &tris);
+        let (tris, original): (Vec<Tri>, Vec<u32>) = order
             .iter()
             .map(|&k| (tris[k as usize], original[k as usize]))
             .unzip();
-        let (nodes, packs) = collapse(&bvh, &tris);
         Accel {
             bvh: Some(bvh),
             nodes,
@@ -1330,91 +1317,230 @@ fn has_avx() -> bool {
     }
 }
 
-/// Collapses `bvh` into an 8-wide BVH: each wide node takes a BVH2 inner node's two children and
-/// repeatedly replaces the inner child of largest surface area by its two children until it has
-/// 8 or only leaves. BVH2 leaves stay leaves (their triangles are already contiguous in
-/// `Accel::tris`, which is in `primitive_indices` order). Returns no nodes (use the reference
-/// traversal) if the tree is too deep for the fixed traversal stack.
-fn collapse(bvh: &Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>) {
+/// The binary BVH over `tris`: obvhs' pre-splitting of large triangles into several tight boxes
+/// (clipped to the triangle, after Embree's spatial-split clipping; Dammertz & Keller 2008, "The
+/// Edge Volume Heuristic"), each box padded by `pad_abs` plus a few ULPs of its coordinates so the
+/// slab test stays conservative, then obvhs' PLOC build (Meister & Bittner 2018) and one pass of
+/// its reinsertion optimiser (Meister & Bittner 2022) with the `very_slow_build` settings. Leaves
+/// hold one box each: [`collapse`] decides which subtrees become leaves.
+fn build_binary(tris: &[Tri], pad_abs: f32) -> Bvh2 {
+    let params = BvhBuildParams::very_slow_build();
+    let triangles: Vec<Triangle> = tris
+        .iter()
+        .map(|t| Triangle {
+            v0: t.v0,
+            v1: t.v0 + t.e1,
+            v2: t.v0 + t.e2,
+        })
+        .collect();
+    let mut boxes: Vec<Aabb> = triangles.iter().map(Boundable::aabb).collect();
+    let sum: f64 = boxes.iter().map(|b| f64::from(b.half_area())).sum();
+    let largest = boxes.iter().map(Aabb::half_area).fold(0.0, f32::max);
+    let mut indices: Vec<u32> = (0..boxes.len() as u32).collect();
+    let average = (sum / boxes.len() as f64) as f32;
+    splits::split_aabbs_preset(&mut boxes, &mut indices, &triangles, average, largest);
+    for b in &mut boxes {
+        let pad = Vec3A::splat(pad_abs) + b.min.abs().max(b.max.abs()) * f32::EPSILON * 4.0;
+        *b = Aabb::new(b.min - pad, b.max + pad);
+    }
+    let mut bvh = PlocBuilder::with_capacity(boxes.len()).build(
+        params.ploc_search_distance,
+        &boxes,
+        indices,
+        params.sort_precision,
+        params.search_depth_threshold,
+    );
+    bvh.uses_spatial_splits = true;
+    ReinsertionOptimizer::default().run(&mut bvh, params.reinsertion_batch_ratio, None);
+    bvh
+}
+
+/// Width of the wide BVH.
+const WIDE: usize = 8;
+
+/// The SAH-optimal 8-wide BVH over the nodes of `bvh`, by the dynamic programme of Ylitie,
+/// Karras & Laine 2017 ("Efficient Incoherent Ray Traversal on GPUs Through Compressed Wide
+/// BVHs", §3.1). With A the surface area, a subtree n placed in at most j child slots of a
+/// wide node costs
+///   C(n, 1) = min(A(n)·PACK_COST·⌈P(n)/8⌉ if P(n) ≤ MAX_LEAF triangles,  A(n) + D(n, 8)),
+///   C(n, j) = min(C(n, 1), D(n, j)),  D(n, j) = min over 0 < k < j of C(l, k) + C(r, j − k),
+/// the first term of C(n, 1) a leaf, the second a wide node (its 8-lane test costs 1) whose
+/// slots are spread over n's children l and r. The root is a wide node.
+///
+/// Every wide leaf takes its subtree's triangles as one contiguous run (the BVH2 leaves in
+/// depth-first order); the returned `order` gives the index in `tris` of each position of that
+/// layout (a split triangle once per leaf it is in), and the BVH2 leaves are re-pointed to it
+/// (`primitive_indices` becomes the identity). Returns no nodes (use the reference traversal;
+/// `order` still applies) if the tree is too deep for the fixed traversal stack.
+fn collapse(bvh: &mut Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>, Vec<u32>) {
+    let plan = CollapsePlan::new(&bvh.nodes);
     let bnodes = &bvh.nodes;
     if bnodes.is_empty() {
-        return (Vec::new(), Vec::new());
+        return (Vec::new(), Vec::new(), Vec::new());
     }
+    let mut order: Vec<u32> = Vec::with_capacity(tris.len());
+    let mut repoint: Vec<(usize, u32)> = Vec::new();
     let mut packs: Vec<TriPack> = Vec::new();
-    let half_area = |k: u32| {
-        let a = &bnodes[k as usize].aabb;
-        let e = a.max - a.min;
-        e.x * e.y + e.y * e.z + e.z * e.x
-    };
     let mut nodes = vec![Node8::EMPTY];
     // (BVH2 node, wide node, depth)
-    let mut work = vec![(0_u32, 0_u32, 1_usize)];
+    let mut work = vec![(0_usize, 0_u32, 1_usize)];
     let mut max_depth = 1;
+    let mut slots = Vec::with_capacity(WIDE);
+    let mut below = Vec::new();
     while let Some((n2, n8, depth)) = work.pop() {
         max_depth = max_depth.max(depth);
-        let mut kids = [0_u32; 8];
-        let mut len;
-        if bnodes[n2 as usize].prim_count > 0 {
-            // Only a leaf root gets here.
-            kids[0] = n2;
-            len = 1;
+        slots.clear();
+        if plan.leaf[n2] {
+            // Only a root that is one leaf gets here.
+            slots.push(n2);
         } else {
-            let first = bnodes[n2 as usize].first_index;
-            kids[0] = first;
-            kids[1] = first + 1;
-            len = 2;
-            while len < 8 {
-                let pick = (0..len)
-                    .filter(|&i| bnodes[kids[i] as usize].prim_count == 0)
-                    .max_by(|&a, &b| half_area(kids[a]).total_cmp(&half_area(kids[b])));
-                let Some(pick) = pick else { break };
-                let first = bnodes[kids[pick] as usize].first_index;
-                kids[pick] = first;
-                kids[len] = first + 1;
-                len += 1;
-            }
+            plan.spread(bnodes, n2, WIDE, &mut slots);
         }
         let mut node = Node8::EMPTY;
-        for (slot, &k) in kids[..len].iter().enumerate() {
-            let b = &bnodes[k as usize];
-            let (mn, mx) = (b.aabb.min, b.aabb.max);
+        for (slot, &k) in slots.iter().enumerate() {
+            let (mn, mx) = (bnodes[k].aabb.min, bnodes[k].aabb.max);
             for c in 0..3 {
                 node.b[c][slot] = mn[c];
                 node.b[c + 3][slot] = mx[c];
             }
-            if b.prim_count > 0 {
-                node.child[slot] = LEAF | b.first_index;
-                node.count[slot] = ((packs.len() as u32) << COUNT_BITS) | b.prim_count;
-                let first = b.first_index as usize;
-                let leaf = tris
-                    .get(first..first + b.prim_count as usize)
-                    .unwrap_or_default();
-                for chunk in leaf.chunks(8) {
-                    let mut p = TriPack { c: [[0.0; 8]; 9] };
-                    for (lane, t) in chunk.iter().enumerate() {
-                        for (k, v) in [t.v0, t.e1, t.e2].iter().enumerate() {
-                            for c in 0..3 {
-                                p.c[3 * k + c][lane] = v[c];
-                            }
-                        }
-                    }
-                    packs.push(p);
-                }
-            } else {
+            if !plan.leaf[k] {
                 node.child[slot] = nodes.len() as u32;
                 work.push((k, nodes.len() as u32, depth + 1));
                 nodes.push(Node8::EMPTY);
+                continue;
+            }
+            let first = order.len();
+            below.push(k);
+            while let Some(q) = below.pop() {
+                let b = &bnodes[q];
+                if b.prim_count > 0 {
+                    repoint.push((q, order.len() as u32));
+                    let run = b.first_index as usize..(b.first_index + b.prim_count) as usize;
+                    order.extend_from_slice(&bvh.primitive_indices[run]);
+                } else {
+                    below.push(b.first_index as usize + 1);
+                    below.push(b.first_index as usize);
+                }
+            }
+            node.child[slot] = LEAF | first as u32;
+            node.count[slot] = ((packs.len() as u32) << COUNT_BITS) | (order.len() - first) as u32;
+            for chunk in order[first..].chunks(8) {
+                let mut p = TriPack { c: [[0.0; 8]; 9] };
+                for (lane, &t) in chunk.iter().enumerate() {
+                    let t = &tris[t as usize];
+                    for (k, v) in [t.v0, t.e1, t.e2].iter().enumerate() {
+                        for c in 0..3 {
+                            p.c[3 * k + c][lane] = v[c];
+                        }
+                    }
+                }
+                packs.push(p);
             }
         }
         nodes[n8 as usize] = node;
     }
-    let too_many = bvh.primitive_indices.len() >= LEAF as usize
-        || packs.len() >= 1 << (32 - COUNT_BITS)
-        || bnodes.iter().any(|b| b.prim_count >= 1 << COUNT_BITS);
-    if 7 * max_depth + 8 > STACK || too_many {
-        return (Vec::new(), Vec::new());
+    for (q, first) in repoint {
+        bvh.nodes[q].first_index = first;
     }
-    (nodes, packs)
+    bvh.primitive_indices = (0..order.len() as u32).collect();
+    let too_many = order.len() >= LEAF as usize || packs.len() >= 1 << (32 - COUNT_BITS);
+    if 7 * max_depth + 8 > STACK || too_many {
+        return (Vec::new(), Vec::new(), order);
+    }
+    (nodes, packs, order)
+}
+
+/// The choices of [`collapse`]'s dynamic programme, per BVH2 node.
+struct CollapsePlan {
+    /// `cost[n][j − 1]` = C(n, j).
+    cost: Vec<[f32; WIDE]>,
+    /// C(n, 1) is a leaf.
+    leaf: Vec<bool>,
+    /// `split[n][j − 1]` = the k of D(n, j) (0 for a BVH2 leaf).
+    split: Vec<[u8; WIDE]>,
+    /// Bit j − 1 of `one[n]`: C(n, j) = C(n, 1), n takes one slot.
+    one: Vec<u8>,
+}
+
+impl CollapsePlan {
+    fn new(bnodes: &[Bvh2Node]) -> Self {
+        let m = bnodes.len();
+        let mut plan = CollapsePlan {
+            cost: vec![[0.0; WIDE]; m],
+            leaf: vec![false; m],
+            split: vec![[0; WIDE]; m],
+            one: vec![u8::MAX; m],
+        };
+        if m == 0 {
+            return plan;
+        }
+        // Children before parents: a pre-order walked backwards.
+        let mut pre = Vec::with_capacity(m);
+        let mut stack = vec![0_u32];
+        while let Some(k) = stack.pop() {
+            pre.push(k as usize);
+            let b = &bnodes[k as usize];
+            if b.prim_count == 0 {
+                stack.extend([b.first_index, b.first_index + 1]);
+            }
+        }
+        let mut count = vec![0_u32; m];
+        for &n in pre.iter().rev() {
+            let b = &bnodes[n];
+            let e = b.aabb.max - b.aabb.min;
+            let area = e.x * e.y + e.y * e.z + e.z * e.x;
+            let leaf_cost = |p: u32| area * PACK_COST * p.div_ceil(8) as f32;
+            if b.prim_count > 0 {
+                count[n] = b.prim_count;
+                plan.cost[n] = [leaf_cost(b.prim_count); WIDE];
+                plan.leaf[n] = true;
+                continue;
+            }
+            let (l, r) = (b.first_index as usize, b.first_index as usize + 1);
+            count[n] = count[l].saturating_add(count[r]);
+            let mut spread = [f32::INFINITY; WIDE];
+            for j in 2..=WIDE {
+                for k in 1..j {
+                    let c = plan.cost[l][k - 1] + plan.cost[r][j - k - 1];
+                    if c < spread[j - 1] {
+                        spread[j - 1] = c;
+                        plan.split[n][j - 1] = k as u8;
+                    }
+                }
+            }
+            let inner = area + spread[WIDE - 1];
+            let as_leaf = if count[n] <= MAX_LEAF {
+                leaf_cost(count[n])
+            } else {
+                f32::INFINITY
+            };
+            plan.leaf[n] = as_leaf <= inner;
+            let one = as_leaf.min(inner);
+            plan.cost[n][0] = one;
+            for j in 2..=WIDE {
+                if one <= spread[j - 1] {
+                    plan.cost[n][j - 1] = one;
+                } else {
+                    plan.cost[n][j - 1] = spread[j - 1];
+                    plan.one[n] &= !(1 << (j - 1));
+                }
+            }
+        }
+        plan
+    }
+
+    /// Appends the slots of inner node `n`'s wide node (D(n, j) unrolled) to `out`.
+    fn spread(&self, bnodes: &[Bvh2Node], n: usize, j: usize, out: &mut Vec<usize>) {
+        let k = self.split[n][j - 1] as usize;
+        let first = bnodes[n].first_index as usize;
+        for (child, j) in [(first, k), (first + 1, j - k)] {
+            if self.one[child] & (1 << (j - 1)) != 0 {
+                out.push(child);
+            } else {
+                self.spread(bnodes, child, j, out);
+            }
+        }
+    }
 }
 
 /// Conservative "nothing above the tangent plane" test for skipping a vertex's rays (issue 7).
@@ -1565,6 +1691,151 @@ mod tests {
     /// the chunk; for every chunk length from 0 to [`BIN_CHUNK`] (the masked tails) and rays
     /// with zero, tiny, signed-zero, NaN and infinite components.
     #[cfg(target_arch = "x86_64")]
+    /// Triangles of mixed sizes (small ones in clusters, long slivers across them) from a fixed
+    /// integer hash, so that pre-splitting, leaf merging and wide nodes all take part.
+    fn mixed_triangles(n: u32) -> Vec<Tri> {
+        let hash = |i: u32| {
+            let x = i.wrapping_mul(0x9E37_79B9) ^ 0x85EB_CA6B;
+            let x = (x ^ (x >> 15)).wrapping_mul(0x2C1B_3C6D);
+            (x ^ (x >> 12)) as f32 / u32::MAX as f32
+        };
+        (0..n)
+            .map(|i| {
+                let r = |k: u32| hash(i * 16 + k);
+                let centre = Vec3A::new(r(0), r(1), r(2)) * 10.0;
+                let size = if i % 17 == 0 { 8.0 } else { 0.05 + 0.3 * r(3) };
+                let e = |k: u32| Vec3A::new(r(k) - 0.5, r(k + 1) - 0.5, r(k + 2) - 0.5) * size;
+                Tri {
+                    v0: centre,
+                    e1: e(4),
+                    e2: e(7),
+                }
+            })
+            .collect()
+    }
+
+    /// Surface area (half) of a wide node's slot.
+    fn slot_area(n: &Node8, s: usize) -> f32 {
+        let e = [0, 1, 2].map(|c| n.b[c + 3][s] - n.b[c][s]);
+        e[0] * e[1] + e[1] * e[2] + e[2] * e[0]
+    }
+
+    /// Triangles (boxes) under BVH2 node `n`.
+    fn subtree_count(bnodes: &[Bvh2Node], n: usize) -> u32 {
+        match bnodes[n].prim_count {
+            0 => {
+                let f = bnodes[n].first_index as usize;
+                subtree_count(bnodes, f) + subtree_count(bnodes, f + 1)
+            }
+            p => p,
+        }
+    }
+
+    /// SAH cost of the greedy collapse (the inner child of largest area opened until 8 slots;
+    /// a slot becomes a leaf when it has at most [`MAX_LEAF`] triangles and that is cheaper):
+    /// one of the trees the dynamic programme chooses among.
+    fn greedy_cost(bnodes: &[Bvh2Node], n: usize) -> f32 {
+        let area = |k: usize| {
+            let e = bnodes[k].aabb.max - bnodes[k].aabb.min;
+            e.x * e.y + e.y * e.z + e.z * e.x
+        };
+        let first = bnodes[n].first_index as usize;
+        let mut kids = vec![first, first + 1];
+        while kids.len() < WIDE {
+            let pick = (0..kids.len())
+                .filter(|&i| bnodes[kids[i]].prim_count == 0)
+                .max_by(|&a, &b| area(kids[a]).total_cmp(&area(kids[b])));
+            let Some(pick) = pick else { break };
+            let f = bnodes[kids[pick]].first_index as usize;
+            kids[pick] = f;
+            kids.push(f + 1);
+        }
+        let slot = |k: usize| {
+            let count = subtree_count(bnodes, k);
+            let leaf = area(k) * PACK_COST * count.div_ceil(8) as f32;
+            match bnodes[k].prim_count {
+                0 if count <= MAX_LEAF => leaf.min(greedy_cost(bnodes, k)),
+                0 => greedy_cost(bnodes, k),
+                _ => leaf,
+            }
+        };
+        area(n) + kids.iter().map(|&k| slot(k)).sum::<f32>()
+    }
+
+    #[test]
+    fn collapse_builds_the_planned_sah_optimum() {
+        let tris = mixed_triangles(3000);
+        let mut bvh = build_binary(&tris, 1e-5);
+        let mut boxes = bvh.primitive_indices.clone();
+        assert!(boxes.len() > tris.len(), "no triangle was split");
+        let plan = CollapsePlan::new(&bvh.nodes);
+        let planned = plan.cost[0][0];
+        let greedy = greedy_cost(&bvh.nodes, 0);
+        let root = bvh.nodes[0].aabb;
+        let (nodes, packs, order) = collapse(&mut bvh, &tris);
+
+        // The emitted tree costs what the plan says (independent walk of the wide nodes).
+        let e = root.max - root.min;
+        let mut built = f64::from(e.x * e.y + e.y * e.z + e.z * e.x);
+        let mut leaf_tris = 0;
+        for n in &nodes {
+            for s in (0..WIDE).filter(|&s| n.b[0][s] <= n.b[3][s]) {
+                let a = f64::from(slot_area(n, s));
+                if n.child[s] & LEAF == 0 {
+                    built += a;
+                } else {
+                    let count = n.count[s] & ((1 << COUNT_BITS) - 1);
+                    assert!((1..=MAX_LEAF).contains(&count));
+                    leaf_tris += count as usize;
+                    built += a * f64::from(PACK_COST * count.div_ceil(8) as f32);
+                }
+            }
+        }
+        let rel = (built - f64::from(planned)).abs() / built;
+        assert!(rel < 1e-4, "built {built} planned {planned}");
+        // Optimal over a set that contains the greedy collapse, and strictly better here.
+        assert!(planned < greedy * 0.99, "planned {planned} greedy {greedy}");
+
+        // Every box's triangle sits in exactly one wide leaf, and its pack lanes hold it.
+        assert_eq!(leaf_tris, boxes.len());
+        let mut laid_out = order.clone();
+        laid_out.sort_unstable();
+        boxes.sort_unstable();
+        assert_eq!(laid_out, boxes);
+        let total: usize = nodes
+            .iter()
+            .flat_map(|n| {
+                (0..WIDE)
+                    .filter(move |&s| n.child[s] & LEAF != 0)
+                    .map(move |s| n.count[s])
+            })
+            .map(|c| ((c & ((1 << COUNT_BITS) - 1)) as usize).div_ceil(8))
+            .sum();
+        assert_eq!(total, packs.len());
+        for n in &nodes {
+            for s in (0..WIDE).filter(|&s| n.child[s] & LEAF != 0) {
+                let first = (n.child[s] & !LEAF) as usize;
+                let count = (n.count[s] & ((1 << COUNT_BITS) - 1)) as usize;
+                let pack = (n.count[s] >> COUNT_BITS) as usize;
+                for i in 0..count {
+                    let t = &tris[order[first + i] as usize];
+                    assert_eq!(packs[pack + i / 8].c[0][i % 8], t.v0.x);
+                    assert_eq!(packs[pack + i / 8].c[8][i % 8], t.e2.z);
+                }
+            }
+        }
+        // The BVH2 leaves now point at their own triangles in the new order.
+        for b in bvh.nodes.iter().filter(|b| b.prim_count > 0) {
+            for i in 0..b.prim_count {
+                let t = &tris[order[(b.first_index + i) as usize] as usize];
+                let (p1, p2) = (t.v0 + t.e1, t.v0 + t.e2);
+                let (lo, hi) = (t.v0.min(p1).min(p2), t.v0.max(p1).max(p2));
+                // A split box covers part of its triangle: they overlap.
+                assert!(lo.cmple(b.aabb.max).all() && hi.cmpge(b.aabb.min).all());
+            }
+        }
+    }
+
     #[test]
     fn prepare_matches_bin_by_direction_and_fill() {
         if !has_avx512() {
