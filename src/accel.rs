@@ -133,6 +133,17 @@ struct TriPack {
 /// [`GroupRays::prepare`]).
 const BIN_CHUNK: usize = 256;
 
+/// 1 << r for each ray slot r of a group.
+static RAY_BIT: [i64; GROUP] = {
+    let mut b = [0; GROUP];
+    let mut r = 0;
+    while r < GROUP {
+        b[r] = 1 << r;
+        r += 1;
+    }
+    b
+};
+
 /// Most rays in one group of [`Accel::stream`] (one bit each in a `u64` mask; measured a few
 /// per cent faster than 32 on the saw and the helmet).
 const GROUP: usize = 64;
@@ -1009,7 +1020,8 @@ impl Accel {
                         let tn = max(max(mul(nx, jx), mul(ny, jy)), max(mul(nz, jz), zero));
                         let tf = min(min(mul(fx, jx), mul(fy, jy)), min(mul(fz, jz), vtmax));
                         let k = _mm256_cmp_ps_mask::<_CMP_LE_OQ>(tn, tf);
-                        let bit = _mm512_set1_epi64(1 << r);
+                        // A load, so the broadcast folds into the or (no GPR → vector move).
+                        let bit = _mm512_set1_epi64(RAY_BIT[r]);
                         entered = _mm512_mask_or_epi64(entered, k, entered, bit);
                         entry = _mm256_mask_min_ps(entry, k, entry, tn);
                     }
