@@ -948,8 +948,9 @@ impl Accel {
     /// is a node and the mask of the group's rays that entered its box and are not occluded
     /// yet. A popped node costs, once for the group, the planes' offsets from the shared origin
     /// (plane − o, which is what makes one node cheap for many rays) and then, per live ray,
-    /// one 8-lane slab test of all its children; the rays that entered each child form that
-    /// child's mask. The node's leaves are tested first, then its inner children that still
+    /// one 8-lane slab test of all its children, two rays per 16-lane AVX-512 operation (+5%
+    /// saw, +8% helmet over one ray per 8-lane AVX operation, 1 thread, same-session A/B); the
+    /// rays that entered each child form that child's mask. The node's leaves are tested first, then its inner children that still
     /// have live rays are pushed, placed by rank (no branches on the order) so that the one
     /// with the nearest entry (over the rays) is popped first (nearest-first measured ~13%
     /// faster than child order on the saw and the helmet; leaves first with ranked pushes
@@ -992,12 +993,18 @@ impl Accel {
         // SAFETY: AVX-512F/VL and AVX are enabled (caller's contract); node and pack rows are
         // 32-byte aligned rows of 8 f32.
         unsafe {
-            let (mul, sub) = (_mm256_mul_ps, _mm256_sub_ps);
-            let (min, max) = (_mm256_min_ps, _mm256_max_ps);
+            // The node test runs two rays at once on 16 lanes: lanes 0–7 one ray's test of the 8
+            // children, lanes 8–15 another's; the planes fill both halves.
+            let (mul, sub) = (_mm512_mul_ps, _mm512_sub_ps);
+            let (min, max) = (_mm512_min_ps, _mm512_max_ps);
             let s1 = _mm256_set1_ps;
-            let zero = _mm256_setzero_ps();
-            let vtmax = s1(tmax);
-            let o8 = [s1(o.x), s1(o.y), s1(o.z)];
+            let zero = _mm512_setzero_ps();
+            let vtmax = _mm512_set1_ps(tmax);
+            let o16 = [
+                _mm512_set1_ps(o.x),
+                _mm512_set1_ps(o.y),
+                _mm512_set1_ps(o.z),
+            ];
 
             let StreamStack { node: stack } = st;
             let mut occ: u64 = 0;
@@ -1006,25 +1013,51 @@ impl Accel {
             loop {
                 mask &= !occ;
                 if let (true, Some(n)) = (mask != 0, self.nodes.get(node as usize)) {
-                    let plane = |k: usize| sub(_mm256_load_ps(n.b[k].as_ptr()), o8[k % 3]);
+                    let plane = |k: usize| {
+                        let row = _mm256_load_pd(n.b[k].as_ptr().cast());
+                        sub(_mm512_castpd_ps(_mm512_broadcast_f64x4(row)), o16[k % 3])
+                    };
                     let (nx, ny, nz) = (plane(near[0]), plane(near[1]), plane(near[2]));
                     let (fx, fy, fz) = (plane(far[0]), plane(far[1]), plane(far[2]));
                     // Per child, the rays that enter its box, and their nearest entry.
                     let mut entered = _mm512_setzero_si512();
-                    let mut entry = s1(f32::INFINITY);
+                    let mut entry = _mm512_set1_ps(f32::INFINITY);
                     let mut m = mask;
                     while m != 0 {
+                        // Rays r and r2 (r again when r is the last: testing it twice changes
+                        // nothing).
                         let r = m.trailing_zeros() as usize;
                         m &= m - 1;
-                        let (jx, jy, jz) = (s1(ix[r]), s1(iy[r]), s1(iz[r]));
+                        let r2 = if m != 0 {
+                            m.trailing_zeros() as usize
+                        } else {
+                            r
+                        };
+                        m &= m.wrapping_sub(1);
+                        let pair = |a: &[f32; GROUP]| {
+                            _mm512_mask_broadcastss_ps(
+                                _mm512_set1_ps(a[r]),
+                                0xFF00,
+                                _mm_load_ss(&a[r2]),
+                            )
+                        };
+                        let (jx, jy, jz) = (pair(&ix), pair(&iy), pair(&iz));
                         let tn = max(max(mul(nx, jx), mul(ny, jy)), max(mul(nz, jz), zero));
                         let tf = min(min(mul(fx, jx), mul(fy, jy)), min(mul(fz, jz), vtmax));
-                        let k = _mm256_cmp_ps_mask::<_CMP_LE_OQ>(tn, tf);
-                        // A load, so the broadcast folds into the or (no GPR → vector move).
-                        let bit = _mm512_set1_epi64(RAY_BIT[r]);
-                        entered = _mm512_mask_or_epi64(entered, k, entered, bit);
-                        entry = _mm256_mask_min_ps(entry, k, entry, tn);
+                        let k = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(tn, tf);
+                        // Loads, so the broadcasts fold into the ors (no GPR → vector moves).
+                        let (bit, bit2) = (
+                            _mm512_set1_epi64(RAY_BIT[r]),
+                            _mm512_set1_epi64(RAY_BIT[r2]),
+                        );
+                        entered = _mm512_mask_or_epi64(entered, k as u8, entered, bit);
+                        entered = _mm512_mask_or_epi64(entered, (k >> 8) as u8, entered, bit2);
+                        entry = _mm512_mask_min_ps(entry, k, entry, tn);
                     }
+                    let entry = _mm256_min_ps(
+                        _mm512_castps512_ps256(entry),
+                        _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(entry))),
+                    );
                     let mut child_rays = [0_u64; 8];
                     _mm512_storeu_si512(child_rays.as_mut_ptr().cast(), entered);
                     let mut child_entry = [0.0_f32; 8];
