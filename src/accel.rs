@@ -309,6 +309,76 @@ impl PackTerms {
     }
 }
 
+/// [`PackTerms`] in both halves of 16 lanes, for testing two rays at once with AVX-512.
+#[cfg(target_arch = "x86_64")]
+struct PackTerms2 {
+    b: [std::arch::x86_64::__m512; 3],
+    a: [std::arch::x86_64::__m512; 3],
+    q: [std::arch::x86_64::__m512; 3],
+    tq: std::arch::x86_64::__m512,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl PackTerms {
+    /// The terms in both halves of 16 lanes.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F.
+    #[inline(always)]
+    unsafe fn twice(&self) -> PackTerms2 {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX-512F is available (caller's contract).
+        unsafe {
+            let w = |v: __m256| {
+                let v = _mm256_castps_pd(v);
+                _mm512_castpd_ps(_mm512_insertf64x4::<1>(_mm512_castpd256_pd512(v), v))
+            };
+            let w3 = |v: [__m256; 3]| [w(v[0]), w(v[1]), w(v[2])];
+            PackTerms2 {
+                b: w3(self.b),
+                a: w3(self.a),
+                q: w3(self.q),
+                tq: w(self.tq),
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl PackTerms2 {
+    /// [`PackTerms::hits`] for two rays: `d` holds one ray's direction in lanes 0–7 and the
+    /// other's in lanes 8–15; the same operations per lane, the comparisons as mask compares.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F.
+    #[inline(always)]
+    unsafe fn hits(&self, d: [std::arch::x86_64::__m512; 3], tmax: f32) -> u16 {
+        use std::arch::x86_64::*;
+        // SAFETY: AVX-512F is available (caller's contract).
+        unsafe {
+            let (mul, add) = (_mm512_mul_ps, _mm512_add_ps);
+            let dot = |a: [__m512; 3]| add(add(mul(d[0], a[0]), mul(d[1], a[1])), mul(d[2], a[2]));
+            let det = dot(self.b);
+            let inv = _mm512_div_ps(_mm512_set1_ps(1.0), det);
+            let u = mul(dot(self.a), inv);
+            let v = mul(dot(self.q), inv);
+            let t = mul(self.tq, inv);
+            let (zero, lo, hi) = (
+                _mm512_setzero_ps(),
+                _mm512_set1_ps(-BARY_SLACK),
+                _mm512_set1_ps(1.0 + BARY_SLACK),
+            );
+            let k = _mm512_cmp_ps_mask::<_CMP_NEQ_OQ>(det, zero);
+            let k = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, u, lo);
+            let k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, u, hi);
+            let k = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, v, lo);
+            let k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, add(u, v), hi);
+            let k = _mm512_mask_cmp_ps_mask::<_CMP_GT_OQ>(k, t, zero);
+            _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(k, t, _mm512_set1_ps(tmax))
+        }
+    }
+}
+
 /// a × b over 8 lanes in glam's order: (a.y·b.z − a.z·b.y, a.z·b.x − a.x·b.z, a.x·b.y − a.y·b.x).
 ///
 /// # Safety
@@ -1080,13 +1150,25 @@ impl Accel {
                         let count = (n.count[i] & ((1 << COUNT_BITS) - 1)) as usize;
                         let packs = self.packs.get(first..first + count.div_ceil(8));
                         for p in packs.unwrap_or_default() {
-                            let terms = PackTerms::new(p, o);
+                            let terms = PackTerms::new(p, o).twice();
                             let mut m = rs & !occ;
                             while m != 0 {
+                                // Rays r and r2 as in the node test.
                                 let r = m.trailing_zeros() as usize;
                                 m &= m - 1;
-                                let hit = terms.hits([dx[r], dy[r], dz[r]], tmax);
-                                occ |= u64::from(hit != 0) << r;
+                                let r2 = if m != 0 {
+                                    m.trailing_zeros() as usize
+                                } else {
+                                    r
+                                };
+                                m &= m.wrapping_sub(1);
+                                let pair = |a: &[f32; GROUP]| {
+                                    let hi = _mm_load_ss(&a[r2]);
+                                    _mm512_mask_broadcastss_ps(_mm512_set1_ps(a[r]), 0xFF00, hi)
+                                };
+                                let hit = terms.hits([pair(&dx), pair(&dy), pair(&dz)], tmax);
+                                occ |= u64::from(hit & 0xFF != 0) << r;
+                                occ |= u64::from(hit >> 8 != 0) << r2;
                             }
                         }
                         if occ == live {
@@ -1879,6 +1961,68 @@ mod tests {
                 assert!(lo.cmple(b.aabb.max).all() && hi.cmpge(b.aabb.min).all());
             }
         }
+    }
+
+    #[test]
+    fn pair_pack_test_matches_the_single_ray_pack_test() {
+        if !has_avx512() {
+            eprintln!("skipping: this CPU has no AVX-512F/VL");
+            return;
+        }
+        // Packs of small and sliver triangles (one lane left empty), rays from origins among
+        // them in directions all over the sphere, so hits, misses, edges and grazing all occur.
+        let tris = mixed_triangles(7 * 64);
+        let packs: Vec<TriPack> = tris
+            .chunks(7)
+            .map(|chunk| {
+                let mut p = TriPack { c: [[0.0; 8]; 9] };
+                for (lane, t) in chunk.iter().enumerate() {
+                    for (k, v) in [t.v0, t.e1, t.e2].iter().enumerate() {
+                        for c in 0..3 {
+                            p.c[3 * k + c][lane] = v[c];
+                        }
+                    }
+                }
+                p
+            })
+            .collect();
+        let (mut hits, mut tests) = (0, 0);
+        for (i, p) in packs.iter().enumerate() {
+            let o = tris[i * 7].v0 + Vec3A::new(0.3, -0.2, 0.25);
+            // Rays aimed at points in and just outside the pack's triangles (edges included),
+            // and some in directions all over the sphere.
+            let dirs: Vec<Vec3> = (0..64_u32)
+                .map(|r| {
+                    let t = &tris[i * 7 + r as usize % 7];
+                    let (a, b) = ((r / 7) as f32 / 4.0 - 0.5, (r % 5) as f32 / 3.0 - 0.3);
+                    let aimed = t.v0 + t.e1 * a.abs() + t.e2 * b - o;
+                    let (x, y) = (r as f32 * 2.399_963, (r as f32 + 0.5) / 32.0 - 1.0);
+                    let any = Vec3A::new((1.0 - y * y).sqrt() * x.cos(), y, x.sin());
+                    Vec3::from(if r % 4 == 3 { any } else { aimed })
+                })
+                .collect();
+            for tmax in [f32::INFINITY, 0.3] {
+                // SAFETY: AVX-512F/VL (hence AVX) checked above.
+                unsafe {
+                    use std::arch::x86_64::*;
+                    let (one, two) = (PackTerms::new(p, o), PackTerms::new(p, o).twice());
+                    for (r, r2) in (0..64).zip((0..64).rev()) {
+                        let (d, d2) = (dirs[r], dirs[r2]);
+                        let pair = |a: f32, b: f32| {
+                            _mm512_mask_broadcastss_ps(_mm512_set1_ps(a), 0xFF00, _mm_set_ss(b))
+                        };
+                        let both =
+                            two.hits([pair(d.x, d2.x), pair(d.y, d2.y), pair(d.z, d2.z)], tmax);
+                        let lo = one.hits(d.to_array(), tmax);
+                        assert_eq!(u32::from(both & 0xFF), lo, "pack {i} ray {r}");
+                        assert_eq!(u32::from(both >> 8), one.hits(d2.to_array(), tmax));
+                        hits += lo.count_ones();
+                        tests += 7;
+                    }
+                }
+            }
+        }
+        assert!(hits > 20 && hits < tests / 2, "{hits} hits of {tests}");
     }
 
     #[test]
