@@ -80,8 +80,8 @@ const OFFSET_ABS_REL: f32 = 1.0 / (1 << 20) as f32;
 /// 1.0, 1.5, 2.0 and 3.0 within noise of each other on the saw.
 const PACK_COST: f32 = 1.5;
 
-/// Most triangles [`collapse`] merges into one wide leaf (two packs): +1–2% over one pack on
-/// both corpus meshes in the same A/B.
+/// Most triangles [`collapse`] merges into one wide leaf (two packs): +1% over one pack (8) on
+/// the saw, within noise on the helmet, in the same A/B.
 const MAX_LEAF: u32 = 16;
 
 /// Tag of a leaf in [`Node8::child`]; the low bits are the first triangle in `Accel::tris`.
@@ -1466,6 +1466,7 @@ fn build_binary(tris: &[Tri], pad_abs: f32) -> Bvh2 {
     let mut indices: Vec<u32> = (0..boxes.len() as u32).collect();
     let average = (sum / boxes.len() as f64) as f32;
     splits::split_aabbs_preset(&mut boxes, &mut indices, &triangles, average, largest);
+    drop(triangles);
     for b in &mut boxes {
         let pad = Vec3A::splat(pad_abs) + b.min.abs().max(b.max.abs()) * f32::EPSILON * 4.0;
         *b = Aabb::new(b.min - pad, b.max + pad);
@@ -1477,6 +1478,7 @@ fn build_binary(tris: &[Tri], pad_abs: f32) -> Bvh2 {
         params.sort_precision,
         params.search_depth_threshold,
     );
+    drop(boxes);
     bvh.uses_spatial_splits = true;
     ReinsertionOptimizer::default().run(&mut bvh, params.reinsertion_batch_ratio, None);
     bvh
@@ -1570,7 +1572,11 @@ fn collapse(bvh: &mut Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>, Vec<u32>
         bvh.nodes[q].first_index = first;
     }
     bvh.primitive_indices = (0..order.len() as u32).collect();
-    let too_many = order.len() >= LEAF as usize || packs.len() >= 1 << (32 - COUNT_BITS);
+    // A wide leaf's count must fit COUNT_BITS: merged ones hold at most MAX_LEAF, and a BVH2
+    // leaf (one box from PLOC) is kept whole.
+    let too_many = order.len() >= LEAF as usize
+        || packs.len() >= 1 << (32 - COUNT_BITS)
+        || bvh.nodes.iter().any(|b| b.prim_count >= 1 << COUNT_BITS);
     if 7 * max_depth + 8 > STACK || too_many {
         return (Vec::new(), Vec::new(), order);
     }
@@ -1579,8 +1585,8 @@ fn collapse(bvh: &mut Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>, Vec<u32>
 
 /// The choices of [`collapse`]'s dynamic programme, per BVH2 node.
 struct CollapsePlan {
-    /// `cost[n][j − 1]` = C(n, j).
-    cost: Vec<[f32; WIDE]>,
+    /// C(root, 1), the planned tree's cost.
+    root_cost: f32,
     /// C(n, 1) is a leaf.
     leaf: Vec<bool>,
     /// `split[n][j − 1]` = the k of D(n, j) (0 for a BVH2 leaf).
@@ -1593,9 +1599,11 @@ impl CollapsePlan {
     fn new(bnodes: &[Bvh2Node]) -> Self {
         let m = bnodes.len();
         let mut plan = CollapsePlan {
-            cost: vec![[0.0; WIDE]; m],
+            root_cost: 0.0,
             leaf: vec![false; m],
-            split: vec![[0; WIDE]; m],
+            // k = 1 until a cheaper split is found, so that non-finite costs (areas that
+            // overflow) still give a valid tree.
+            split: vec![[1; WIDE]; m],
             one: vec![u8::MAX; m],
         };
         if m == 0 {
@@ -1611,15 +1619,25 @@ impl CollapsePlan {
                 stack.extend([b.first_index, b.first_index + 1]);
             }
         }
+        // Areas relative to the root's largest side, so that they cannot overflow f32.
+        let root = bnodes[0].aabb.max - bnodes[0].aabb.min;
+        let side = root.max_element();
+        let scale = if side.is_finite() && side > 0.0 {
+            1.0 / side
+        } else {
+            1.0
+        };
+        // cost[n][j − 1] = C(n, j); only needed while planning.
+        let mut cost = vec![[0.0_f32; WIDE]; m];
         let mut count = vec![0_u32; m];
         for &n in pre.iter().rev() {
             let b = &bnodes[n];
-            let e = b.aabb.max - b.aabb.min;
+            let e = (b.aabb.max - b.aabb.min) * scale;
             let area = e.x * e.y + e.y * e.z + e.z * e.x;
             let leaf_cost = |p: u32| area * PACK_COST * p.div_ceil(8) as f32;
             if b.prim_count > 0 {
                 count[n] = b.prim_count;
-                plan.cost[n] = [leaf_cost(b.prim_count); WIDE];
+                cost[n] = [leaf_cost(b.prim_count); WIDE];
                 plan.leaf[n] = true;
                 continue;
             }
@@ -1628,7 +1646,7 @@ impl CollapsePlan {
             let mut spread = [f32::INFINITY; WIDE];
             for j in 2..=WIDE {
                 for k in 1..j {
-                    let c = plan.cost[l][k - 1] + plan.cost[r][j - k - 1];
+                    let c = cost[l][k - 1] + cost[r][j - k - 1];
                     if c < spread[j - 1] {
                         spread[j - 1] = c;
                         plan.split[n][j - 1] = k as u8;
@@ -1641,18 +1659,19 @@ impl CollapsePlan {
             } else {
                 f32::INFINITY
             };
-            plan.leaf[n] = as_leaf <= inner;
+            plan.leaf[n] = count[n] <= MAX_LEAF && as_leaf <= inner;
             let one = as_leaf.min(inner);
-            plan.cost[n][0] = one;
+            cost[n][0] = one;
             for j in 2..=WIDE {
                 if one <= spread[j - 1] {
-                    plan.cost[n][j - 1] = one;
+                    cost[n][j - 1] = one;
                 } else {
-                    plan.cost[n][j - 1] = spread[j - 1];
+                    cost[n][j - 1] = spread[j - 1];
                     plan.one[n] &= !(1 << (j - 1));
                 }
             }
         }
+        plan.root_cost = cost[0][0] / (scale * scale);
         plan
     }
 
@@ -1896,7 +1915,7 @@ mod tests {
         let mut boxes = bvh.primitive_indices.clone();
         assert!(boxes.len() > tris.len(), "no triangle was split");
         let plan = CollapsePlan::new(&bvh.nodes);
-        let planned = plan.cost[0][0];
+        let planned = plan.root_cost;
         let greedy = greedy_cost(&bvh.nodes, 0);
         let root = bvh.nodes[0].aabb;
         let (nodes, packs, order) = collapse(&mut bvh, &tris);
@@ -1959,6 +1978,53 @@ mod tests {
                 let (lo, hi) = (t.v0.min(p1).min(p2), t.v0.max(p1).max(p2));
                 // A split box covers part of its triangle: they overlap.
                 assert!(lo.cmple(b.aabb.max).all() && hi.cmpge(b.aabb.min).all());
+            }
+        }
+    }
+
+    #[test]
+    fn collapse_is_valid_when_areas_overflow() {
+        // Boxes of side ~1e20 have areas past f32::MAX; the plan must still give a valid tree
+        // that answers like the reference traversal.
+        for size in [1e20_f32] {
+            let tris = mixed_triangles(500);
+            let scale = size / 20.0;
+            let mut positions = Vec::new();
+            let mut triangles = Vec::new();
+            for t in &tris {
+                let k = positions.len() as u32;
+                for p in [t.v0, t.v0 + t.e1, t.v0 + t.e2] {
+                    positions.push(Vec3::from((p - Vec3A::splat(5.0)) * scale));
+                }
+                triangles.push([k, k + 1, k + 2]);
+            }
+            let accel = Accel::build(&positions, &triangles);
+            assert!(accel.is_wide(), "size {size}");
+            // Every box's triangle is in exactly one wide leaf.
+            let in_leaves: u32 = accel
+                .nodes
+                .iter()
+                .flat_map(|n| {
+                    (0..WIDE)
+                        .filter(|&s| n.child[s] & LEAF != 0)
+                        .map(|s| n.count[s])
+                })
+                .map(|c| c & ((1 << COUNT_BITS) - 1))
+                .sum();
+            assert_eq!(in_leaves as usize, accel.tris.len(), "size {size}");
+            // (The triangle test itself overflows at these sizes, so rays rarely hit.)
+            for (i, t) in tris.iter().enumerate().step_by(7) {
+                // From the centre towards this triangle's centroid (a hit) or beside it.
+                let o = Vec3::ZERO;
+                let c = t.v0 + (t.e1 + t.e2) / 3.0 - Vec3A::splat(5.0);
+                let d =
+                    Vec3::from(c + Vec3A::splat(if i % 2 == 0 { 0.0 } else { 0.2 })).normalize();
+                let wide = accel.occluded(o, d, f32::INFINITY);
+                assert_eq!(
+                    wide,
+                    accel.occluded_reference(o, d, f32::INFINITY),
+                    "ray {i}"
+                );
             }
         }
     }

@@ -41,10 +41,11 @@ pub const SCENE_BYTES_PER_TRIANGLE: u64 = 12;
 pub const WORLD_BYTES_PER_VERTEX: u64 = 52;
 /// See [`WORLD_BYTES_PER_VERTEX`].
 pub const WORLD_BYTES_PER_TRIANGLE: u64 = 12;
-/// BVH per triangle, at the peak of the build: obvhs's binary tree (≤ 2 nodes of 32 B), its
-/// build AABBs and centroids (48 B) and primitive indices (4 B), the 8-wide nodes (≈ 1/3 node
-/// of 224 B per triangle at leaf size ≈ 1.5) and the per-triangle vertex copy (36 B);
-/// measured 171–195 B on the corpus and generated meshes.
+/// BVH per triangle, at the peak of the build: the prepared triangles (48 B) and their input
+/// indices, obvhs's binary tree over ≈ 1.06 pre-split boxes per triangle (one box per leaf, so
+/// ≈ 2.1 nodes of 32 B) and its primitive indices, the collapse's per-node plan (≈ 14 B per
+/// node once its costs are dropped), the triangle packs (≈ 64 B) and 8-wide nodes, and the
+/// reordered triangles; measured 232 B on the saw (shadowed − unshadowed peak).
 pub const BVH_BYTES_PER_TRIANGLE: u64 = 256;
 /// Per coefficient, channel and vertex: the f32 result array and its per-placement copy.
 pub const TRANSFER_BYTES_PER_COEFFICIENT: u64 = 8;
