@@ -224,13 +224,15 @@ const COUNT_BITS: u32 = 8;
 /// `cross` and `dot` on `Vec3A`, no FMA), so each lane answers bit for bit like the scalar test
 /// of the same triangle. The single-ray traversal builds one per ray and pack; the bundle
 /// stream builds one per group and pack and reuses it for every ray of the group.
+/// `V` is the register: 8 lanes (`__m256`, one ray at a time) or, from [`PackTerms::twice`],
+/// 16 lanes holding the 8 lanes twice (two rays at a time with AVX-512).
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy)]
-struct PackTerms {
-    b: [std::arch::x86_64::__m256; 3],
-    a: [std::arch::x86_64::__m256; 3],
-    q: [std::arch::x86_64::__m256; 3],
-    tq: std::arch::x86_64::__m256,
+struct PackTerms<V = std::arch::x86_64::__m256> {
+    b: [V; 3],
+    a: [V; 3],
+    q: [V; 3],
+    tq: V,
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -309,15 +311,6 @@ impl PackTerms {
     }
 }
 
-/// [`PackTerms`] in both halves of 16 lanes, for testing two rays at once with AVX-512.
-#[cfg(target_arch = "x86_64")]
-struct PackTerms2 {
-    b: [std::arch::x86_64::__m512; 3],
-    a: [std::arch::x86_64::__m512; 3],
-    q: [std::arch::x86_64::__m512; 3],
-    tq: std::arch::x86_64::__m512,
-}
-
 #[cfg(target_arch = "x86_64")]
 impl PackTerms {
     /// The terms in both halves of 16 lanes.
@@ -325,7 +318,7 @@ impl PackTerms {
     /// # Safety
     /// The CPU must support AVX-512F.
     #[inline(always)]
-    unsafe fn twice(&self) -> PackTerms2 {
+    unsafe fn twice(&self) -> PackTerms<std::arch::x86_64::__m512> {
         use std::arch::x86_64::*;
         // SAFETY: AVX-512F is available (caller's contract).
         unsafe {
@@ -334,7 +327,7 @@ impl PackTerms {
                 _mm512_castpd_ps(_mm512_insertf64x4::<1>(_mm512_castpd256_pd512(v), v))
             };
             let w3 = |v: [__m256; 3]| [w(v[0]), w(v[1]), w(v[2])];
-            PackTerms2 {
+            PackTerms {
                 b: w3(self.b),
                 a: w3(self.a),
                 q: w3(self.q),
@@ -345,7 +338,7 @@ impl PackTerms {
 }
 
 #[cfg(target_arch = "x86_64")]
-impl PackTerms2 {
+impl PackTerms<std::arch::x86_64::__m512> {
     /// [`PackTerms::hits`] for two rays: `d` holds one ray's direction in lanes 0–7 and the
     /// other's in lanes 8–15; the same operations per lane, the comparisons as mask compares.
     ///
