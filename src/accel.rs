@@ -7,18 +7,18 @@
 //! conservative, so near hits are never lost; obvhs' CWBVH node test would drop hits closer
 //! than 1e-4 world units).
 //!
-//! Traversal: the BVH2 is collapsed into the SAH-optimal 8-wide BVH (Wald, Benthin & Boulos
-//! 2008, "Getting rid of packets"; the dynamic programme of Ylitie, Karras & Laine 2017, which
-//! also picks the leaves, [`collapse`]) whose child boxes are
-//! stored as structure-of-arrays, so one node is a single 8-lane slab test (AVX when the CPU has
-//! it, detected at run time; the same arithmetic lane by lane otherwise). A leaf holds the
-//! triangles of a BVH2 subtree (up to [`MAX_LEAF`]); for occlusion with AVX they are also packed
-//! 8 to a structure-of-arrays block and tested 8 lanes at once with the operations, in the order, of the scalar
-//! Möller–Trumbore (bit-identical per lane, [`PackTerms`]). Otherwise they use that scalar
-//! test. So the fast path and the simple obvhs traversal ([`Accel::occluded_reference`],
-//! [`Accel::closest_hit_reference`], kept for tests) answer identically whenever both box tests are conservative, which the padding below
-//! ensures. The slab test uses the same sub-then-multiply arithmetic in both branches (no FMA),
-//! so results do not depend on the CPU.
+//! Traversal: the BVH2 is collapsed into the SAH-optimal 8-wide BVH (Wald, Benthin & Boulos 2008,
+//! "Getting rid of packets"; the dynamic programme of Ylitie, Karras & Laine 2017, which also picks
+//! the leaves, [`collapse`]) whose child boxes are stored as structure-of-arrays, so one node is a
+//! single 8-lane slab test (AVX when the CPU has it, detected at run time; the same arithmetic lane
+//! by lane otherwise). A leaf holds the triangles of a BVH2 subtree (up to [`MAX_LEAF`]); for
+//! occlusion with AVX they are also packed 8 to a structure-of-arrays block and tested 8 lanes at
+//! once with the operations, in the order, of the scalar Möller–Trumbore (bit-identical per lane,
+//! [`PackTerms`]). Otherwise they use that scalar test. So the fast path and the simple obvhs
+//! traversal ([`Accel::occluded_reference`], [`Accel::closest_hit_reference`], kept for tests)
+//! answer identically whenever both box tests are conservative, which the padding below ensures.
+//! The slab test uses the same sub-then-multiply arithmetic in both branches (no FMA), so results
+//! do not depend on the CPU.
 //!
 //! Bundles ([`Accel::occluded_bundle`], the shadowed bake's query): all rays of a vertex share
 //! one origin, so with AVX-512 they traverse the wide BVH up to 64 at a time as a ray stream
@@ -127,6 +127,21 @@ impl Node8 {
 #[repr(C, align(32))]
 struct TriPack {
     c: [[f32; 8]; 9],
+}
+
+impl TriPack {
+    /// Up to 8 triangles in lanes 0, 1, …; the remaining lanes stay zero.
+    fn new<'a>(tris: impl IntoIterator<Item = &'a Tri>) -> Self {
+        let mut p = TriPack { c: [[0.0; 8]; 9] };
+        for (lane, t) in tris.into_iter().take(8).enumerate() {
+            for (k, v) in [t.v0, t.e1, t.e2].iter().enumerate() {
+                for c in 0..3 {
+                    p.c[3 * k + c][lane] = v[c];
+                }
+            }
+        }
+        p
+    }
 }
 
 /// Rays of a bundle are regrouped by direction in chunks of at most this many (see
@@ -411,6 +426,33 @@ unsafe fn dot8(
             _mm256_mul_ps(a[2], b[2]),
         )
     }
+}
+
+/// The next two rays of `m` (lowest set bits; the same ray twice when only one is left,
+/// which changes no answer), removed from it.
+#[inline(always)]
+fn next_pair(m: &mut u64) -> (usize, usize) {
+    let r = m.trailing_zeros() as usize;
+    *m &= *m - 1;
+    let r2 = if *m != 0 {
+        m.trailing_zeros() as usize
+    } else {
+        r
+    };
+    *m &= m.wrapping_sub(1);
+    (r, r2)
+}
+
+/// `a` in lanes 0–7 and `b` in lanes 8–15: one component of two rays for the 16-lane tests.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn pair16(a: f32, b: f32) -> std::arch::x86_64::__m512 {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX-512F is available (caller's contract).
+    unsafe { _mm512_mask_broadcastss_ps(_mm512_set1_ps(a), 0xFF00, _mm_set_ss(b)) }
 }
 
 /// A ray prepared for slab tests: origin, a safe reciprocal direction, and for each axis the
@@ -937,12 +979,12 @@ impl Accel {
     /// `out[k] = occluded(origin, dirs[k], tmax)` for k < min(dirs.len(), out.len()).
     ///
     /// With AVX-512 the rays are regrouped by direction (octant, then a Z-order grid of the
-    /// octahedral map within it) and cut into groups of at most [`GROUP`] consecutive rays
-    /// with the same direction signs, and each group traverses the wide BVH together ([`Accel::stream`]). Every ray's triangle tests
-    /// do the scalar test's operations in its order, so each answer is bit-identical to
-    /// [`Accel::occluded`] (the box tests may differ only in which conservative boxes are
-    /// entered, which cannot change an any-hit answer). Without AVX-512 the rays are traced
-    /// one by one.
+    /// octahedral map within it) and cut into groups of at most [`GROUP`] consecutive rays with the
+    /// same direction signs, and each group traverses the wide BVH together ([`Accel::stream`]).
+    /// Every ray's triangle tests do the scalar test's operations in its order, so each answer is
+    /// bit-identical to [`Accel::occluded`] (the box tests may differ only in which conservative
+    /// boxes are entered, which cannot change an any-hit answer). Without AVX-512 the rays are
+    /// traced one by one.
     pub fn occluded_bundle(&self, origin: Vec3, dirs: &[Vec3], tmax: f32, out: &mut [bool]) {
         let n = dirs.len().min(out.len());
         let (dirs, out) = (&dirs[..n], &mut out[..n]);
@@ -1007,21 +1049,22 @@ impl Accel {
     /// finite origin `o`, all with the octant `rays.octant[range.start]` unless they are not
     /// live). Returns the occluded rays as a bit mask over the range.
     ///
-    /// Ray-stream traversal (Fuetterling et al. 2015, as Embree's ray streams): a stack entry
-    /// is a node and the mask of the group's rays that entered its box and are not occluded
-    /// yet. A popped node costs, once for the group, the planes' offsets from the shared origin
-    /// (plane − o, which is what makes one node cheap for many rays) and then, per live ray,
-    /// one 8-lane slab test of all its children, two rays per 16-lane AVX-512 operation (+5%
-    /// saw, +8% helmet over one ray per 8-lane AVX operation, 1 thread, same-session A/B); the
-    /// rays that entered each child form that child's mask. The node's leaves are tested first, then its inner children that still
-    /// have live rays are pushed, placed by rank (no branches on the order) so that the one
-    /// with the nearest entry (over the rays) is popped first (nearest-first measured ~13%
-    /// faster than child order on the saw and the helmet; leaves first with ranked pushes
-    /// another 5–7% on the saw, neutral on the helmet; 1 thread, one-off A/Bs with temporary
-    /// patches; README "Performance"). A leaf's triangles are tested 8 at a time per ray, with the origin-only terms of
-    /// [`Accel::intersect`] (tvec, e2 × e1, e2 × tvec, tvec × e1, e2·qvec) computed once per
-    /// 8 triangles for the group; what remains per ray is three dot products, a division and
-    /// the comparisons, in the scalar test's order. A ray drops out of every mask once occluded.
+    /// Ray-stream traversal (Fuetterling et al. 2015, as Embree's ray streams): a stack entry is a
+    /// node and the mask of the group's rays that entered its box and are not occluded yet. A
+    /// popped node costs, once for the group, the planes' offsets from the shared origin (plane −
+    /// o, which is what makes one node cheap for many rays) and then, per live ray, one 8-lane slab
+    /// test of all its children, two rays per 16-lane AVX-512 operation (+5% saw, +8% helmet over
+    /// one ray per 8-lane AVX operation, 1 thread, same-session A/B); the rays that entered each
+    /// child form that child's mask. The node's leaves are tested first, then its inner children
+    /// that still have live rays are pushed, placed by rank (no branches on the order) so that the
+    /// one with the nearest entry (over the rays) is popped first (nearest-first measured ~13%
+    /// faster than child order on the saw and the helmet; leaves first with ranked pushes another
+    /// 5–7% on the saw, neutral on the helmet; 1 thread, one-off A/Bs with temporary patches;
+    /// README "Performance"). A leaf's triangles are tested 8 at a time per ray, with the
+    /// origin-only terms of [`Accel::intersect`] (tvec, e2 × e1, e2 × tvec, tvec × e1, e2·qvec)
+    /// computed once per 8 triangles for the group; what remains per ray is three dot products, a
+    /// division and the comparisons, in the scalar test's order. A ray drops out of every mask once
+    /// occluded.
     ///
     /// # Safety
     /// The CPU must support AVX-512F, AVX-512VL and AVX.
@@ -1087,23 +1130,8 @@ impl Accel {
                     let mut entry = _mm512_set1_ps(f32::INFINITY);
                     let mut m = mask;
                     while m != 0 {
-                        // Rays r and r2 (r again when r is the last: testing it twice changes
-                        // nothing).
-                        let r = m.trailing_zeros() as usize;
-                        m &= m - 1;
-                        let r2 = if m != 0 {
-                            m.trailing_zeros() as usize
-                        } else {
-                            r
-                        };
-                        m &= m.wrapping_sub(1);
-                        let pair = |a: &[f32; GROUP]| {
-                            _mm512_mask_broadcastss_ps(
-                                _mm512_set1_ps(a[r]),
-                                0xFF00,
-                                _mm_load_ss(&a[r2]),
-                            )
-                        };
+                        let (r, r2) = next_pair(&mut m);
+                        let pair = |a: &[f32; GROUP]| pair16(a[r], a[r2]);
                         let (jx, jy, jz) = (pair(&ix), pair(&iy), pair(&iz));
                         let tn = max(max(mul(nx, jx), mul(ny, jy)), max(mul(nz, jz), zero));
                         let tf = min(min(mul(fx, jx), mul(fy, jy)), min(mul(fz, jz), vtmax));
@@ -1146,19 +1174,8 @@ impl Accel {
                             let terms = PackTerms::new(p, o).twice();
                             let mut m = rs & !occ;
                             while m != 0 {
-                                // Rays r and r2 as in the node test.
-                                let r = m.trailing_zeros() as usize;
-                                m &= m - 1;
-                                let r2 = if m != 0 {
-                                    m.trailing_zeros() as usize
-                                } else {
-                                    r
-                                };
-                                m &= m.wrapping_sub(1);
-                                let pair = |a: &[f32; GROUP]| {
-                                    let hi = _mm_load_ss(&a[r2]);
-                                    _mm512_mask_broadcastss_ps(_mm512_set1_ps(a[r]), 0xFF00, hi)
-                                };
+                                let (r, r2) = next_pair(&mut m);
+                                let pair = |a: &[f32; GROUP]| pair16(a[r], a[r2]);
                                 let hit = terms.hits([pair(&dx), pair(&dy), pair(&dz)], tmax);
                                 occ |= u64::from(hit & 0xFF != 0) << r;
                                 occ |= u64::from(hit >> 8 != 0) << r2;
@@ -1547,16 +1564,7 @@ fn collapse(bvh: &mut Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>, Vec<u32>
             node.child[slot] = LEAF | first as u32;
             node.count[slot] = ((packs.len() as u32) << COUNT_BITS) | (order.len() - first) as u32;
             for chunk in order[first..].chunks(8) {
-                let mut p = TriPack { c: [[0.0; 8]; 9] };
-                for (lane, &t) in chunk.iter().enumerate() {
-                    let t = &tris[t as usize];
-                    for (k, v) in [t.v0, t.e1, t.e2].iter().enumerate() {
-                        for c in 0..3 {
-                            p.c[3 * k + c][lane] = v[c];
-                        }
-                    }
-                }
-                packs.push(p);
+                packs.push(TriPack::new(chunk.iter().map(|&t| &tris[t as usize])));
             }
         }
         nodes[n8 as usize] = node;
@@ -1625,8 +1633,7 @@ impl CollapsePlan {
         let mut count = vec![0_u32; m];
         for &n in pre.iter().rev() {
             let b = &bnodes[n];
-            let e = (b.aabb.max - b.aabb.min) * scale;
-            let area = e.x * e.y + e.y * e.z + e.z * e.x;
+            let area = Aabb::new(b.aabb.min * scale, b.aabb.max * scale).half_area();
             let leaf_cost = |p: u32| area * PACK_COST * p.div_ceil(8) as f32;
             if b.prim_count > 0 {
                 count[n] = b.prim_count;
@@ -1824,12 +1831,6 @@ mod tests {
         );
     }
 
-    /// The AVX-512 preparation of a bundle chunk equals the scalar reference: the same
-    /// permutation as [`bin_by_direction`] and, in that order, the same directions,
-    /// reciprocals (bit for bit) and octants as [`GroupRays::fill`], and nothing written past
-    /// the chunk; for every chunk length from 0 to [`BIN_CHUNK`] (the masked tails) and rays
-    /// with zero, tiny, signed-zero, NaN and infinite components.
-    #[cfg(target_arch = "x86_64")]
     /// Triangles of mixed sizes (small ones in clusters, long slivers across them) from a fixed
     /// integer hash, so that pre-splitting, leaf merging and wide nodes all take part.
     fn mixed_triangles(n: u32) -> Vec<Tri> {
@@ -1855,8 +1856,8 @@ mod tests {
 
     /// Surface area (half) of a wide node's slot.
     fn slot_area(n: &Node8, s: usize) -> f32 {
-        let e = [0, 1, 2].map(|c| n.b[c + 3][s] - n.b[c][s]);
-        e[0] * e[1] + e[1] * e[2] + e[2] * e[0]
+        let corner = |k: usize| Vec3A::new(n.b[k][s], n.b[k + 1][s], n.b[k + 2][s]);
+        Aabb::new(corner(0), corner(3)).half_area()
     }
 
     /// Triangles (boxes) under BVH2 node `n`.
@@ -1874,10 +1875,7 @@ mod tests {
     /// a slot becomes a leaf when it has at most [`MAX_LEAF`] triangles and that is cheaper):
     /// one of the trees the dynamic programme chooses among.
     fn greedy_cost(bnodes: &[Bvh2Node], n: usize) -> f32 {
-        let area = |k: usize| {
-            let e = bnodes[k].aabb.max - bnodes[k].aabb.min;
-            e.x * e.y + e.y * e.z + e.z * e.x
-        };
+        let area = |k: usize| bnodes[k].aabb.half_area();
         let first = bnodes[n].first_index as usize;
         let mut kids = vec![first, first + 1];
         while kids.len() < WIDE {
@@ -1914,8 +1912,7 @@ mod tests {
         let (nodes, packs, order) = collapse(&mut bvh, &tris);
 
         // The emitted tree costs what the plan says (independent walk of the wide nodes).
-        let e = root.max - root.min;
-        let mut built = f64::from(e.x * e.y + e.y * e.z + e.z * e.x);
+        let mut built = f64::from(root.half_area());
         let mut leaf_tris = 0;
         for n in &nodes {
             for s in (0..WIDE).filter(|&s| n.b[0][s] <= n.b[3][s]) {
@@ -1979,7 +1976,8 @@ mod tests {
     fn collapse_is_valid_when_areas_overflow() {
         // Boxes of side ~1e20 have areas past f32::MAX; the plan must still give a valid tree
         // that answers like the reference traversal.
-        for size in [1e20_f32] {
+        {
+            let size = 1e20_f32;
             let tris = mixed_triangles(500);
             let scale = size / 20.0;
             let mut positions = Vec::new();
@@ -2022,6 +2020,8 @@ mod tests {
         }
     }
 
+    /// The 16-lane pack test of two rays equals the 8-lane test of each, lane for lane.
+    #[cfg(target_arch = "x86_64")]
     #[test]
     fn pair_pack_test_matches_the_single_ray_pack_test() {
         if !has_avx512() {
@@ -2031,20 +2031,7 @@ mod tests {
         // Packs of small and sliver triangles (one lane left empty), rays from origins among
         // them in directions all over the sphere, so hits, misses, edges and grazing all occur.
         let tris = mixed_triangles(7 * 64);
-        let packs: Vec<TriPack> = tris
-            .chunks(7)
-            .map(|chunk| {
-                let mut p = TriPack { c: [[0.0; 8]; 9] };
-                for (lane, t) in chunk.iter().enumerate() {
-                    for (k, v) in [t.v0, t.e1, t.e2].iter().enumerate() {
-                        for c in 0..3 {
-                            p.c[3 * k + c][lane] = v[c];
-                        }
-                    }
-                }
-                p
-            })
-            .collect();
+        let packs: Vec<TriPack> = tris.chunks(7).map(TriPack::new).collect();
         let (mut hits, mut tests) = (0, 0);
         for (i, p) in packs.iter().enumerate() {
             let o = tris[i * 7].v0 + Vec3A::new(0.3, -0.2, 0.25);
@@ -2063,15 +2050,13 @@ mod tests {
             for tmax in [f32::INFINITY, 0.3] {
                 // SAFETY: AVX-512F/VL (hence AVX) checked above.
                 unsafe {
-                    use std::arch::x86_64::*;
                     let (one, two) = (PackTerms::new(p, o), PackTerms::new(p, o).twice());
                     for (r, r2) in (0..64).zip((0..64).rev()) {
                         let (d, d2) = (dirs[r], dirs[r2]);
-                        let pair = |a: f32, b: f32| {
-                            _mm512_mask_broadcastss_ps(_mm512_set1_ps(a), 0xFF00, _mm_set_ss(b))
-                        };
-                        let both =
-                            two.hits([pair(d.x, d2.x), pair(d.y, d2.y), pair(d.z, d2.z)], tmax);
+                        let both = two.hits(
+                            [pair16(d.x, d2.x), pair16(d.y, d2.y), pair16(d.z, d2.z)],
+                            tmax,
+                        );
                         let lo = one.hits(d.to_array(), tmax);
                         assert_eq!(u32::from(both & 0xFF), lo, "pack {i} ray {r}");
                         assert_eq!(u32::from(both >> 8), one.hits(d2.to_array(), tmax));
@@ -2084,6 +2069,12 @@ mod tests {
         assert!(hits > 20 && hits < tests / 2, "{hits} hits of {tests}");
     }
 
+    /// The AVX-512 preparation of a bundle chunk equals the scalar reference: the same
+    /// permutation as [`bin_by_direction`] and, in that order, the same directions,
+    /// reciprocals (bit for bit) and octants as [`GroupRays::fill`], and nothing written past
+    /// the chunk; for every chunk length from 0 to [`BIN_CHUNK`] (the masked tails) and rays
+    /// with zero, tiny, signed-zero, NaN and infinite components.
+    #[cfg(target_arch = "x86_64")]
     #[test]
     fn prepare_matches_bin_by_direction_and_fill() {
         if !has_avx512() {
