@@ -302,13 +302,12 @@ impl PackTerms {
                 _mm256_set1_ps(-BARY_SLACK),
                 _mm256_set1_ps(1.0 + BARY_SLACK),
             );
+            // No det ≠ 0 test: for det = ±0, inv = ±∞ and u is ±∞ or NaN, which one of the two
+            // u comparisons rejects, so the answer is the scalar test's.
             let m = and(
                 and(
-                    _mm256_cmp_ps::<_CMP_NEQ_OQ>(det, zero),
-                    and(
-                        _mm256_cmp_ps::<_CMP_GE_OQ>(u, lo),
-                        _mm256_cmp_ps::<_CMP_LE_OQ>(u, hi),
-                    ),
+                    _mm256_cmp_ps::<_CMP_GE_OQ>(u, lo),
+                    _mm256_cmp_ps::<_CMP_LE_OQ>(u, hi),
                 ),
                 and(
                     and(
@@ -376,8 +375,8 @@ impl PackTerms<std::arch::x86_64::__m512> {
                 _mm512_set1_ps(-BARY_SLACK),
                 _mm512_set1_ps(1.0 + BARY_SLACK),
             );
-            let k = _mm512_cmp_ps_mask::<_CMP_NEQ_OQ>(det, zero);
-            let k = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, u, lo);
+            // No det ≠ 0 test, as in the 8-lane test.
+            let k = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(u, lo);
             let k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, u, hi);
             let k = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, v, lo);
             let k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, add(u, v), hi);
