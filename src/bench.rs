@@ -6,7 +6,10 @@
 //!
 //! Timed region: only the visibility loop (rays are generated beforehand, in batches of at most
 //! [`BATCH_RAYS`]), like the Embree harness; build time is reported separately. Every
-//! configuration runs `reps` times and the median and best are reported.
+//! configuration runs `reps` times and the median and best are reported. The bundle traversal
+//! and Embree take turns: each of the `reps` rounds times shbake at 1 and T threads and then runs
+//! the Embree harness once, and the ratios are medians of the per-round ratios, so a slow minute
+//! of a shared machine weighs on both sides of a ratio instead of on one.
 
 use crate::accel::Accel;
 use crate::error::{Error, Result};
@@ -261,6 +264,45 @@ pub struct EmbreeRates {
     pub occluded_fraction: f64,
     pub verts: u64,
     pub build_ms: f64,
+    /// Every mode the harness ran (name, Mrays/s at 1 and at T threads), in its order.
+    pub modes: Vec<(String, [f64; 2])>,
+}
+
+impl EmbreeRates {
+    /// Mrays/s of `mode` at thread slot `slot` (0 when it did not run).
+    #[must_use]
+    pub fn mode(&self, mode: &str, slot: usize) -> f64 {
+        self.modes
+            .iter()
+            .find(|(m, _)| m == mode)
+            .map_or(0.0, |(_, r)| r[slot])
+    }
+
+    /// The per-mode medians of several runs of the harness (the best mode is the one with the
+    /// highest median); `None` when `runs` is empty.
+    #[must_use]
+    pub fn median(runs: &[EmbreeRates]) -> Option<EmbreeRates> {
+        let first = runs.first()?;
+        let med = |f: &dyn Fn(&EmbreeRates) -> f64| Rate::of(runs.iter().map(f).collect()).median;
+        let mut r = EmbreeRates {
+            occluded_fraction: first.occluded_fraction,
+            verts: first.verts,
+            build_ms: med(&|e| e.build_ms),
+            ..EmbreeRates::default()
+        };
+        for (name, _) in &first.modes {
+            let rates = [0, 1].map(|slot| med(&|e| e.mode(name, slot)));
+            r.modes.push((name.clone(), rates));
+            for (best, &rate) in r.best.iter_mut().zip(&rates) {
+                if rate > best.1 {
+                    *best = (name.clone(), rate);
+                }
+            }
+        }
+        r.single = [0, 1].map(|slot| r.mode("single", slot));
+        r.stream = [0, 1].map(|slot| r.mode("stream", slot));
+        Some(r)
+    }
 }
 
 /// One row of the table.
@@ -283,7 +325,15 @@ pub struct Row {
     /// Whole shadowed bake (`transfer::bake`, bands 3, K samples: BVH build, ray starts,
     /// tracing, SH accumulation) in million vertex·samples per second, at 1 and at T threads.
     pub bake: [Rate; 2],
+    /// Per-mode medians of the Embree runs, one run per round (see the module comment).
     pub embree: Option<EmbreeRates>,
+    /// Medians over the rounds of the bundle rate divided by the same round's Embree `single`
+    /// rate, at 1 and at T threads (NaN without Embree).
+    pub ratio_single: [f64; 2],
+    /// The same against the same round's rate of Embree's best mode (by median).
+    pub ratio_best: [f64; 2],
+    /// Each round's ratio to Embree's best mode at 1 and at T threads.
+    pub ratio_rounds: Vec<[f64; 2]>,
 }
 
 /// What to measure.
@@ -310,43 +360,58 @@ pub struct BenchOptions {
     pub bake: bool,
 }
 
-/// Times `traversal` over all rays of `mesh` on a pool of `threads` threads, `reps` times;
-/// returns the rates (Mrays/s) and (rays, occluded).
+/// Times `traversal` over all rays of `mesh` on a pool of each of `threads` threads, `reps`
+/// times each (every batch is generated once and traced by every pool); returns the rates
+/// (Mrays/s) per thread count and (rays, occluded of the first pool's first pass).
 fn time_trace(
     accel: &Accel,
     mesh: &BenchMesh,
     opts: &BenchOptions,
-    threads: usize,
+    threads: &[usize],
     traversal: Traversal,
-) -> Result<(Rate, u64, u64)> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .build()
-        .map_err(|e| Error::invalid(&mesh.name, format!("thread pool: {e}")))?;
+    reps: usize,
+) -> Result<(Vec<Rate>, u64, u64)> {
+    let pools = threads
+        .iter()
+        .map(|&t| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t.max(1))
+                .build()
+                .map_err(|e| Error::invalid(&mesh.name, format!("thread pool: {e}")))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let nverts = mesh.positions.len();
     let per_batch = (BATCH_RAYS / opts.k.max(1)).max(1);
-    let mut secs = vec![0.0_f64; opts.reps.max(1)];
+    let mut secs = vec![vec![0.0_f64; reps.max(1)]; pools.len()];
     let (mut rays, mut occluded) = (0_u64, 0_u64);
     let mut start = 0;
     while start < nverts {
         let end = (start + per_batch).min(nverts);
         let batch = RayBatch::generate(accel, mesh, start..end, opts.k, opts.seed);
         rays += batch.dirs.len() as u64;
-        for (rep, s) in secs.iter_mut().enumerate() {
-            let t0 = Instant::now();
-            let occ = pool.install(|| trace(accel, &batch, traversal));
-            *s += t0.elapsed().as_secs_f64();
-            if rep == 0 {
-                occluded += occ;
+        for (p, (pool, secs)) in pools.iter().zip(&mut secs).enumerate() {
+            for (rep, s) in secs.iter_mut().enumerate() {
+                let t0 = Instant::now();
+                let occ = pool.install(|| trace(accel, &batch, traversal));
+                *s += t0.elapsed().as_secs_f64();
+                if p == 0 && rep == 0 {
+                    occluded += occ;
+                }
             }
         }
         start = end;
     }
     let rates = secs
         .iter()
-        .map(|s| rays as f64 / s.max(1e-12) / 1e6)
+        .map(|secs| {
+            Rate::of(
+                secs.iter()
+                    .map(|s| rays as f64 / s.max(1e-12) / 1e6)
+                    .collect(),
+            )
+        })
         .collect();
-    Ok((Rate::of(rates), rays, occluded))
+    Ok((rates, rays, occluded))
 }
 
 /// Runs the Embree harness on `file` and parses its JSON lines.
@@ -404,6 +469,14 @@ pub fn parse_embree(text: &str, threads: usize) -> Option<EmbreeRates> {
                 };
                 let mode = v.get("mode").and_then(|k| k.as_str()).unwrap_or("");
                 any = true;
+                match r.modes.iter_mut().find(|(m, _)| m == mode) {
+                    Some((_, rates)) => rates[slot] = m,
+                    None => {
+                        let mut rates = [0.0; 2];
+                        rates[slot] = m;
+                        r.modes.push((mode.to_string(), rates));
+                    }
+                }
                 match mode {
                     "single" => {
                         r.single[slot] = m;
@@ -436,6 +509,17 @@ pub fn parse_embree(text: &str, threads: usize) -> Option<EmbreeRates> {
     any.then_some(r)
 }
 
+/// Round by round, `shbake[i]` divided by round i's Embree rate of `mode` at thread slot `slot`
+/// (the pairs measured closest in time).
+#[must_use]
+pub fn round_ratios(shbake: &[f64], runs: &[EmbreeRates], mode: &str, slot: usize) -> Vec<f64> {
+    shbake
+        .iter()
+        .zip(runs)
+        .map(|(&b, run)| b / run.mode(mode, slot))
+        .collect()
+}
+
 /// Measures one mesh (its GLB at `file` is what Embree traces).
 pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<Row> {
     let mut builds = Vec::new();
@@ -455,24 +539,49 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
         build_ms: Rate::of(builds).median,
         ..Row::default()
     };
+    let reps = opts.reps.max(1);
     if opts.reference {
-        row.reference_1 = time_trace(&accel, mesh, opts, 1, Traversal::Reference)?.0;
+        row.reference_1 = time_trace(&accel, mesh, opts, &[1], Traversal::Reference, reps)?.0[0];
     }
-    let (r1, rays, occ) = time_trace(&accel, mesh, opts, 1, Traversal::Fast)?;
-    row.fast_1 = r1;
+    let (r1, rays, occ) = time_trace(&accel, mesh, opts, &[1], Traversal::Fast, reps)?;
+    row.fast_1 = r1[0];
     row.rays = rays;
     row.occluded_fraction = occ as f64 / rays.max(1) as f64;
-    let (b1, _, bocc) = time_trace(&accel, mesh, opts, 1, Traversal::Bundle)?;
-    if bocc != occ {
-        return Err(Error::invalid(
-            file,
-            format!("bundle traversal occluded {bocc} rays, single rays {occ}"),
-        ));
+    // Rounds: shbake's bundle traversal at 1 and T threads, then one Embree run.
+    let (mut bundle, mut runs) = ([vec![], vec![]], vec![]);
+    for _ in 0..reps {
+        let threads = [1, opts.threads];
+        let (b, _, bocc) = time_trace(&accel, mesh, opts, &threads, Traversal::Bundle, 1)?;
+        if bocc != occ {
+            return Err(Error::invalid(
+                file,
+                format!("bundle traversal occluded {bocc} rays, single rays {occ}"),
+            ));
+        }
+        for slot in 0..2 {
+            bundle[slot].push(b[slot].median);
+        }
+        if let Some(script) = &opts.embree {
+            runs.push(embree(script, file, opts.k, opts.threads, 1)?);
+        }
     }
-    row.bundle = [
-        b1,
-        time_trace(&accel, mesh, opts, opts.threads, Traversal::Bundle)?.0,
-    ];
+    row.embree = EmbreeRates::median(&runs);
+    if let Some(e) = &row.embree {
+        for slot in 0..2 {
+            row.ratio_single[slot] =
+                Rate::of(round_ratios(&bundle[slot], &runs, "single", slot)).median;
+            let best = round_ratios(&bundle[slot], &runs, &e.best[slot].0, slot);
+            row.ratio_rounds.resize(best.len(), [0.0; 2]);
+            for (round, x) in row.ratio_rounds.iter_mut().zip(&best) {
+                round[slot] = *x;
+            }
+            row.ratio_best[slot] = Rate::of(best).median;
+        }
+    } else {
+        row.ratio_single = [f64::NAN; 2];
+        row.ratio_best = [f64::NAN; 2];
+    }
+    row.bundle = bundle.map(Rate::of);
     if opts.bake {
         let scene = import::import(&asset::read(file)?, None)?;
         for (slot, threads) in [1, opts.threads].into_iter().enumerate() {
@@ -480,10 +589,6 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
             let vs = row.verts as f64 * opts.k as f64 / 1e6;
             row.bake[slot] = Rate::of(secs.iter().map(|s| vs / s.max(1e-12)).collect());
         }
-    }
-    drop(accel);
-    if let Some(script) = &opts.embree {
-        row.embree = Some(embree(script, file, opts.k, opts.threads, opts.reps)?);
     }
     Ok(row)
 }
@@ -538,15 +643,29 @@ pub fn run(opts: &BenchOptions, log: &mut dyn std::io::Write) -> Result<Vec<Row>
 }
 
 fn row_line(r: &Row, threads: usize) -> String {
+    let rounds: Vec<String> = r
+        .ratio_rounds
+        .iter()
+        .map(|x| format!("{:.2}/{:.2}", x[0], x[1]))
+        .collect();
+    let rounds = if rounds.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ", × Embree best per round (1T/{threads}T) {}",
+            rounds.join(" ")
+        )
+    };
     format!(
         "{}: {} tris, {} verts, {} rays, build {:.0} ms, single {:.2} Mrays/s (1T), bundle {:.2} (1T) {:.2} ({threads}T), reference {:.2} (1T), occluded {:.4}, bake {:.2} / {:.2} Mvs/s",
         r.mesh, r.triangles, r.verts, r.rays, r.build_ms, r.fast_1.median, r.bundle[0].median,
         r.bundle[1].median, r.reference_1.median, r.occluded_fraction, r.bake[0].median,
         r.bake[1].median
-    )
+    ) + &rounds
 }
 
-/// A Markdown table of `rows` (medians; T = `threads`).
+/// A Markdown table of `rows` (rates are medians; the × columns are medians of per-round
+/// ratios; T = `threads`).
 #[must_use]
 pub fn table(rows: &[Row], threads: usize) -> String {
     let mut s = String::new();
@@ -576,7 +695,6 @@ pub fn table(rows: &[Row], threads: usize) -> String {
         );
         match &r.embree {
             Some(e) => {
-                let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
                 let _ = write!(
                     s,
                     "| {:.2} / {:.2} | {:.2} / {:.2} | {:.2} ({}) / {:.2} ({}) | {:.4} | {:.2} | {:.2} | {:.2} | {:.2} ",
@@ -589,10 +707,10 @@ pub fn table(rows: &[Row], threads: usize) -> String {
                     e.best[1].1,
                     e.best[1].0,
                     e.occluded_fraction,
-                    ratio(r.bundle[0].median, e.single[0]),
-                    ratio(r.bundle[1].median, e.single[1]),
-                    ratio(r.bundle[0].median, e.best[0].1),
-                    ratio(r.bundle[1].median, e.best[1].1),
+                    r.ratio_single[0],
+                    r.ratio_single[1],
+                    r.ratio_best[0],
+                    r.ratio_best[1],
                 );
             }
             None => {

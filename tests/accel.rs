@@ -328,3 +328,52 @@ fn gnu_time_peak_memory_line_is_parsed() {
         None
     );
 }
+
+/// One harness run's JSON lines: `(mode, threads, Mrays/s)` trace lines and a build line.
+fn embree_json(traces: &[(&str, usize, f64)], build_s: f64) -> String {
+    let mut s = String::new();
+    for (mode, threads, m) in traces {
+        s += &format!(
+            "{{\"kind\":\"trace\",\"mode\":\"{mode}\",\"threads\":{threads},\"mrays_median\":{m},\"occluded_fraction\":0.5,\"verts\":10}}\n"
+        );
+    }
+    s + &format!("{{\"kind\":\"build\",\"quality\":\"high\",\"build_s_median\":{build_s}}}\n")
+}
+
+#[test]
+fn embree_runs_are_combined_mode_by_mode_by_median() {
+    // The bench runs the Embree harness once per round; the table shows per-mode medians and
+    // calls best the mode with the highest median, not the highest single run.
+    let run = |single: f64, stream: (f64, f64), build: f64| {
+        let json = embree_json(
+            &[
+                ("single", 1, single),
+                ("single", 2, 2.0 * single),
+                ("stream", 1, stream.0),
+                ("stream", 2, stream.1),
+            ],
+            build,
+        );
+        bench::parse_embree(&json, 2).expect("trace lines")
+    };
+    // Round 2's stream 1T (20) is the best single figure, but single has the higher median.
+    let runs = [
+        run(10.0, (8.0, 30.0), 0.1),
+        run(12.0, (20.0, 31.0), 0.3),
+        run(11.0, (9.0, 29.0), 0.2),
+    ];
+    assert_eq!(runs[1].mode("stream", 0), 20.0);
+    assert_eq!(runs[1].best[0], ("stream".to_string(), 20.0));
+    let m = bench::EmbreeRates::median(&runs).expect("three runs");
+    assert_eq!(m.single, [11.0, 22.0]);
+    assert_eq!(m.stream, [9.0, 30.0]);
+    assert_eq!(m.best[0], ("single".to_string(), 11.0));
+    assert_eq!(m.best[1], ("stream".to_string(), 30.0));
+    assert!((m.build_ms - 200.0).abs() < 1e-9, "{}", m.build_ms);
+    assert_eq!(m.occluded_fraction, 0.5);
+    assert!(bench::EmbreeRates::median(&[]).is_none());
+    // Ratios pair each shbake round with the Embree run of the same round.
+    let ratios = bench::round_ratios(&[22.0, 24.0, 33.0], &runs, "single", 0);
+    assert_eq!(ratios, [2.2, 2.0, 3.0]);
+    assert_eq!(bench::round_ratios(&[60.0], &runs, "stream", 1), [2.0]);
+}
