@@ -239,8 +239,8 @@ const COUNT_BITS: u32 = 8;
 /// `cross` and `dot` on `Vec3A`, no FMA), so each lane answers bit for bit like the scalar test
 /// of the same triangle. The single-ray traversal builds one per ray and pack; the bundle
 /// stream builds one per group and pack and reuses it for every ray of the group.
-/// `V` is the register: 8 lanes (`__m256`, one ray at a time) or, from [`PackTerms::twice`],
-/// 16 lanes holding the 8 lanes twice (two rays at a time with AVX-512).
+/// `V` is the register ([`Lanes`]): 8 lanes (`__m256`, one ray at a time) or 16 lanes holding
+/// the 8 lanes twice (`__m512`, two rays at a time with AVX-512).
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy)]
 struct PackTerms<V = std::arch::x86_64::__m256> {
@@ -250,32 +250,116 @@ struct PackTerms<V = std::arch::x86_64::__m256> {
     tq: V,
 }
 
+/// A register of [`PackTerms`]: the lane-wise operations its set-up needs, and a load of one
+/// 8-float [`TriPack`] row (into both halves of a 16-lane register: `vbroadcastf32x8`, a pure
+/// load, so the 16-lane terms cost no more operations than the 8-lane ones).
 #[cfg(target_arch = "x86_64")]
-impl PackTerms {
+trait Lanes: Copy {
     /// # Safety
-    /// The CPU must support AVX.
+    /// The CPU must support the register's instructions (AVX for 8 lanes, AVX-512F for 16).
+    unsafe fn row(r: &[f32; 8]) -> Self;
+    /// # Safety
+    /// As [`Lanes::row`].
+    unsafe fn splat(x: f32) -> Self;
+    /// # Safety
+    /// As [`Lanes::row`].
+    unsafe fn add(self, b: Self) -> Self;
+    /// # Safety
+    /// As [`Lanes::row`].
+    unsafe fn sub(self, b: Self) -> Self;
+    /// # Safety
+    /// As [`Lanes::row`].
+    unsafe fn mul(self, b: Self) -> Self;
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Lanes for std::arch::x86_64::__m256 {
+    #[inline(always)]
+    unsafe fn row(r: &[f32; 8]) -> Self {
+        // SAFETY: AVX is available (caller's contract); the row is 8 floats.
+        unsafe { std::arch::x86_64::_mm256_loadu_ps(r.as_ptr()) }
+    }
+    #[inline(always)]
+    unsafe fn splat(x: f32) -> Self {
+        // SAFETY: AVX is available (caller's contract).
+        unsafe { std::arch::x86_64::_mm256_set1_ps(x) }
+    }
+    #[inline(always)]
+    unsafe fn add(self, b: Self) -> Self {
+        // SAFETY: AVX is available (caller's contract).
+        unsafe { std::arch::x86_64::_mm256_add_ps(self, b) }
+    }
+    #[inline(always)]
+    unsafe fn sub(self, b: Self) -> Self {
+        // SAFETY: AVX is available (caller's contract).
+        unsafe { std::arch::x86_64::_mm256_sub_ps(self, b) }
+    }
+    #[inline(always)]
+    unsafe fn mul(self, b: Self) -> Self {
+        // SAFETY: AVX is available (caller's contract).
+        unsafe { std::arch::x86_64::_mm256_mul_ps(self, b) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Lanes for std::arch::x86_64::__m512 {
+    #[inline(always)]
+    unsafe fn row(r: &[f32; 8]) -> Self {
+        // SAFETY: AVX-512F is available (caller's contract); the row is 8 floats.
+        unsafe { std::arch::x86_64::_mm512_broadcast_f32x8(Lanes::row(r)) }
+    }
+    #[inline(always)]
+    unsafe fn splat(x: f32) -> Self {
+        // SAFETY: AVX-512F is available (caller's contract).
+        unsafe { std::arch::x86_64::_mm512_set1_ps(x) }
+    }
+    #[inline(always)]
+    unsafe fn add(self, b: Self) -> Self {
+        // SAFETY: AVX-512F is available (caller's contract).
+        unsafe { std::arch::x86_64::_mm512_add_ps(self, b) }
+    }
+    #[inline(always)]
+    unsafe fn sub(self, b: Self) -> Self {
+        // SAFETY: AVX-512F is available (caller's contract).
+        unsafe { std::arch::x86_64::_mm512_sub_ps(self, b) }
+    }
+    #[inline(always)]
+    unsafe fn mul(self, b: Self) -> Self {
+        // SAFETY: AVX-512F is available (caller's contract).
+        unsafe { std::arch::x86_64::_mm512_mul_ps(self, b) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl<V: Lanes> PackTerms<V> {
+    /// The terms of pack `p` for origin `o`.
+    ///
+    /// # Safety
+    /// The CPU must support `V`'s instructions (AVX, or AVX-512F for `__m512`).
     #[inline(always)]
     unsafe fn new(p: &TriPack, o: Vec3A) -> Self {
-        use std::arch::x86_64::*;
-        // SAFETY: AVX is available (caller's contract); rows are 32-byte aligned.
+        // SAFETY: `V`'s instructions are available (caller's contract).
         unsafe {
-            let ld = |k: usize| _mm256_load_ps(p.c[k].as_ptr());
+            let ld = |k: usize| V::row(&p.c[k]);
             let (e1, e2) = ([ld(3), ld(4), ld(5)], [ld(6), ld(7), ld(8)]);
             let tv = [
-                _mm256_sub_ps(_mm256_set1_ps(o.x), ld(0)),
-                _mm256_sub_ps(_mm256_set1_ps(o.y), ld(1)),
-                _mm256_sub_ps(_mm256_set1_ps(o.z), ld(2)),
+                V::splat(o.x).sub(ld(0)),
+                V::splat(o.y).sub(ld(1)),
+                V::splat(o.z).sub(ld(2)),
             ];
-            let q = cross8(tv, e1);
+            let q = cross(tv, e1);
             PackTerms {
-                b: cross8(e2, e1),
-                a: cross8(e2, tv),
+                b: cross(e2, e1),
+                a: cross(e2, tv),
                 q,
-                tq: dot8(e2, q),
+                tq: dot(e2, q),
             }
         }
     }
+}
 
+#[cfg(target_arch = "x86_64")]
+impl PackTerms {
     /// The lanes (triangles) hit by the ray with direction `d` at t ∈ (0, tmax), as a bit mask.
     /// Unused lanes are all zero, so their determinant is 0 and they never hit.
     ///
@@ -292,10 +376,10 @@ impl PackTerms {
                 _mm256_set1_ps(d[1]),
                 _mm256_set1_ps(d[2]),
             ];
-            let det = dot8(d, self.b);
+            let det = dot(d, self.b);
             let inv = _mm256_div_ps(_mm256_set1_ps(1.0), det);
-            let u = mul(dot8(d, self.a), inv);
-            let v = mul(dot8(d, self.q), inv);
+            let u = mul(dot(d, self.a), inv);
+            let v = mul(dot(d, self.q), inv);
             let t = mul(self.tq, inv);
             let (zero, lo, hi) = (
                 _mm256_setzero_ps(),
@@ -321,32 +405,6 @@ impl PackTerms {
                 ),
             );
             _mm256_movemask_ps(m) as u32
-        }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl PackTerms {
-    /// The terms in both halves of 16 lanes.
-    ///
-    /// # Safety
-    /// The CPU must support AVX-512F.
-    #[inline(always)]
-    unsafe fn twice(&self) -> PackTerms<std::arch::x86_64::__m512> {
-        use std::arch::x86_64::*;
-        // SAFETY: AVX-512F is available (caller's contract).
-        unsafe {
-            let w = |v: __m256| {
-                let v = _mm256_castps_pd(v);
-                _mm512_castpd_ps(_mm512_insertf64x4::<1>(_mm512_castpd256_pd512(v), v))
-            };
-            let w3 = |v: [__m256; 3]| [w(v[0]), w(v[1]), w(v[2])];
-            PackTerms {
-                b: w3(self.b),
-                a: w3(self.a),
-                q: w3(self.q),
-                tq: w(self.tq),
-            }
         }
     }
 }
@@ -386,45 +444,32 @@ impl PackTerms<std::arch::x86_64::__m512> {
     }
 }
 
-/// a × b over 8 lanes in glam's order: (a.y·b.z − a.z·b.y, a.z·b.x − a.x·b.z, a.x·b.y − a.y·b.x).
+/// a × b lane-wise in glam's order: (a.y·b.z − a.z·b.y, a.z·b.x − a.x·b.z, a.x·b.y − a.y·b.x).
 ///
 /// # Safety
-/// The CPU must support AVX.
+/// The CPU must support `V`'s instructions.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn cross8(
-    a: [std::arch::x86_64::__m256; 3],
-    b: [std::arch::x86_64::__m256; 3],
-) -> [std::arch::x86_64::__m256; 3] {
-    use std::arch::x86_64::*;
-    // SAFETY: AVX is available (caller's contract).
+unsafe fn cross<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+    // SAFETY: `V`'s instructions are available (caller's contract).
     unsafe {
         [
-            _mm256_sub_ps(_mm256_mul_ps(a[1], b[2]), _mm256_mul_ps(a[2], b[1])),
-            _mm256_sub_ps(_mm256_mul_ps(a[2], b[0]), _mm256_mul_ps(a[0], b[2])),
-            _mm256_sub_ps(_mm256_mul_ps(a[0], b[1]), _mm256_mul_ps(a[1], b[0])),
+            a[1].mul(b[2]).sub(a[2].mul(b[1])),
+            a[2].mul(b[0]).sub(a[0].mul(b[2])),
+            a[0].mul(b[1]).sub(a[1].mul(b[0])),
         ]
     }
 }
 
-/// (a·b) over 8 lanes in glam's order: (x·x + y·y) + z·z.
+/// a·b lane-wise in glam's order: (x·x + y·y) + z·z.
 ///
 /// # Safety
-/// The CPU must support AVX.
+/// The CPU must support `V`'s instructions.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn dot8(
-    a: [std::arch::x86_64::__m256; 3],
-    b: [std::arch::x86_64::__m256; 3],
-) -> std::arch::x86_64::__m256 {
-    use std::arch::x86_64::*;
-    // SAFETY: AVX is available (caller's contract).
-    unsafe {
-        _mm256_add_ps(
-            _mm256_add_ps(_mm256_mul_ps(a[0], b[0]), _mm256_mul_ps(a[1], b[1])),
-            _mm256_mul_ps(a[2], b[2]),
-        )
-    }
+unsafe fn dot<V: Lanes>(a: [V; 3], b: [V; 3]) -> V {
+    // SAFETY: `V`'s instructions are available (caller's contract).
+    unsafe { a[0].mul(b[0]).add(a[1].mul(b[1])).add(a[2].mul(b[2])) }
 }
 
 /// The next two rays of `m` (lowest set bits; the same ray twice when only one is left,
@@ -1170,7 +1215,7 @@ impl Accel {
                         let count = (n.count[i] & ((1 << COUNT_BITS) - 1)) as usize;
                         let packs = self.packs.get(first..first + count.div_ceil(8));
                         for p in packs.unwrap_or_default() {
-                            let terms = PackTerms::new(p, o).twice();
+                            let terms = PackTerms::<__m512>::new(p, o);
                             let mut m = rs & !occ;
                             while m != 0 {
                                 let (r, r2) = next_pair(&mut m);
@@ -1247,7 +1292,9 @@ impl Accel {
                 );
                 self.packs[first..first + n.div_ceil(8) as usize]
                     .iter()
-                    .any(|p| unsafe { PackTerms::new(p, o).hits(d.into(), tmax) != 0 })
+                    .any(|p| unsafe {
+                        PackTerms::<std::arch::x86_64::__m256>::new(p, o).hits(d.into(), tmax) != 0
+                    })
             },
         )
     }
@@ -2023,6 +2070,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn pair_pack_test_matches_the_single_ray_pack_test() {
+        use std::arch::x86_64::{__m256, __m512};
         if !has_avx512() {
             eprintln!("skipping: this CPU has no AVX-512F/VL");
             return;
@@ -2049,7 +2097,10 @@ mod tests {
             for tmax in [f32::INFINITY, 0.3] {
                 // SAFETY: AVX-512F/VL (hence AVX) checked above.
                 unsafe {
-                    let (one, two) = (PackTerms::new(p, o), PackTerms::new(p, o).twice());
+                    let (one, two) = (
+                        PackTerms::<__m256>::new(p, o),
+                        PackTerms::<__m512>::new(p, o),
+                    );
                     for (r, r2) in (0..64).zip((0..64).rev()) {
                         let (d, d2) = (dirs[r], dirs[r2]);
                         let both = two.hits(
