@@ -743,7 +743,8 @@ impl ScalingRow {
     }
 }
 
-/// Whole-bake time of `scene` at each `k` of `ks` and each thread count of `threads`.
+/// Whole-bake time of `scene` at each `k` of `ks` and each thread count of `threads` (median of
+/// `reps` rounds).
 pub fn scaling(
     name: &str,
     scene: &crate::scene::Scene,
@@ -755,15 +756,22 @@ pub fn scaling(
     let triangles = scene.placements.iter().map(|p| p.triangles.len()).sum();
     let mut rows = Vec::new();
     for &k in ks {
-        for &t in threads {
-            let secs = time_bake(scene, k, t, reps, 0)?;
+        // The thread counts take turns, one bake each per round (as the ray table's rounds), so
+        // a slow minute does not land on one side of a speed-up.
+        let mut secs = vec![Vec::new(); threads.len()];
+        for _ in 0..reps.max(1) {
+            for (s, &t) in secs.iter_mut().zip(threads) {
+                s.extend(time_bake(scene, k, t, 1, 0)?);
+            }
+        }
+        for (s, &t) in secs.into_iter().zip(threads) {
             rows.push(ScalingRow {
                 mesh: name.to_string(),
                 verts,
                 triangles,
                 k,
                 threads: t,
-                seconds: Rate::of(secs).median,
+                seconds: Rate::of(s).median,
             });
         }
     }
