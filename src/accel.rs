@@ -232,6 +232,20 @@ fn counting_sort(keys: &[u16], order: &mut [u16]) {
 /// [`TriPack`].
 const COUNT_BITS: u32 = 8;
 
+/// A leaf's [`Node8::count`] entry for `tris` triangles from pack `first_pack` on.
+fn leaf_count(first_pack: usize, tris: usize) -> u32 {
+    ((first_pack as u32) << COUNT_BITS) | tris as u32
+}
+
+/// The first pack and the triangle count of a leaf's [`Node8::count`] entry.
+#[inline(always)]
+fn leaf_packs(count: u32) -> (usize, usize) {
+    (
+        (count >> COUNT_BITS) as usize,
+        (count & ((1 << COUNT_BITS) - 1)) as usize,
+    )
+}
+
 /// The origin-only terms of [`Accel::intersect`] for the 8 triangles of one [`TriPack`] and one
 /// ray origin: e2 × e1, e2 × tvec, tvec × e1 and e2·(tvec × e1), 8 lanes each. What is left per
 /// ray is [`PackTerms::hits`]: three dot products with the direction, a division and the
@@ -422,11 +436,10 @@ impl PackTerms<std::arch::x86_64::__m512> {
         // SAFETY: AVX-512F is available (caller's contract).
         unsafe {
             let (mul, add) = (_mm512_mul_ps, _mm512_add_ps);
-            let dot = |a: [__m512; 3]| add(add(mul(d[0], a[0]), mul(d[1], a[1])), mul(d[2], a[2]));
-            let det = dot(self.b);
+            let det = dot(d, self.b);
             let inv = _mm512_div_ps(_mm512_set1_ps(1.0), det);
-            let u = mul(dot(self.a), inv);
-            let v = mul(dot(self.q), inv);
+            let u = mul(dot(d, self.a), inv);
+            let v = mul(dot(d, self.q), inv);
             let t = mul(self.tq, inv);
             let (zero, lo, hi) = (
                 _mm512_setzero_ps(),
@@ -1012,7 +1025,7 @@ impl Accel {
             return unsafe { self.occluded_avx(o, d, tmax) };
         }
         self.occluded_wide(0, o, d, tmax, slab8_scalar, |first, count| {
-            let n = (count & ((1 << COUNT_BITS) - 1)) as usize;
+            let (_, n) = leaf_packs(count);
             self.tris[first..first + n]
                 .iter()
                 .any(|tri| Self::intersect(tri, o, d, tmax).is_some())
@@ -1211,8 +1224,7 @@ impl Accel {
                         if rs == 0 {
                             continue;
                         }
-                        let first = (n.count[i] >> COUNT_BITS) as usize;
-                        let count = (n.count[i] & ((1 << COUNT_BITS) - 1)) as usize;
+                        let (first, count) = leaf_packs(n.count[i]);
                         let packs = self.packs.get(first..first + count.div_ceil(8));
                         for p in packs.unwrap_or_default() {
                             let terms = PackTerms::<__m512>::new(p, o);
@@ -1286,11 +1298,8 @@ impl Accel {
             tmax,
             |n, r, t| unsafe { slab8_avx(n, r, t) },
             |_, count| {
-                let (first, n) = (
-                    (count >> COUNT_BITS) as usize,
-                    count & ((1 << COUNT_BITS) - 1),
-                );
-                self.packs[first..first + n.div_ceil(8) as usize]
+                let (first, n) = leaf_packs(count);
+                self.packs[first..first + n.div_ceil(8)]
                     .iter()
                     .any(|p| unsafe {
                         PackTerms::<std::arch::x86_64::__m256>::new(p, o).hits(d.into(), tmax) != 0
@@ -1416,7 +1425,7 @@ impl Accel {
                 let c = n.child[i];
                 if c & LEAF != 0 {
                     let first = (c & !LEAF) as usize;
-                    let count = (n.count[i] & ((1 << COUNT_BITS) - 1)) as usize;
+                    let (_, count) = leaf_packs(n.count[i]);
                     for id in first..first + count {
                         if let Some((t, u, v)) = Self::intersect(&self.tris[id], o, d, tmax) {
                             tmax = t;
@@ -1608,7 +1617,7 @@ fn collapse(bvh: &mut Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>, Vec<u32>
                 }
             }
             node.child[slot] = LEAF | first as u32;
-            node.count[slot] = ((packs.len() as u32) << COUNT_BITS) | (order.len() - first) as u32;
+            node.count[slot] = leaf_count(packs.len(), order.len() - first);
             for chunk in order[first..].chunks(8) {
                 packs.push(TriPack::new(chunk.iter().map(|&t| &tris[t as usize])));
             }
@@ -1966,9 +1975,9 @@ mod tests {
                 if n.child[s] & LEAF == 0 {
                     built += a;
                 } else {
-                    let count = n.count[s] & ((1 << COUNT_BITS) - 1);
-                    assert!((1..=MAX_LEAF).contains(&count));
-                    leaf_tris += count as usize;
+                    let (_, count) = leaf_packs(n.count[s]);
+                    assert!((1..=MAX_LEAF as usize).contains(&count));
+                    leaf_tris += count;
                     built += a * f64::from(PACK_COST * count.div_ceil(8) as f32);
                 }
             }
@@ -1991,14 +2000,13 @@ mod tests {
                     .filter(move |&s| n.child[s] & LEAF != 0)
                     .map(move |s| n.count[s])
             })
-            .map(|c| ((c & ((1 << COUNT_BITS) - 1)) as usize).div_ceil(8))
+            .map(|c| leaf_packs(c).1.div_ceil(8))
             .sum();
         assert_eq!(total, packs.len());
         for n in &nodes {
             for s in (0..WIDE).filter(|&s| n.child[s] & LEAF != 0) {
                 let first = (n.child[s] & !LEAF) as usize;
-                let count = (n.count[s] & ((1 << COUNT_BITS) - 1)) as usize;
-                let pack = (n.count[s] >> COUNT_BITS) as usize;
+                let (pack, count) = leaf_packs(n.count[s]);
                 for i in 0..count {
                     let t = &tris[order[first + i] as usize];
                     assert_eq!(packs[pack + i / 8].c[0][i % 8], t.v0.x);
@@ -2022,47 +2030,44 @@ mod tests {
     fn collapse_is_valid_when_areas_overflow() {
         // Boxes of side ~1e20 have areas past f32::MAX; the plan must still give a valid tree
         // that answers like the reference traversal.
-        {
-            let size = 1e20_f32;
-            let tris = mixed_triangles(500);
-            let scale = size / 20.0;
-            let mut positions = Vec::new();
-            let mut triangles = Vec::new();
-            for t in &tris {
-                let k = positions.len() as u32;
-                for p in [t.v0, t.v0 + t.e1, t.v0 + t.e2] {
-                    positions.push(Vec3::from((p - Vec3A::splat(5.0)) * scale));
-                }
-                triangles.push([k, k + 1, k + 2]);
+        let size = 1e20_f32;
+        let tris = mixed_triangles(500);
+        let scale = size / 20.0;
+        let mut positions = Vec::new();
+        let mut triangles = Vec::new();
+        for t in &tris {
+            let k = positions.len() as u32;
+            for p in [t.v0, t.v0 + t.e1, t.v0 + t.e2] {
+                positions.push(Vec3::from((p - Vec3A::splat(5.0)) * scale));
             }
-            let accel = Accel::build(&positions, &triangles);
-            assert!(accel.is_wide(), "size {size}");
-            // Every box's triangle is in exactly one wide leaf.
-            let in_leaves: u32 = accel
-                .nodes
-                .iter()
-                .flat_map(|n| {
-                    (0..WIDE)
-                        .filter(|&s| n.child[s] & LEAF != 0)
-                        .map(|s| n.count[s])
-                })
-                .map(|c| c & ((1 << COUNT_BITS) - 1))
-                .sum();
-            assert_eq!(in_leaves as usize, accel.tris.len(), "size {size}");
-            // (The triangle test itself overflows at these sizes, so rays rarely hit.)
-            for (i, t) in tris.iter().enumerate().step_by(7) {
-                // From the centre towards this triangle's centroid (a hit) or beside it.
-                let o = Vec3::ZERO;
-                let c = t.v0 + (t.e1 + t.e2) / 3.0 - Vec3A::splat(5.0);
-                let d =
-                    Vec3::from(c + Vec3A::splat(if i % 2 == 0 { 0.0 } else { 0.2 })).normalize();
-                let wide = accel.occluded(o, d, f32::INFINITY);
-                assert_eq!(
-                    wide,
-                    accel.occluded_reference(o, d, f32::INFINITY),
-                    "ray {i}"
-                );
-            }
+            triangles.push([k, k + 1, k + 2]);
+        }
+        let accel = Accel::build(&positions, &triangles);
+        assert!(accel.is_wide(), "size {size}");
+        // Every box's triangle is in exactly one wide leaf.
+        let in_leaves: usize = accel
+            .nodes
+            .iter()
+            .flat_map(|n| {
+                (0..WIDE)
+                    .filter(|&s| n.child[s] & LEAF != 0)
+                    .map(|s| n.count[s])
+            })
+            .map(|c| leaf_packs(c).1)
+            .sum();
+        assert_eq!(in_leaves, accel.tris.len(), "size {size}");
+        // (The triangle test itself overflows at these sizes, so rays rarely hit.)
+        for (i, t) in tris.iter().enumerate().step_by(7) {
+            // From the centre towards this triangle's centroid (a hit) or beside it.
+            let o = Vec3::ZERO;
+            let c = t.v0 + (t.e1 + t.e2) / 3.0 - Vec3A::splat(5.0);
+            let d = Vec3::from(c + Vec3A::splat(if i % 2 == 0 { 0.0 } else { 0.2 })).normalize();
+            let wide = accel.occluded(o, d, f32::INFINITY);
+            assert_eq!(
+                wide,
+                accel.occluded_reference(o, d, f32::INFINITY),
+                "ray {i}"
+            );
         }
     }
 
