@@ -252,14 +252,9 @@ impl Rate {
 }
 
 /// Embree 3 figures of the same mesh and K from the harness (Mrays/s, median over its reps).
+/// Modes include `single` (`rtcOccluded1`) and `stream` (`rtcOccluded1M`).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct EmbreeRates {
-    /// `single` (`rtcOccluded1`) at 1 and at T threads.
-    pub single: [f64; 2],
-    /// `stream` (`rtcOccluded1M`) at 1 and at T threads.
-    pub stream: [f64; 2],
-    /// The best mode at 1 and at T threads (name, Mrays/s).
-    pub best: [(String, f64); 2],
     /// Occluded fraction of the `single` 1-thread run.
     pub occluded_fraction: f64,
     pub verts: u64,
@@ -269,6 +264,19 @@ pub struct EmbreeRates {
 }
 
 impl EmbreeRates {
+    /// The fastest mode at thread slot `slot` (name, Mrays/s; the first of equals; empty and 0
+    /// without modes).
+    #[must_use]
+    pub fn best(&self, slot: usize) -> (String, f64) {
+        let mut best = (String::new(), 0.0);
+        for (name, rates) in &self.modes {
+            if rates[slot] > best.1 {
+                best = (name.clone(), rates[slot]);
+            }
+        }
+        best
+    }
+
     /// Mrays/s of `mode` at thread slot `slot` (0 when it did not run).
     #[must_use]
     pub fn mode(&self, mode: &str, slot: usize) -> f64 {
@@ -278,8 +286,8 @@ impl EmbreeRates {
             .map_or(0.0, |(_, r)| r[slot])
     }
 
-    /// The per-mode medians of several runs of the harness (the best mode is the one with the
-    /// highest median); `None` when `runs` is empty.
+    /// The per-mode medians of several runs of the harness (so [`EmbreeRates::best`] is the mode
+    /// with the highest median); `None` when `runs` is empty.
     #[must_use]
     pub fn median(runs: &[EmbreeRates]) -> Option<EmbreeRates> {
         let first = runs.first()?;
@@ -293,14 +301,7 @@ impl EmbreeRates {
         for (name, _) in &first.modes {
             let rates = [0, 1].map(|slot| med(&|e| e.mode(name, slot)));
             r.modes.push((name.clone(), rates));
-            for (best, &rate) in r.best.iter_mut().zip(&rates) {
-                if rate > best.1 {
-                    *best = (name.clone(), rate);
-                }
-            }
         }
-        r.single = [0, 1].map(|slot| r.mode("single", slot));
-        r.stream = [0, 1].map(|slot| r.mode("stream", slot));
         Some(r)
     }
 }
@@ -477,19 +478,9 @@ pub fn parse_embree(text: &str, threads: usize) -> Option<EmbreeRates> {
                         r.modes.push((mode.to_string(), rates));
                     }
                 }
-                match mode {
-                    "single" => {
-                        r.single[slot] = m;
-                        if slot == 0 {
-                            r.occluded_fraction = num("occluded_fraction").unwrap_or(0.0);
-                            r.verts = num("verts").unwrap_or(0.0) as u64;
-                        }
-                    }
-                    "stream" => r.stream[slot] = m,
-                    _ => {}
-                }
-                if m > r.best[slot].1 {
-                    r.best[slot] = (mode.to_string(), m);
+                if mode == "single" && slot == 0 {
+                    r.occluded_fraction = num("occluded_fraction").unwrap_or(0.0);
+                    r.verts = num("verts").unwrap_or(0.0) as u64;
                 }
             }
             Some("build") => {
@@ -570,7 +561,7 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
         for slot in 0..2 {
             row.ratio_single[slot] =
                 Rate::of(round_ratios(&bundle[slot], &runs, "single", slot)).median;
-            let best = round_ratios(&bundle[slot], &runs, &e.best[slot].0, slot);
+            let best = round_ratios(&bundle[slot], &runs, &e.best(slot).0, slot);
             row.ratio_rounds.resize(best.len(), [0.0; 2]);
             for (round, x) in row.ratio_rounds.iter_mut().zip(&best) {
                 round[slot] = *x;
@@ -698,14 +689,14 @@ pub fn table(rows: &[Row], threads: usize) -> String {
                 let _ = write!(
                     s,
                     "| {:.2} / {:.2} | {:.2} / {:.2} | {:.2} ({}) / {:.2} ({}) | {:.4} | {:.2} | {:.2} | {:.2} | {:.2} ",
-                    e.single[0],
-                    e.single[1],
-                    e.stream[0],
-                    e.stream[1],
-                    e.best[0].1,
-                    e.best[0].0,
-                    e.best[1].1,
-                    e.best[1].0,
+                    e.mode("single", 0),
+                    e.mode("single", 1),
+                    e.mode("stream", 0),
+                    e.mode("stream", 1),
+                    e.best(0).1,
+                    e.best(0).0,
+                    e.best(1).1,
+                    e.best(1).0,
                     e.occluded_fraction,
                     r.ratio_single[0],
                     r.ratio_single[1],
@@ -1014,7 +1005,7 @@ pub fn end_to_end(
         threads,
         needed,
         max_samples,
-        embree_best: embree.best[usize::from(threads > 1)].clone(),
+        embree_best: embree.best(usize::from(threads > 1)),
         shbake_k: fib,
         shbake_seconds: seconds,
     }))

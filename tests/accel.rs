@@ -363,12 +363,12 @@ fn embree_runs_are_combined_mode_by_mode_by_median() {
         run(11.0, (9.0, 29.0), 0.2),
     ];
     assert_eq!(runs[1].mode("stream", 0), 20.0);
-    assert_eq!(runs[1].best[0], ("stream".to_string(), 20.0));
+    assert_eq!(runs[1].best(0), ("stream".to_string(), 20.0));
     let m = bench::EmbreeRates::median(&runs).expect("three runs");
-    assert_eq!(m.single, [11.0, 22.0]);
-    assert_eq!(m.stream, [9.0, 30.0]);
-    assert_eq!(m.best[0], ("single".to_string(), 11.0));
-    assert_eq!(m.best[1], ("stream".to_string(), 30.0));
+    assert_eq!([m.mode("single", 0), m.mode("single", 1)], [11.0, 22.0]);
+    assert_eq!([m.mode("stream", 0), m.mode("stream", 1)], [9.0, 30.0]);
+    assert_eq!(m.best(0), ("single".to_string(), 11.0));
+    assert_eq!(m.best(1), ("stream".to_string(), 30.0));
     assert!((m.build_ms - 200.0).abs() < 1e-9, "{}", m.build_ms);
     assert_eq!(m.occluded_fraction, 0.5);
     assert!(bench::EmbreeRates::median(&[]).is_none());
