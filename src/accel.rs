@@ -12,9 +12,10 @@
 //! the leaves, [`collapse`]) whose child boxes are stored as structure-of-arrays, so one node is a
 //! single 8-lane slab test (AVX when the CPU has it, detected at run time; the same arithmetic lane
 //! by lane otherwise). A leaf holds the triangles of a BVH2 subtree (up to [`MAX_LEAF`]); for
-//! occlusion with AVX they are also packed 8 to a structure-of-arrays block and tested 8 lanes at
-//! once with the operations, in the order, of the scalar Möller–Trumbore (bit-identical per lane,
-//! [`PackTerms`]). Otherwise they use that scalar test. So the fast path and the simple obvhs
+//! occlusion with AVX they are also packed 8 to a structure-of-arrays block (the leaves of one
+//! node share blocks, [`share_packs`]) and tested 8 lanes at once with the operations, in the
+//! order, of the scalar Möller–Trumbore (bit-identical per lane, [`PackTerms`]). Otherwise they
+//! use that scalar test. So the fast path and the simple obvhs
 //! traversal ([`Accel::occluded_reference`], [`Accel::closest_hit_reference`], kept for tests)
 //! answer identically whenever both box tests are conservative, which the padding below ensures.
 //! The slab test uses the same sub-then-multiply arithmetic in both branches (no FMA), so results
@@ -237,7 +238,9 @@ fn leaf_count(first_pack: usize, tris: usize) -> u32 {
     ((first_pack as u32) << COUNT_BITS) | tris as u32
 }
 
-/// The first pack and the triangle count of a leaf's [`Node8::count`] entry.
+/// The first pack and the triangle count of a leaf's [`Node8::count`] entry: the leaf's
+/// triangles are lanes of the ⌈count/8⌉ packs from the first (whose other lanes may hold other
+/// leaves' triangles, [`share_packs`]).
 #[inline(always)]
 fn leaf_packs(count: u32) -> (usize, usize) {
     (
@@ -1581,6 +1584,8 @@ fn collapse(bvh: &mut Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>, Vec<u32>
     let mut max_depth = 1;
     let mut slots = Vec::with_capacity(WIDE);
     let mut below = Vec::new();
+    // (slot, first triangle in `order`, triangles) of the current node's leaves
+    let mut leaves = Vec::with_capacity(WIDE);
     while let Some((n2, n8, depth)) = work.pop() {
         max_depth = max_depth.max(depth);
         slots.clear();
@@ -1617,11 +1622,17 @@ fn collapse(bvh: &mut Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>, Vec<u32>
                 }
             }
             node.child[slot] = LEAF | first as u32;
-            node.count[slot] = leaf_count(packs.len(), order.len() - first);
-            for chunk in order[first..].chunks(8) {
-                packs.push(TriPack::new(chunk.iter().map(|&t| &tris[t as usize])));
-            }
+            leaves.push((slot, first, order.len() - first));
         }
+        let (firsts, lanes) = share_packs(&leaves.iter().map(|l| l.2).collect::<Vec<_>>());
+        for (&(slot, _, len), f) in leaves.iter().zip(firsts) {
+            node.count[slot] = leaf_count(packs.len() + f, len);
+        }
+        for pack in lanes {
+            let run = |(leaf, k): (usize, usize)| &tris[order[leaves[leaf].1 + k] as usize];
+            packs.push(TriPack::new(pack.into_iter().map(run)));
+        }
+        leaves.clear();
         nodes[n8 as usize] = node;
     }
     for (q, first) in repoint {
@@ -1637,6 +1648,71 @@ fn collapse(bvh: &mut Bvh2, tris: &[Tri]) -> (Vec<Node8>, Vec<TriPack>, Vec<u32>
         return (Vec::new(), Vec::new(), order);
     }
     (nodes, packs, order)
+}
+
+/// Shares [`TriPack`]s between the leaves of one wide node, whose triangle counts are
+/// `sizes`. A leaf of n triangles fills ⌊(n − 1)/8⌋ packs of its own and leaves a rest of
+/// 1–8 triangles; the rests are bin-packed first-fit decreasing (never split) into shared packs
+/// of 8 lanes, and a leaf's own packs sit right before or right after the shared pack of its
+/// rest (so at most two leaves with own packs end in one shared pack). Every leaf still owns
+/// the contiguous run of ⌈n/8⌉ packs from its first, and so is tested with as many pack tests
+/// as without sharing, but the node needs fewer packs: 26% fewer on the saw, 29% on the helmet
+/// (without sharing, a leaf of 5.4 triangles on average filled a pack of 8). The extra lanes
+/// hold other leaves' triangles, which a ray may not have entered the boxes of; for an any-hit
+/// test that changes no answer (a hit is a hit). Returns each leaf's first pack (relative to
+/// the node's first) and each pack's lanes as (leaf, triangle of the leaf).
+fn share_packs(sizes: &[usize]) -> (Vec<usize>, Vec<Vec<(usize, usize)>>) {
+    let own = |n: usize| n.saturating_sub(1) / 8;
+    // Rests as (lanes, leaf): largest first, ties in slot order.
+    let mut rests: Vec<(usize, usize)> = sizes
+        .iter()
+        .enumerate()
+        .map(|(leaf, &n)| (n - 8 * own(n), leaf))
+        .collect();
+    rests.sort_by_key(|&(n, leaf)| (std::cmp::Reverse(n), leaf));
+    // Shared packs: (lanes used, leaves whose rest is here).
+    let mut bins: Vec<(usize, Vec<usize>)> = Vec::new();
+    for (n, leaf) in rests {
+        let owner = own(sizes[leaf]) > 0;
+        let fits = |b: &&mut (usize, Vec<usize>)| {
+            b.0 + n <= 8 && (!owner || b.1.iter().filter(|&&l| own(sizes[l]) > 0).count() < 2)
+        };
+        match bins.iter_mut().find(fits) {
+            Some(b) => {
+                b.0 += n;
+                b.1.push(leaf);
+            }
+            None => bins.push((n, vec![leaf])),
+        }
+    }
+    let mut first = vec![0; sizes.len()];
+    let mut packs: Vec<Vec<(usize, usize)>> = Vec::new();
+    let own_packs = |l: usize, packs: &mut Vec<Vec<(usize, usize)>>| {
+        for p in 0..own(sizes[l]) {
+            packs.push((8 * p..8 * p + 8).map(|k| (l, k)).collect());
+        }
+    };
+    for (_, members) in bins {
+        let mut owners = members.iter().copied().filter(|&l| own(sizes[l]) > 0);
+        let (before, after) = (owners.next(), owners.next());
+        if let Some(l) = before {
+            first[l] = packs.len();
+            own_packs(l, &mut packs);
+        }
+        let shared = packs.len();
+        let mut lanes = Vec::with_capacity(8);
+        for &l in &members {
+            if Some(l) != before {
+                first[l] = shared;
+            }
+            lanes.extend((8 * own(sizes[l])..sizes[l]).map(|k| (l, k)));
+        }
+        packs.push(lanes);
+        if let Some(l) = after {
+            own_packs(l, &mut packs);
+        }
+    }
+    (first, packs)
 }
 
 /// The choices of [`collapse`]'s dynamic programme, per BVH2 node.
@@ -1993,7 +2069,9 @@ mod tests {
         laid_out.sort_unstable();
         boxes.sort_unstable();
         assert_eq!(laid_out, boxes);
-        let total: usize = nodes
+        // Leaves share packs: fewer packs than one run per leaf, and every leaf's triangles
+        // are lanes of its own run of ⌈count/8⌉ packs.
+        let unshared: usize = nodes
             .iter()
             .flat_map(|n| {
                 (0..WIDE)
@@ -2002,15 +2080,26 @@ mod tests {
             })
             .map(|c| leaf_packs(c).1.div_ceil(8))
             .sum();
-        assert_eq!(total, packs.len());
+        assert!(
+            packs.len() < unshared,
+            "{} packs, {unshared} unshared",
+            packs.len()
+        );
+        let lane = |p: &TriPack, l: usize| {
+            let c = |k: usize| p.c[k][l];
+            (c(0), c(1), c(2), c(3), c(4), c(5), c(6), c(7), c(8))
+        };
         for n in &nodes {
             for s in (0..WIDE).filter(|&s| n.child[s] & LEAF != 0) {
                 let first = (n.child[s] & !LEAF) as usize;
                 let (pack, count) = leaf_packs(n.count[s]);
                 for i in 0..count {
                     let t = &tris[order[first + i] as usize];
-                    assert_eq!(packs[pack + i / 8].c[0][i % 8], t.v0.x);
-                    assert_eq!(packs[pack + i / 8].c[8][i % 8], t.e2.z);
+                    let want = (
+                        t.v0.x, t.v0.y, t.v0.z, t.e1.x, t.e1.y, t.e1.z, t.e2.x, t.e2.y, t.e2.z,
+                    );
+                    let run = &packs[pack..pack + count.div_ceil(8)];
+                    assert!(run.iter().any(|p| (0..8).any(|l| lane(p, l) == want)));
                 }
             }
         }
@@ -2024,6 +2113,52 @@ mod tests {
                 assert!(lo.cmple(b.aabb.max).all() && hi.cmpge(b.aabb.min).all());
             }
         }
+    }
+
+    proptest::proptest! {
+        /// `share_packs` puts every triangle of every leaf in exactly one lane, within the
+        /// leaf's own run of ⌈n/8⌉ packs, and never needs more packs than one run per leaf.
+        #[test]
+        fn shared_packs_hold_each_leaf_in_its_own_run(
+            sizes in proptest::collection::vec(1_usize..=24, 1..=WIDE)
+        ) {
+            let (first, packs) = share_packs(&sizes);
+            let unshared: usize = sizes.iter().map(|n| n.div_ceil(8)).sum();
+            proptest::prop_assert!(packs.len() <= unshared);
+            let mut seen = std::collections::HashSet::new();
+            for (p, lanes) in packs.iter().enumerate() {
+                proptest::prop_assert!(!lanes.is_empty() && lanes.len() <= 8);
+                for &(leaf, k) in lanes {
+                    proptest::prop_assert!(k < sizes[leaf]);
+                    proptest::prop_assert!((first[leaf]..first[leaf] + sizes[leaf].div_ceil(8)).contains(&p));
+                    proptest::prop_assert!(seen.insert((leaf, k)));
+                }
+            }
+            proptest::prop_assert_eq!(seen.len(), sizes.iter().sum::<usize>());
+        }
+    }
+
+    #[test]
+    fn shared_packs_fill_lanes() {
+        // Leaves of 5, 3, 4, 4, 7 and 1 triangles: 3 packs (5+3, 4+4, 7+1) instead of 6; a leaf
+        // of 13 keeps its first 8 in its own pack, next to the one with its other 5.
+        assert_eq!(share_packs(&[5, 3, 4, 4, 7, 1]).1.len(), 3);
+        let (first, packs) = share_packs(&[13, 3]);
+        assert_eq!(packs.len(), 2);
+        assert_eq!(first, vec![0, 1]);
+        assert_eq!(
+            packs[1],
+            vec![
+                (0, 8),
+                (0, 9),
+                (0, 10),
+                (0, 11),
+                (0, 12),
+                (1, 0),
+                (1, 1),
+                (1, 2)
+            ]
+        );
     }
 
     #[test]
