@@ -322,8 +322,12 @@ impl Lanes for std::arch::x86_64::__m256 {
 impl Lanes for std::arch::x86_64::__m512 {
     #[inline(always)]
     unsafe fn row(r: &[f32; 8]) -> Self {
+        use std::arch::x86_64::{_mm256_castps_pd, _mm512_broadcast_f64x4, _mm512_castpd_ps};
+        // The row in both halves. `_mm512_broadcast_f32x8` would do the same but needs
+        // AVX-512DQ, which the traversals do not enable: it was called out of line (2.3% of
+        // the saw's time in the call alone) and would fault on a CPU without DQ.
         // SAFETY: AVX-512F is available (caller's contract); the row is 8 floats.
-        unsafe { std::arch::x86_64::_mm512_broadcast_f32x8(Lanes::row(r)) }
+        unsafe { _mm512_castpd_ps(_mm512_broadcast_f64x4(_mm256_castps_pd(Lanes::row(r)))) }
     }
     #[inline(always)]
     unsafe fn splat(x: f32) -> Self {
