@@ -454,12 +454,15 @@ impl PackTerms<std::arch::x86_64::__m512> {
                 _mm512_set1_ps(1.0 + BARY_SLACK),
             );
             // No det ≠ 0 test, as in the 8-lane test.
-            let k = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(u, lo);
-            let k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, u, hi);
-            let k = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(k, v, lo);
-            let k = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(k, add(u, v), hi);
-            let k = _mm512_mask_cmp_ps_mask::<_CMP_GT_OQ>(k, t, zero);
-            _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(k, t, _mm512_set1_ps(tmax))
+            // Three chains of two mask compares, and-ed: one chain of six (each compare masked
+            // by the last) put 18 cycles of latency on every ray pair; +3% saw, +3% helmet.
+            let ku = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(u, lo);
+            let ku = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(ku, u, hi);
+            let kv = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, lo);
+            let kv = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(kv, add(u, v), hi);
+            let kt = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(t, zero);
+            let kt = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(kt, t, _mm512_set1_ps(tmax));
+            ku & kv & kt
         }
     }
 }
