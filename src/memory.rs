@@ -45,8 +45,8 @@ pub const WORLD_BYTES_PER_TRIANGLE: u64 = 12;
 /// indices, obvhs's binary tree over ≈ 1.06 pre-split boxes per triangle (one box per leaf, so
 /// ≈ 2.1 nodes of 32 B) and its primitive indices, the collapse's per-node plan (≈ 10 B per
 /// node once its costs are dropped), the triangle packs (≈ 46 B, shared between a node's
-/// leaves) and 8-wide nodes, and the reordered triangles; measured 205 B on the saw (shadowed −
-/// unshadowed peak; 232 B before the packs were shared).
+/// leaves) and 8-wide nodes, and the reordered triangles; measured 202 B on the saw (shadowed −
+/// unshadowed peak; 228 B before the packs were shared).
 pub const BVH_BYTES_PER_TRIANGLE: u64 = 256;
 /// Per coefficient, channel and vertex: the f32 result array and its per-placement copy.
 pub const TRANSFER_BYTES_PER_COEFFICIENT: u64 = 8;
