@@ -268,7 +268,7 @@ struct PackTerms<V = std::arch::x86_64::__m256> {
 }
 
 /// A register of [`PackTerms`]: the lane-wise operations its set-up needs, and a load of one
-/// 8-float [`TriPack`] row (into both halves of a 16-lane register: `vbroadcastf32x8`, a pure
+/// 8-float [`TriPack`] row (into both halves of a 16-lane register: `vbroadcastf64x4`, a pure
 /// load, so the 16-lane terms cost no more operations than the 8-lane ones).
 #[cfg(target_arch = "x86_64")]
 trait Lanes: Copy {
