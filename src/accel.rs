@@ -65,6 +65,9 @@ struct Tri {
 /// rays through a shared edge cannot slip between the two triangles by rounding.
 const BARY_SLACK: f32 = 1.0 / (1 << 20) as f32;
 
+/// The sign bit of an f32.
+const SIGN_BIT: u32 = 0x8000_0000;
+
 /// Integer ULPs per unit normal component in [`Accel::offset_origin`]. Ray origins here are
 /// exact vertex positions, not computed hit points, so far fewer ULPs than Wächter & Binder's
 /// 256 suffice: the convex-mesh test passes from 4 ULPs (and 2⁻²² of the extent) and fails at
@@ -398,17 +401,15 @@ impl PackTerms {
                 _mm256_set1_ps(d[2]),
             ];
             let det = dot(d, self.b);
-            let inv = _mm256_div_ps(_mm256_set1_ps(1.0), det);
-            let u = mul(dot(d, self.a), inv);
-            let v = mul(dot(d, self.q), inv);
-            let t = mul(self.tq, inv);
-            let (zero, lo, hi) = (
-                _mm256_setzero_ps(),
-                _mm256_set1_ps(-BARY_SLACK),
-                _mm256_set1_ps(1.0 + BARY_SLACK),
-            );
-            // No det ≠ 0 test: for det = ±0, inv = ±∞ and u is ±∞ or NaN, which one of the two
-            // u comparisons rejects, so the answer is the scalar test's.
+            // Accel::intersect without the division: det's sign off, bounds times |det|.
+            let sign = _mm256_and_ps(det, _mm256_set1_ps(-0.0));
+            let abs = _mm256_andnot_ps(_mm256_set1_ps(-0.0), det);
+            let u = _mm256_xor_ps(dot(d, self.a), sign);
+            let v = _mm256_xor_ps(dot(d, self.q), sign);
+            let t = _mm256_xor_ps(self.tq, sign);
+            let lo = mul(_mm256_set1_ps(-BARY_SLACK), abs);
+            let hi = mul(_mm256_set1_ps(1.0 + BARY_SLACK), abs);
+            let far = mul(_mm256_set1_ps(tmax), abs);
             let m = and(
                 and(
                     _mm256_cmp_ps::<_CMP_GE_OQ>(u, lo),
@@ -420,8 +421,8 @@ impl PackTerms {
                         _mm256_cmp_ps::<_CMP_LE_OQ>(add(u, v), hi),
                     ),
                     and(
-                        _mm256_cmp_ps::<_CMP_GT_OQ>(t, zero),
-                        _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax)),
+                        _mm256_cmp_ps::<_CMP_GT_OQ>(t, _mm256_setzero_ps()),
+                        _mm256_cmp_ps::<_CMP_LT_OQ>(t, far),
                     ),
                 ),
             );
@@ -444,24 +445,26 @@ impl PackTerms<std::arch::x86_64::__m512> {
         unsafe {
             let (mul, add) = (_mm512_mul_ps, _mm512_add_ps);
             let det = dot(d, self.b);
-            let inv = _mm512_div_ps(_mm512_set1_ps(1.0), det);
-            let u = mul(dot(d, self.a), inv);
-            let v = mul(dot(d, self.q), inv);
-            let t = mul(self.tq, inv);
-            let (zero, lo, hi) = (
-                _mm512_setzero_ps(),
-                _mm512_set1_ps(-BARY_SLACK),
-                _mm512_set1_ps(1.0 + BARY_SLACK),
-            );
-            // No det ≠ 0 test, as in the 8-lane test.
+            // As the 8-lane test (integer and/xor: the float ones need AVX-512DQ).
+            let sign_bit = _mm512_set1_epi32(SIGN_BIT as i32);
+            let sign = _mm512_and_si512(_mm512_castps_si512(det), sign_bit);
+            let flip =
+                |x: __m512| _mm512_castsi512_ps(_mm512_xor_si512(_mm512_castps_si512(x), sign));
+            let abs = _mm512_abs_ps(det);
+            let u = flip(dot(d, self.a));
+            let v = flip(dot(d, self.q));
+            let t = flip(self.tq);
+            let lo = mul(_mm512_set1_ps(-BARY_SLACK), abs);
+            let hi = mul(_mm512_set1_ps(1.0 + BARY_SLACK), abs);
+            let far = mul(_mm512_set1_ps(tmax), abs);
             // Three chains of two mask compares, and-ed: one chain of six (each compare masked
             // by the last) put 18 cycles of latency on every ray pair; +3% saw, +3% helmet.
             let ku = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(u, lo);
             let ku = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(ku, u, hi);
             let kv = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, lo);
             let kv = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(kv, add(u, v), hi);
-            let kt = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(t, zero);
-            let kt = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(kt, t, _mm512_set1_ps(tmax));
+            let kt = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(t, _mm512_setzero_ps());
+            let kt = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(kt, t, far);
             ku & kv & kt
         }
     }
@@ -988,34 +991,43 @@ impl Accel {
         Some(Ray::new(origin.into(), dir.into(), 0.0, tmax))
     }
 
-    /// Möller–Trumbore: (t, u, v) for a hit with t ∈ (0, tmax), else `None`. Zero determinants
-    /// and NaN (from degenerate rays) fall through every comparison and miss.
+    /// Möller–Trumbore: (t, u, v) for a hit with t ∈ (0, tmax), else `None`.
     ///
     /// The triple products are grouped by what they depend on (scalar triple product identity
     /// a·(b×c) = b·(c×a)): det = d·(e2×e1), u·det = d·(e2×tvec), v·det = d·(tvec×e1),
     /// t·det = e2·(tvec×e1). Every vector left of d depends only on the origin and the
     /// triangle, so [`Accel::stream`] computes them once for a group of rays from one origin
-    /// and each ray pays three dot products. All the vector versions of this test keep these
+    /// and each ray pays three dot products.
+    ///
+    /// Division-free (as Embree's Möller test): the scaled u·det, v·det, t·det take det's sign
+    /// off (a sign-bit xor, exact), and are compared with |det| times the bounds, so no
+    /// reciprocal sits on the path from the ray to the answer; t, u and v are divided out only
+    /// for a hit. |det| = 0 fails `t < tmax·|det|` (0 or NaN) and NaN fails every comparison,
+    /// so degenerate triangles and rays miss. All the vector versions of this test keep these
     /// operations in this order, so they answer bit for bit like it.
     #[inline(always)]
     fn intersect(tri: &Tri, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32, f32, f32)> {
         let det = d.dot(tri.e2.cross(tri.e1));
-        if det == 0.0 {
-            return None;
-        }
-        let inv = 1.0 / det;
+        let sign = det.to_bits() & SIGN_BIT;
+        let flip = |x: f32| f32::from_bits(x.to_bits() ^ sign);
+        let abs = det.abs();
         let tvec = o - tri.v0;
-        let u = d.dot(tri.e2.cross(tvec)) * inv;
-        if !(-BARY_SLACK..=1.0 + BARY_SLACK).contains(&u) {
+        let u = flip(d.dot(tri.e2.cross(tvec)));
+        let (lo, hi) = (-BARY_SLACK * abs, (1.0 + BARY_SLACK) * abs);
+        if !(u >= lo && u <= hi) {
             return None;
         }
         let qvec = tvec.cross(tri.e1);
-        let v = d.dot(qvec) * inv;
-        if !(v >= -BARY_SLACK && u + v <= 1.0 + BARY_SLACK) {
+        let v = flip(d.dot(qvec));
+        if !(v >= lo && u + v <= hi) {
             return None;
         }
-        let t = tri.e2.dot(qvec) * inv;
-        (t > 0.0 && t < tmax).then_some((t, u, v))
+        let t = flip(tri.e2.dot(qvec));
+        if !(t > 0.0 && t < tmax * abs) {
+            return None;
+        }
+        let inv = 1.0 / abs;
+        Some((t * inv, u * inv, v * inv))
     }
 
     /// True when the segment origin + t·dir, t ∈ (0, tmax), hits any triangle. `dir` need not
