@@ -827,8 +827,8 @@ pub struct Accel {
     packs: Vec<TriPack>,
     /// The CPU has AVX (for the 8-lane slab test).
     avx: bool,
-    /// The CPU has AVX-512F and AVX-512VL (for the ray-stream traversal of
-    /// [`Accel::occluded_bundle`]).
+    /// The CPU has AVX-512F, AVX-512VL, AVX, POPCNT, BMI1 and BMI2 (for the ray-stream
+    /// traversal of [`Accel::occluded_bundle`]).
     avx512: bool,
     /// Triangles in leaf order: each wide leaf and each BVH2 leaf is a contiguous run (split
     /// triangles appear once per leaf they are in).
@@ -1069,8 +1069,8 @@ impl Accel {
         let (dirs, out) = (&dirs[..n], &mut out[..n]);
         #[cfg(target_arch = "x86_64")]
         if self.has_bundle_simd() {
-            // SAFETY: `avx512` was set from `is_x86_feature_detected!` of AVX-512F, AVX-512VL
-            // and AVX.
+            // SAFETY: `avx512` was set from `is_x86_feature_detected!` of AVX-512F, AVX-512VL,
+            // AVX, POPCNT, BMI1 and BMI2.
             unsafe { self.occluded_bundle_avx512(origin, dirs, tmax, out) };
             return;
         }
@@ -1083,9 +1083,9 @@ impl Accel {
     /// [`BIN_CHUNK`] at a time, in groups of equal direction signs.
     ///
     /// # Safety
-    /// The CPU must support AVX-512F, AVX-512VL and AVX.
+    /// The CPU must support AVX-512F, AVX-512VL, AVX, POPCNT, BMI1 and BMI2.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx")]
+    #[target_feature(enable = "avx512f,avx512vl,avx,popcnt,bmi1,bmi2")]
     unsafe fn occluded_bundle_avx512(
         &self,
         origin: Vec3,
@@ -1114,7 +1114,7 @@ impl Accel {
                 while j < cd.len() && j - i < GROUP && rays.octant[j] == oct {
                     j += 1;
                 }
-                // SAFETY: AVX-512F/VL and AVX are enabled here (caller's contract).
+                // SAFETY: AVX-512F/VL, AVX, POPCNT and BMI1/2 are enabled here (caller's contract).
                 let hits = unsafe { self.stream(o, &rays, i..j, tmax, &mut stack) };
                 for (lane, &k) in order[i..j].iter().enumerate() {
                     co[k as usize] = (hits >> lane) & 1 != 0;
@@ -1146,9 +1146,9 @@ impl Accel {
     /// occluded.
     ///
     /// # Safety
-    /// The CPU must support AVX-512F, AVX-512VL and AVX.
+    /// The CPU must support AVX-512F, AVX-512VL, AVX, POPCNT, BMI1 and BMI2.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx")]
+    #[target_feature(enable = "avx512f,avx512vl,avx,popcnt,bmi1,bmi2")]
     unsafe fn stream(
         &self,
         o: Vec3A,
@@ -1175,8 +1175,8 @@ impl Accel {
         }
         // Near and far planes of each axis, from the group's direction signs (as SlabRay::new).
         let (near, far) = slab_planes(rays.octant[range.start]);
-        // SAFETY: AVX-512F/VL and AVX are enabled (caller's contract); node and pack rows are
-        // 32-byte aligned rows of 8 f32.
+        // SAFETY: AVX-512F/VL, AVX, POPCNT and BMI are enabled (caller's contract); node and
+        // pack rows are 32-byte aligned rows of 8 f32.
         unsafe {
             // The node test runs two rays at once on 16 lanes: lanes 0–7 one ray's test of the 8
             // children, lanes 8–15 another's; the planes fill both halves.
@@ -1505,13 +1505,18 @@ impl Accel {
     }
 }
 
-/// True when the ray-stream bundle traversal may use AVX-512F and AVX-512VL.
+/// True when the ray-stream bundle traversal may use AVX-512F and AVX-512VL (and AVX, POPCNT,
+/// BMI1 and BMI2, which every AVX-512 CPU has: without them `count_ones`, `x & (x − 1)` and
+/// variable shifts on the masks compile to longer sequences; +1% saw, +4% helmet).
 fn has_avx512() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::is_x86_feature_detected!("avx512f")
             && std::is_x86_feature_detected!("avx512vl")
             && std::is_x86_feature_detected!("avx")
+            && std::is_x86_feature_detected!("popcnt")
+            && std::is_x86_feature_detected!("bmi1")
+            && std::is_x86_feature_detected!("bmi2")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
