@@ -643,9 +643,12 @@ unsafe fn slab8_avx(n: &Node8, r: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
 /// structure of arrays for [`Accel::stream`]: direction, the slab test's safe reciprocal
 /// ([`SlabRay::new`]), and the octant (sign bits of the reciprocal: x, y, z) or
 /// [`GroupRays::DEAD`] for a ray [`Accel::ray`] would reject.
+///
+/// `d` and `inv` run [`GROUP`] entries past the chunk, so that every group's rays are one
+/// fixed-size window ([`GroupRays::window`]); entries past the rays prepared are never live.
 struct GroupRays {
-    d: [[f32; BIN_CHUNK]; 3],
-    inv: [[f32; BIN_CHUNK]; 3],
+    d: [[f32; BIN_CHUNK + GROUP]; 3],
+    inv: [[f32; BIN_CHUNK + GROUP]; 3],
     octant: [u8; BIN_CHUNK],
 }
 
@@ -656,10 +659,18 @@ impl GroupRays {
     /// Empty arrays, filled by [`GroupRays::prepare`].
     fn new() -> Self {
         GroupRays {
-            d: [[0.0; BIN_CHUNK]; 3],
-            inv: [[0.0; BIN_CHUNK]; 3],
+            d: [[0.0; BIN_CHUNK + GROUP]; 3],
+            inv: [[0.0; BIN_CHUNK + GROUP]; 3],
             octant: [0; BIN_CHUNK],
         }
+    }
+
+    /// The [`GROUP`] entries of `a` (a row of `d` or `inv`) from `start` < [`BIN_CHUNK`]: the
+    /// group starting there, then whatever follows (not live in that group).
+    #[inline(always)]
+    fn window(a: &[f32; BIN_CHUNK + GROUP], start: usize) -> &[f32; GROUP] {
+        let w = &a[start..start + GROUP];
+        w.try_into().expect("a window is GROUP long")
     }
 
     /// Bins `dirs` (at most [`BIN_CHUNK`]) like [`bin_by_direction`], writing the
@@ -1159,11 +1170,8 @@ impl Accel {
     ) -> u64 {
         use std::arch::x86_64::*;
         debug_assert!(range.len() <= GROUP);
-        let sl = |a: &[f32; BIN_CHUNK]| -> [f32; GROUP] {
-            let mut g = [0.0; GROUP];
-            g[..range.len()].copy_from_slice(&a[range.clone()]);
-            g
-        };
+        // Windows, not copies: six copies per group were six memcpy calls.
+        let sl = |a| GroupRays::window(a, range.start);
         let (dx, dy, dz) = (sl(&rays.d[0]), sl(&rays.d[1]), sl(&rays.d[2]));
         let (ix, iy, iz) = (sl(&rays.inv[0]), sl(&rays.inv[1]), sl(&rays.inv[2]));
         let mut live: u64 = 0;
@@ -1211,7 +1219,7 @@ impl Accel {
                     while m != 0 {
                         let (r, r2) = next_pair(&mut m);
                         let pair = |a: &[f32; GROUP]| pair16(a[r], a[r2]);
-                        let (jx, jy, jz) = (pair(&ix), pair(&iy), pair(&iz));
+                        let (jx, jy, jz) = (pair(ix), pair(iy), pair(iz));
                         let tn = max(max(mul(nx, jx), mul(ny, jy)), max(mul(nz, jz), zero));
                         let tf = min(min(mul(fx, jx), mul(fy, jy)), min(mul(fz, jz), vtmax));
                         let k = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(tn, tf);
@@ -1254,7 +1262,7 @@ impl Accel {
                             while m != 0 {
                                 let (r, r2) = next_pair(&mut m);
                                 let pair = |a: &[f32; GROUP]| pair16(a[r], a[r2]);
-                                let hit = terms.hits([pair(&dx), pair(&dy), pair(&dz)], tmax);
+                                let hit = terms.hits([pair(dx), pair(dy), pair(dz)], tmax);
                                 occ |= u64::from(hit & 0xFF != 0) << r;
                                 occ |= u64::from(hit >> 8 != 0) << r2;
                             }
@@ -2326,8 +2334,8 @@ mod tests {
             let dirs = &dirs[BIN_CHUNK - n..];
             // Sentinels past the chunk show that the masked tails write nothing there.
             let mut rays = GroupRays {
-                d: [[f32::from_bits(0x7fc0_dead); BIN_CHUNK]; 3],
-                inv: [[f32::from_bits(0x7fc0_beef); BIN_CHUNK]; 3],
+                d: [[f32::from_bits(0x7fc0_dead); BIN_CHUNK + GROUP]; 3],
+                inv: [[f32::from_bits(0x7fc0_beef); BIN_CHUNK + GROUP]; 3],
                 octant: [0xa5; BIN_CHUNK],
             };
             let mut order = [0xffff_u16; BIN_CHUNK];
@@ -2341,6 +2349,12 @@ mod tests {
             };
             let written = (n..BIN_CHUNK).find(|&i| !untouched(i));
             assert_eq!(written, None, "wrote past the chunk of {n} rays");
+            let padding = (BIN_CHUNK..BIN_CHUNK + GROUP).find(|&i| {
+                (0..3).any(|c| {
+                    rays.d[c][i].to_bits() != 0x7fc0_dead || rays.inv[c][i].to_bits() != 0x7fc0_beef
+                })
+            });
+            assert_eq!(padding, None, "wrote into the windows' padding");
             let mut expect = vec![0_u16; n];
             bin_by_direction(dirs, &mut expect);
             assert_eq!(&order[..n], &expect[..], "order, n = {n}");
