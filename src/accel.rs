@@ -1126,7 +1126,13 @@ impl Accel {
                     j += 1;
                 }
                 // SAFETY: AVX-512F/VL, AVX, POPCNT and BMI1/2 are enabled here (caller's contract).
-                let hits = unsafe { self.stream(o, &rays, i..j, tmax, &mut stack) };
+                let hits = unsafe {
+                    if tmax == f32::INFINITY {
+                        self.stream::<false>(o, &rays, i..j, tmax, &mut stack)
+                    } else {
+                        self.stream::<true>(o, &rays, i..j, tmax, &mut stack)
+                    }
+                };
                 for (lane, &k) in order[i..j].iter().enumerate() {
                     co[k as usize] = (hits >> lane) & 1 != 0;
                 }
@@ -1160,7 +1166,7 @@ impl Accel {
     /// The CPU must support AVX-512F, AVX-512VL, AVX, POPCNT, BMI1 and BMI2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512vl,avx,popcnt,bmi1,bmi2")]
-    unsafe fn stream(
+    unsafe fn stream<const FINITE: bool>(
         &self,
         o: Vec3A,
         rays: &GroupRays,
@@ -1221,7 +1227,13 @@ impl Accel {
                         let pair = |a: &[f32; GROUP]| pair16(a[r], a[r2]);
                         let (jx, jy, jz) = (pair(ix), pair(iy), pair(iz));
                         let tn = max(max(mul(nx, jx), mul(ny, jy)), max(mul(nz, jz), zero));
-                        let tf = min(min(mul(fx, jx), mul(fy, jy)), min(mul(fz, jz), vtmax));
+                        let tf = min(mul(fx, jx), mul(fy, jy));
+                        // min(x, +∞) = x: the products are never NaN (finite safe reciprocals).
+                        let tf = if FINITE {
+                            min(tf, min(mul(fz, jz), vtmax))
+                        } else {
+                            min(tf, mul(fz, jz))
+                        };
                         let k = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(tn, tf);
                         // Loads, so the broadcasts fold into the ors (no GPR → vector moves).
                         let (bit, bit2) = (
