@@ -1153,7 +1153,8 @@ impl Accel {
     /// one ray per 8-lane AVX operation, 1 thread, same-session A/B); the rays that entered each
     /// child form that child's mask. The node's leaves are tested first, then its inner children
     /// that still have live rays are pushed, placed by rank (no branches on the order) so that the
-    /// one with the nearest entry (over the rays) is popped first (nearest-first measured ~13%
+    /// one with the nearest entry (over the rays) would be popped first; it is taken as the next
+    /// node at once instead, without the store and reload (nearest-first measured ~13%
     /// faster than child order on the saw and the helmet; leaves first with ranked pushes another
     /// 5–7% on the saw, neutral on the helmet; 1 thread, one-off A/Bs with temporary patches;
     /// README "Performance"). A leaf's triangles are tested 8 at a time per ray, with the
@@ -1284,10 +1285,13 @@ impl Accel {
                         }
                     }
                     // Inner children that still have live rays, pushed so that the nearest
-                    // entry is popped first: child i goes above every child that is entered
-                    // farther, or equally far with a lower slot (its rank among them).
+                    // entry is on top: child i goes above every child that is entered farther,
+                    // or equally far with a lower slot (its rank among them). The top one is
+                    // the next node, kept in registers rather than reloaded from the stack.
                     let still = _mm512_test_epi64_mask(entered, _mm512_set1_epi64(!occ as i64));
                     let inner = u32::from(still) & !is_leaf;
+                    let count = inner.count_ones() as usize;
+                    let mut next = (0, 0);
                     let mut m = inner;
                     while m != 0 {
                         let i = m.trailing_zeros() as usize;
@@ -1300,9 +1304,18 @@ impl Accel {
                             e,
                         );
                         let rank = (farther | tie).count_ones() as usize;
-                        stack[sp + rank] = (n.child[i], child_rays[i] & !occ);
+                        let c = (n.child[i], child_rays[i] & !occ);
+                        stack[sp + rank] = c;
+                        if rank + 1 == count {
+                            next = c;
+                        }
                     }
-                    sp += inner.count_ones() as usize;
+                    if count != 0 {
+                        // The nearest is next, without a trip through the stack.
+                        sp += count - 1;
+                        (node, mask) = next;
+                        continue;
+                    }
                 }
                 if sp == 0 {
                     return occ;
