@@ -7,9 +7,14 @@
 //! Timed region: only the visibility loop (rays are generated beforehand, in batches of at most
 //! [`BATCH_RAYS`]), like the Embree harness; build time is reported separately. Every
 //! configuration runs `reps` times and the median and best are reported. The bundle traversal
-//! and Embree take turns: each of the `reps` rounds times shbake at 1 and T threads and then runs
-//! the Embree harness once, and the ratios are medians of the per-round ratios, so a slow minute
-//! of a shared machine weighs on both sides of a ratio instead of on one.
+//! and Embree take turns: a first Embree run of every mode picks its best mode at 1 and at T
+//! threads (and times its builds); then shbake at 1 and T threads and the Embree harness with
+//! only `single` and those modes alternate, shbake first and last, so that each of the `reps`
+//! Embree runs sits between two shbake runs. A round's ratio is the mean of those two over the
+//! Embree run ([`round_ratios`]), and the table's ratios are medians of the rounds, so a slow
+//! minute of a shared machine weighs on both sides of a ratio instead of on one. The table also
+//! gives the ratio of the two sides' fastest runs ([`peak_ratio`]): interference only slows a
+//! run down, so the fastest run of each side is its least disturbed.
 
 use crate::accel::Accel;
 use crate::error::{Error, Result};
@@ -326,15 +331,20 @@ pub struct Row {
     /// Whole shadowed bake (`transfer::bake`, bands 3, K samples: BVH build, ray starts,
     /// tracing, SH accumulation) in million vertex·samples per second, at 1 and at T threads.
     pub bake: [Rate; 2],
-    /// Per-mode medians of the Embree runs, one run per round (see the module comment).
+    /// Per-mode medians of the Embree runs, one run per round (see the module comment), with
+    /// the build time of the first run (the only one that times builds).
     pub embree: Option<EmbreeRates>,
-    /// Medians over the rounds of the bundle rate divided by the same round's Embree `single`
-    /// rate, at 1 and at T threads (NaN without Embree).
+    /// Medians over the rounds of the bundle rate (the mean of the two runs around the round's
+    /// Embree run, [`round_ratios`]) divided by that run's `single` rate, at 1 and at T threads
+    /// (NaN without Embree).
     pub ratio_single: [f64; 2],
     /// The same against the same round's rate of Embree's best mode (by median).
     pub ratio_best: [f64; 2],
     /// Each round's ratio to Embree's best mode at 1 and at T threads.
     pub ratio_rounds: Vec<[f64; 2]>,
+    /// shbake's fastest bundle run over Embree's fastest run of its best mode, at 1 and at T
+    /// threads ([`peak_ratio`]).
+    pub ratio_peak: [f64; 2],
 }
 
 /// What to measure.
@@ -415,19 +425,23 @@ fn time_trace(
     Ok((rates, rays, occluded))
 }
 
-/// Runs the Embree harness on `file` and parses its JSON lines.
+/// Runs the Embree harness on `file` and parses its JSON lines: every mode and the build
+/// times when `modes` is empty, else only `modes` (`--modes`) and no build timing.
 pub fn embree(
     script: &Path,
     file: &Path,
     k: usize,
     threads: usize,
     reps: usize,
+    modes: &[String],
 ) -> Result<EmbreeRates> {
     let json = std::env::temp_dir().join(format!("shbake-embree-{}.jsonl", std::process::id()));
-    let out = std::process::Command::new(script)
-        .arg(file)
-        .arg(k.to_string())
-        .arg(threads.to_string())
+    let mut cmd = std::process::Command::new(script);
+    cmd.arg(file).arg(k.to_string()).arg(threads.to_string());
+    if !modes.is_empty() {
+        cmd.args(["--", "--modes", &modes.join(","), "--build-reps", "0"]);
+    }
+    let out = cmd
         .env("JSON_OUT", &json)
         .env("REPS", reps.max(1).to_string())
         .output()
@@ -500,15 +514,26 @@ pub fn parse_embree(text: &str, threads: usize) -> Option<EmbreeRates> {
     any.then_some(r)
 }
 
-/// Round by round, `shbake[i]` divided by round i's Embree rate of `mode` at thread slot `slot`
-/// (the pairs measured closest in time).
+/// Bracketed per-round ratios: Embree run i sat between shbake's runs i and i + 1, so round i
+/// is the mean of those two shbake rates over run i's rate of `mode` at thread slot `slot`
+/// (a drift of the machine's speed during a round then weighs on both sides alike).
+/// `shbake` has one entry more than `runs`.
 #[must_use]
 pub fn round_ratios(shbake: &[f64], runs: &[EmbreeRates], mode: &str, slot: usize) -> Vec<f64> {
     shbake
-        .iter()
+        .windows(2)
         .zip(runs)
-        .map(|(&b, run)| b / run.mode(mode, slot))
+        .map(|(b, run)| 0.5 * (b[0] + b[1]) / run.mode(mode, slot))
         .collect()
+}
+
+/// The ratio of the peaks: shbake's fastest run over Embree's fastest run of `mode` (at thread
+/// slot `slot`) in the same rounds. On a shared machine, interference only ever slows a run
+/// down, so each side's fastest run is its least disturbed one (as the harness' own "best").
+#[must_use]
+pub fn peak_ratio(shbake: &[f64], runs: &[EmbreeRates], mode: &str, slot: usize) -> f64 {
+    let top = |it: &mut dyn Iterator<Item = f64>| it.fold(0.0_f64, f64::max);
+    top(&mut shbake.iter().copied()) / top(&mut runs.iter().map(|r| r.mode(mode, slot)))
 }
 
 /// Measures one mesh (its GLB at `file` is what Embree traces).
@@ -538,9 +563,27 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
     row.fast_1 = r1[0];
     row.rays = rays;
     row.occluded_fraction = occ as f64 / rays.max(1) as f64;
-    // Rounds: shbake's bundle traversal at 1 and T threads, then one Embree run.
+    // Embree's first run (every mode, build times) picks its best mode at 1 and at T threads.
+    // Then shbake's bundle traversal (1 and T threads) and Embree (`single` and those modes)
+    // take turns, shbake first and last: reps + 1 shbake runs bracket reps Embree runs.
+    let full = match &opts.embree {
+        Some(script) => Some(embree(script, file, opts.k, opts.threads, 1, &[])?),
+        None => None,
+    };
+    let mut modes = vec!["single".to_string()];
+    for slot in 0..2 {
+        let best = full.as_ref().map(|f| f.best(slot).0);
+        if let Some(b) = best.filter(|b| !b.is_empty() && !modes.contains(b)) {
+            modes.push(b);
+        }
+    }
     let (mut bundle, mut runs) = ([vec![], vec![]], vec![]);
-    for _ in 0..reps {
+    for round in 0..=reps {
+        if round > 0 {
+            if let (Some(script), Some(_)) = (&opts.embree, &full) {
+                runs.push(embree(script, file, opts.k, opts.threads, 1, &modes)?);
+            }
+        }
         let threads = [1, opts.threads];
         let (b, _, bocc) = time_trace(&accel, mesh, opts, &threads, Traversal::Bundle, 1)?;
         if bocc != occ {
@@ -552,25 +595,28 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
         for slot in 0..2 {
             bundle[slot].push(b[slot].median);
         }
-        if let Some(script) = &opts.embree {
-            runs.push(embree(script, file, opts.k, opts.threads, 1)?);
-        }
     }
-    row.embree = EmbreeRates::median(&runs);
+    row.embree = EmbreeRates::median(&runs).map(|mut e| {
+        e.build_ms = full.as_ref().map_or(0.0, |f| f.build_ms);
+        e
+    });
     if let Some(e) = &row.embree {
         for slot in 0..2 {
             row.ratio_single[slot] =
                 Rate::of(round_ratios(&bundle[slot], &runs, "single", slot)).median;
-            let best = round_ratios(&bundle[slot], &runs, &e.best(slot).0, slot);
-            row.ratio_rounds.resize(best.len(), [0.0; 2]);
-            for (round, x) in row.ratio_rounds.iter_mut().zip(&best) {
+            let best = e.best(slot).0;
+            let rounds = round_ratios(&bundle[slot], &runs, &best, slot);
+            row.ratio_rounds.resize(rounds.len(), [0.0; 2]);
+            for (round, x) in row.ratio_rounds.iter_mut().zip(&rounds) {
                 round[slot] = *x;
             }
-            row.ratio_best[slot] = Rate::of(best).median;
+            row.ratio_best[slot] = Rate::of(rounds).median;
+            row.ratio_peak[slot] = peak_ratio(&bundle[slot], &runs, &best, slot);
         }
     } else {
         row.ratio_single = [f64::NAN; 2];
         row.ratio_best = [f64::NAN; 2];
+        row.ratio_peak = [f64::NAN; 2];
     }
     row.bundle = bundle.map(Rate::of);
     if opts.bake {
@@ -643,8 +689,10 @@ fn row_line(r: &Row, threads: usize) -> String {
         String::new()
     } else {
         format!(
-            ", × Embree best per round (1T/{threads}T) {}",
-            rounds.join(" ")
+            ", × Embree best per round (1T/{threads}T) {}, peaks {:.2}/{:.2}",
+            rounds.join(" "),
+            r.ratio_peak[0],
+            r.ratio_peak[1]
         )
     };
     format!(
@@ -655,17 +703,17 @@ fn row_line(r: &Row, threads: usize) -> String {
     ) + &rounds
 }
 
-/// A Markdown table of `rows` (rates are medians; the × columns are medians of per-round
-/// ratios; T = `threads`).
+/// A Markdown table of `rows` (rates are medians; the ×single and ×best columns are medians of
+/// per-round ratios, ×peak the ratio of the fastest runs; T = `threads`).
 #[must_use]
 pub fn table(rows: &[Row], threads: usize) -> String {
     let mut s = String::new();
     let t = threads;
     let _ = writeln!(
         s,
-        "| mesh | tris | verts | build ms | obvhs 1T | shbake single 1T | shbake 1T | shbake {t}T | occl. | Embree single 1T / {t}T | Embree stream 1T / {t}T | Embree best 1T / {t}T | Embree occl. | ×single 1T | ×single {t}T | ×best 1T | ×best {t}T | bake Mvs/s 1T / {t}T |"
+        "| mesh | tris | verts | build ms | obvhs 1T | shbake single 1T | shbake 1T | shbake {t}T | occl. | Embree single 1T / {t}T | Embree stream 1T / {t}T | Embree best 1T / {t}T | Embree occl. | ×single 1T | ×single {t}T | ×best 1T | ×best {t}T | ×peak 1T / {t}T | bake Mvs/s 1T / {t}T |"
     );
-    let _ = writeln!(s, "|{}", "---|".repeat(18));
+    let _ = writeln!(s, "|{}", "---|".repeat(19));
     for r in rows {
         let _ = write!(
             s,
@@ -688,7 +736,7 @@ pub fn table(rows: &[Row], threads: usize) -> String {
             Some(e) => {
                 let _ = write!(
                     s,
-                    "| {:.2} / {:.2} | {:.2} / {:.2} | {:.2} ({}) / {:.2} ({}) | {:.4} | {:.2} | {:.2} | {:.2} | {:.2} ",
+                    "| {:.2} / {:.2} | {:.2} / {:.2} | {:.2} ({}) / {:.2} ({}) | {:.4} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} / {:.2} ",
                     e.mode("single", 0),
                     e.mode("single", 1),
                     e.mode("stream", 0),
@@ -702,10 +750,12 @@ pub fn table(rows: &[Row], threads: usize) -> String {
                     r.ratio_single[1],
                     r.ratio_best[0],
                     r.ratio_best[1],
+                    r.ratio_peak[0],
+                    r.ratio_peak[1],
                 );
             }
             None => {
-                let _ = write!(s, "| – | – | – | – | – | – | – | – ");
+                let _ = write!(s, "| – | – | – | – | – | – | – | – | – ");
             }
         }
         let _ = writeln!(s, "| {:.2} / {:.2} |", r.bake[0].median, r.bake[1].median);

@@ -372,8 +372,17 @@ fn embree_runs_are_combined_mode_by_mode_by_median() {
     assert!((m.build_ms - 200.0).abs() < 1e-9, "{}", m.build_ms);
     assert_eq!(m.occluded_fraction, 0.5);
     assert!(bench::EmbreeRates::median(&[]).is_none());
-    // Ratios pair each shbake round with the Embree run of the same round.
-    let ratios = bench::round_ratios(&[22.0, 24.0, 33.0], &runs, "single", 0);
+    // Each Embree run sits between two shbake runs: round i is their mean over run i.
+    let ratios = bench::round_ratios(&[20.0, 24.0, 24.0, 42.0], &runs, "single", 0);
     assert_eq!(ratios, [2.2, 2.0, 3.0]);
-    assert_eq!(bench::round_ratios(&[60.0], &runs, "stream", 1), [2.0]);
+    assert_eq!(
+        bench::round_ratios(&[50.0, 70.0], &runs, "stream", 1),
+        [2.0]
+    );
+    // The peak ratio divides the fastest runs of both sides, wherever they fall.
+    assert_eq!(
+        bench::peak_ratio(&[20.0, 60.0, 24.0], &runs, "stream", 0),
+        3.0
+    );
+    assert_eq!(bench::peak_ratio(&[62.0], &runs, "stream", 1), 2.0);
 }
