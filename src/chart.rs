@@ -291,6 +291,9 @@ fn draw_scaling<DB: DrawingBackend>(
         .y_label_formatter(&|y| one_two_five(*y))
         .label_style(("sans-serif", 14))
         .light_line_style(RGBColor(235, 235, 235))
+        // plotters' log axes put light lines between every two key points, ten by default,
+        // which crams them into a grey band where two key points are close (near 1 s here).
+        .max_light_lines(1)
         .draw()
         .map_err(|e| draw_error(&e))?;
     let mut threads: Vec<usize> = sweeps.iter().map(|s| s.threads).collect();
