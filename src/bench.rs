@@ -758,7 +758,12 @@ pub fn table(rows: &[Row], threads: usize) -> String {
                 let _ = write!(s, "| – | – | – | – | – | – | – | – | – ");
             }
         }
-        let _ = writeln!(s, "| {:.2} / {:.2} |", r.bake[0].median, r.bake[1].median);
+        if r.bake[0].median > 0.0 {
+            let _ = writeln!(s, "| {:.2} / {:.2} |", r.bake[0].median, r.bake[1].median);
+        } else {
+            // Not measured (SHBAKE_BENCH_BAKE=0).
+            let _ = writeln!(s, "| – |");
+        }
     }
     s
 }
