@@ -1013,7 +1013,7 @@ impl Accel {
     /// Division-free (as Embree's Möller test): the scaled u·det, v·det, t·det take det's sign
     /// off (a sign-bit xor, exact), and are compared with |det| times the bounds, so no
     /// reciprocal sits on the path from the ray to the answer; t, u and v are divided out only
-    /// for a hit. |det| = 0 fails `t < tmax·|det|` (0 or NaN) and NaN fails every comparison,
+    /// for a hit (so the t returned may round up to tmax itself). |det| = 0 fails `t < tmax·|det|` (0 or NaN) and NaN fails every comparison,
     /// so degenerate triangles and rays miss. All the vector versions of this test keep these
     /// operations in this order, so they answer bit for bit like it.
     #[inline(always)]
