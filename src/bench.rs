@@ -532,8 +532,8 @@ pub fn round_ratios(shbake: &[f64], runs: &[EmbreeRates], mode: &str, slot: usiz
 /// down, so each side's fastest run is its least disturbed one (as the harness' own "best").
 #[must_use]
 pub fn peak_ratio(shbake: &[f64], runs: &[EmbreeRates], mode: &str, slot: usize) -> f64 {
-    let top = |it: &mut dyn Iterator<Item = f64>| it.fold(0.0_f64, f64::max);
-    top(&mut shbake.iter().copied()) / top(&mut runs.iter().map(|r| r.mode(mode, slot)))
+    let embree = runs.iter().map(|r| r.mode(mode, slot)).collect();
+    Rate::of(shbake.to_vec()).best / Rate::of(embree).best
 }
 
 /// Measures one mesh (its GLB at `file` is what Embree traces).
@@ -571,18 +571,15 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
         None => None,
     };
     let mut modes = vec!["single".to_string()];
-    for slot in 0..2 {
-        let best = full.as_ref().map(|f| f.best(slot).0);
-        if let Some(b) = best.filter(|b| !b.is_empty() && !modes.contains(b)) {
-            modes.push(b);
+    for best in full.iter().flat_map(|f| [f.best(0).0, f.best(1).0]) {
+        if !best.is_empty() && !modes.contains(&best) {
+            modes.push(best);
         }
     }
     let (mut bundle, mut runs) = ([vec![], vec![]], vec![]);
     for round in 0..=reps {
-        if round > 0 {
-            if let (Some(script), Some(_)) = (&opts.embree, &full) {
-                runs.push(embree(script, file, opts.k, opts.threads, 1, &modes)?);
-            }
+        if let Some(script) = opts.embree.as_ref().filter(|_| round > 0) {
+            runs.push(embree(script, file, opts.k, opts.threads, 1, &modes)?);
         }
         let threads = [1, opts.threads];
         let (b, _, bocc) = time_trace(&accel, mesh, opts, &threads, Traversal::Bundle, 1)?;
