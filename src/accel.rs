@@ -1013,8 +1013,9 @@ impl Accel {
     /// Division-free (as Embree's Möller test): the scaled u·det, v·det, t·det take det's sign
     /// off (a sign-bit xor, exact), and are compared with |det| times the bounds, so no
     /// reciprocal sits on the path from the ray to the answer; t, u and v are divided out only
-    /// for a hit (so the t returned may round up to tmax itself). |det| = 0 fails `t < tmax·|det|` (0 or NaN) and NaN fails every comparison,
-    /// so degenerate triangles and rays miss. All the vector versions of this test keep these
+    /// for a hit (so the t returned may round up to tmax itself). |det| = 0 fails
+    /// `t < tmax·|det|` (0 or NaN) and NaN fails every comparison, so degenerate triangles and
+    /// rays miss. All the vector versions of this test keep these
     /// operations in this order, so they answer bit for bit like it.
     #[inline(always)]
     fn intersect(tri: &Tri, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32, f32, f32)> {
@@ -1125,7 +1126,8 @@ impl Accel {
                 while j < cd.len() && j - i < GROUP && rays.octant[j] == oct {
                     j += 1;
                 }
-                // SAFETY: AVX-512F/VL, AVX, POPCNT and BMI1/2 are enabled here (caller's contract).
+                // SAFETY: AVX-512F/VL, AVX, POPCNT and BMI1/2 are enabled here (caller's
+                // contract).
                 let hits = unsafe {
                     if tmax == f32::INFINITY {
                         self.stream::<false>(o, &rays, i..j, tmax, &mut stack)
@@ -2187,7 +2189,8 @@ mod tests {
                 proptest::prop_assert!(!lanes.is_empty() && lanes.len() <= 8);
                 for &(leaf, k) in lanes {
                     proptest::prop_assert!(k < sizes[leaf]);
-                    proptest::prop_assert!((first[leaf]..first[leaf] + sizes[leaf].div_ceil(8)).contains(&p));
+                    let run = first[leaf]..first[leaf] + sizes[leaf].div_ceil(8);
+                    proptest::prop_assert!(run.contains(&p));
                     proptest::prop_assert!(seen.insert((leaf, k)));
                 }
             }
