@@ -461,6 +461,8 @@ const DEFAULT_ENV_SIZE: (usize, usize) = (1024, 512);
 
 pub fn run() -> Result<()> {
     let cli = Cli::parse();
+    // An unusable SHBAKE_SIMD is refused before any work, not silently replaced.
+    shbake::accel::Simd::from_env()?;
     match cli.command {
         Command::Env(args) => run_env(&args),
         Command::Bake(args) => run_bake(&args, None),

@@ -5,7 +5,7 @@
 //! difference is which of two triangles hit at the same t (a shared edge) `closest_hit` reports.
 
 use glam::Vec3;
-use shbake::accel::{Accel, Hit};
+use shbake::accel::{Accel, Hit, Simd};
 use shbake::bench::{self, BenchMesh, RayBatch};
 use shbake::math::sequence::Rng;
 use std::path::{Path, PathBuf};
@@ -22,39 +22,52 @@ fn corpus_model(rel: &str) -> Option<PathBuf> {
     }
 }
 
-/// The three traversals: AVX wide (when available), portable wide, reference.
-struct Three {
-    simd: Accel,
-    portable: Accel,
+/// One `Accel` per traversal path this CPU can run (`Simd::available`, fastest first: the
+/// streams of AVX-512, AVX2 and portable code, and the scalar path), all checked against the
+/// simple reference traversal.
+struct Paths {
+    all: Vec<Accel>,
 }
 
-impl Three {
+impl Paths {
     fn new(m: &BenchMesh) -> Self {
-        let simd = Accel::build(&m.positions, &m.triangles);
-        let mut portable = Accel::build(&m.positions, &m.triangles);
-        portable.set_simd(false);
-        assert!(simd.is_wide() && portable.is_wide());
-        Three { simd, portable }
+        let all: Vec<Accel> = Simd::available()
+            .into_iter()
+            .map(|s| {
+                let mut a = Accel::build(&m.positions, &m.triangles);
+                a.set_simd(s).expect("an available path");
+                assert!(a.is_wide());
+                a
+            })
+            .collect();
+        assert!(all.len() >= 2, "portable and scalar run everywhere");
+        Paths { all }
+    }
+
+    /// The fastest path.
+    fn best(&self) -> &Accel {
+        &self.all[0]
     }
 
     /// Asserts all occlusion answers agree; returns whether occluded.
     fn occluded(&self, o: Vec3, d: Vec3, tmax: f32) -> bool {
-        let r = self.simd.occluded_reference(o, d, tmax);
-        let f = self.simd.occluded(o, d, tmax);
-        let p = self.portable.occluded(o, d, tmax);
-        assert_eq!(
-            (f, p),
-            (r, r),
-            "fast/portable/reference disagree: o {o:?} d {d:?} tmax {tmax}"
-        );
+        let r = self.best().occluded_reference(o, d, tmax);
+        for acc in &self.all {
+            assert_eq!(
+                acc.occluded(o, d, tmax),
+                r,
+                "{} and reference disagree: o {o:?} d {d:?} tmax {tmax}",
+                acc.simd()
+            );
+        }
         r
     }
 
     /// Asserts the closest hits agree; returns 1 for a tie between different triangles.
     fn closest(&self, o: Vec3, d: Vec3, tmax: f32) -> u32 {
-        let r = self.simd.closest_hit_reference(o, d, tmax);
+        let r = self.best().closest_hit_reference(o, d, tmax);
         let mut ties = 0;
-        for acc in [&self.simd, &self.portable] {
+        for acc in &self.all {
             let f = acc.closest_hit(o, d, tmax);
             match (f, r) {
                 (None, None) => {}
@@ -76,17 +89,27 @@ impl Three {
 
 /// The bake's rays (offset origins, cosine-weighted stratified directions) of every `stride`-th
 /// vertex: occlusion must agree ray by ray, and the occluded fraction is returned.
-fn check_bake_rays(m: &BenchMesh, t: &Three, stride: usize, k: usize) -> f64 {
+fn check_bake_rays(m: &BenchMesh, t: &Paths, stride: usize, k: usize) -> f64 {
     let (mut n, mut occ) = (0_u64, 0_u64);
     for v in (0..m.positions.len()).step_by(stride) {
-        let b = RayBatch::generate(&t.simd, m, v..v + 1, k, 7);
+        let b = RayBatch::generate(t.best(), m, v..v + 1, k, 7);
         let o = b.origins[0];
-        let mut bundle = vec![false; b.dirs.len()];
-        t.simd
-            .occluded_bundle(o, &b.dirs, f32::INFINITY, &mut bundle);
-        for (d, got) in b.dirs.iter().zip(&bundle) {
+        let mut bundles: Vec<Vec<bool>> = Vec::new();
+        for acc in &t.all {
+            let mut bundle = vec![false; b.dirs.len()];
+            acc.occluded_bundle(o, &b.dirs, f32::INFINITY, &mut bundle);
+            bundles.push(bundle);
+        }
+        for (k, d) in b.dirs.iter().enumerate() {
             let r = t.occluded(o, *d, f32::INFINITY);
-            assert_eq!(*got, r, "bundle differs from single ray");
+            for (acc, bundle) in t.all.iter().zip(&bundles) {
+                assert_eq!(
+                    bundle[k],
+                    r,
+                    "{} bundle differs from single ray",
+                    acc.simd()
+                );
+            }
             occ += u64::from(r);
             n += 1;
         }
@@ -96,7 +119,7 @@ fn check_bake_rays(m: &BenchMesh, t: &Three, stride: usize, k: usize) -> f64 {
 }
 
 /// Random rays from inside a box around the mesh, random directions, finite and infinite tmax.
-fn check_random_rays(m: &BenchMesh, t: &Three, count: usize) -> (usize, usize, u32) {
+fn check_random_rays(m: &BenchMesh, t: &Paths, count: usize) -> (usize, usize, u32) {
     let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
     for p in &m.positions {
         lo = lo.min(*p);
@@ -122,7 +145,7 @@ fn check_random_rays(m: &BenchMesh, t: &Three, count: usize) -> (usize, usize, u
         };
         occ += usize::from(t.occluded(o, d, tmax));
         ties += t.closest(o, d, tmax);
-        hits += usize::from(t.simd.closest_hit(o, d, tmax).is_some());
+        hits += usize::from(t.best().closest_hit(o, d, tmax).is_some());
     }
     (occ, hits, ties)
 }
@@ -130,7 +153,7 @@ fn check_random_rays(m: &BenchMesh, t: &Three, count: usize) -> (usize, usize, u
 #[test]
 fn fast_traversal_matches_reference_on_a_torus_knot() {
     let m = bench::torus_knot(20_000);
-    let t = Three::new(&m);
+    let t = Paths::new(&m);
     let frac = check_bake_rays(&m, &t, 97, 64);
     // A torus knot shadows itself: neither all-miss nor all-hit (a test that could not fail
     // would be meaningless).
@@ -146,7 +169,7 @@ fn fast_traversal_matches_reference_on_damaged_helmet() {
         return;
     };
     let m = bench::load(&p).expect("load helmet");
-    let t = Three::new(&m);
+    let t = Paths::new(&m);
     let frac = check_bake_rays(&m, &t, 61, 64);
     let (occ, hits, ties) = check_random_rays(&m, &t, 3000);
     eprintln!(
@@ -161,7 +184,7 @@ fn fast_traversal_matches_reference_on_reciprocating_saw_subset() {
         return;
     };
     let m = bench::load(&p).expect("load saw");
-    let t = Three::new(&m);
+    let t = Paths::new(&m);
     let frac = check_bake_rays(&m, &t, 1999, 64);
     let (occ, _, ties) = check_random_rays(&m, &t, 1500);
     eprintln!("saw: bake rays occluded {frac:.4}; random: {occ} occluded, {ties} ties");
@@ -271,8 +294,8 @@ fn bundles_answer_like_single_rays_including_bad_rays() {
     // bundles longer than one regrouping chunk,
     // finite tmax, `out` shorter or longer than `dirs`, and a non-finite origin.
     let m = bench::torus_knot(5_000);
-    let t = Three::new(&m);
-    eprintln!("bundle SIMD: {}", t.simd.has_bundle_simd());
+    let t = Paths::new(&m);
+    eprintln!("paths: {:?}", Simd::available());
     let mut rng = Rng::for_element(5, 1);
     let mut u = || rng.next_f64() as f32;
     let (mut occ, mut n) = (0, 0);
@@ -293,7 +316,7 @@ fn bundles_answer_like_single_rays_including_bad_rays() {
             })
             .collect();
         let tmax = if v % 2 == 0 { f32::INFINITY } else { 0.5 + u() };
-        for acc in [&t.simd, &t.portable] {
+        for acc in &t.all {
             let mut out = vec![true; len + 3];
             acc.occluded_bundle(o, &dirs, tmax, &mut out);
             for (k, d) in dirs.iter().enumerate() {
@@ -313,7 +336,7 @@ fn bundles_answer_like_single_rays_including_bad_rays() {
     }
     assert!(occ > n / 20 && occ < n * 19 / 20, "{occ}/{n}");
     let mut out = vec![true; 4];
-    t.simd
+    t.best()
         .occluded_bundle(Vec3::NAN, &[Vec3::X; 4], f32::INFINITY, &mut out);
     assert_eq!(out, [false; 4]);
 }

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{assert_fails, list, read_doc, shbake, shbake_in, write_mesh_gltf};
+use common::{assert_fails, list, read_doc, shbake, shbake_env, shbake_in, write_mesh_gltf};
 use serde_json::{json, Value};
 use shbake::env::EnvMap;
 use std::path::{Path, PathBuf};
@@ -129,6 +129,38 @@ fn write_triangle_gltf(dir: &Path, name: &str, uri: &str, bin_at: Option<&str>) 
 
 fn write_exr(path: &Path, map: &EnvMap) {
     shbake::env::load::write_exr(path, map).unwrap();
+}
+
+/// `SHBAKE_SIMD` naming an unknown path, or one this CPU cannot run, is a usage error that
+/// names the variable and the paths this CPU has; nothing is written. A path it can run bakes.
+#[test]
+fn simd_override_is_checked() {
+    let d = tempdir();
+    let input = d.path().join("tri.glb");
+    write_triangle_glb(&input);
+    let out = d.path().join("out.glb");
+    let a = args(&["bake", &s(&input), "-o", &s(&out), "--samples", "8"]);
+    let mut refused = vec!["sse9".to_string()];
+    refused.extend(
+        shbake::accel::Simd::ALL
+            .iter()
+            .filter(|p| !p.is_available())
+            .map(|p| p.name().to_string()),
+    );
+    for bad in &refused {
+        let before = list(d.path());
+        let run = shbake_env(None, &[("SHBAKE_SIMD", bad)], &a);
+        assert_fails(&run, &a, USAGE, &["SHBAKE_SIMD", bad, "scalar"]);
+        assert_eq!(
+            list(d.path()),
+            before,
+            "SHBAKE_SIMD={bad} left files behind"
+        );
+    }
+    for ok in shbake::accel::Simd::available() {
+        let run = shbake_env(None, &[("SHBAKE_SIMD", ok.name())], &a);
+        assert_eq!(run.code, 0, "SHBAKE_SIMD={ok}: {}", run.stderr);
+    }
 }
 
 #[test]

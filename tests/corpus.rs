@@ -8,8 +8,9 @@
 
 mod common;
 
-use common::{corpus, list, read_doc, shbake, validator_report, Doc};
+use common::{corpus, list, read_doc, shbake, shbake_env, validator_report, Doc};
 use serde_json::Value;
+use shbake::accel::Simd;
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::time::Instant;
@@ -544,6 +545,53 @@ fn every_corpus_asset_is_byte_identical_at_1_2_4_threads_and_across_runs() {
     }
     assert!(checked >= 20, "only {checked} corpus assets baked");
     eprintln!("{checked} corpus assets byte-identical at --threads 1, 2, 4 and across runs");
+}
+
+/// Every traversal path this CPU can run (`SHBAKE_SIMD`: the ray streams of AVX-512, AVX2 and
+/// portable code, and the scalar path) bakes the same bytes: shadowed bakes (bundles) of the
+/// saw's thin instanced parts and the helmet, and an interreflected bake (closest hits).
+#[test]
+fn every_traversal_path_bakes_identical_bytes() {
+    let Some(corpus) = corpus() else { return };
+    let models = corpus.join("models");
+    let out = tempdir();
+    let samples = if cfg!(debug_assertions) { "4" } else { "64" };
+    let cases: [(&str, &[&str]); 3] = [
+        (
+            "ReciprocatingSaw/glTF-Binary/ReciprocatingSaw.glb",
+            &["--transfer", "shadowed"],
+        ),
+        (
+            "DamagedHelmet/glTF-Binary/DamagedHelmet.glb",
+            &["--transfer", "shadowed"],
+        ),
+        (
+            "DamagedHelmet/glTF-Binary/DamagedHelmet.glb",
+            &["--transfer", "interreflected", "--bounces", "1"],
+        ),
+    ];
+    let paths = Simd::available();
+    assert!(paths.contains(&Simd::Portable) && paths.contains(&Simd::Scalar));
+    for (case, (rel, extra)) in cases.iter().enumerate() {
+        let mut first: Option<(Simd, Vec<u8>)> = None;
+        for &path in &paths {
+            let o = out.path().join(format!("{case}-{path}.glb"));
+            let mut args = vec!["bake".to_string(), models.join(rel).display().to_string()];
+            args.extend(["-o", &o.display().to_string(), "--samples", samples].map(String::from));
+            args.extend(extra.iter().map(|s| s.to_string()));
+            let run = shbake_env(None, &[("SHBAKE_SIMD", path.name())], &args);
+            assert_eq!(run.code, 0, "SHBAKE_SIMD={path} {args:?}:\n{}", run.stderr);
+            let bytes = std::fs::read(&o).unwrap();
+            match &first {
+                None => first = Some((path, bytes)),
+                Some((p0, b0)) => assert!(
+                    *b0 == bytes,
+                    "{rel} {extra:?}: the {p0} and {path} paths bake different bytes"
+                ),
+            }
+        }
+    }
+    eprintln!("paths {paths:?} bake identical bytes");
 }
 
 #[test]

@@ -54,8 +54,17 @@ pub fn shbake<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Run {
 
 /// [`shbake`] with a working directory.
 pub fn shbake_in<S: AsRef<std::ffi::OsStr>>(cwd: Option<&Path>, args: &[S]) -> Run {
+    shbake_env(cwd, &[], args)
+}
+
+/// [`shbake`] with a working directory and extra environment variables.
+pub fn shbake_env<S: AsRef<std::ffi::OsStr>>(
+    cwd: Option<&Path>,
+    env: &[(&str, &str)],
+    args: &[S],
+) -> Run {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_shbake"));
-    cmd.args(args);
+    cmd.args(args).envs(env.iter().copied());
     if let Some(d) = cwd {
         cmd.current_dir(d);
     }

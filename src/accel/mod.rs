@@ -38,10 +38,20 @@
 //!   integer-ULP method of Wächter & Binder (Ray Tracing Gems, ch. 6), with the absolute epsilon
 //!   near the coordinate origin scaled by the scene extent instead of a fixed 1/65536.
 
+mod lanes;
+mod simd;
+#[cfg(target_arch = "x86_64")]
+mod stream512;
+mod stream8;
+
+pub use simd::{Simd, SIMD_ENV};
+
+use crate::error::{Error, Result};
 use glam::{Vec3, Vec3A};
 use obvhs::bvh2::{node::Bvh2Node, reinsertion::ReinsertionOptimizer, Bvh2};
 use obvhs::{aabb::Aabb, ploc::PlocBuilder, ray::Ray, splits, triangle::Triangle};
 use obvhs::{Boundable, BvhBuildParams};
+use std::ops::Range;
 
 /// A closest hit: triangle index (into the triangle list given to [`Accel::build`]), distance
 /// and barycentrics (u, v) of vertices 1 and 2: the hit point is (1−u−v)·p0 + u·p1 + v·p2.
@@ -179,9 +189,9 @@ const BIN_BITS: u32 = 3;
 /// them from one origin is a narrow frustum, whose rays mostly enter the same boxes (ray
 /// sorting by direction as in Garanzha & Loop 2010; Embree's ray streams also group by
 /// octant). A counting sort: stable, O(n + cells), no allocation. Only the grouping changes,
-/// never a ray's answer. The scalar reference that the bundle path's vectorised
-/// [`GroupRays::prepare`] is tested against.
-#[cfg(test)]
+/// never a ray's answer. [`GroupRays::prepare`] uses it; [`GroupRays::prepare_avx512`] computes
+/// the same permutation 16 rays at a time.
+#[inline(always)]
 fn bin_by_direction(dirs: &[Vec3], order: &mut [u16]) {
     debug_assert!(dirs.len() <= BIN_CHUNK && order.len() == dirs.len());
     let mut keys = [0_u16; BIN_CHUNK];
@@ -196,8 +206,8 @@ const KEYS: usize = 8 << (2 * BIN_BITS);
 
 /// [`bin_by_direction`]'s key of one direction: octant (sign bits, `d < 0`) first, then the
 /// cell of a Z-order grid over (|x|, |z|) / ‖d‖₁ within it; 0 for a zero or non-finite
-/// direction. [`GroupRays::prepare`] computes the same keys 16 at a time.
-#[cfg(test)]
+/// direction. [`GroupRays::prepare_avx512`] computes the same keys 16 at a time.
+#[inline(always)]
 fn direction_key(d: Vec3) -> u16 {
     const CELLS: usize = 1 << BIN_BITS;
     let l1 = d.x.abs() + d.y.abs() + d.z.abs();
@@ -210,7 +220,7 @@ fn direction_key(d: Vec3) -> u16 {
 }
 
 /// The 3 low bits of `x` moved to bits 0, 2 and 4 (one axis of a Z-order index).
-#[cfg(test)]
+#[inline(always)]
 fn spread3(x: u16) -> u16 {
     (x & 1) | (x & 2) << 1 | (x & 4) << 2
 }
@@ -250,279 +260,6 @@ fn leaf_packs(count: u32) -> (usize, usize) {
         (count >> COUNT_BITS) as usize,
         (count & ((1 << COUNT_BITS) - 1)) as usize,
     )
-}
-
-/// The origin-only terms of [`Accel::intersect`] for the 8 triangles of one [`TriPack`] and one
-/// ray origin: e2 × e1, e2 × tvec, tvec × e1 and e2·(tvec × e1), 8 lanes each. What is left per
-/// ray is [`PackTerms::hits`]: three dot products with the direction, a division and the
-/// comparisons, with exactly the operations and operation order of [`Accel::intersect`] (glam's
-/// `cross` and `dot` on `Vec3A`, no FMA), so each lane answers bit for bit like the scalar test
-/// of the same triangle. The single-ray traversal builds one per ray and pack; the bundle
-/// stream builds one per group and pack and reuses it for every ray of the group.
-/// `V` is the register ([`Lanes`]): 8 lanes (`__m256`, one ray at a time) or 16 lanes holding
-/// the 8 lanes twice (`__m512`, two rays at a time with AVX-512).
-#[cfg(target_arch = "x86_64")]
-#[derive(Clone, Copy)]
-struct PackTerms<V = std::arch::x86_64::__m256> {
-    b: [V; 3],
-    a: [V; 3],
-    q: [V; 3],
-    tq: V,
-}
-
-/// A register of [`PackTerms`]: the lane-wise operations its set-up needs, and a load of one
-/// 8-float [`TriPack`] row (into both halves of a 16-lane register: `vbroadcastf64x4`, a pure
-/// load, so the 16-lane terms cost no more operations than the 8-lane ones).
-#[cfg(target_arch = "x86_64")]
-trait Lanes: Copy {
-    /// # Safety
-    /// The CPU must support the register's instructions (AVX for 8 lanes, AVX-512F for 16).
-    unsafe fn row(r: &[f32; 8]) -> Self;
-    /// # Safety
-    /// As [`Lanes::row`].
-    unsafe fn splat(x: f32) -> Self;
-    /// # Safety
-    /// As [`Lanes::row`].
-    unsafe fn add(self, b: Self) -> Self;
-    /// # Safety
-    /// As [`Lanes::row`].
-    unsafe fn sub(self, b: Self) -> Self;
-    /// # Safety
-    /// As [`Lanes::row`].
-    unsafe fn mul(self, b: Self) -> Self;
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Lanes for std::arch::x86_64::__m256 {
-    #[inline(always)]
-    unsafe fn row(r: &[f32; 8]) -> Self {
-        // SAFETY: AVX is available (caller's contract); the row is 8 floats.
-        unsafe { std::arch::x86_64::_mm256_loadu_ps(r.as_ptr()) }
-    }
-    #[inline(always)]
-    unsafe fn splat(x: f32) -> Self {
-        // SAFETY: AVX is available (caller's contract).
-        unsafe { std::arch::x86_64::_mm256_set1_ps(x) }
-    }
-    #[inline(always)]
-    unsafe fn add(self, b: Self) -> Self {
-        // SAFETY: AVX is available (caller's contract).
-        unsafe { std::arch::x86_64::_mm256_add_ps(self, b) }
-    }
-    #[inline(always)]
-    unsafe fn sub(self, b: Self) -> Self {
-        // SAFETY: AVX is available (caller's contract).
-        unsafe { std::arch::x86_64::_mm256_sub_ps(self, b) }
-    }
-    #[inline(always)]
-    unsafe fn mul(self, b: Self) -> Self {
-        // SAFETY: AVX is available (caller's contract).
-        unsafe { std::arch::x86_64::_mm256_mul_ps(self, b) }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Lanes for std::arch::x86_64::__m512 {
-    #[inline(always)]
-    unsafe fn row(r: &[f32; 8]) -> Self {
-        use std::arch::x86_64::{_mm256_castps_pd, _mm512_broadcast_f64x4, _mm512_castpd_ps};
-        // The row in both halves. `_mm512_broadcast_f32x8` would do the same but needs
-        // AVX-512DQ, which the traversals do not enable: it was called out of line (2.3% of
-        // the saw's time in the call alone) and would fault on a CPU without DQ.
-        // SAFETY: AVX-512F is available (caller's contract); the row is 8 floats.
-        unsafe { _mm512_castpd_ps(_mm512_broadcast_f64x4(_mm256_castps_pd(Lanes::row(r)))) }
-    }
-    #[inline(always)]
-    unsafe fn splat(x: f32) -> Self {
-        // SAFETY: AVX-512F is available (caller's contract).
-        unsafe { std::arch::x86_64::_mm512_set1_ps(x) }
-    }
-    #[inline(always)]
-    unsafe fn add(self, b: Self) -> Self {
-        // SAFETY: AVX-512F is available (caller's contract).
-        unsafe { std::arch::x86_64::_mm512_add_ps(self, b) }
-    }
-    #[inline(always)]
-    unsafe fn sub(self, b: Self) -> Self {
-        // SAFETY: AVX-512F is available (caller's contract).
-        unsafe { std::arch::x86_64::_mm512_sub_ps(self, b) }
-    }
-    #[inline(always)]
-    unsafe fn mul(self, b: Self) -> Self {
-        // SAFETY: AVX-512F is available (caller's contract).
-        unsafe { std::arch::x86_64::_mm512_mul_ps(self, b) }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl<V: Lanes> PackTerms<V> {
-    /// The terms of pack `p` for origin `o`.
-    ///
-    /// # Safety
-    /// The CPU must support `V`'s instructions (AVX, or AVX-512F for `__m512`).
-    #[inline(always)]
-    unsafe fn new(p: &TriPack, o: Vec3A) -> Self {
-        // SAFETY: `V`'s instructions are available (caller's contract).
-        unsafe {
-            let ld = |k: usize| V::row(&p.c[k]);
-            let (e1, e2) = ([ld(3), ld(4), ld(5)], [ld(6), ld(7), ld(8)]);
-            let tv = [
-                V::splat(o.x).sub(ld(0)),
-                V::splat(o.y).sub(ld(1)),
-                V::splat(o.z).sub(ld(2)),
-            ];
-            let q = cross(tv, e1);
-            PackTerms {
-                b: cross(e2, e1),
-                a: cross(e2, tv),
-                q,
-                tq: dot(e2, q),
-            }
-        }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl PackTerms {
-    /// The lanes (triangles) hit by the ray with direction `d` at t ∈ (0, tmax), as a bit mask.
-    /// Unused lanes are all zero, so their determinant is 0 and they never hit.
-    ///
-    /// # Safety
-    /// The CPU must support AVX.
-    #[inline(always)]
-    unsafe fn hits(&self, d: [f32; 3], tmax: f32) -> u32 {
-        use std::arch::x86_64::*;
-        // SAFETY: AVX is available (caller's contract).
-        unsafe {
-            let (mul, add, and) = (_mm256_mul_ps, _mm256_add_ps, _mm256_and_ps);
-            let d = [
-                _mm256_set1_ps(d[0]),
-                _mm256_set1_ps(d[1]),
-                _mm256_set1_ps(d[2]),
-            ];
-            let det = dot(d, self.b);
-            // Accel::intersect without the division: det's sign off, bounds times |det|.
-            let sign = _mm256_and_ps(det, _mm256_set1_ps(-0.0));
-            let abs = _mm256_andnot_ps(_mm256_set1_ps(-0.0), det);
-            let u = _mm256_xor_ps(dot(d, self.a), sign);
-            let v = _mm256_xor_ps(dot(d, self.q), sign);
-            let t = _mm256_xor_ps(self.tq, sign);
-            let lo = mul(_mm256_set1_ps(-BARY_SLACK), abs);
-            let hi = mul(_mm256_set1_ps(1.0 + BARY_SLACK), abs);
-            let far = mul(_mm256_set1_ps(tmax), abs);
-            let m = and(
-                and(
-                    _mm256_cmp_ps::<_CMP_GE_OQ>(u, lo),
-                    _mm256_cmp_ps::<_CMP_LE_OQ>(u, hi),
-                ),
-                and(
-                    and(
-                        _mm256_cmp_ps::<_CMP_GE_OQ>(v, lo),
-                        _mm256_cmp_ps::<_CMP_LE_OQ>(add(u, v), hi),
-                    ),
-                    and(
-                        _mm256_cmp_ps::<_CMP_GT_OQ>(t, _mm256_setzero_ps()),
-                        _mm256_cmp_ps::<_CMP_LT_OQ>(t, far),
-                    ),
-                ),
-            );
-            _mm256_movemask_ps(m) as u32
-        }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl PackTerms<std::arch::x86_64::__m512> {
-    /// [`PackTerms::hits`] for two rays: `d` holds one ray's direction in lanes 0–7 and the
-    /// other's in lanes 8–15; the same operations per lane, the comparisons as mask compares.
-    ///
-    /// # Safety
-    /// The CPU must support AVX-512F.
-    #[inline(always)]
-    unsafe fn hits(&self, d: [std::arch::x86_64::__m512; 3], tmax: f32) -> u16 {
-        use std::arch::x86_64::*;
-        // SAFETY: AVX-512F is available (caller's contract).
-        unsafe {
-            let (mul, add) = (_mm512_mul_ps, _mm512_add_ps);
-            let det = dot(d, self.b);
-            // As the 8-lane test (integer and/xor: the float ones need AVX-512DQ).
-            let sign_bit = _mm512_set1_epi32(SIGN_BIT as i32);
-            let sign = _mm512_and_si512(_mm512_castps_si512(det), sign_bit);
-            let flip =
-                |x: __m512| _mm512_castsi512_ps(_mm512_xor_si512(_mm512_castps_si512(x), sign));
-            let abs = _mm512_abs_ps(det);
-            let u = flip(dot(d, self.a));
-            let v = flip(dot(d, self.q));
-            let t = flip(self.tq);
-            let lo = mul(_mm512_set1_ps(-BARY_SLACK), abs);
-            let hi = mul(_mm512_set1_ps(1.0 + BARY_SLACK), abs);
-            let far = mul(_mm512_set1_ps(tmax), abs);
-            // Three chains of two mask compares, and-ed: one chain of six (each compare masked
-            // by the last) put 18 cycles of latency on every ray pair; +3% saw, +3% helmet.
-            let ku = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(u, lo);
-            let ku = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(ku, u, hi);
-            let kv = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, lo);
-            let kv = _mm512_mask_cmp_ps_mask::<_CMP_LE_OQ>(kv, add(u, v), hi);
-            let kt = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(t, _mm512_setzero_ps());
-            let kt = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(kt, t, far);
-            ku & kv & kt
-        }
-    }
-}
-
-/// a × b lane-wise in glam's order: (a.y·b.z − a.z·b.y, a.z·b.x − a.x·b.z, a.x·b.y − a.y·b.x).
-///
-/// # Safety
-/// The CPU must support `V`'s instructions.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn cross<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
-    // SAFETY: `V`'s instructions are available (caller's contract).
-    unsafe {
-        [
-            a[1].mul(b[2]).sub(a[2].mul(b[1])),
-            a[2].mul(b[0]).sub(a[0].mul(b[2])),
-            a[0].mul(b[1]).sub(a[1].mul(b[0])),
-        ]
-    }
-}
-
-/// a·b lane-wise in glam's order: (x·x + y·y) + z·z.
-///
-/// # Safety
-/// The CPU must support `V`'s instructions.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn dot<V: Lanes>(a: [V; 3], b: [V; 3]) -> V {
-    // SAFETY: `V`'s instructions are available (caller's contract).
-    unsafe { a[0].mul(b[0]).add(a[1].mul(b[1])).add(a[2].mul(b[2])) }
-}
-
-/// The next two rays of `m` (lowest set bits; the same ray twice when only one is left,
-/// which changes no answer), removed from it.
-#[inline(always)]
-fn next_pair(m: &mut u64) -> (usize, usize) {
-    let r = m.trailing_zeros() as usize;
-    *m &= *m - 1;
-    let r2 = if *m != 0 {
-        m.trailing_zeros() as usize
-    } else {
-        r
-    };
-    *m &= m.wrapping_sub(1);
-    (r, r2)
-}
-
-/// `a` in lanes 0–7 and `b` in lanes 8–15: one component of two rays for the 16-lane tests.
-///
-/// # Safety
-/// The CPU must support AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn pair16(a: f32, b: f32) -> std::arch::x86_64::__m512 {
-    use std::arch::x86_64::*;
-    // SAFETY: AVX-512F is available (caller's contract).
-    unsafe { _mm512_mask_broadcastss_ps(_mm512_set1_ps(a), 0xFF00, _mm_set_ss(b)) }
 }
 
 /// A ray prepared for slab tests: origin, a safe reciprocal direction, and for each axis the
@@ -673,138 +410,19 @@ impl GroupRays {
         w.try_into().expect("a window is GROUP long")
     }
 
-    /// Bins `dirs` (at most [`BIN_CHUNK`]) like [`bin_by_direction`], writing the
-    /// permutation to `order[..dirs.len()]`, and fills the first `dirs.len()` entries in that
-    /// order like [`GroupRays::fill`] (same keys, same reciprocals, same octants; a unit test
-    /// compares them), 16 rays at a time: keys from the directions in input order, a counting
-    /// sort, then the sorted directions gathered and their reciprocals and octants computed.
-    ///
-    /// # Safety
-    /// The CPU must support AVX-512F.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn prepare(&mut self, dirs: &[Vec3], order: &mut [u16; BIN_CHUNK]) {
-        use std::arch::x86_64::*;
-        /// Lane i of component c is float 3i + c of 48: from the first two 16-float rows when
-        /// 3i + c < 32 (`second` false: index into rows 0 and 1), else from row 2 (`second`
-        /// true: lanes already placed keep their index i, the others take 16 + 3i + c − 32).
-        const fn perm(c: i32, second: bool) -> [i32; 16] {
-            let mut p = [0; 16];
-            let mut i = 0;
-            while i < 16 {
-                let f = 3 * i + c;
-                p[i as usize] = match (second, f < 32) {
-                    (false, true) => f,
-                    (false, false) => 0,
-                    (true, true) => i,
-                    (true, false) => 16 + f - 32,
-                };
-                i += 1;
-            }
-            p
-        }
-        const PERM: [[[i32; 16]; 2]; 3] = [
-            [perm(0, false), perm(0, true)],
-            [perm(1, false), perm(1, true)],
-            [perm(2, false), perm(2, true)],
-        ];
-        let n = dirs.len();
-        debug_assert!(n <= BIN_CHUNK);
-        let f = dirs.as_ptr().cast::<f32>();
-        let lanes = |len: usize| {
-            if len >= 16 {
-                0xffff
-            } else {
-                (1_u16 << len) - 1
-            }
-        };
-        // SAFETY: AVX-512F is available (caller's contract). `Vec3` is three packed f32
-        // (`repr(C)`), so `f` addresses 3·n floats; every load, gather and store is masked to
-        // the lanes of existing rays, and masked-off lanes are not accessed.
-        unsafe {
-            let (zero, inf) = (_mm512_setzero_ps(), _mm512_set1_ps(f32::INFINITY));
-            let mut keys = [0_u16; BIN_CHUNK];
-            for base in (0..n).step_by(16) {
-                let m = lanes(n - base);
-                let floats = 3 * (n - base).min(16);
-                let row = |k: usize| {
-                    let len = floats.saturating_sub(16 * k);
-                    let p = f.wrapping_add(3 * base + 16 * k);
-                    _mm512_maskz_loadu_ps(lanes(len), p)
-                };
-                let rows = [row(0), row(1), row(2)];
-                let comp = |c: usize| {
-                    let [a, b] = PERM[c].map(|p| _mm512_loadu_si512(p.as_ptr().cast()));
-                    let lo = _mm512_permutex2var_ps(rows[0], a, rows[1]);
-                    _mm512_permutex2var_ps(lo, b, rows[2])
-                };
-                let d = [comp(0), comp(1), comp(2)];
-                let ad = d.map(|x| _mm512_abs_ps(x));
-                let l1 = _mm512_add_ps(_mm512_add_ps(ad[0], ad[1]), ad[2]);
-                let valid = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(l1, zero)
-                    & _mm512_cmp_ps_mask::<_CMP_LT_OQ>(l1, inf);
-                let cells = _mm512_set1_ps((1 << BIN_BITS) as f32);
-                let top = _mm512_set1_ps(((1 << BIN_BITS) - 1) as f32);
-                let q = |x: __m512| {
-                    let c = _mm512_mul_ps(_mm512_div_ps(x, l1), cells);
-                    let q = _mm512_cvttps_epi32(_mm512_min_ps(_mm512_max_ps(c, zero), top));
-                    let bit = |b: i32, sh: u32| {
-                        _mm512_sll_epi32(
-                            _mm512_and_si512(q, _mm512_set1_epi32(b)),
-                            _mm_cvtsi32_si128(sh as i32),
-                        )
-                    };
-                    _mm512_or_si512(_mm512_or_si512(bit(1, 0), bit(2, 1)), bit(4, 2))
-                };
-                let neg = |c: usize, bit: u32| {
-                    let k = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(d[c], zero);
-                    _mm512_maskz_mov_epi32(k, _mm512_set1_epi32(1 << (2 * BIN_BITS + bit)))
-                };
-                let oct = _mm512_or_si512(_mm512_or_si512(neg(0, 0), neg(1, 1)), neg(2, 2));
-                let cell = _mm512_or_si512(q(ad[0]), _mm512_slli_epi32::<1>(q(ad[2])));
-                let key = _mm512_maskz_mov_epi32(valid, _mm512_or_si512(oct, cell));
-                _mm512_mask_cvtepi32_storeu_epi16(keys.as_mut_ptr().add(base).cast(), m, key);
-            }
-            counting_sort(&keys[..n], &mut order[..n]);
-
-            let sign = _mm512_set1_epi32(i32::MIN);
-            let tiny = _mm512_set1_ps(SLAB_TINY);
-            let one = _mm512_set1_ps(1.0);
-            for base in (0..n).step_by(16) {
-                let m = lanes(n - base);
-                // base + 16 ≤ BIN_CHUNK: base is a multiple of 16 below n ≤ BIN_CHUNK.
-                let k = _mm256_loadu_si256(order.as_ptr().add(base).cast());
-                let k = _mm512_cvtepu16_epi32(k);
-                let k3 = _mm512_add_epi32(_mm512_add_epi32(k, k), k);
-                let mut dead_or_zero = 0xffff_u16;
-                let (mut finite, mut oct) = (m, _mm512_setzero_si512());
-                for c in 0..3 {
-                    let x = _mm512_mask_i32gather_ps::<4>(zero, m, k3, f.add(c).cast());
-                    // SlabRay::new: |x| < SLAB_TINY is replaced by ±SLAB_TINY before 1/x.
-                    let small = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(_mm512_abs_ps(x), tiny);
-                    let signed_tiny = _mm512_castsi512_ps(_mm512_or_si512(
-                        _mm512_and_si512(_mm512_castps_si512(x), sign),
-                        _mm512_castps_si512(tiny),
-                    ));
-                    let inv = _mm512_div_ps(one, _mm512_mask_mov_ps(x, small, signed_tiny));
-                    _mm512_mask_storeu_ps(self.d[c].as_mut_ptr().add(base), m, x);
-                    _mm512_mask_storeu_ps(self.inv[c].as_mut_ptr().add(base), m, inv);
-                    finite &= _mm512_cmp_ps_mask::<_CMP_LT_OQ>(_mm512_abs_ps(x), inf);
-                    dead_or_zero &= _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(x, zero);
-                    // octant_bit: inv < 0 or NaN.
-                    let far_first = _mm512_cmp_ps_mask::<_CMP_NGE_UQ>(inv, zero);
-                    oct = _mm512_mask_or_epi32(oct, far_first, oct, _mm512_set1_epi32(1 << c));
-                }
-                let dead = !finite | dead_or_zero;
-                let oct = _mm512_mask_mov_epi32(oct, dead, _mm512_set1_epi32(Self::DEAD.into()));
-                _mm512_mask_cvtepi32_storeu_epi8(self.octant.as_mut_ptr().add(base).cast(), m, oct);
-            }
-        }
+    /// Bins `dirs` (at most [`BIN_CHUNK`]) with [`bin_by_direction`], writing the permutation
+    /// to `order[..dirs.len()]`, and fills the first `dirs.len()` entries in that order: the
+    /// direction, the slab test's safe reciprocal ([`SlabRay::new`]) and the octant, or
+    /// [`GroupRays::DEAD`] for a zero or non-finite direction.
+    #[inline(always)]
+    fn prepare(&mut self, dirs: &[Vec3], order: &mut [u16; BIN_CHUNK]) {
+        let order = &mut order[..dirs.len()];
+        bin_by_direction(dirs, order);
+        self.fill(dirs, order);
     }
 
-    /// Fills the first `order.len()` entries with `dirs[order[i]]` (the reference
-    /// [`GroupRays::prepare`] is tested against).
-    #[cfg(test)]
+    /// Fills the first `order.len()` entries with `dirs[order[i]]`.
+    #[inline(always)]
     fn fill(&mut self, dirs: &[Vec3], order: &[u16]) {
         for (i, &k) in order.iter().enumerate() {
             let dir = dirs[k as usize];
@@ -836,11 +454,9 @@ pub struct Accel {
     nodes: Vec<Node8>,
     /// Leaf triangles of the wide BVH packed 8 at a time (for the AVX any-hit test).
     packs: Vec<TriPack>,
-    /// The CPU has AVX (for the 8-lane slab test).
-    avx: bool,
-    /// The CPU has AVX-512F, AVX-512VL, AVX, POPCNT, BMI1 and BMI2 (for the ray-stream
-    /// traversal of [`Accel::occluded_bundle`]).
-    avx512: bool,
+    /// The traversal path ([`Simd::selected`] at build, or [`Accel::set_simd`]); AVX for single
+    /// rays from [`Simd::Avx2`] up.
+    simd: Simd,
     /// Triangles in leaf order: each wide leaf and each BVH2 leaf is a contiguous run (split
     /// triangles appear once per leaf they are in).
     tris: Vec<Tri>,
@@ -902,8 +518,7 @@ impl Accel {
                 bvh: None,
                 nodes: Vec::new(),
                 packs: Vec::new(),
-                avx: false,
-                avx512: false,
+                simd: Simd::selected(),
                 tris,
                 original,
                 offset_abs,
@@ -923,8 +538,7 @@ impl Accel {
             bvh: Some(bvh),
             nodes,
             packs,
-            avx: has_avx(),
-            avx512: has_avx512(),
+            simd: Simd::selected(),
             tris,
             original,
             offset_abs,
@@ -932,18 +546,38 @@ impl Accel {
         }
     }
 
-    /// Lets the wide traversal use AVX when `on` and the CPU has it; `false` forces the portable
-    /// lane-by-lane slab test (same arithmetic, same answers). For tests and benchmarks.
-    pub fn set_simd(&mut self, on: bool) {
-        self.avx = on && has_avx();
-        self.avx512 = on && has_avx512();
+    /// Selects the traversal path (every path gives the same answers). An error names a path
+    /// this CPU cannot run, and leaves the path as it was.
+    pub fn set_simd(&mut self, simd: Simd) -> Result<()> {
+        if !simd.is_available() {
+            return Err(Error::Usage(format!(
+                "the {simd} traversal needs CPU features this machine lacks"
+            )));
+        }
+        self.simd = simd;
+        Ok(())
     }
 
-    /// True when [`Accel::occluded_bundle`] traces ray streams with AVX-512 (otherwise it
-    /// answers ray by ray with [`Accel::occluded`]; the answers are the same).
+    /// The traversal path in use.
     #[must_use]
-    pub fn has_bundle_simd(&self) -> bool {
-        self.avx512 && !self.nodes.is_empty()
+    pub fn simd(&self) -> Simd {
+        self.simd
+    }
+
+    /// The path [`Accel::occluded_bundle`] runs: [`Accel::simd`], except that bundles are
+    /// traced ray by ray ([`Simd::Scalar`]) when the wide BVH is absent.
+    #[must_use]
+    pub fn bundle_path(&self) -> Simd {
+        if self.nodes.is_empty() {
+            Simd::Scalar
+        } else {
+            self.simd
+        }
+    }
+
+    /// True when single rays use the AVX box and triangle tests.
+    fn single_avx(&self) -> bool {
+        cfg!(target_arch = "x86_64") && self.simd >= Simd::Avx2
     }
 
     /// True when queries use the 8-wide BVH (false only for an empty scene or a tree too deep
@@ -1054,8 +688,8 @@ impl Accel {
         };
         let (o, d) = (ray.origin, ray.direction);
         #[cfg(target_arch = "x86_64")]
-        if self.avx {
-            // SAFETY: `avx` was set from `is_x86_feature_detected!("avx")`.
+        if self.single_avx() {
+            // SAFETY: the AVX2 and AVX-512 paths are only selected on CPUs with AVX.
             return unsafe { self.occluded_avx(o, d, tmax) };
         }
         self.occluded_wide(0, o, d, tmax, slab8_scalar, |first, count| {
@@ -1069,41 +703,45 @@ impl Accel {
     /// [`Accel::occluded`] for rays sharing one origin (e.g. all rays of a vertex):
     /// `out[k] = occluded(origin, dirs[k], tmax)` for k < min(dirs.len(), out.len()).
     ///
-    /// With AVX-512 the rays are regrouped by direction (octant, then a Z-order grid of the
-    /// octahedral map within it) and cut into groups of at most [`GROUP`] consecutive rays with the
-    /// same direction signs, and each group traverses the wide BVH together ([`Accel::stream`]).
-    /// Every ray's triangle tests do the scalar test's operations in its order, so each answer is
-    /// bit-identical to [`Accel::occluded`] (the box tests may differ only in which conservative
-    /// boxes are entered, which cannot change an any-hit answer). Without AVX-512 the rays are
-    /// traced one by one.
+    /// Except on the [`Simd::Scalar`] path the rays are regrouped by direction (octant, then a
+    /// Z-order grid of the octahedral map within it) and cut into groups of at most [`GROUP`]
+    /// consecutive rays with the same direction signs, and each group traverses the wide BVH
+    /// together as a ray stream ([`Accel::stream`] with AVX-512, [`Accel::stream8`] with AVX2
+    /// or portably). Every ray's triangle tests do the scalar test's operations in its order, so
+    /// each answer is bit-identical to [`Accel::occluded`] (the box tests may differ only in
+    /// which conservative boxes are entered, which cannot change an any-hit answer). On the
+    /// scalar path the rays are traced one by one.
     pub fn occluded_bundle(&self, origin: Vec3, dirs: &[Vec3], tmax: f32, out: &mut [bool]) {
         let n = dirs.len().min(out.len());
         let (dirs, out) = (&dirs[..n], &mut out[..n]);
-        #[cfg(target_arch = "x86_64")]
-        if self.has_bundle_simd() {
-            // SAFETY: `avx512` was set from `is_x86_feature_detected!` of AVX-512F, AVX-512VL,
-            // AVX, POPCNT, BMI1 and BMI2.
-            unsafe { self.occluded_bundle_avx512(origin, dirs, tmax, out) };
-            return;
-        }
-        for (o, d) in out.iter_mut().zip(dirs) {
-            *o = self.occluded(origin, *d, tmax);
+        match self.bundle_path() {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `simd` is only ever a path that `Simd::is_available` confirmed.
+            Simd::Avx512 => unsafe { self.occluded_bundle_avx512(origin, dirs, tmax, out) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Simd::Avx2 => unsafe { self.occluded_bundle_avx2(origin, dirs, tmax, out) },
+            Simd::Portable => self.occluded_bundle_portable(origin, dirs, tmax, out),
+            _ => {
+                for (o, d) in out.iter_mut().zip(dirs) {
+                    *o = self.occluded(origin, *d, tmax);
+                }
+            }
         }
     }
 
-    /// [`Accel::occluded_bundle`] with AVX-512: the rays, regrouped by direction
-    /// [`BIN_CHUNK`] at a time, in groups of equal direction signs.
-    ///
-    /// # Safety
-    /// The CPU must support AVX-512F, AVX-512VL, AVX, POPCNT, BMI1 and BMI2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx,popcnt,bmi1,bmi2")]
-    unsafe fn occluded_bundle_avx512(
+    /// The streams' bundle driver: the rays, regrouped by direction [`BIN_CHUNK`] at a time
+    /// (`prepare`), are traced in groups of at most [`GROUP`] consecutive rays with equal
+    /// direction signs (`stream(o, rays, range, stack)`, the occluded rays as a bit mask).
+    #[inline(always)]
+    fn bundle(
         &self,
         origin: Vec3,
         dirs: &[Vec3],
         tmax: f32,
         out: &mut [bool],
+        mut prepare: impl FnMut(&mut GroupRays, &[Vec3], &mut [u16; BIN_CHUNK]),
+        mut stream: impl FnMut(Vec3A, &GroupRays, Range<usize>, &mut StreamStack) -> u64,
     ) {
         out.fill(false);
         if !origin.is_finite() || tmax.is_nan() {
@@ -1116,8 +754,7 @@ impl Accel {
             node: [(0, 0); STACK],
         };
         for (cd, co) in dirs.chunks(BIN_CHUNK).zip(out.chunks_mut(BIN_CHUNK)) {
-            // SAFETY: AVX-512F is enabled here (caller's contract).
-            unsafe { rays.prepare(cd, &mut order) };
+            prepare(&mut rays, cd, &mut order);
             let order = &order[..cd.len()];
             let mut i = 0;
             while i < cd.len() {
@@ -1126,15 +763,7 @@ impl Accel {
                 while j < cd.len() && j - i < GROUP && rays.octant[j] == oct {
                     j += 1;
                 }
-                // SAFETY: AVX-512F/VL, AVX, POPCNT and BMI1/2 are enabled here (caller's
-                // contract).
-                let hits = unsafe {
-                    if tmax == f32::INFINITY {
-                        self.stream::<false>(o, &rays, i..j, tmax, &mut stack)
-                    } else {
-                        self.stream::<true>(o, &rays, i..j, tmax, &mut stack)
-                    }
-                };
+                let hits = stream(o, &rays, i..j, &mut stack);
                 for (lane, &k) in order[i..j].iter().enumerate() {
                     co[k as usize] = (hits >> lane) & 1 != 0;
                 }
@@ -1143,189 +772,93 @@ impl Accel {
         }
     }
 
-    /// Any-hit traversal of the group `range` of `rays` (at most [`GROUP`] rays from the
-    /// finite origin `o`, all with the octant `rays.octant[range.start]` unless they are not
-    /// live). Returns the occluded rays as a bit mask over the range.
-    ///
-    /// Ray-stream traversal (Fuetterling et al. 2015, as Embree's ray streams): a stack entry is a
-    /// node and the mask of the group's rays that entered its box and are not occluded yet. A
-    /// popped node costs, once for the group, the planes' offsets from the shared origin (plane −
-    /// o, which is what makes one node cheap for many rays) and then, per live ray, one 8-lane slab
-    /// test of all its children, two rays per 16-lane AVX-512 operation (+5% saw, +8% helmet over
-    /// one ray per 8-lane AVX operation, 1 thread, same-session A/B); the rays that entered each
-    /// child form that child's mask. The node's leaves are tested first, then its inner children
-    /// that still have live rays are pushed, placed by rank (no branches on the order) so that the
-    /// one with the nearest entry (over the rays) would be popped first; it is taken as the next
-    /// node at once instead, without the store and reload (nearest-first measured ~13%
-    /// faster than child order on the saw and the helmet; leaves first with ranked pushes another
-    /// 5–7% on the saw, neutral on the helmet; 1 thread, one-off A/Bs with temporary patches;
-    /// README "Performance"). A leaf's triangles are tested 8 at a time per ray, with the
-    /// origin-only terms of [`Accel::intersect`] (tvec, e2 × e1, e2 × tvec, tvec × e1, e2·qvec)
-    /// computed once per 8 triangles for the group; what remains per ray is three dot products, a
-    /// division and the comparisons, in the scalar test's order. A ray drops out of every mask once
-    /// occluded.
+    /// [`Accel::occluded_bundle`] with AVX-512 ([`Accel::stream`]).
     ///
     /// # Safety
     /// The CPU must support AVX-512F, AVX-512VL, AVX, POPCNT, BMI1 and BMI2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512vl,avx,popcnt,bmi1,bmi2")]
-    unsafe fn stream<const FINITE: bool>(
+    unsafe fn occluded_bundle_avx512(
         &self,
-        o: Vec3A,
-        rays: &GroupRays,
-        range: std::ops::Range<usize>,
+        origin: Vec3,
+        dirs: &[Vec3],
         tmax: f32,
-        st: &mut StreamStack,
-    ) -> u64 {
-        use std::arch::x86_64::*;
-        debug_assert!(range.len() <= GROUP);
-        // Windows, not copies: six copies per group were six memcpy calls.
-        let sl = |a| GroupRays::window(a, range.start);
-        let (dx, dy, dz) = (sl(&rays.d[0]), sl(&rays.d[1]), sl(&rays.d[2]));
-        let (ix, iy, iz) = (sl(&rays.inv[0]), sl(&rays.inv[1]), sl(&rays.inv[2]));
-        let mut live: u64 = 0;
-        for (lane, &oct) in rays.octant[range.clone()].iter().enumerate() {
-            live |= u64::from(oct != GroupRays::DEAD) << lane;
-        }
-        if live == 0 {
-            return 0;
-        }
-        // Near and far planes of each axis, from the group's direction signs (as SlabRay::new).
-        let (near, far) = slab_planes(rays.octant[range.start]);
-        // SAFETY: AVX-512F/VL, AVX, POPCNT and BMI are enabled (caller's contract); node and
-        // pack rows are 32-byte aligned rows of 8 f32.
-        unsafe {
-            // The node test runs two rays at once on 16 lanes: lanes 0–7 one ray's test of the 8
-            // children, lanes 8–15 another's; the planes fill both halves.
-            let (mul, sub) = (_mm512_mul_ps, _mm512_sub_ps);
-            let (min, max) = (_mm512_min_ps, _mm512_max_ps);
-            let s1 = _mm256_set1_ps;
-            let zero = _mm512_setzero_ps();
-            let vtmax = _mm512_set1_ps(tmax);
-            let o16 = [
-                _mm512_set1_ps(o.x),
-                _mm512_set1_ps(o.y),
-                _mm512_set1_ps(o.z),
-            ];
+        out: &mut [bool],
+    ) {
+        // SAFETY (both closures): these features are enabled here (caller's contract).
+        let prepare = |rays: &mut GroupRays, cd: &[Vec3], order: &mut [u16; BIN_CHUNK]| unsafe {
+            rays.prepare_avx512(cd, order);
+        };
+        self.bundle(
+            origin,
+            dirs,
+            tmax,
+            out,
+            prepare,
+            |o, rays, range, st| unsafe {
+                if tmax == f32::INFINITY {
+                    self.stream::<false>(o, rays, range, tmax, st)
+                } else {
+                    self.stream::<true>(o, rays, range, tmax, st)
+                }
+            },
+        );
+    }
 
-            let StreamStack { node: stack } = st;
-            let mut occ: u64 = 0;
-            let mut sp = 0;
-            let (mut node, mut mask) = (0_u32, live);
-            loop {
-                mask &= !occ;
-                if let (true, Some(n)) = (mask != 0, self.nodes.get(node as usize)) {
-                    let plane = |k: usize| {
-                        let row = _mm256_load_pd(n.b[k].as_ptr().cast());
-                        sub(_mm512_castpd_ps(_mm512_broadcast_f64x4(row)), o16[k % 3])
-                    };
-                    let (nx, ny, nz) = (plane(near[0]), plane(near[1]), plane(near[2]));
-                    let (fx, fy, fz) = (plane(far[0]), plane(far[1]), plane(far[2]));
-                    // Per child, the rays that enter its box, and their nearest entry.
-                    let mut entered = _mm512_setzero_si512();
-                    let mut entry = _mm512_set1_ps(f32::INFINITY);
-                    let mut m = mask;
-                    while m != 0 {
-                        let (r, r2) = next_pair(&mut m);
-                        let pair = |a: &[f32; GROUP]| pair16(a[r], a[r2]);
-                        let (jx, jy, jz) = (pair(ix), pair(iy), pair(iz));
-                        let tn = max(max(mul(nx, jx), mul(ny, jy)), max(mul(nz, jz), zero));
-                        let tf = min(mul(fx, jx), mul(fy, jy));
-                        // min(x, +∞) = x: the products are never NaN (finite safe reciprocals).
-                        let tf = if FINITE {
-                            min(tf, min(mul(fz, jz), vtmax))
-                        } else {
-                            min(tf, mul(fz, jz))
-                        };
-                        let k = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(tn, tf);
-                        // Loads, so the broadcasts fold into the ors (no GPR → vector moves).
-                        let (bit, bit2) = (
-                            _mm512_set1_epi64(RAY_BIT[r]),
-                            _mm512_set1_epi64(RAY_BIT[r2]),
-                        );
-                        entered = _mm512_mask_or_epi64(entered, k as u8, entered, bit);
-                        entered = _mm512_mask_or_epi64(entered, (k >> 8) as u8, entered, bit2);
-                        entry = _mm512_mask_min_ps(entry, k, entry, tn);
-                    }
-                    let entry = _mm256_min_ps(
-                        _mm512_castps512_ps256(entry),
-                        _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(entry))),
-                    );
-                    let mut child_rays = [0_u64; 8];
-                    _mm512_storeu_si512(child_rays.as_mut_ptr().cast(), entered);
-                    let mut child_entry = [0.0_f32; 8];
-                    _mm256_storeu_ps(child_entry.as_mut_ptr(), entry);
-                    let hit_children = u32::from(_mm512_test_epi64_mask(entered, entered));
-                    // LEAF is bit 31 (asserted at its definition): the sign bits are the leaf mask.
-                    let child = _mm256_load_si256(n.child.as_ptr().cast());
-                    let is_leaf = _mm256_movemask_ps(_mm256_castsi256_ps(child)) as u32;
-                    // Leaves first, so that the rays they occlude leave the inner children's
-                    // masks before those are pushed.
-                    let mut leaves = hit_children & is_leaf;
-                    while leaves != 0 {
-                        let i = leaves.trailing_zeros() as usize;
-                        leaves &= leaves - 1;
-                        let rs = child_rays[i] & !occ;
-                        if rs == 0 {
-                            continue;
-                        }
-                        let (first, count) = leaf_packs(n.count[i]);
-                        let packs = self.packs.get(first..first + count.div_ceil(8));
-                        for p in packs.unwrap_or_default() {
-                            let terms = PackTerms::<__m512>::new(p, o);
-                            let mut m = rs & !occ;
-                            while m != 0 {
-                                let (r, r2) = next_pair(&mut m);
-                                let pair = |a: &[f32; GROUP]| pair16(a[r], a[r2]);
-                                let hit = terms.hits([pair(dx), pair(dy), pair(dz)], tmax);
-                                occ |= u64::from(hit & 0xFF != 0) << r;
-                                occ |= u64::from(hit >> 8 != 0) << r2;
-                            }
-                        }
-                        if occ == live {
-                            return occ;
-                        }
-                    }
-                    // Inner children that still have live rays, pushed so that the nearest
-                    // entry is on top: child i goes above every child that is entered farther,
-                    // or equally far with a lower slot (its rank among them). The top one is
-                    // the next node, kept in registers rather than reloaded from the stack.
-                    let still = _mm512_test_epi64_mask(entered, _mm512_set1_epi64(!occ as i64));
-                    let inner = u32::from(still) & !is_leaf;
-                    let count = inner.count_ones() as usize;
-                    let mut next = (0, 0);
-                    let mut m = inner;
-                    while m != 0 {
-                        let i = m.trailing_zeros() as usize;
-                        m &= m - 1;
-                        let e = s1(child_entry[i]);
-                        let farther = _mm256_mask_cmp_ps_mask::<_CMP_GT_OQ>(inner as u8, entry, e);
-                        let tie = _mm256_mask_cmp_ps_mask::<_CMP_EQ_OQ>(
-                            (inner & ((1 << i) - 1)) as u8,
-                            entry,
-                            e,
-                        );
-                        let rank = (farther | tie).count_ones() as usize;
-                        let c = (n.child[i], child_rays[i] & !occ);
-                        stack[sp + rank] = c;
-                        if rank + 1 == count {
-                            next = c;
-                        }
-                    }
-                    if count != 0 {
-                        // The nearest is next, without a trip through the stack.
-                        sp += count - 1;
-                        (node, mask) = next;
-                        continue;
-                    }
+    /// [`Accel::occluded_bundle`] with AVX2 ([`Accel::stream8`] over `__m256`).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2, AVX, POPCNT, BMI1 and BMI2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx,popcnt,bmi1,bmi2")]
+    unsafe fn occluded_bundle_avx2(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        tmax: f32,
+        out: &mut [bool],
+    ) {
+        use std::arch::x86_64::__m256;
+        let prepare = |rays: &mut GroupRays, cd: &[Vec3], order: &mut [u16; BIN_CHUNK]| {
+            rays.prepare(cd, order);
+        };
+        // SAFETY: AVX2, AVX, POPCNT and BMI1/2 are enabled here (caller's contract).
+        self.bundle(
+            origin,
+            dirs,
+            tmax,
+            out,
+            prepare,
+            |o, rays, range, st| unsafe {
+                if tmax == f32::INFINITY {
+                    self.stream8::<__m256, false>(o, rays, range, tmax, st)
+                } else {
+                    self.stream8::<__m256, true>(o, rays, range, tmax, st)
                 }
-                if sp == 0 {
-                    return occ;
+            },
+        );
+    }
+
+    /// [`Accel::occluded_bundle`] in plain Rust ([`Accel::stream8`] over [`lanes::F8`]).
+    fn occluded_bundle_portable(&self, origin: Vec3, dirs: &[Vec3], tmax: f32, out: &mut [bool]) {
+        let prepare = |rays: &mut GroupRays, cd: &[Vec3], order: &mut [u16; BIN_CHUNK]| {
+            rays.prepare(cd, order);
+        };
+        // SAFETY: F8 needs no CPU feature.
+        self.bundle(
+            origin,
+            dirs,
+            tmax,
+            out,
+            prepare,
+            |o, rays, range, st| unsafe {
+                if tmax == f32::INFINITY {
+                    self.stream8::<lanes::F8, false>(o, rays, range, tmax, st)
+                } else {
+                    self.stream8::<lanes::F8, true>(o, rays, range, tmax, st)
                 }
-                sp -= 1;
-                (node, mask) = stack[sp];
-            }
-        }
+            },
+        );
     }
 
     /// [`Accel::occluded_wide`] compiled with AVX enabled.
@@ -1359,7 +892,9 @@ impl Accel {
                 self.packs[first..first + n.div_ceil(8)]
                     .iter()
                     .any(|p| unsafe {
-                        PackTerms::<std::arch::x86_64::__m256>::new(p, o).hits(d.into(), tmax) != 0
+                        lanes::PackTerms::<std::arch::x86_64::__m256>::new(p, o)
+                            .hits(d.into(), tmax)
+                            != 0
                     })
             },
         )
@@ -1430,8 +965,8 @@ impl Accel {
         let ray = Self::ray(origin, dir, tmax)?;
         let (o, d) = (ray.origin, ray.direction);
         #[cfg(target_arch = "x86_64")]
-        let best = if self.avx {
-            // SAFETY: `avx` was set from `is_x86_feature_detected!("avx")`.
+        let best = if self.single_avx() {
+            // SAFETY: the AVX2 and AVX-512 paths are only selected on CPUs with AVX.
             unsafe { self.closest_avx(o, d, tmax) }
         } else {
             self.closest_wide(o, d, tmax, slab8_scalar)
@@ -1537,37 +1072,6 @@ impl Accel {
             }
         });
         best.map(|(id, t, u, v)| self.hit(id, t, u, v))
-    }
-}
-
-/// True when the ray-stream bundle traversal may use AVX-512F and AVX-512VL (and AVX, POPCNT,
-/// BMI1 and BMI2, which every AVX-512 CPU has: without them `count_ones`, `x & (x − 1)` and
-/// variable shifts on the masks compile to longer sequences; +1% saw, +4% helmet).
-fn has_avx512() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx512f")
-            && std::is_x86_feature_detected!("avx512vl")
-            && std::is_x86_feature_detected!("avx")
-            && std::is_x86_feature_detected!("popcnt")
-            && std::is_x86_feature_detected!("bmi1")
-            && std::is_x86_feature_detected!("bmi2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// True when the 8-lane slab test may use AVX.
-fn has_avx() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
     }
 }
 
@@ -1950,6 +1454,9 @@ impl Accel {
 
 #[cfg(test)]
 mod tests {
+    use super::lanes::PackTerms;
+    #[cfg(target_arch = "x86_64")]
+    use super::stream512::pair16;
     use super::*;
 
     #[test]
@@ -2271,7 +1778,7 @@ mod tests {
     #[test]
     fn pair_pack_test_matches_the_single_ray_pack_test() {
         use std::arch::x86_64::{__m256, __m512};
-        if !has_avx512() {
+        if !Simd::Avx512.is_available() {
             eprintln!("skipping: this CPU has no AVX-512F/VL");
             return;
         }
@@ -2303,7 +1810,7 @@ mod tests {
                     );
                     for (r, r2) in (0..64).zip((0..64).rev()) {
                         let (d, d2) = (dirs[r], dirs[r2]);
-                        let both = two.hits(
+                        let both = two.hits2(
                             [pair16(d.x, d2.x), pair16(d.y, d2.y), pair16(d.z, d2.z)],
                             tmax,
                         );
@@ -2327,7 +1834,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn prepare_matches_bin_by_direction_and_fill() {
-        if !has_avx512() {
+        if !Simd::Avx512.is_available() {
             eprintln!("skipping: this CPU has no AVX-512F/VL");
             return;
         }
@@ -2367,8 +1874,8 @@ mod tests {
                 octant: [0xa5; BIN_CHUNK],
             };
             let mut order = [0xffff_u16; BIN_CHUNK];
-            // SAFETY: has_avx512() checked AVX-512F above.
-            unsafe { rays.prepare(dirs, &mut order) };
+            // SAFETY: AVX-512F was checked above.
+            unsafe { rays.prepare_avx512(dirs, &mut order) };
             let untouched = |i: usize| {
                 (0..3).all(|c| {
                     rays.d[c][i].to_bits() == 0x7fc0_dead && rays.inv[c][i].to_bits() == 0x7fc0_beef
