@@ -71,7 +71,25 @@ fn main() {
         embree,
         work_dir: std::env::temp_dir().join("shbake-bench"),
         bake: var("SHBAKE_BENCH_BAKE").as_deref() != Some("0"),
+        embree_args: shbake::bench::embree_isa_args(shbake::accel::Simd::selected()),
+        cli: Some(PathBuf::from(env!("CARGO_BIN_EXE_shbake"))),
     };
+    if let Err(e) = shbake::accel::Simd::from_env() {
+        eprintln!("bench failed: {e}");
+        std::process::exit(1);
+    }
+    println!(
+        "CPU: {} ({}); shbake path: {} (SHBAKE_SIMD to choose); Embree options: {}",
+        shbake::bench::cpu_model(),
+        shbake::bench::cpu_features(),
+        shbake::accel::Simd::selected(),
+        if opts.embree_args.is_empty() {
+            "native ISA".to_string()
+        } else {
+            opts.embree_args.join(" ")
+        }
+    );
+    println!();
     let fail = |e: shbake::error::Error| -> ! {
         eprintln!("bench failed: {e}");
         std::process::exit(1);

@@ -18,10 +18,11 @@
 
 use crate::accel::Accel;
 use crate::error::{Error, Result};
-use crate::math::sampling::{cosine_hemisphere, frame, to_world};
-use crate::math::sequence::{unit_square, Rng};
+use crate::math::sampling::{frame, to_world, FibonacciCosine};
+use crate::math::sequence::{PointSet, Rng};
 use crate::scene::{asset, import};
-use glam::{DVec2, DVec3, Vec3};
+use crate::transfer::Importance;
+use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -166,7 +167,15 @@ impl RayBatch {
             starts: Vec::with_capacity(range.len() + 1),
             dirs: Vec::with_capacity(range.len() * k),
         };
-        let mut points: Vec<DVec2> = Vec::with_capacity(k);
+        // The bake's default rays (transfer::sample_visibility_bundle's Fibonacci branch).
+        const _: () = assert!(matches!(
+            (
+                crate::transfer::DEFAULT_SAMPLER,
+                crate::transfer::DEFAULT_IMPORTANCE
+            ),
+            (PointSet::Fibonacci, Importance::Cosine)
+        ));
+        let fib = FibonacciCosine::new(k);
         b.starts.push(0);
         for v in range {
             let p = mesh.positions[v];
@@ -176,12 +185,9 @@ impl RayBatch {
                 let (t, bt, n) = frame(n / len2.sqrt());
                 b.origins.push(accel.offset_origin(p, n.as_vec3()));
                 let mut rng = Rng::for_element(seed, v as u64);
-                unit_square(crate::transfer::DEFAULT_SAMPLER, k, &mut rng, &mut points);
-                b.dirs.extend(
-                    points
-                        .iter()
-                        .map(|&u| to_world(cosine_hemisphere(u), t, bt, n).as_vec3()),
-                );
+                fib.directions(rng.next_dvec2(), |local| {
+                    b.dirs.push(to_world(local, t, bt, n).as_vec3());
+                });
             } else {
                 b.origins.push(Vec3::ZERO);
             }
@@ -331,6 +337,9 @@ pub struct Row {
     /// Whole shadowed bake (`transfer::bake`, bands 3, K samples: BVH build, ray starts,
     /// tracing, SH accumulation) in million vertex·samples per second, at 1 and at T threads.
     pub bake: [Rate; 2],
+    /// The whole `shbake bake` command ([`time_cli`]) in million vertex·samples per second, at
+    /// 1 and at T threads (0 when not measured).
+    pub cli: [Rate; 2],
     /// Per-mode medians of the Embree runs, one run per round (see the module comment), with
     /// the build time of the first run (the only one that times builds).
     pub embree: Option<EmbreeRates>,
@@ -369,6 +378,102 @@ pub struct BenchOptions {
     pub work_dir: PathBuf,
     /// Also time the whole shadowed bake of each mesh.
     pub bake: bool,
+    /// Extra options of the Embree harness (e.g. `--device-config isa=avx2`, so that Embree
+    /// runs the instruction set of the path measured).
+    pub embree_args: Vec<String>,
+    /// The `shbake` binary: with `bake`, also time its whole `shbake bake` run of each file.
+    pub cli: Option<PathBuf>,
+}
+
+/// The Embree harness options that make Embree use the instruction set of shbake's `path`:
+/// `isa=avx2` for the AVX2 path on a CPU that also has AVX-512 (Embree would pick AVX-512),
+/// none otherwise (Embree's best on this CPU).
+#[must_use]
+pub fn embree_isa_args(path: crate::accel::Simd) -> Vec<String> {
+    use crate::accel::Simd;
+    if path == Simd::Avx2 && Simd::Avx512.is_available() {
+        vec!["--device-config".into(), "isa=avx2".into()]
+    } else {
+        Vec::new()
+    }
+}
+
+/// The CPU's model name as Linux reports it (`/proc/cpuinfo`), or the architecture elsewhere;
+/// printed with every table.
+#[must_use]
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name") || l.starts_with("Model"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// The CPU's x86 vector features that matter to the paths (`avx512f avx2 fma bmi2`), or the
+/// architecture's name elsewhere.
+#[must_use]
+pub fn cpu_features() -> String {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::is_x86_feature_detected as has;
+        let f = [
+            ("avx512f", has!("avx512f")),
+            ("avx512vl", has!("avx512vl")),
+            ("avx2", has!("avx2")),
+            ("fma", has!("fma")),
+            ("bmi2", has!("bmi2")),
+        ];
+        let on: Vec<&str> = f.iter().filter(|x| x.1).map(|x| x.0).collect();
+        format!("x86_64 {}", on.join(" "))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        std::env::consts::ARCH.to_string()
+    }
+}
+
+/// Wall times (s) of `reps` runs of `shbake bake FILE --transfer shadowed --bands 3 --samples
+/// k --threads T` (the whole command: import, BVH, transfer, export), output to a temporary
+/// file.
+pub fn time_cli(
+    exe: &Path,
+    file: &Path,
+    k: usize,
+    threads: usize,
+    reps: usize,
+) -> Result<Vec<f64>> {
+    let out = std::env::temp_dir().join(format!("shbake-bench-{}.glb", std::process::id()));
+    let mut secs = Vec::new();
+    for _ in 0..reps.max(1) {
+        let t0 = Instant::now();
+        let run = std::process::Command::new(exe)
+            .arg("bake")
+            .arg(file)
+            .arg("-o")
+            .arg(&out)
+            .args(["--transfer", "shadowed", "--bands", "3", "--samples"])
+            .arg(k.to_string())
+            .arg("--threads")
+            .arg(threads.to_string())
+            .output()
+            .map_err(|e| Error::io(exe, e))?;
+        secs.push(t0.elapsed().as_secs_f64());
+        if !run.status.success() {
+            return Err(Error::invalid(
+                file,
+                format!(
+                    "shbake bake failed: {}",
+                    String::from_utf8_lossy(&run.stderr)
+                ),
+            ));
+        }
+    }
+    let _ = std::fs::remove_file(&out);
+    Ok(secs)
 }
 
 /// Times `traversal` over all rays of `mesh` on a pool of each of `threads` threads, `reps`
@@ -427,6 +532,7 @@ fn time_trace(
 
 /// Runs the Embree harness on `file` and parses its JSON lines: every mode and the build
 /// times when `modes` is empty, else only `modes` (`--modes`) and no build timing.
+#[allow(clippy::too_many_arguments)]
 pub fn embree(
     script: &Path,
     file: &Path,
@@ -434,12 +540,16 @@ pub fn embree(
     threads: usize,
     reps: usize,
     modes: &[String],
+    extra: &[String],
 ) -> Result<EmbreeRates> {
     let json = std::env::temp_dir().join(format!("shbake-embree-{}.jsonl", std::process::id()));
     let mut cmd = std::process::Command::new(script);
     cmd.arg(file).arg(k.to_string()).arg(threads.to_string());
+    if !modes.is_empty() || !extra.is_empty() {
+        cmd.arg("--").args(extra);
+    }
     if !modes.is_empty() {
-        cmd.args(["--", "--modes", &modes.join(","), "--build-reps", "0"]);
+        cmd.args(["--modes", &modes.join(","), "--build-reps", "0"]);
     }
     let out = cmd
         .env("JSON_OUT", &json)
@@ -567,7 +677,15 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
     // Then shbake's bundle traversal (1 and T threads) and Embree (`single` and those modes)
     // take turns, shbake first and last: reps + 1 shbake runs bracket reps Embree runs.
     let full = match &opts.embree {
-        Some(script) => Some(embree(script, file, opts.k, opts.threads, 1, &[])?),
+        Some(script) => Some(embree(
+            script,
+            file,
+            opts.k,
+            opts.threads,
+            1,
+            &[],
+            &opts.embree_args,
+        )?),
         None => None,
     };
     let mut modes = vec!["single".to_string()];
@@ -579,7 +697,15 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
     let (mut bundle, mut runs) = ([vec![], vec![]], vec![]);
     for round in 0..=reps {
         if let Some(script) = opts.embree.as_ref().filter(|_| round > 0) {
-            runs.push(embree(script, file, opts.k, opts.threads, 1, &modes)?);
+            runs.push(embree(
+                script,
+                file,
+                opts.k,
+                opts.threads,
+                1,
+                &modes,
+                &opts.embree_args,
+            )?);
         }
         let threads = [1, opts.threads];
         let (b, _, bocc) = time_trace(&accel, mesh, opts, &threads, Traversal::Bundle, 1)?;
@@ -622,6 +748,10 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
             let secs = time_bake(&scene, opts.k, threads, opts.reps, opts.seed)?;
             let vs = row.verts as f64 * opts.k as f64 / 1e6;
             row.bake[slot] = Rate::of(secs.iter().map(|s| vs / s.max(1e-12)).collect());
+            if let Some(exe) = &opts.cli {
+                let secs = time_cli(exe, file, opts.k, threads, opts.reps)?;
+                row.cli[slot] = Rate::of(secs.iter().map(|s| vs / s.max(1e-12)).collect());
+            }
         }
     }
     Ok(row)
@@ -708,9 +838,9 @@ pub fn table(rows: &[Row], threads: usize) -> String {
     let t = threads;
     let _ = writeln!(
         s,
-        "| mesh | tris | verts | build ms | obvhs 1T | shbake single 1T | shbake 1T | shbake {t}T | occl. | Embree single 1T / {t}T | Embree stream 1T / {t}T | Embree best 1T / {t}T | Embree occl. | ×single 1T | ×single {t}T | ×best 1T | ×best {t}T | ×peak 1T / {t}T | bake Mvs/s 1T / {t}T |"
+        "| mesh | tris | verts | build ms | obvhs 1T | shbake single 1T | shbake 1T | shbake {t}T | occl. | Embree single 1T / {t}T | Embree stream 1T / {t}T | Embree best 1T / {t}T | Embree occl. | ×single 1T | ×single {t}T | ×best 1T | ×best {t}T | ×peak 1T / {t}T | bake Mvs/s 1T / {t}T | CLI Mvs/s 1T / {t}T | CLI ×best 1T / {t}T |"
     );
-    let _ = writeln!(s, "|{}", "---|".repeat(19));
+    let _ = writeln!(s, "|{}", "---|".repeat(21));
     for r in rows {
         let _ = write!(
             s,
@@ -755,12 +885,26 @@ pub fn table(rows: &[Row], threads: usize) -> String {
                 let _ = write!(s, "| – | – | – | – | – | – | – | – | – ");
             }
         }
-        if r.bake[0].median > 0.0 {
-            let _ = writeln!(s, "| {:.2} / {:.2} |", r.bake[0].median, r.bake[1].median);
-        } else {
-            // Not measured (SHBAKE_BENCH_BAKE=0).
-            let _ = writeln!(s, "| – |");
-        }
+        // "–" where not measured (SHBAKE_BENCH_BAKE=0, no binary, no Embree).
+        let pair = |x: [f64; 2]| {
+            if x[0] > 0.0 && x[0].is_finite() {
+                format!("{:.2} / {:.2}", x[0], x[1])
+            } else {
+                "–".into()
+            }
+        };
+        let cli = [r.cli[0].median, r.cli[1].median];
+        let cli_ratio = match &r.embree {
+            Some(e) => [0, 1].map(|slot| cli[slot] / e.best(slot).1),
+            None => [f64::NAN; 2],
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} |",
+            pair([r.bake[0].median, r.bake[1].median]),
+            pair(cli),
+            pair(cli_ratio)
+        );
     }
     s
 }

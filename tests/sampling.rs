@@ -7,7 +7,7 @@ use shbake::math::quadrature::{gauss_legendre, sphere_product};
 use shbake::math::sampling::{
     cosine_hemisphere, cosine_hemisphere_pdf, frame, invert_cosine_hemisphere,
     invert_uniform_hemisphere, invert_uniform_sphere, to_local, to_world, uniform_hemisphere,
-    uniform_hemisphere_pdf, uniform_sphere, uniform_sphere_pdf,
+    uniform_hemisphere_pdf, uniform_sphere, uniform_sphere_pdf, FibonacciCosine,
 };
 use shbake::math::sequence::{
     fibonacci_square, nested_uniform_scramble, sobol_2d, sphere, unit_square, PointSet, Rng, Strata,
@@ -785,4 +785,35 @@ fn the_command_line_default_sampler_is_the_library_default() {
         shbake::transfer::TransferOptions::default().sampler,
         DEFAULT_SAMPLER
     );
+}
+
+/// The prepared Fibonacci directions are the warped lattice points of `unit_square`'s
+/// Fibonacci set for the same RNG draw (angle addition instead of one sincos per point), for
+/// several sizes and shifts, wrap-around included. The bound is the lattice's own rounding:
+/// frac(i/Φ + s.y) loses log2(i) bits of s.y (about 1e-13 rad at i = 1000), which the
+/// prepared azimuths, wrapped before the shift is added, do not.
+#[test]
+fn fibonacci_cosine_directions_are_the_warped_lattice() {
+    let mut worst = 0.0_f64;
+    for n in [1, 2, 7, 64, 256, 1000] {
+        let fib = FibonacciCosine::new(n);
+        assert_eq!(fib.len(), n);
+        for seed in 0..20 {
+            let mut rng = Rng::for_element(seed, n as u64);
+            let mut points = Vec::new();
+            unit_square(PointSet::Fibonacci, n, &mut rng.clone(), &mut points);
+            let shift = rng.next_dvec2();
+            let mut got = Vec::new();
+            fib.directions(shift, |d| got.push(d));
+            assert_eq!(got.len(), n);
+            for (p, d) in points.iter().zip(&got) {
+                let want = cosine_hemisphere(*p);
+                worst = worst.max((want - *d).abs().max_element());
+                assert!((d.length() - 1.0).abs() < 1e-14, "not unit: {d:?}");
+                assert!(d.z >= 0.0);
+            }
+        }
+    }
+    assert!(worst < 1e-12, "largest difference {worst:e}");
+    eprintln!("largest difference {worst:e}");
 }

@@ -98,6 +98,19 @@ const PACK_COST: f32 = 1.5;
 /// the saw, within noise on the helmet, in the same A/B.
 const MAX_LEAF: u32 = 16;
 
+/// Rays per triangle from which [`Accel::build_for`] runs obvhs' reinsertion over every node
+/// (`very_slow_build`); below it over [`LIGHT_REINSERTION`] of them. A cost model measured on
+/// the saw (198k triangles; AMD EPYC, AVX2, 2 threads): the light pass builds in 0.33 s instead
+/// of 0.90 s, saving 2.9 µs per triangle, and its tree traces 4–11% slower (medians and bests of
+/// 12 alternated rounds), 2.5–6.9 ns per ray at 16 Mrays/s; so it wins below 420–1160 rays per
+/// triangle. 600 keeps the default bakes (256–512 rays per vertex, about one vertex per
+/// triangle) on the light tree.
+const FULL_REINSERTION_RAYS: f64 = 600.0;
+
+/// Share of the nodes obvhs' reinsertion pass moves for a light build ([`FULL_REINSERTION_RAYS`]):
+/// its `slow_build` preset's ratio.
+const LIGHT_REINSERTION: f32 = 0.2;
+
 /// Tag of a leaf in [`Node8::child`]; the low bits are the first triangle in `Accel::tris`.
 const LEAF: u32 = 1 << 31;
 // `Accel::stream` reads the leaf tags of a node as the sign bits of its 8 child entries.
@@ -421,21 +434,39 @@ impl GroupRays {
         self.fill(dirs, order);
     }
 
-    /// Fills the first `order.len()` entries with `dirs[order[i]]`.
+    /// Fills the first `order.len()` entries with `dirs[order[i]]`: a gather, then the
+    /// reciprocals and octants in loops over whole rows, which the compiler vectorises (the
+    /// arithmetic of [`SlabRay::new`] and [`SlabRay::octant`], lane by lane).
     #[inline(always)]
     fn fill(&mut self, dirs: &[Vec3], order: &[u16]) {
+        let n = order.len();
         for (i, &k) in order.iter().enumerate() {
             let dir = dirs[k as usize];
-            let r = SlabRay::new(Vec3A::ZERO, dir.into());
             for c in 0..3 {
                 self.d[c][i] = dir[c];
-                self.inv[c][i] = r.inv[c];
             }
-            self.octant[i] = if !dir.is_finite() || dir == Vec3::ZERO {
-                Self::DEAD
-            } else {
-                SlabRay::octant(r.inv)
-            };
+        }
+        for c in 0..3 {
+            for (inv, &x) in self.inv[c][..n].iter_mut().zip(&self.d[c][..n]) {
+                let safe = if x.abs() < SLAB_TINY {
+                    SLAB_TINY.copysign(x)
+                } else {
+                    x
+                };
+                *inv = 1.0 / safe;
+            }
+        }
+        let [dx, dy, dz] = &self.d;
+        let [ix, iy, iz] = &self.inv;
+        for (i, oct) in self.octant[..n].iter_mut().enumerate() {
+            let (x, y, z) = (dx[i], dy[i], dz[i]);
+            let finite =
+                x.abs() < f32::INFINITY && y.abs() < f32::INFINITY && z.abs() < f32::INFINITY;
+            let zero = x == 0.0 && y == 0.0 && z == 0.0;
+            let o = u8::from(octant_bit(ix[i]))
+                | u8::from(octant_bit(iy[i])) << 1
+                | u8::from(octant_bit(iz[i])) << 2;
+            *oct = if finite && !zero { o } else { Self::DEAD };
         }
     }
 }
@@ -482,6 +513,15 @@ impl Accel {
     /// index, a non-finite vertex or zero area are skipped (they can never be hit).
     #[must_use]
     pub fn build(positions: &[Vec3], triangles: &[[u32; 3]]) -> Self {
+        Self::build_for(positions, triangles, u64::MAX)
+    }
+
+    /// [`Accel::build`] for a caller that will trace about `rays` rays: below
+    /// [`FULL_REINSERTION_RAYS`] rays per triangle the BVH gets the lighter reinsertion pass
+    /// ([`build_binary`]), whose saved build time outweighs its slower rays. The answers are
+    /// the same either way; only speed differs.
+    #[must_use]
+    pub fn build_for(positions: &[Vec3], triangles: &[[u32; 3]], rays: u64) -> Self {
         let mut tris = Vec::with_capacity(triangles.len());
         let mut original = Vec::with_capacity(triangles.len());
         let mut lo = Vec3A::splat(f32::INFINITY);
@@ -526,7 +566,8 @@ impl Accel {
             };
         }
 
-        let mut bvh = build_binary(&tris, extent * (1.0 / (1 << 20) as f32));
+        let full = rays as f64 >= FULL_REINSERTION_RAYS * tris.len() as f64;
+        let mut bvh = build_binary(&tris, extent * (1.0 / (1 << 20) as f32), full);
         // `collapse` lays out each wide leaf's triangles as one run (split triangles once per
         // leaf they are in) and re-points the BVH2 leaves to match.
         let (nodes, packs, order) = collapse(&mut bvh, &tris);
@@ -1081,7 +1122,7 @@ impl Accel {
 /// slab test stays conservative, then obvhs' PLOC build (Meister & Bittner 2018) and one pass of
 /// its reinsertion optimiser (Meister & Bittner 2022) with the `very_slow_build` settings. Leaves
 /// hold one box each: [`collapse`] decides which subtrees become leaves.
-fn build_binary(tris: &[Tri], pad_abs: f32) -> Bvh2 {
+fn build_binary(tris: &[Tri], pad_abs: f32, full_reinsertion: bool) -> Bvh2 {
     let params = BvhBuildParams::very_slow_build();
     let triangles: Vec<Triangle> = tris
         .iter()
@@ -1111,7 +1152,12 @@ fn build_binary(tris: &[Tri], pad_abs: f32) -> Bvh2 {
     );
     drop(boxes);
     bvh.uses_spatial_splits = true;
-    ReinsertionOptimizer::default().run(&mut bvh, params.reinsertion_batch_ratio, None);
+    let ratio = if full_reinsertion {
+        params.reinsertion_batch_ratio
+    } else {
+        LIGHT_REINSERTION
+    };
+    ReinsertionOptimizer::default().run(&mut bvh, ratio, None);
     bvh
 }
 
@@ -1599,7 +1645,7 @@ mod tests {
     #[test]
     fn collapse_builds_the_planned_sah_optimum() {
         let tris = mixed_triangles(3000);
-        let mut bvh = build_binary(&tris, 1e-5);
+        let mut bvh = build_binary(&tris, 1e-5, true);
         let mut boxes = bvh.primitive_indices.clone();
         assert!(boxes.len() > tris.len(), "no triangle was split");
         let plan = CollapsePlan::new(&bvh.nodes);

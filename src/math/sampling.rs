@@ -86,6 +86,60 @@ pub fn invert_cosine_hemisphere(d: DVec3) -> DVec2 {
     )
 }
 
+/// [`cosine_hemisphere`] of the shifted Fibonacci lattice that [`unit_square`]'s
+/// `PointSet::Fibonacci` draws, with the lattice's azimuths prepared once for every vertex.
+/// Point i is (frac((i + ½)/n + s.x), frac(i/Φ + s.y)), so its azimuth is φ_i = 2π·i/Φ + 2π·s.y
+/// (mod 2π) and cos φ, sin φ follow from those of 2π·frac(i/Φ) (here, once) and of 2π·s.y (one
+/// sincos per vertex) by the angle-addition formulas, instead of one sincos per ray. The
+/// directions agree with the warped points to a few f64 ulps (tested).
+///
+/// [`unit_square`]: crate::math::sequence::unit_square
+#[derive(Debug, Clone)]
+pub struct FibonacciCosine {
+    /// (cos, sin) of 2π·frac(i/Φ) for i < n.
+    azimuth: Vec<DVec2>,
+}
+
+impl FibonacciCosine {
+    /// The azimuths of the n-point lattice.
+    #[must_use]
+    pub fn new(n: usize) -> Self {
+        use crate::math::sequence::{wrap01, INV_GOLDEN};
+        let azimuth = (0..n)
+            .map(|i| {
+                let (s, c) = (2.0 * PI * wrap01(i as f64 * INV_GOLDEN)).sin_cos();
+                DVec2::new(c, s)
+            })
+            .collect();
+        FibonacciCosine { azimuth }
+    }
+
+    /// The number of points n.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.azimuth.len()
+    }
+
+    /// True for the empty lattice.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.azimuth.is_empty()
+    }
+
+    /// The n local directions (pole +Z) for the lattice shifted by `shift`, in point order.
+    pub fn directions(&self, shift: DVec2, mut emit: impl FnMut(DVec3)) {
+        use crate::math::sequence::wrap01;
+        let n = self.azimuth.len() as f64;
+        let (s, c) = (2.0 * PI * shift.y).sin_cos();
+        for (i, a) in self.azimuth.iter().enumerate() {
+            let x = wrap01((i as f64 + 0.5) / n + shift.x);
+            let r = x.sqrt();
+            let (cos, sin) = (a.x * c - a.y * s, a.y * c + a.x * s);
+            emit(DVec3::new(r * cos, r * sin, (1.0 - x).max(0.0).sqrt()));
+        }
+    }
+}
+
 /// Right-handed orthonormal frame (t, b, n), t × b = n, around the unit normal `n`
 /// (Duff et al. 2017, "Building an orthonormal basis, revisited"); maps local +Z to n.
 #[must_use]

@@ -205,11 +205,11 @@ impl Strata {
 }
 
 /// 1/Φ = (√5 − 1)/2, the golden-ratio increment of the Fibonacci lattice.
-const INV_GOLDEN: f64 = 0.618_033_988_749_894_8;
+pub(crate) const INV_GOLDEN: f64 = 0.618_033_988_749_894_8;
 
 /// x mod 1 into [0, 1) (guarding the round-up to exactly 1).
 #[inline]
-fn wrap01(x: f64) -> f64 {
+pub(crate) fn wrap01(x: f64) -> f64 {
     let f = x - x.floor();
     if f >= 1.0 {
         0.0

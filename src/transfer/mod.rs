@@ -20,7 +20,9 @@
 
 use crate::accel::Accel;
 use crate::env::ShRgb;
-use crate::math::sampling::{cosine_hemisphere, frame, to_world, uniform_hemisphere};
+use crate::math::sampling::{
+    cosine_hemisphere, frame, to_world, uniform_hemisphere, FibonacciCosine,
+};
 use crate::math::sequence::{unit_square, PointSet, Rng};
 use crate::math::sh::{self, Basis};
 use crate::scene::Scene;
@@ -256,6 +258,8 @@ struct Scratch {
     blocked: Vec<bool>,
     y: Vec<f32>,
     acc: Vec<f64>,
+    /// The prepared lattice of the default rays (Fibonacci, cosine-weighted), made on first use.
+    fibonacci: Option<FibonacciCosine>,
 }
 
 impl Scratch {
@@ -268,6 +272,7 @@ impl Scratch {
             blocked: Vec::with_capacity(samples),
             y: vec![0.0; nc],
             acc: vec![0.0; nc],
+            fibonacci: None,
         }
     }
 }
@@ -435,13 +440,27 @@ fn sample_visibility_bundle(
     let (t, b, n) = frame(n);
     let origin = accel.offset_origin(p, n.as_vec3());
     let mut rng = Rng::for_element(opts.seed, global_index);
-    unit_square(opts.sampler, opts.samples, &mut rng, &mut s.points);
     s.dirs.clear();
     s.weights.clear();
-    for &u in &s.points {
-        let (local, w) = warp(opts.importance, u);
-        s.dirs.push(to_world(local, t, b, n).as_vec3());
-        s.weights.push(w);
+    if opts.sampler == PointSet::Fibonacci && opts.importance == Importance::Cosine {
+        // The same rays as the generic branch (unit_square's Fibonacci set draws only its
+        // shift), with the lattice's azimuths prepared once; the cosine weight is 1.
+        let fib = match &mut s.fibonacci {
+            Some(f) if f.len() == opts.samples => f,
+            slot => slot.insert(FibonacciCosine::new(opts.samples)),
+        };
+        let dirs = &mut s.dirs;
+        fib.directions(rng.next_dvec2(), |local| {
+            dirs.push(to_world(local, t, b, n).as_vec3());
+        });
+        s.weights.resize(s.dirs.len(), 1.0);
+    } else {
+        unit_square(opts.sampler, opts.samples, &mut rng, &mut s.points);
+        for &u in &s.points {
+            let (local, w) = warp(opts.importance, u);
+            s.dirs.push(to_world(local, t, b, n).as_vec3());
+            s.weights.push(w);
+        }
     }
     s.blocked.clear();
     s.blocked.resize(s.dirs.len(), false);
@@ -493,7 +512,8 @@ pub fn bake_vertices(
         TransferKind::Unshadowed => (None, positions),
         TransferKind::Shadowed => {
             let starts = ray_starts(&positions, &normals, &triangles);
-            (Some(Accel::build(&positions, &triangles)), starts)
+            let rays = starts.len() as u64 * opts.samples as u64;
+            (Some(Accel::build_for(&positions, &triangles, rays)), starts)
         }
         TransferKind::Interreflected => return bake_interreflected(scene, None, opts, progress),
     };
