@@ -213,14 +213,14 @@ impl Accel {
     /// popped node costs, once for the group, the planes' offsets from the shared origin (plane −
     /// o, which is what makes one node cheap for many rays) and then, per live ray, one 8-lane slab
     /// test of all its children, two rays per 16-lane AVX-512 operation (+5% saw, +8% helmet over
-    /// one ray per 8-lane AVX operation, 1 thread, same-session A/B); the rays that entered each
+    /// one ray per 8-lane AVX operation, 1 thread, A/B in one run); the rays that entered each
     /// child form that child's mask. The node's leaves are tested first, then its inner children
     /// that still have live rays are pushed, placed by rank (no branches on the order) so that the
     /// one with the nearest entry (over the rays) would be popped first; it is taken as the next
     /// node at once instead, without the store and reload (nearest-first measured ~13%
     /// faster than child order on the saw and the helmet; leaves first with ranked pushes another
     /// 5–7% on the saw, neutral on the helmet; 1 thread, one-off A/Bs with temporary patches;
-    /// README "Performance"). A leaf's triangles are tested 8 at a time per ray, with the
+    /// docs/performance.md). A leaf's triangles are tested 8 at a time per ray, with the
     /// origin-only terms of [`Accel::intersect`] (tvec, e2 × e1, e2 × tvec, tvec × e1, e2·qvec)
     /// computed once per 8 triangles for the group; what remains per ray is three dot products, a
     /// division and the comparisons, in the scalar test's order. A ray drops out of every mask once
