@@ -1,4 +1,4 @@
-//! Issue 7's check on every corpus asset: does `bake --bands auto --samples auto --quantize auto`
+//! The check on every corpus asset: does `bake --bands auto --samples auto --quantize auto`
 //! meet `--tolerance` against a bake with more bands and far more rays, and what does it cost
 //! beside the fixed defaults? `cargo bench --bench auto` (README "Automatic choices").
 //!

@@ -97,7 +97,7 @@ fn main() {
     let rows = run(&opts, &mut std::io::stderr()).unwrap_or_else(|e| fail(e));
     print!("{}", table(&rows, threads));
 
-    // End to end (issue 10): rays each strategy needs for 1% error, Embree's time for a plain
+    // End to end: rays each strategy needs for 1% error, Embree's time for a plain
     // bake's rays against shbake's whole bake, on the files (not the generated meshes).
     if var("SHBAKE_BENCH_E2E").as_deref() != Some("0") {
         let mut e2e = Vec::new();

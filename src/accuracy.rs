@@ -1,4 +1,4 @@
-//! Accuracy against speed (issue 6): bake one scene with every sampling strategy at a ladder of
+//! Accuracy against speed: bake one scene with every sampling strategy at a ladder of
 //! sample counts, time each bake, and measure its error against a high-sample reference bake;
 //! separately, measure the SH truncation error against a brute-force, non-SH reference.
 //!

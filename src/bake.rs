@@ -116,7 +116,7 @@ pub struct BakeOptions {
     /// Also write the first environment as an `EXT_lights_image_based` light
     /// (`--ibl-compat`; [`env::ibl`]).
     pub ibl: Option<env::ibl::IblOptions>,
-    /// `--samples auto`, `--bands auto` (issue 7).
+    /// `--samples auto`, `--bands auto`.
     pub auto: AutoOptions,
 }
 
@@ -140,7 +140,7 @@ impl Default for BakeOptions {
     }
 }
 
-/// Automatic sample and band counts (issue 7: model no more than a scene needs), both held to
+/// Automatic sample and band counts (model no more than a scene needs), both held to
 /// [`BakeOptions::tolerance`].
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct AutoOptions {
@@ -156,7 +156,7 @@ pub struct AutoOptions {
 pub const DEFAULT_MAX_BANDS: usize = 6;
 
 /// Share of the tolerance `--quantize auto` gets when other choices are automatic too: u16
-/// costs ~1e-5 relative (README "Automatic choices"), so this only decides whether u8 (~4e-3)
+/// costs ~1e-5 relative (docs/automatic.md), so this only decides whether u8 (~4e-3)
 /// fits; a small share leaves the rest to the bands and samples, which cost rays and bytes.
 pub const QUANTIZE_SHARE: f64 = 0.2;
 

@@ -1102,7 +1102,7 @@ pub fn memory_table(rows: &[MemoryRow]) -> String {
     s
 }
 
-/// Issue 10's end-to-end comparison: a bake's cost is the rays it *needs*. For one mesh, the
+/// The end-to-end comparison: a bake's cost is the rays it *needs*. For one mesh, the
 /// rays per vertex each sampling strategy needs to reach a shaded-radiance error (from an
 /// [`crate::accuracy::sweep`] on a subset of the vertices, default environment, 3 bands), the
 /// time Embree's best mode would spend on just the rays of a plain bake with that strategy (all

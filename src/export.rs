@@ -477,8 +477,8 @@ fn commit(files: &[(PathBuf, Vec<u8>)]) -> Result<()> {
 /// Raw elements of an accessor: `count` elements of `elem_size` bytes each (matrix columns keep
 /// their 4-byte padding), sparse substitution applied.
 ///
-/// TODO(accessor owner): this is the byte-level sibling of `scene::accessor::read_f32`; it may
-/// move to `scene/accessor.rs`.
+/// The byte-level sibling of `scene::accessor::read_f32`: export copies accessors' bytes as they
+/// are, where import decodes them to floats.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Elements {
     pub component_type: u64,
@@ -751,7 +751,7 @@ fn f32_number(x: f32) -> Value {
         .unwrap_or(Value::Null)
 }
 
-/// Instancing (issue 7): whether node `b`'s placements of a mesh may share the data baked for
+/// Instancing: whether node `b`'s placements of a mesh may share the data baked for
 /// node `a`'s placements of it, and at what cost. `Some(0.0)` when every primitive's transfer
 /// is bit-identical (e.g. unshadowed transfer under pure translations: it depends only on the
 /// world normal). Otherwise, only for a ray-traced transfer, `Some(e)` when

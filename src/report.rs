@@ -1,4 +1,4 @@
-//! `bake --report FILE.json` (issue 7): everything a bake chose and measured, as JSON that is
+//! `bake --report FILE.json`: everything a bake chose and measured, as JSON that is
 //! stable for diffs — fields in fixed struct order, no paths beyond the input's file name, no
 //! timestamps, and timings only under `"timing"` when asked for (`--report-timing`). The same
 //! input, options and seed give the same bytes at any thread count.

@@ -1,4 +1,4 @@
-//! Issue 7, "model no more than a scene needs": rays skipped where they cannot matter
+//! "Model no more than a scene needs": rays skipped where they cannot matter
 //! (`Accel::hemisphere_clear`), `--samples auto`, `--bands auto`, `--report`.
 //!
 //! `cargo test --release --test adaptive -- --nocapture` prints the measured numbers.
@@ -752,7 +752,7 @@ fn shaded_file(path: &Path) -> Vec<[f32; 3]> {
 
 #[test]
 fn all_auto_choices_together_meet_the_tolerance_against_a_many_band_reference() {
-    // Issue 7: `--bands auto --samples auto --quantize auto` share the tolerance (spec eq. 22),
+    // `--bands auto --samples auto --quantize auto` share the tolerance (spec eq. 22),
     // so the stored result as a whole — truncation, noise and rounding — is within T of a
     // bake with more bands and far more rays. CIE overcast sky, shadowed.
     let d = tempfile::tempdir().unwrap();

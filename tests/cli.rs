@@ -779,7 +779,7 @@ fn bake_prints_a_summary_on_stderr_and_nothing_on_stdout() {
         "1 primitive placements",
         "4 vertices",
         "2 triangles",
-        // A lone quad's hemispheres are clear: exact unshadowed transfer, no rays (issue 7).
+        // A lone quad's hemispheres are clear: exact unshadowed transfer, no rays.
         "0 rays in ",
         "4 vertices clear",
         " Mrays/s",

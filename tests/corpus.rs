@@ -494,7 +494,7 @@ fn interreflected_textured_models_validate_and_render() {
 // ---------------------------------------------------------------------------------------------
 // 2. Determinism across thread counts and runs
 
-/// Issue 9: every corpus asset that bakes gives the same bytes at `--threads 1`, `2` and `4`
+/// Every corpus asset that bakes gives the same bytes at `--threads 1`, `2` and `4`
 /// (more threads than this machine's cores: the split of work changes, the result must not) and
 /// across two runs at the same count, for shadowed (bundle tracing) and interreflected (closest
 /// hits and the coupled bounce pass) transfer.

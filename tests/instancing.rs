@@ -1,4 +1,4 @@
-//! Instancing (issue 7): a mesh placed by several nodes shares one baked copy when the
+//! Instancing: a mesh placed by several nodes shares one baked copy when the
 //! placements' transfers are the same — bit-identical (unshadowed transfer under pure
 //! translations), or for ray-traced transfers within `BakeOptions::tolerance` of relative RMS
 //! shaded radiance — and is duplicated as a whole otherwise.

@@ -1,4 +1,4 @@
-//! `--max-memory` and the peak-memory estimate (issue 9: resource bounds before allocation).
+//! `--max-memory` and the peak-memory estimate (resource bounds before allocation).
 //!
 //! The estimate must be an upper bound of the real peak resident set (VmHWM, which the binary
 //! prints after a bake on Linux) without being uselessly loose, and a limit below it must refuse

@@ -1,4 +1,4 @@
-//! Round-trip fidelity (issue 9): a differential check of every bakeable corpus model against its
+//! Round-trip fidelity: a differential check of every bakeable corpus model against its
 //! baked output, proving that ONLY the additions documented in src/export.rs changed.
 //!
 //! Allowed differences (src/export.rs module doc): `extensionsUsed` gains the extension; root

@@ -67,7 +67,7 @@ fn merged_shards_equal_full_bake_bit_for_bit() {
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(a), bits(b), "{kind:?}");
         }
-        // The partial format does not carry the clear-vertex count (issue 7); all else equal.
+        // The partial format does not carry the clear-vertex count; all else equal.
         let merged = shbake::transfer::Transfer {
             clear_vertices: full.clear_vertices,
             ..merged

@@ -1,4 +1,4 @@
-//! Adaptive sample counts (`--samples auto`, issue 7): per vertex, trace rounds of rays until the
+//! Adaptive sample counts (`--samples auto`): per vertex, trace rounds of rays until the
 //! estimated standard error of the *shaded* result S = Σ_i L_i·g_i falls below the tolerance.
 //!
 //! Points: one progressive Owen-scrambled Sobol' sequence per vertex ([`OwenSobol`], Burley
