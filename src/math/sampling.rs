@@ -98,6 +98,8 @@ pub fn invert_cosine_hemisphere(d: DVec3) -> DVec2 {
 pub struct FibonacciCosine {
     /// (cos, sin) of 2π·frac(i/Φ) for i < n.
     azimuth: Vec<DVec2>,
+    /// (i + ½)/n, the unshifted first coordinate.
+    first: Vec<f64>,
 }
 
 impl FibonacciCosine {
@@ -111,7 +113,8 @@ impl FibonacciCosine {
                 DVec2::new(c, s)
             })
             .collect();
-        FibonacciCosine { azimuth }
+        let first = (0..n).map(|i| (i as f64 + 0.5) / n as f64).collect();
+        FibonacciCosine { azimuth, first }
     }
 
     /// The number of points n.
@@ -129,10 +132,18 @@ impl FibonacciCosine {
     /// The n local directions (pole +Z) for the lattice shifted by `shift`, in point order.
     pub fn directions(&self, shift: DVec2, mut emit: impl FnMut(DVec3)) {
         use crate::math::sequence::wrap01;
-        let n = self.azimuth.len() as f64;
         let (s, c) = (2.0 * PI * shift.y).sin_cos();
-        for (i, a) in self.azimuth.iter().enumerate() {
-            let x = wrap01((i as f64 + 0.5) / n + shift.x);
+        for (a, &x0) in self.azimuth.iter().zip(&self.first) {
+            // wrap01 of a sum in [0, 2) without its floor, a libm call on baseline x86-64:
+            // x − 1 is exact on [1, 2) (Sterbenz), so the value is the same.
+            let x = x0 + shift.x;
+            let x = if (0.0..1.0).contains(&x) {
+                x
+            } else if (1.0..2.0).contains(&x) {
+                x - 1.0
+            } else {
+                wrap01(x)
+            };
             let r = x.sqrt();
             let (cos, sin) = (a.x * c - a.y * s, a.y * c + a.x * s);
             emit(DVec3::new(r * cos, r * sin, (1.0 - x).max(0.0).sqrt()));
