@@ -1,6 +1,6 @@
 //! The check on every corpus asset: does `bake --bands auto --samples auto --quantize auto`
 //! meet `--tolerance` against a bake with more bands and far more rays, and what does it cost
-//! beside the fixed defaults? `cargo bench --bench auto` (README "Automatic choices").
+//! beside the fixed defaults? `cargo bench --bench auto` (docs/automatic.md).
 //!
 //! For each corpus model that bakes (compressed ones are refused by design and skipped) and each
 //! environment, it runs the real CLI three ways: the reference (`--bands R --samples S --sampler

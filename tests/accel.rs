@@ -4,22 +4,16 @@
 //! Both traversals share the leaf test, so the answers must be identical: the only tolerated
 //! difference is which of two triangles hit at the same t (a shared edge) `closest_hit` reports.
 
+mod common;
+
 use glam::Vec3;
 use shbake::accel::{Accel, Hit, Simd};
 use shbake::bench::{self, BenchMesh, RayBatch};
 use shbake::math::sequence::Rng;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 fn corpus_model(rel: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/corpus/models")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipping: {} not found", p.display());
-        None
-    }
+    common::corpus_path(&format!("models/{rel}"))
 }
 
 /// One `Accel` per traversal path this CPU can run (`Simd::available`, fastest first: the

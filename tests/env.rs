@@ -1,6 +1,8 @@
 //! Environment maps: equirect convention, exact-solid-angle SH projection, .hdr/.exr loading and
 //! the default sky (spec/environment.md).
 
+mod common;
+
 use glam::DVec3;
 use shbake::env::{
     self, default::SUN_DIR, load, load_with_report, pixel_dir, project, reconstruct,
@@ -14,13 +16,7 @@ use std::path::{Path, PathBuf};
 const C1: f64 = 0.488_602_511_902_919_9; // √(3/(4π))
 
 fn corpus_env() -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus/env");
-    if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!("skipping: corpus not found at {}", p.display());
-        None
-    }
+    common::corpus_path("env")
 }
 
 fn f32x3(v: [f64; 3]) -> [f32; 3] {

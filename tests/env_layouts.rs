@@ -1,5 +1,7 @@
 //! Environment layouts (equirect fast path, angular probes, cube maps) and projection speed.
 
+mod common;
+
 use shbake::env::{project, EnvMap};
 use std::time::Instant;
 
@@ -82,7 +84,6 @@ use shbake::env::{load_env, project_layout, LayoutChoice, LoadOptions};
 use shbake::math::quadrature::{gauss_legendre, sphere_for_bands};
 use shbake::math::sh::Basis;
 use std::f64::consts::PI;
-use std::path::Path;
 
 const CUBES: [(Layout, usize, usize); 4] = [
     (Layout::CrossHorizontal, 128, 96),
@@ -263,15 +264,7 @@ fn every_layout_projects_a_smooth_map_like_the_exact_integral() {
 }
 
 fn corpus_exr(name: &str) -> Option<std::path::PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/corpus/env/exr")
-        .join(name);
-    if p.is_file() {
-        Some(p)
-    } else {
-        eprintln!("skipping: corpus file not found at {}", p.display());
-        None
-    }
+    common::corpus_path(&format!("env/exr/{name}"))
 }
 
 /// KernerEnvCube.exr and KernerEnvLatLong.exr are the same environment in OpenEXR's two

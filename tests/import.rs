@@ -1,6 +1,8 @@
 //! glTF reading, accessor decoding and world-space import: synthetic assets built here (JSON +
 //! bytes in a temp dir) with independently computed expectations, and the shared corpus.
 
+mod common;
+
 use glam::{Mat4, Quat, Vec3};
 use serde_json::{json, Value};
 use shbake::scene::accessor::{read_f32, read_indices};
@@ -13,13 +15,7 @@ use std::path::{Path, PathBuf};
 // ---------------------------------------------------------------- helpers
 
 fn corpus() -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/corpus/models");
-    if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!("skipping: corpus not found at {}", p.display());
-        None
-    }
+    common::corpus_path("models")
 }
 
 macro_rules! corpus_or_skip {

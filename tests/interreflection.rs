@@ -4,6 +4,8 @@
 //! convergence with samples, the hit-store memory bound and determinism; per-vertex albedo from
 //! a small in-memory glTF.
 
+mod common;
+
 use glam::{DVec3, Vec3};
 use shbake::scene::albedo::{self, srgb_to_linear};
 use shbake::scene::{Placement, Scene};
@@ -567,12 +569,11 @@ fn reciprocating_saw_bake() {
         eprintln!("skipping the ReciprocatingSaw bake (set SHBAKE_SAW_BAKE=1)");
         return;
     }
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/corpus/models/ReciprocatingSaw/glTF-Binary/ReciprocatingSaw.glb");
-    if !path.exists() {
-        eprintln!("skipping: {} is absent", path.display());
+    let Some(path) =
+        common::corpus_path("models/ReciprocatingSaw/glTF-Binary/ReciprocatingSaw.glb")
+    else {
         return;
-    }
+    };
     let asset = shbake::scene::asset::read(&path).expect("read");
     let sc = shbake::scene::import::import(&asset, None).expect("import");
     let alb = albedo::scene_albedo(&asset, &sc).expect("albedo");

@@ -3,11 +3,12 @@
 //! minimal: half its λ goes negative again). Prints a table of min radiance / min irradiance
 //! by band count and window, and the Sloan attenuation per band.
 
+mod common;
+
 use shbake::env::{default_env, load, project, EnvMap};
 use shbake::math::window::{
     dering, fibonacci_sphere, min_reconstruction, min_reconstruction_windowed, Window, WindowKind,
 };
-use std::path::Path;
 
 /// Independent check on a different, denser direction set (no refinement): min over channels.
 fn min_on_dense(coeffs: &[[f64; 3]], n: usize) -> f64 {
@@ -98,18 +99,11 @@ fn table(name: &str, env: &EnvMap) {
 #[test]
 fn sun_dominated_maps_ring_and_sloan_window_derings() {
     table("default sky 512x256", &default_env(512, 256));
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/corpus/env/hdr_polyhaven_1k/pedestrian_overpass_1k.hdr");
-    if p.is_file() {
+    if let Some(p) = common::corpus_path("env/hdr_polyhaven_1k/pedestrian_overpass_1k.hdr") {
         match load(&p) {
             Ok(env) => table("pedestrian_overpass_1k", &env),
             Err(e) => panic!("{e}"),
         }
-    } else {
-        eprintln!(
-            "skipping pedestrian_overpass: corpus not found at {}",
-            p.display()
-        );
     }
 }
 

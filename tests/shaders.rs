@@ -9,6 +9,8 @@
 //! component or index in a snippet fails here. The Rust mirror then evaluates exactly those terms
 //! on attributes packed by the spec rule and is compared with the direct sum.
 
+mod common;
+
 use glam::DVec3;
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use naga::{BinaryOperator, Expression, Function, Handle, Literal, Module, Statement, TypeInner};
@@ -923,7 +925,7 @@ fn glslang_vert(text: &str) -> Option<Result<(), String>> {
     let mut child = match child {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("skipping: glslangValidator not available ({e})");
+            common::skip_or_fail(&format!("glslangValidator not available ({e})"));
             return None;
         }
     };

@@ -35,6 +35,21 @@ pub fn corpus() -> Option<PathBuf> {
     }
 }
 
+/// A file or folder of the shared corpus by its path below `corpus/` (for example
+/// `models/Box/glTF/Box.gltf`), if present; otherwise skips (or, under CI, fails) like
+/// [`corpus`].
+pub fn corpus_path(rel: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/corpus")
+        .join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        skip_or_fail(&format!("corpus file not found at {}", p.display()));
+        None
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Running the binary
 
