@@ -338,8 +338,11 @@ pub struct Row {
     /// tracing, SH accumulation) in million vertex·samples per second, at 1 and at T threads.
     pub bake: [Rate; 2],
     /// The whole `shbake bake` command ([`time_cli`]) in million vertex·samples per second, at
-    /// 1 and at T threads (0 when not measured).
+    /// 1 and at T threads (0 when not measured); one run per round, beside the bundles.
     pub cli: [Rate; 2],
+    /// Medians over the rounds of the CLI's rate over the round's Embree best-mode tracing rate
+    /// ([`round_ratios`]), at 1 and at T threads (NaN when not measured).
+    pub ratio_cli: [f64; 2],
     /// Per-mode medians of the Embree runs, one run per round (see the module comment), with
     /// the build time of the first run (the only one that times builds).
     pub embree: Option<EmbreeRates>,
@@ -694,7 +697,8 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
             modes.push(best);
         }
     }
-    let (mut bundle, mut runs) = ([vec![], vec![]], vec![]);
+    let (mut bundle, mut cli, mut runs) = ([vec![], vec![]], [vec![], vec![]], vec![]);
+    let vs = row.verts as f64 * opts.k as f64 / 1e6;
     for round in 0..=reps {
         if let Some(script) = opts.embree.as_ref().filter(|_| round > 0) {
             runs.push(embree(
@@ -718,6 +722,13 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
         for slot in 0..2 {
             bundle[slot].push(b[slot].median);
         }
+        // The whole command, in the same rounds, so that its ratio is bracketed too.
+        if let (true, Some(exe)) = (opts.bake, &opts.cli) {
+            for (slot, t) in threads.into_iter().enumerate() {
+                let secs = time_cli(exe, file, opts.k, t, 1)?;
+                cli[slot].push(vs / secs[0].max(1e-12));
+            }
+        }
     }
     row.embree = EmbreeRates::median(&runs).map(|mut e| {
         e.build_ms = full.as_ref().map_or(0.0, |f| f.build_ms);
@@ -735,23 +746,28 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
             }
             row.ratio_best[slot] = Rate::of(rounds).median;
             row.ratio_peak[slot] = peak_ratio(&bundle[slot], &runs, &best, slot);
+            row.ratio_cli[slot] = if cli[slot].is_empty() {
+                f64::NAN
+            } else {
+                Rate::of(round_ratios(&cli[slot], &runs, &best, slot)).median
+            };
         }
     } else {
         row.ratio_single = [f64::NAN; 2];
         row.ratio_best = [f64::NAN; 2];
         row.ratio_peak = [f64::NAN; 2];
+        row.ratio_cli = [f64::NAN; 2];
     }
     row.bundle = bundle.map(Rate::of);
+    if !cli[0].is_empty() {
+        row.cli = cli.map(Rate::of);
+    }
     if opts.bake {
         let scene = import::import(&asset::read(file)?, None)?;
         for (slot, threads) in [1, opts.threads].into_iter().enumerate() {
             let secs = time_bake(&scene, opts.k, threads, opts.reps, opts.seed)?;
             let vs = row.verts as f64 * opts.k as f64 / 1e6;
             row.bake[slot] = Rate::of(secs.iter().map(|s| vs / s.max(1e-12)).collect());
-            if let Some(exe) = &opts.cli {
-                let secs = time_cli(exe, file, opts.k, threads, opts.reps)?;
-                row.cli[slot] = Rate::of(secs.iter().map(|s| vs / s.max(1e-12)).collect());
-            }
         }
     }
     Ok(row)
@@ -893,17 +909,12 @@ pub fn table(rows: &[Row], threads: usize) -> String {
                 "–".into()
             }
         };
-        let cli = [r.cli[0].median, r.cli[1].median];
-        let cli_ratio = match &r.embree {
-            Some(e) => [0, 1].map(|slot| cli[slot] / e.best(slot).1),
-            None => [f64::NAN; 2],
-        };
         let _ = writeln!(
             s,
             "| {} | {} | {} |",
             pair([r.bake[0].median, r.bake[1].median]),
-            pair(cli),
-            pair(cli_ratio)
+            pair([r.cli[0].median, r.cli[1].median]),
+            pair(r.ratio_cli)
         );
     }
     s
