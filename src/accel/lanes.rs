@@ -305,18 +305,21 @@ mod x86 {
         }
         /// Bit i of every byte gathered by one byte-wise shift and `vpmovmskb` per half:
         /// shifting 16-bit lanes left by 7 − i brings bit i of both bytes to their top bits.
+        /// A plain loop: a closure handed to `array::from_fn` is a function of its own, compiled
+        /// without AVX2 when it is not inlined, and then calls each intrinsic out of line.
         #[inline(always)]
         unsafe fn transpose(k: &[u8; GROUP]) -> [u64; 8] {
             unsafe {
                 let lo = _mm256_loadu_si256(k.as_ptr().cast());
                 let hi = _mm256_loadu_si256(k.as_ptr().add(32).cast());
-                let shift = |v: __m256i, s: i32| _mm256_sll_epi16(v, _mm_cvtsi32_si128(s));
-                std::array::from_fn(|i| {
-                    let s = 7 - i as i32;
-                    let a = _mm256_movemask_epi8(shift(lo, s)) as u32;
-                    let b = _mm256_movemask_epi8(shift(hi, s)) as u32;
-                    u64::from(a) | u64::from(b) << 32
-                })
+                let mut out = [0_u64; 8];
+                for (i, o) in out.iter_mut().enumerate() {
+                    let s = _mm_cvtsi32_si128(7 - i as i32);
+                    let a = _mm256_movemask_epi8(_mm256_sll_epi16(lo, s)) as u32;
+                    let b = _mm256_movemask_epi8(_mm256_sll_epi16(hi, s)) as u32;
+                    *o = u64::from(a) | u64::from(b) << 32;
+                }
+                out
             }
         }
     }
@@ -383,12 +386,13 @@ impl<V: Lanes> PackTerms<V> {
     pub(super) unsafe fn new(p: &TriPack, o: Vec3A) -> Self {
         // SAFETY: `V`'s instructions are available (caller's contract).
         unsafe {
-            let ld = |k: usize| V::row(&p.c[k]);
-            let (e1, e2) = ([ld(3), ld(4), ld(5)], [ld(6), ld(7), ld(8)]);
+            let c = &p.c;
+            let e1 = [V::row(&c[3]), V::row(&c[4]), V::row(&c[5])];
+            let e2 = [V::row(&c[6]), V::row(&c[7]), V::row(&c[8])];
             let tv = [
-                V::splat(o.x).sub(ld(0)),
-                V::splat(o.y).sub(ld(1)),
-                V::splat(o.z).sub(ld(2)),
+                V::splat(o.x).sub(V::row(&c[0])),
+                V::splat(o.y).sub(V::row(&c[1])),
+                V::splat(o.z).sub(V::row(&c[2])),
             ];
             let q = cross(tv, e1);
             PackTerms {
@@ -412,7 +416,8 @@ impl<V: Lanes8> PackTerms<V> {
     pub(super) unsafe fn hits(&self, d: [f32; 3], tmax: f32) -> u32 {
         // SAFETY: `V`'s instructions are available (caller's contract).
         unsafe {
-            let d = d.map(|c| V::splat(c));
+            // Not `d.map(..)`: see `transpose` on closures and intrinsics.
+            let d = [V::splat(d[0]), V::splat(d[1]), V::splat(d[2])];
             let det = dot(d, self.b);
             let abs = det.abs();
             let u = dot(d, self.a).flip_by(det);

@@ -58,9 +58,13 @@ impl Accel {
             loop {
                 mask &= !occ;
                 if let (true, Some(n)) = (mask != 0, self.nodes.get(node as usize)) {
-                    let plane = |k: usize| V::row(&n.b[k]).sub(o3[k % 3]);
-                    let (nx, ny, nz) = (plane(near[0]), plane(near[1]), plane(near[2]));
-                    let (fx, fy, fz) = (plane(far[0]), plane(far[1]), plane(far[2]));
+                    // No closures around the register operations: see `Lanes8::transpose`.
+                    let nx = V::row(&n.b[near[0]]).sub(o3[0]);
+                    let ny = V::row(&n.b[near[1]]).sub(o3[1]);
+                    let nz = V::row(&n.b[near[2]]).sub(o3[2]);
+                    let fx = V::row(&n.b[far[0]]).sub(o3[0]);
+                    let fy = V::row(&n.b[far[1]]).sub(o3[1]);
+                    let fz = V::row(&n.b[far[2]]).sub(o3[2]);
                     // Per ray, the children it enters; per child, the nearest entry.
                     let mut entered = [0_u8; GROUP];
                     let mut entry = inf;
