@@ -3,7 +3,7 @@
 use super::{Accel, OFFSET_ULPS};
 use glam::{Vec3, Vec3A};
 
-/// Conservative "nothing above the tangent plane" test for skipping a vertex's rays (issue 7).
+/// Conservative "nothing above the tangent plane" test for skipping a vertex's rays.
 /// Self-contained: it walks obvhs' BVH2 node boxes and the prepared triangles, independent of
 /// the wide traversal above.
 impl Accel {

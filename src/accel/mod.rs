@@ -92,7 +92,7 @@ const OFFSET_ABS_REL: f32 = 1.0 / (1 << 20) as f32;
 
 /// Cost of one ray's test against one 8-lane [`TriPack`] relative to one 8-wide node test, in
 /// the SAH cost of [`collapse`]. The profile of the stream puts the per-ray loops at about 13
-/// and 7 cycles; measured (same-session A/B, best of alternated rounds, 1 thread, K = 256):
+/// and 7 cycles; measured (A/B in one run, best of alternated rounds, 1 thread, K = 256):
 /// 1.0, 1.5, 2.0 and 3.0 within noise of each other on the saw.
 const PACK_COST: f32 = 1.5;
 
