@@ -97,12 +97,6 @@ impl Simd {
     pub fn selected() -> Simd {
         Simd::from_env().ok().flatten().unwrap_or_else(Simd::best)
     }
-
-    /// The narrower of this path and `other`: what a traversal limited to `other` runs.
-    #[must_use]
-    pub fn at_most(self, other: Simd) -> Simd {
-        self.min(other)
-    }
 }
 
 fn names(v: &[Simd]) -> String {
