@@ -417,6 +417,29 @@ impl GroupRays {
         }
     }
 
+    /// The group `range` (at most [`GROUP`] rays with the octant of its first, unless they are
+    /// not live) as the streams read it: the windows of its rows, its live rays as a bit mask
+    /// over the range, and the near and far slab planes of its direction signs (as
+    /// [`SlabRay::new`]).
+    #[inline(always)]
+    fn group(&self, range: Range<usize>) -> Group<'_> {
+        debug_assert!(range.len() <= GROUP);
+        // Windows, not copies: six copies per group were six memcpy calls.
+        let w = |a| GroupRays::window(a, range.start);
+        let mut live: u64 = 0;
+        for (lane, &oct) in self.octant[range.clone()].iter().enumerate() {
+            live |= u64::from(oct != GroupRays::DEAD) << lane;
+        }
+        let (near, far) = slab_planes(self.octant[range.start]);
+        Group {
+            d: [w(&self.d[0]), w(&self.d[1]), w(&self.d[2])],
+            inv: [w(&self.inv[0]), w(&self.inv[1]), w(&self.inv[2])],
+            live,
+            near,
+            far,
+        }
+    }
+
     /// The [`GROUP`] entries of `a` (a row of `d` or `inv`) from `start` < [`BIN_CHUNK`]: the
     /// group starting there, then whatever follows (not live in that group).
     #[inline(always)]
@@ -471,6 +494,19 @@ impl GroupRays {
             *oct = if finite && !zero { o } else { Self::DEAD };
         }
     }
+}
+
+/// One group of a [`GroupRays`] chunk ([`GroupRays::group`]).
+struct Group<'a> {
+    /// Direction rows, x, y, z.
+    d: [&'a [f32; GROUP]; 3],
+    /// Safe reciprocal rows, x, y, z.
+    inv: [&'a [f32; GROUP]; 3],
+    /// The live rays, one bit per ray of the group.
+    live: u64,
+    /// Indices into [`Node8::b`] of the entry and exit plane per axis.
+    near: [usize; 3],
+    far: [usize; 3],
 }
 
 /// Traversal stack of [`Accel::stream`]: node and ray mask; allocated once per bundle.
@@ -862,46 +898,21 @@ impl Accel {
         out: &mut [bool],
     ) {
         use std::arch::x86_64::__m256;
-        let prepare = |rays: &mut GroupRays, cd: &[Vec3], order: &mut [u16; BIN_CHUNK]| {
-            rays.prepare(cd, order);
-        };
+        // The closure is defined here, so it is compiled with this function's features.
         // SAFETY: AVX2, AVX, POPCNT and BMI1/2 are enabled here (caller's contract).
-        self.bundle(
-            origin,
-            dirs,
-            tmax,
-            out,
-            prepare,
-            |o, rays, range, st| unsafe {
-                if tmax == f32::INFINITY {
-                    self.stream8::<__m256, false>(o, rays, range, tmax, st)
-                } else {
-                    self.stream8::<__m256, true>(o, rays, range, tmax, st)
-                }
-            },
-        );
+        let stream = |o, rays: &_, range, st: &mut _| unsafe {
+            self.stream8_any::<__m256>(o, rays, range, tmax, st)
+        };
+        self.bundle(origin, dirs, tmax, out, GroupRays::prepare, stream);
     }
 
     /// [`Accel::occluded_bundle`] in plain Rust ([`Accel::stream8`] over [`lanes::F8`]).
     fn occluded_bundle_portable(&self, origin: Vec3, dirs: &[Vec3], tmax: f32, out: &mut [bool]) {
-        let prepare = |rays: &mut GroupRays, cd: &[Vec3], order: &mut [u16; BIN_CHUNK]| {
-            rays.prepare(cd, order);
-        };
         // SAFETY: F8 needs no CPU feature.
-        self.bundle(
-            origin,
-            dirs,
-            tmax,
-            out,
-            prepare,
-            |o, rays, range, st| unsafe {
-                if tmax == f32::INFINITY {
-                    self.stream8::<lanes::F8, false>(o, rays, range, tmax, st)
-                } else {
-                    self.stream8::<lanes::F8, true>(o, rays, range, tmax, st)
-                }
-            },
-        );
+        let stream = |o, rays: &_, range, st: &mut _| unsafe {
+            self.stream8_any::<lanes::F8>(o, rays, range, tmax, st)
+        };
+        self.bundle(origin, dirs, tmax, out, GroupRays::prepare, stream);
     }
 
     /// [`Accel::occluded_wide`] compiled with AVX enabled.

@@ -4,7 +4,7 @@
 
 use super::lanes::{dot, PackTerms};
 use super::{
-    counting_sort, leaf_packs, slab_planes, Accel, GroupRays, StreamStack, BARY_SLACK, BIN_BITS,
+    counting_sort, leaf_packs, Accel, Group, GroupRays, StreamStack, BARY_SLACK, BIN_BITS,
     BIN_CHUNK, GROUP, RAY_BIT, SIGN_BIT, SLAB_TINY,
 };
 use glam::{Vec3, Vec3A};
@@ -238,20 +238,16 @@ impl Accel {
         st: &mut StreamStack,
     ) -> u64 {
         use std::arch::x86_64::*;
-        debug_assert!(range.len() <= GROUP);
-        // Windows, not copies: six copies per group were six memcpy calls.
-        let sl = |a| GroupRays::window(a, range.start);
-        let (dx, dy, dz) = (sl(&rays.d[0]), sl(&rays.d[1]), sl(&rays.d[2]));
-        let (ix, iy, iz) = (sl(&rays.inv[0]), sl(&rays.inv[1]), sl(&rays.inv[2]));
-        let mut live: u64 = 0;
-        for (lane, &oct) in rays.octant[range.clone()].iter().enumerate() {
-            live |= u64::from(oct != GroupRays::DEAD) << lane;
-        }
+        let Group {
+            d: [dx, dy, dz],
+            inv: [ix, iy, iz],
+            live,
+            near,
+            far,
+        } = rays.group(range);
         if live == 0 {
             return 0;
         }
-        // Near and far planes of each axis, from the group's direction signs (as SlabRay::new).
-        let (near, far) = slab_planes(rays.octant[range.start]);
         // SAFETY: AVX-512F/VL, AVX, POPCNT and BMI are enabled (caller's contract); node and
         // pack rows are 32-byte aligned rows of 8 f32.
         unsafe {

@@ -3,10 +3,34 @@
 //! compiled twice: with AVX2 (`__m256`) and portably ([`super::lanes::F8`], any target).
 
 use super::lanes::{Lanes8, PackTerms};
-use super::{leaf_packs, slab_planes, Accel, GroupRays, StreamStack, GROUP, LEAF};
+use super::{leaf_packs, Accel, Group, GroupRays, StreamStack, GROUP, LEAF};
 use glam::Vec3A;
 
 impl Accel {
+    /// [`Accel::stream8`] with the variant for `tmax`: the node test skips its min(·, tmax)
+    /// when tmax is +∞ (every bake query).
+    ///
+    /// # Safety
+    /// As [`Accel::stream8`].
+    #[inline(always)]
+    pub(super) unsafe fn stream8_any<V: Lanes8>(
+        &self,
+        o: Vec3A,
+        rays: &GroupRays,
+        range: std::ops::Range<usize>,
+        tmax: f32,
+        st: &mut StreamStack,
+    ) -> u64 {
+        // SAFETY: the caller's contract.
+        unsafe {
+            if tmax == f32::INFINITY {
+                self.stream8::<V, false>(o, rays, range, tmax, st)
+            } else {
+                self.stream8::<V, true>(o, rays, range, tmax, st)
+            }
+        }
+    }
+
     /// Any-hit traversal of the group `range` of `rays` (at most [`GROUP`] rays from the finite
     /// origin `o`, all with the octant `rays.octant[range.start]` unless they are not live).
     /// Returns the occluded rays as a bit mask over the range.
@@ -33,18 +57,16 @@ impl Accel {
         tmax: f32,
         st: &mut StreamStack,
     ) -> u64 {
-        debug_assert!(range.len() <= GROUP);
-        let sl = |a| GroupRays::window(a, range.start);
-        let (dx, dy, dz) = (sl(&rays.d[0]), sl(&rays.d[1]), sl(&rays.d[2]));
-        let (ix, iy, iz) = (sl(&rays.inv[0]), sl(&rays.inv[1]), sl(&rays.inv[2]));
-        let mut live: u64 = 0;
-        for (lane, &oct) in rays.octant[range.clone()].iter().enumerate() {
-            live |= u64::from(oct != GroupRays::DEAD) << lane;
-        }
+        let Group {
+            d: [dx, dy, dz],
+            inv: [ix, iy, iz],
+            live,
+            near,
+            far,
+        } = rays.group(range);
         if live == 0 {
             return 0;
         }
-        let (near, far) = slab_planes(rays.octant[range.start]);
         // SAFETY: `V`'s instructions are available (caller's contract).
         unsafe {
             let zero = V::splat(0.0);
