@@ -18,10 +18,10 @@
 
 use crate::accel::Accel;
 use crate::error::{Error, Result};
-use crate::math::sampling::{frame, to_world, FibonacciCosine};
-use crate::math::sequence::{PointSet, Rng};
+use crate::math::sampling::frame;
+use crate::math::sequence::Rng;
 use crate::scene::{asset, import};
-use crate::transfer::Importance;
+use crate::transfer::{VertexRays, DEFAULT_IMPORTANCE, DEFAULT_SAMPLER};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use std::fmt::Write as _;
@@ -167,15 +167,8 @@ impl RayBatch {
             starts: Vec::with_capacity(range.len() + 1),
             dirs: Vec::with_capacity(range.len() * k),
         };
-        // The bake's default rays (transfer::sample_visibility_bundle's Fibonacci branch).
-        const _: () = assert!(matches!(
-            (
-                crate::transfer::DEFAULT_SAMPLER,
-                crate::transfer::DEFAULT_IMPORTANCE
-            ),
-            (PointSet::Fibonacci, Importance::Cosine)
-        ));
-        let fib = FibonacciCosine::new(k);
+        let mut rays = VertexRays::new();
+        let mut weights = Vec::with_capacity(k);
         b.starts.push(0);
         for v in range {
             let p = mesh.positions[v];
@@ -185,9 +178,16 @@ impl RayBatch {
                 let (t, bt, n) = frame(n / len2.sqrt());
                 b.origins.push(accel.offset_origin(p, n.as_vec3()));
                 let mut rng = Rng::for_element(seed, v as u64);
-                fib.directions(rng.next_dvec2(), |local| {
-                    b.dirs.push(to_world(local, t, bt, n).as_vec3());
-                });
+                weights.clear();
+                rays.generate(
+                    DEFAULT_SAMPLER,
+                    DEFAULT_IMPORTANCE,
+                    k,
+                    &mut rng,
+                    (t, bt, n),
+                    &mut b.dirs,
+                    &mut weights,
+                );
             } else {
                 b.origins.push(Vec3::ZERO);
             }

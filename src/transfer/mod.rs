@@ -248,31 +248,81 @@ pub fn radiance_channels(transfer: &[f32], channels: usize, env: &ShRgb) -> [f32
     acc.map(|x| x as f32)
 }
 
+/// The hemisphere rays of one vertex as the bake draws them: `sampler` points on the unit
+/// square warped by `importance` (estimator weight 1 for cosine, 2·cos θ for uniform), from the
+/// vertex's RNG. The default set (Fibonacci × cosine) goes through its prepared lattice
+/// ([`FibonacciCosine`], the same rays without a sincos per ray). Holds only buffers: the
+/// rays depend on the arguments alone. The bench traces exactly these rays.
+#[derive(Debug, Default)]
+pub struct VertexRays {
+    points: Vec<DVec2>,
+    fibonacci: Option<FibonacciCosine>,
+}
+
+impl VertexRays {
+    /// Empty buffers.
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Appends `samples` world directions, in the frame (t, b, n) whose pole is n, to `dirs`
+    /// and their weights to `weights`, drawing from `rng`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn generate(
+        &mut self,
+        sampler: PointSet,
+        importance: Importance,
+        samples: usize,
+        rng: &mut Rng,
+        (t, b, n): (DVec3, DVec3, DVec3),
+        dirs: &mut Vec<Vec3>,
+        weights: &mut Vec<f64>,
+    ) {
+        let start = dirs.len();
+        if sampler == PointSet::Fibonacci && importance == Importance::Cosine {
+            // unit_square's Fibonacci set draws only its shift.
+            let fib = match &mut self.fibonacci {
+                Some(f) if f.len() == samples => f,
+                slot => slot.insert(FibonacciCosine::new(samples)),
+            };
+            fib.directions(rng.next_dvec2(), |local| {
+                dirs.push(to_world(local, t, b, n).as_vec3());
+            });
+            weights.resize(weights.len() + dirs.len() - start, 1.0);
+        } else {
+            unit_square(sampler, samples, rng, &mut self.points);
+            for &u in &self.points {
+                let (local, w) = warp(importance, u);
+                dirs.push(to_world(local, t, b, n).as_vec3());
+                weights.push(w);
+            }
+        }
+    }
+}
+
 /// Per-thread scratch: SH values of one direction and the running sums (n² each).
 struct Scratch {
-    /// The current vertex's points on the unit square.
-    points: Vec<DVec2>,
+    /// Buffers of the current vertex's ray generation.
+    rays: VertexRays,
     /// The current vertex's ray directions, their estimator weights and occlusion answers.
     dirs: Vec<Vec3>,
     weights: Vec<f64>,
     blocked: Vec<bool>,
     y: Vec<f32>,
     acc: Vec<f64>,
-    /// The prepared lattice of the default rays (Fibonacci, cosine-weighted), made on first use.
-    fibonacci: Option<FibonacciCosine>,
 }
 
 impl Scratch {
     /// Scratch for `samples` rays and `nc` coefficients.
     fn new(samples: usize, nc: usize) -> Self {
         Scratch {
-            points: Vec::with_capacity(samples),
+            rays: VertexRays::new(),
             dirs: Vec::with_capacity(samples),
             weights: Vec::with_capacity(samples),
             blocked: Vec::with_capacity(samples),
             y: vec![0.0; nc],
             acc: vec![0.0; nc],
-            fibonacci: None,
         }
     }
 }
@@ -442,26 +492,15 @@ fn sample_visibility_bundle(
     let mut rng = Rng::for_element(opts.seed, global_index);
     s.dirs.clear();
     s.weights.clear();
-    if opts.sampler == PointSet::Fibonacci && opts.importance == Importance::Cosine {
-        // The same rays as the generic branch (unit_square's Fibonacci set draws only its
-        // shift), with the lattice's azimuths prepared once; the cosine weight is 1.
-        let fib = match &mut s.fibonacci {
-            Some(f) if f.len() == opts.samples => f,
-            slot => slot.insert(FibonacciCosine::new(opts.samples)),
-        };
-        let dirs = &mut s.dirs;
-        fib.directions(rng.next_dvec2(), |local| {
-            dirs.push(to_world(local, t, b, n).as_vec3());
-        });
-        s.weights.resize(s.dirs.len(), 1.0);
-    } else {
-        unit_square(opts.sampler, opts.samples, &mut rng, &mut s.points);
-        for &u in &s.points {
-            let (local, w) = warp(opts.importance, u);
-            s.dirs.push(to_world(local, t, b, n).as_vec3());
-            s.weights.push(w);
-        }
-    }
+    s.rays.generate(
+        opts.sampler,
+        opts.importance,
+        opts.samples,
+        &mut rng,
+        (t, b, n),
+        &mut s.dirs,
+        &mut s.weights,
+    );
     s.blocked.clear();
     s.blocked.resize(s.dirs.len(), false);
     blocked_all(origin, &s.dirs, &mut s.blocked);
