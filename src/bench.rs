@@ -439,43 +439,33 @@ pub fn cpu_features() -> String {
     }
 }
 
-/// Wall times (s) of `reps` runs of `shbake bake FILE --transfer shadowed --bands 3 --samples
-/// k --threads T` (the whole command: import, BVH, transfer, export), output to a temporary
-/// file.
-pub fn time_cli(
-    exe: &Path,
-    file: &Path,
-    k: usize,
-    threads: usize,
-    reps: usize,
-) -> Result<Vec<f64>> {
+/// Wall time (s) of one `shbake bake FILE --transfer shadowed --bands 3 --samples k --threads
+/// T` (the whole command: import, BVH, transfer, export), written to a temporary file.
+pub fn time_cli(exe: &Path, file: &Path, k: usize, threads: usize) -> Result<f64> {
     let out = std::env::temp_dir().join(format!("shbake-bench-{}.glb", std::process::id()));
-    let mut secs = Vec::new();
-    for _ in 0..reps.max(1) {
-        let t0 = Instant::now();
-        let run = std::process::Command::new(exe)
-            .arg("bake")
-            .arg(file)
-            .arg("-o")
-            .arg(&out)
-            .args(["--transfer", "shadowed", "--bands", "3", "--samples"])
-            .arg(k.to_string())
-            .arg("--threads")
-            .arg(threads.to_string())
-            .output()
-            .map_err(|e| Error::io(exe, e))?;
-        secs.push(t0.elapsed().as_secs_f64());
-        if !run.status.success() {
-            return Err(Error::invalid(
-                file,
-                format!(
-                    "shbake bake failed: {}",
-                    String::from_utf8_lossy(&run.stderr)
-                ),
-            ));
-        }
-    }
+    let t0 = Instant::now();
+    let run = std::process::Command::new(exe)
+        .arg("bake")
+        .arg(file)
+        .arg("-o")
+        .arg(&out)
+        .args(["--transfer", "shadowed", "--bands", "3", "--samples"])
+        .arg(k.to_string())
+        .arg("--threads")
+        .arg(threads.to_string())
+        .output()
+        .map_err(|e| Error::io(exe, e))?;
+    let secs = t0.elapsed().as_secs_f64();
     let _ = std::fs::remove_file(&out);
+    if !run.status.success() {
+        return Err(Error::invalid(
+            file,
+            format!(
+                "shbake bake failed: {}",
+                String::from_utf8_lossy(&run.stderr)
+            ),
+        ));
+    }
     Ok(secs)
 }
 
@@ -725,8 +715,8 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
         // The whole command, in the same rounds, so that its ratio is bracketed too.
         if let (true, Some(exe)) = (opts.bake, &opts.cli) {
             for (slot, t) in threads.into_iter().enumerate() {
-                let secs = time_cli(exe, file, opts.k, t, 1)?;
-                cli[slot].push(vs / secs[0].max(1e-12));
+                let secs = time_cli(exe, file, opts.k, t)?;
+                cli[slot].push(vs / secs.max(1e-12));
             }
         }
     }
@@ -766,7 +756,6 @@ pub fn bench_mesh(mesh: &BenchMesh, file: &Path, opts: &BenchOptions) -> Result<
         let scene = import::import(&asset::read(file)?, None)?;
         for (slot, threads) in [1, opts.threads].into_iter().enumerate() {
             let secs = time_bake(&scene, opts.k, threads, opts.reps, opts.seed)?;
-            let vs = row.verts as f64 * opts.k as f64 / 1e6;
             row.bake[slot] = Rate::of(secs.iter().map(|s| vs / s.max(1e-12)).collect());
         }
     }
