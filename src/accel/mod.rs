@@ -460,8 +460,8 @@ impl GroupRays {
     }
 
     /// Fills the first `order.len()` entries with `dirs[order[i]]`: a gather, then the
-    /// reciprocals and octants in loops over whole rows, which the compiler vectorises (the
-    /// arithmetic of [`SlabRay::new`] and [`SlabRay::octant`], lane by lane).
+    /// reciprocals and octants in loops over whole rows (the arithmetic of [`SlabRay::new`]
+    /// and [`SlabRay::octant`], lane by lane), a shape the compiler can vectorise.
     #[inline(always)]
     fn fill(&mut self, dirs: &[Vec3], order: &[u16]) {
         let n = order.len();
@@ -903,7 +903,11 @@ impl Accel {
         let stream = |o, rays: &_, range, st: &mut _| unsafe {
             self.stream8_any::<__m256>(o, rays, range, tmax, st)
         };
-        self.bundle(origin, dirs, tmax, out, GroupRays::prepare, stream);
+        // A closure defined here, not the function path: LLVM keeps the preparation out of
+        // line (a call through FnMut), and such a closure is compiled with this function's
+        // features while a plain function is not.
+        let prepare = |rays: &mut GroupRays, cd: &[Vec3], order: &mut _| rays.prepare(cd, order);
+        self.bundle(origin, dirs, tmax, out, prepare, stream);
     }
 
     /// [`Accel::occluded_bundle`] in plain Rust ([`Accel::stream8`] over [`lanes::F8`]).
