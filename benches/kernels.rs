@@ -66,7 +66,7 @@ fn bvh_build(c: &mut Criterion) {
     let mut g = c.benchmark_group("bvh_build");
     g.sample_size(10);
     for triangles in [10_000, 100_000] {
-        let m = shbake::bench::torus_knot(triangles);
+        let m = shbake_lab::torus_knot(triangles);
         g.throughput(Throughput::Elements(m.triangles.len() as u64));
         g.bench_with_input(
             BenchmarkId::new("torus_knot", m.triangles.len()),

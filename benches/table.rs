@@ -11,11 +11,11 @@
 //! `SHBAKE_BENCH_E2E=0` (skip the end-to-end table), `SHBAKE_BENCH_E2E_VERTICES` (vertices its
 //! error sweep measures, 1024).
 
-use shbake::bench::{
+use shbake::scene::{asset, import};
+use shbake_lab::{
     end_to_end, end_to_end_table, memory_table, peak_memory, run, scaling, scaling_table, table,
     BenchOptions, MemoryRow,
 };
-use shbake::scene::{asset, import};
 use std::path::{Path, PathBuf};
 
 fn var(name: &str) -> Option<String> {
@@ -71,7 +71,7 @@ fn main() {
         embree,
         work_dir: std::env::temp_dir().join("shbake-bench"),
         bake: var("SHBAKE_BENCH_BAKE").as_deref() != Some("0"),
-        embree_args: shbake::bench::embree_isa_args(shbake::accel::Simd::selected()),
+        embree_args: shbake_lab::embree_isa_args(shbake::accel::Simd::selected()),
         cli: Some(PathBuf::from(env!("CARGO_BIN_EXE_shbake"))),
     };
     if let Err(e) = shbake::accel::Simd::from_env() {
@@ -80,8 +80,8 @@ fn main() {
     }
     println!(
         "CPU: {} ({}); shbake path: {} (SHBAKE_SIMD to choose); Embree options: {}",
-        shbake::bench::cpu_model(),
-        shbake::bench::cpu_features(),
+        shbake_lab::cpu_model(),
+        shbake_lab::cpu_features(),
         shbake::accel::Simd::selected(),
         if opts.embree_args.is_empty() {
             "native ISA".to_string()
@@ -158,7 +158,9 @@ fn main() {
             eprintln!("bench failed: {}: {e}", dir.display());
             std::process::exit(1);
         }
-        for p in shbake::chart::write_scaling_chart(&srows, &dir).unwrap_or_else(|e| fail(e)) {
+        for p in shbake::chart::write_scaling_chart(&shbake_lab::scaling_sweeps(&srows), &dir)
+            .unwrap_or_else(|e| fail(e))
+        {
             eprintln!("wrote {}", p.display());
         }
     }

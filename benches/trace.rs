@@ -5,7 +5,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use shbake::accel::Accel;
-use shbake::bench::{torus_knot, RayBatch};
+use shbake_lab::{torus_knot, RayBatch};
 use std::hint::black_box;
 
 fn benches(c: &mut Criterion) {

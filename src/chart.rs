@@ -1,5 +1,5 @@
 //! Charts of an accuracy [`Report`](crate::accuracy::Report) and of the benchmark's scaling
-//! rows, drawn with `plotters` into PNG (bitmap backend, encoded with the `png` crate) and SVG:
+//! sweeps, drawn with `plotters` into PNG (bitmap backend, encoded with the `png` crate) and SVG:
 //!
 //! * `error_time`: radiance RMS error against bake time, log-log, one line per strategy;
 //! * `error_samples`: the same against rays per vertex, with the Monte Carlo slope N^-1/2 and
@@ -7,7 +7,7 @@
 //!   integrands, visibility edges pull every method toward N^-1/2… N^-3/4);
 //! * `error_bands`: SH truncation error against band count n (vs the brute-force reference),
 //!   with the Monte Carlo noise floor of the SH side;
-//! * `scaling` (from the bench's scaling rows, [`write_scaling_chart`]): whole-bake time against
+//! * `scaling` ([`write_scaling_chart`], from the benchmark's sweeps): whole-bake time against
 //!   vertices × samples, log-log, with a slope-1 line.
 //!
 //! Text uses DejaVu Sans embedded by the `dejavu` crate (licence: Bitstream Vera / public
@@ -15,8 +15,8 @@
 //! lookup.
 
 use crate::accuracy::{strategies, Report};
-use crate::bench::ScalingRow;
 use crate::error::{Error, Result};
+use plotters::coord::combinators::WithKeyPoints;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -110,20 +110,20 @@ pub fn svg_string(report: &Report, kind: Kind) -> Result<String> {
     svg_with(|root| draw(root, report, kind))
 }
 
-/// Writes the scaling chart of the bench's scaling rows as `DIR/scaling.png` and `.svg`:
+/// Writes the scaling chart of `sweeps` as `DIR/scaling.png` and `.svg`:
 /// whole-bake wall time against vertices × samples, log-log, one line per sweep (samples on one
 /// mesh, vertices across meshes at one K) and thread count, with a line of slope 1 (time
 /// proportional to the work) for reference. Returns the paths written.
 ///
 /// # Errors
 /// [`Error::Output`] when a file cannot be written; [`Error::Internal`] when drawing fails.
-pub fn write_scaling_chart(rows: &[ScalingRow], dir: &Path) -> Result<Vec<PathBuf>> {
+pub fn write_scaling_chart(sweeps: &[Sweep], dir: &Path) -> Result<Vec<PathBuf>> {
     let png = dir.join("scaling.png");
-    crate::fsutil::write_bytes_atomically(&png, &png_with(|root| draw_scaling(root, rows))?)?;
+    crate::fsutil::write_bytes_atomically(&png, &png_with(|root| draw_scaling(root, sweeps))?)?;
     let svg = dir.join("scaling.svg");
     crate::fsutil::write_bytes_atomically(
         &svg,
-        svg_with(|root| draw_scaling(root, rows))?.as_bytes(),
+        svg_with(|root| draw_scaling(root, sweeps))?.as_bytes(),
     )?;
     Ok(vec![png, svg])
 }
@@ -181,99 +181,67 @@ pub struct Sweep {
     pub points: Vec<(f64, f64)>,
 }
 
-/// The sweeps of the scaling chart. Samples: every mesh measured at more than one K, per
-/// thread count. Vertices: the K that every mesh was measured at, across meshes, per thread
-/// count (when there are several meshes).
-#[must_use]
-pub fn scaling_sweeps(rows: &[ScalingRow]) -> Vec<Sweep> {
-    let mut meshes: Vec<&str> = Vec::new();
-    let mut threads: Vec<usize> = Vec::new();
-    for r in rows {
-        if !meshes.contains(&r.mesh.as_str()) {
-            meshes.push(&r.mesh);
-        }
-        if !threads.contains(&r.threads) {
-            threads.push(r.threads);
-        }
-    }
-    threads.sort_unstable();
-    // (vertices × K, seconds) of the rows `keep` selects, by increasing work.
-    let points = |keep: &dyn Fn(&ScalingRow) -> bool| {
-        let mut pts: Vec<(f64, f64)> = rows
-            .iter()
-            .filter(|r| keep(r))
-            .map(|r| (r.verts as f64 * r.k as f64, r.seconds))
-            .collect();
-        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        pts
-    };
-    let ks_of = |m: &str| {
-        let mut ks: Vec<usize> = rows.iter().filter(|r| r.mesh == m).map(|r| r.k).collect();
-        ks.sort_unstable();
-        ks.dedup();
-        ks
-    };
-    // The K every mesh was measured at (the vertex sweep's), when there are several meshes.
-    let common = ks_of(meshes.first().copied().unwrap_or_default())
-        .into_iter()
-        .find(|&k| meshes.iter().all(|m| ks_of(m).contains(&k)))
-        .filter(|_| meshes.len() > 1);
-    let mut out = Vec::new();
-    for &t in &threads {
-        let th = if t == 1 { "thread" } else { "threads" };
-        for &m in &meshes {
-            let ks = ks_of(m);
-            if ks.len() > 1 {
-                let pts = points(&|r| r.mesh == m && r.threads == t);
-                let (k0, k1) = (ks[0], ks[ks.len() - 1]);
-                out.push(Sweep {
-                    label: format!("{m}, K = {k0}…{k1}, {t} {th}"),
-                    threads: t,
-                    across_meshes: false,
-                    points: pts,
-                });
-            }
-        }
-        if let Some(k) = common {
-            let pts = points(&|r| r.k == k && r.threads == t);
-            let (v0, v1) = (
-                pts.first().map_or(0.0, |p| p.0),
-                pts.last().map_or(0.0, |p| p.0),
-            );
-            out.push(Sweep {
-                label: format!(
-                    "K = {k}, {:.0}k → {:.0}k vertices, {t} {th}",
-                    v0 / k as f64 / 1e3,
-                    v1 / k as f64 / 1e3
-                ),
-                threads: t,
-                across_meshes: true,
-                points: pts,
-            });
-        }
-    }
-    out
+/// Most labels per axis. plotters' own log key points include every integer multiple of a
+/// power of ten in a narrow range (0.6, 0.7, 0.8, 0.9), and their labels run together; the
+/// charts choose theirs with [`log_ticks`].
+const AXIS_LABELS: usize = 6;
+
+/// m·10^e for every e whose value lies in [lo, hi], m from `mantissas`, increasing.
+fn decade_points(lo: f64, hi: f64, mantissas: &[u32]) -> Vec<f64> {
+    let (e0, e1) = (lo.log10().floor() as i32 - 1, hi.log10().ceil() as i32 + 1);
+    (e0..=e1)
+        .flat_map(|e| mantissas.iter().map(move |&m| format!("{m}e{e}")))
+        .filter_map(|s| s.parse::<f64>().ok())
+        .filter(|&v| v >= lo && v <= hi)
+        .collect()
 }
 
-/// A log axis label only at 1, 2 and 5 × 10^k (blank elsewhere, so labels do not collide).
-fn one_two_five(x: f64) -> String {
-    let m = x / 10_f64.powf(x.log10().floor());
-    if [1.0, 2.0, 5.0, 10.0]
-        .iter()
-        .any(|&t| (m - t).abs() < 1e-6 * t)
-    {
-        format!("{x}")
+/// Log-axis ticks over [lo, hi]: the densest of 1…9, 1-2-5 and 1 × 10^e with at most
+/// [`AXIS_LABELS`] ticks, or every k-th power of ten over many decades.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    for mantissas in [&[1, 2, 3, 4, 5, 6, 7, 8, 9][..], &[1, 2, 5], &[1]] {
+        let t = decade_points(lo, hi, mantissas);
+        if t.len() <= AXIS_LABELS {
+            return t;
+        }
+    }
+    let t = decade_points(lo, hi, &[1]);
+    let step = t.len().div_ceil(AXIS_LABELS);
+    t.into_iter().step_by(step).collect()
+}
+
+/// A log axis over [lo, hi] with [`log_ticks`] labels and a light line at every 1…9 × 10^e.
+fn log_axis(lo: f64, hi: f64) -> WithKeyPoints<LogCoord<f64>> {
+    (lo..hi)
+        .log_scale()
+        .with_key_points(log_ticks(lo, hi))
+        .with_light_points(decade_points(lo, hi, &[1, 2, 3, 4, 5, 6, 7, 8, 9]))
+}
+
+/// A tick label with at most three significant digits and no trailing zeros ("0.7", "0.02",
+/// "1250"), in exponent form outside 10^-3…10^5 ("2e-4", "1.5e6").
+fn tick_label(x: f64) -> String {
+    if !(x.is_finite() && x > 0.0) {
+        return String::new();
+    }
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    let e = x.log10().floor() as i32;
+    if (-3..=4).contains(&e) {
+        trim(format!("{x:.*}", (2 - e).max(0) as usize))
     } else {
-        String::new()
+        let m = trim(format!("{:.2}", x / 10_f64.powi(e)));
+        format!("{m}e{e}")
     }
 }
 
-fn draw_scaling<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    rows: &[ScalingRow],
-) -> Result<()> {
+fn draw_scaling<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sweeps: &[Sweep]) -> Result<()> {
     root.fill(&WHITE).map_err(|e| draw_error(&e))?;
-    let sweeps = scaling_sweeps(rows);
     let all = || sweeps.iter().flat_map(|s| s.points.iter().copied());
     let (x0, x1) = log_bounds(all().map(|p| p.0));
     let (y0, y1) = log_bounds(all().map(|p| p.1));
@@ -287,18 +255,15 @@ fn draw_scaling<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc("vertices × samples per vertex (rays)")
         .y_desc("bake wall time, s (median)")
-        .x_label_formatter(&|x| one_two_five(*x))
-        .y_label_formatter(&|y| one_two_five(*y))
+        .x_label_formatter(&|x| tick_label(*x))
+        .y_label_formatter(&|y| tick_label(*y))
         .label_style(("sans-serif", 14))
         .light_line_style(RGBColor(235, 235, 235))
-        // plotters' log axes put light lines between every two key points, ten by default,
-        // which crams them into a grey band where two key points are close (near 1 s here).
-        .max_light_lines(1)
         .draw()
         .map_err(|e| draw_error(&e))?;
     let mut threads: Vec<usize> = sweeps.iter().map(|s| s.threads).collect();
     threads.dedup();
-    for sw in &sweeps {
+    for sw in sweeps {
         let (label, t, dashed, pts) = (&sw.label, &sw.threads, &sw.across_meshes, &sw.points);
         let colour = PALETTE[threads.iter().position(|x| x == t).unwrap_or(0) % PALETTE.len()];
         line(&mut chart, pts, colour, *dashed, label)?;
@@ -329,7 +294,7 @@ fn draw_scaling<DB: DrawingBackend>(
 }
 
 /// The coordinates of a log-log chart.
-type LogLog = Cartesian2d<LogCoord<f64>, LogCoord<f64>>;
+type LogLog = Cartesian2d<WithKeyPoints<LogCoord<f64>>, WithKeyPoints<LogCoord<f64>>>;
 
 /// A log-log chart over `x` × `y` with the caption and margins every chart uses.
 fn log_log<'a, DB: DrawingBackend>(
@@ -343,7 +308,7 @@ fn log_log<'a, DB: DrawingBackend>(
         .margin(14)
         .x_label_area_size(48)
         .y_label_area_size(72)
-        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .build_cartesian_2d(log_axis(x0, x1), log_axis(y0, y1))
         .map_err(|e| draw_error(&e))
 }
 
@@ -470,14 +435,8 @@ fn draw_sweep<DB: DrawingBackend>(
             "radiance RMS error / RMS radiance ({} bands)",
             report.bands
         ))
-        .y_label_formatter(&|y| format!("{y:.0e}"))
-        .x_label_formatter(&|x| {
-            if *x >= 1.0 {
-                format!("{x:.0}")
-            } else {
-                format!("{x:.0e}")
-            }
-        })
+        .y_label_formatter(&|y| tick_label(*y))
+        .x_label_formatter(&|x| tick_label(*x))
         .label_style(("sans-serif", 14))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
@@ -578,7 +537,7 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
         .margin(14)
         .x_label_area_size(48)
         .y_label_area_size(72)
-        .build_cartesian_2d(0.5_f64..nmax as f64 + 0.5, (y0..y1).log_scale())
+        .build_cartesian_2d(0.5_f64..nmax as f64 + 0.5, log_axis(y0, y1))
         .map_err(|e| draw_error(&e))?;
     chart
         .configure_mesh()
@@ -589,7 +548,7 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
         .y_desc("radiance error / RMS radiance")
         .x_labels(nmax)
         .x_label_formatter(&|x| format!("{x:.0}"))
-        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .y_label_formatter(&|y| tick_label(*y))
         .label_style(("sans-serif", 14))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
@@ -641,4 +600,147 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
     }
     legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accuracy::{Errors, Record, ReferenceInfo};
+
+    #[test]
+    fn log_ticks_are_few_and_round() {
+        assert_eq!(log_ticks(0.41, 1.43), [0.5, 0.6, 0.7, 0.8, 0.9, 1.0]);
+        assert_eq!(log_ticks(0.3, 2.2), [0.5, 1.0, 2.0]);
+        assert_eq!(log_ticks(0.15, 0.65), [0.2, 0.3, 0.4, 0.5, 0.6]);
+        assert_eq!(log_ticks(3e-3, 40.0), [0.01, 0.1, 1.0, 10.0]);
+        assert_eq!(log_ticks(1e-9, 1e3).len(), 5);
+        assert!(log_ticks(1e-9, 1e3).len() <= AXIS_LABELS);
+    }
+
+    #[test]
+    fn tick_labels_are_short() {
+        let cases = [
+            (1.0, "1"),
+            (0.7, "0.7"),
+            (0.30000000000000004, "0.3"),
+            (0.02, "0.02"),
+            (0.001, "0.001"),
+            (1250.0, "1250"),
+            (2e-4, "2e-4"),
+            (1.5e6, "1.5e6"),
+            (0.0, ""),
+            (f64::NAN, ""),
+        ];
+        for (x, want) in cases {
+            assert_eq!(tick_label(x), want, "label of {x}");
+        }
+    }
+
+    fn report(seconds: &[f64], errors: &[f64]) -> Report {
+        let zero = Errors {
+            coeff_rms: 0.0,
+            radiance_rms: 0.0,
+            max_vertex: 0.0,
+        };
+        Report {
+            asset: "t".into(),
+            environment: "e".into(),
+            vertices: 10,
+            measured_vertices: 10,
+            triangles: 10,
+            bands: 3,
+            threads: 1,
+            reference_radiance_rms: 1.0,
+            reference: ReferenceInfo {
+                strategy: "sobol".into(),
+                samples: 4096,
+                seeds: [1, 2],
+                seconds: 1.0,
+                error: zero,
+            },
+            records: seconds
+                .iter()
+                .zip(errors)
+                .enumerate()
+                .map(|(i, (&s, &e))| Record {
+                    strategy: "sobol".into(),
+                    sampler: "sobol".into(),
+                    importance: "cosine".into(),
+                    samples: 64 << i,
+                    seconds: s,
+                    repetitions: 1,
+                    rays: 1,
+                    clear_vertices: 0,
+                    coeff_rms: e,
+                    radiance_rms: e,
+                    max_vertex: e,
+                })
+                .collect(),
+            band_sweep: None,
+            seconds: 1.0,
+        }
+    }
+
+    /// (x, y, text) of every `<text>` element of an SVG.
+    fn texts(svg: &str) -> Vec<(f64, f64, String)> {
+        let attr = |tag: &str, name: &str| -> Option<f64> {
+            let i = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+            tag[i..].split('"').next()?.parse().ok()
+        };
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| {
+                let (tag, rest) = t.split_once('>')?;
+                let text = rest.split("</text>").next()?.trim().to_string();
+                Some((attr(tag, "x")?, attr(tag, "y")?, text))
+            })
+            .collect()
+    }
+
+    /// Tick labels never overlap: on the x axis (one row, same y) neighbours' centres are at
+    /// least half their summed widths apart at 0.6 em per character, on the y axis (one column)
+    /// at least a line apart; each axis has at least two labels.
+    #[test]
+    fn axis_labels_do_not_overlap() {
+        let narrow = report(&[0.62, 0.71, 0.83, 0.95], &[0.031, 0.024, 0.021, 0.019]);
+        let wide = report(&[0.002, 0.03, 0.9, 14.0], &[0.3, 0.02, 0.003, 2e-4]);
+        let tiny = report(&[1.1e-4, 1.3e-4, 1.7e-4], &[7e-6, 6e-6, 5.5e-6]);
+        for r in [narrow, wide, tiny] {
+            for kind in [Kind::ErrorTime, Kind::ErrorSamples] {
+                let svg = svg_string(&r, kind).expect("svg");
+                let ticks: Vec<_> = texts(&svg)
+                    .into_iter()
+                    .filter(|(_, _, t)| {
+                        !t.is_empty() && t.chars().all(|c| c.is_ascii_digit() || ".e-".contains(c))
+                    })
+                    .collect();
+                let mut rows: std::collections::BTreeMap<i64, Vec<(f64, String)>> =
+                    Default::default();
+                let mut cols: std::collections::BTreeMap<i64, Vec<(f64, String)>> =
+                    Default::default();
+                for (x, y, t) in ticks {
+                    rows.entry(y.round() as i64).or_default().push((x, t.clone()));
+                    cols.entry(x.round() as i64).or_default().push((y, t));
+                }
+                for (axis, lines, width) in [("x", rows, true), ("y", cols, false)] {
+                    let mut line = lines.into_values().max_by_key(Vec::len).unwrap_or_default();
+                    assert!(line.len() >= 2, "{kind:?}: {axis} axis labels {line:?}");
+                    line.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    for w in line.windows(2) {
+                        let need = if width {
+                            0.6 * 14.0 * (w[0].1.len() + w[1].1.len()) as f64 / 2.0
+                        } else {
+                            12.0
+                        };
+                        assert!(
+                            w[1].0 - w[0].0 >= need,
+                            "{kind:?}: {axis} labels {:?} and {:?} overlap",
+                            w[0],
+                            w[1]
+                        );
+                    }
+                }
+            }
+        }
+    }
 }

@@ -14,7 +14,7 @@
 pub mod accel;
 pub mod accuracy;
 pub mod bake;
-pub mod bench;
+#[cfg(feature = "charts")]
 pub mod chart;
 pub mod env;
 pub mod error;

@@ -5,7 +5,7 @@
 
 use crate::error::{Error, Result};
 use crate::fsutil::write_bytes_atomically;
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use std::f32::consts::PI;
 use std::path::Path;
 
@@ -127,6 +127,58 @@ pub fn torus(center: Vec3, big_r: f32, small_r: f32, major: u32, minor: u32) -> 
         }
     }
     m
+}
+
+/// A (2,3) torus knot tube with about `triangles` triangles (a self-shadowing closed surface;
+/// ray throughput on a convex mesh would only measure misses). Vertices are welded along the tube
+/// grid; normals are the analytic tube normals.
+#[must_use]
+pub fn torus_knot(triangles: usize) -> MeshData {
+    let nv = ((triangles as f64 / 16.0).sqrt().round() as usize).max(3);
+    let nu = (triangles / (2 * nv)).max(3);
+    let curve = |t: f64| {
+        let (p, q) = (2.0, 3.0);
+        let r = 2.0 + (q * t).cos();
+        DVec3::new(r * (p * t).cos(), (q * t).sin(), r * (p * t).sin())
+    };
+    let radius = 0.45;
+    let mut positions = Vec::with_capacity(nu * nv);
+    let mut normals = Vec::with_capacity(nu * nv);
+    let h = 1e-4;
+    for i in 0..nu {
+        let t = std::f64::consts::TAU * i as f64 / nu as f64;
+        let c = curve(t);
+        let tan = curve(t + h) - curve(t - h);
+        let acc = curve(t + h) + curve(t - h) - 2.0 * c;
+        let b = tan.cross(acc).normalize();
+        let n = b.cross(tan).normalize();
+        for j in 0..nv {
+            let a = std::f64::consts::TAU * j as f64 / nv as f64;
+            let dir = n * a.cos() + b * a.sin();
+            positions.push((c + dir * radius).as_vec3());
+            normals.push(dir.as_vec3());
+        }
+    }
+    let idx = |i: usize, j: usize| ((i % nu) * nv + (j % nv)) as u32;
+    let mut tris = Vec::with_capacity(2 * nu * nv);
+    for i in 0..nu {
+        for j in 0..nv {
+            tris.push([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)]);
+            tris.push([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)]);
+        }
+    }
+    // Make the winding counter-clockwise seen from outside (the normals' side).
+    let [a, b, c] = tris[0].map(|k| positions[k as usize]);
+    if (b - a).cross(c - a).dot(normals[tris[0][0] as usize]) < 0.0 {
+        for t in &mut tris {
+            t.swap(1, 2);
+        }
+    }
+    MeshData {
+        positions,
+        normals,
+        indices: tris.into_iter().flatten().collect(),
+    }
 }
 
 /// The sample scene: (name, mesh, linear base colour) per object.

@@ -8,8 +8,8 @@ mod common;
 
 use glam::Vec3;
 use shbake::accel::{Accel, Hit, Simd};
-use shbake::bench::{self, BenchMesh, RayBatch};
 use shbake::math::sequence::Rng;
+use shbake_lab::{self as bench, BenchMesh, RayBatch};
 use std::path::PathBuf;
 
 fn corpus_model(rel: &str) -> Option<PathBuf> {

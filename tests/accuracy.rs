@@ -335,7 +335,7 @@ fn cli_writes_json_charts_and_a_table_and_refuses_bad_arguments() {
 
 #[test]
 fn scaling_chart_has_one_line_per_sweep_and_thread_count() {
-    use shbake::bench::ScalingRow;
+    use shbake_lab::{scaling_sweeps, ScalingRow};
     let row = |mesh: &str, verts: usize, k: usize, threads: usize, seconds: f64| ScalingRow {
         mesh: mesh.into(),
         verts,
@@ -352,7 +352,7 @@ fn scaling_chart_has_one_line_per_sweep_and_thread_count() {
         }
         rows.push(row("knot-100k", 50_000, 256, t, 2.7 / t as f64));
     }
-    let sweeps = shbake::chart::scaling_sweeps(&rows);
+    let sweeps = scaling_sweeps(&rows);
     let labels: Vec<&str> = sweeps.iter().map(|s| s.label.as_str()).collect();
     assert_eq!(
         labels,
@@ -370,7 +370,7 @@ fn scaling_chart_has_one_line_per_sweep_and_thread_count() {
     assert_eq!(sweeps[3].points[1].1, 1.35);
     assert!(sweeps[1].across_meshes && !sweeps[0].across_meshes);
     let dir = tempfile::tempdir().expect("tempdir");
-    let written = shbake::chart::write_scaling_chart(&rows, dir.path()).expect("chart");
+    let written = shbake::chart::write_scaling_chart(&sweeps, dir.path()).expect("chart");
     assert_eq!(written.len(), 2);
     let svg = std::fs::read_to_string(dir.path().join("scaling.svg")).expect("svg");
     assert!(svg.starts_with("<svg") && svg.contains("slope 1"));
@@ -383,5 +383,5 @@ fn scaling_chart_has_one_line_per_sweep_and_thread_count() {
     let info = reader.next_frame(&mut buf).expect("png data");
     assert_eq!((info.width, info.height), shbake::chart::SIZE);
     // A single mesh at a single K has no sweep to draw.
-    assert!(shbake::chart::scaling_sweeps(&rows[3..4]).is_empty());
+    assert!(scaling_sweeps(&rows[3..4]).is_empty());
 }

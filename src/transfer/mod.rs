@@ -718,8 +718,13 @@ mod tests {
     /// goes), for every sampler and importance.
     #[test]
     fn bundle_path_is_bit_identical_to_per_ray_path() {
-        let m = crate::bench::torus_knot(2_000);
-        let accel = Accel::build(&m.positions, &m.triangles);
+        let m = crate::samples::torus_knot(2_000);
+        let tris: Vec<[u32; 3]> = m
+            .indices
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect();
+        let accel = Accel::build(&m.positions, &tris);
         let basis = Basis::new(3);
         let nc = basis.len();
         let (mut a, mut b) = (vec![0.0_f32; nc], vec![0.0_f32; nc]);
