@@ -120,6 +120,62 @@ pub struct BakeOptions {
     pub auto: AutoOptions,
 }
 
+impl BakeOptions {
+    /// Checks every option before any file is read: band and sample counts within range
+    /// ([`transfer::check_bands`], 1…[`transfer::MAX_SAMPLES`]), a finite tolerance ≥ 0 that is
+    /// positive when a choice is automatic, a power-of-two IBL size of 16…1024, and the
+    /// transfer's own options ([`TransferOptions::validate`]). [`bake`] and the shard functions
+    /// call it; the messages name each option by its command-line spelling.
+    ///
+    /// # Errors
+    /// [`Error::Usage`] naming the option and its value.
+    pub fn validate(&self) -> Result<()> {
+        let check_samples = |flag: &str, n: usize| {
+            if n == 0 || n > transfer::MAX_SAMPLES {
+                return Err(Error::Usage(format!(
+                    "{flag} {n}: must be between 1 and {}",
+                    transfer::MAX_SAMPLES
+                )));
+            }
+            Ok(())
+        };
+        let bands = self.auto.max_bands.unwrap_or(self.transfer.bands);
+        transfer::check_bands(bands)?;
+        match &self.auto.samples {
+            Some(a) => {
+                check_samples("--min-samples", a.min_samples)?;
+                check_samples("--samples", a.max_samples)?;
+            }
+            None => check_samples("--samples", self.transfer.samples)?,
+        }
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return Err(Error::Usage(format!(
+                "--tolerance {}: must be a finite number ≥ 0 (a relative RMS error, 0.01 = 1 %)",
+                self.tolerance
+            )));
+        }
+        if (self.auto.samples.is_some() || self.auto.max_bands.is_some()) && self.tolerance <= 0.0 {
+            return Err(Error::Usage(format!(
+                "--tolerance {}: --samples auto and --bands auto need a positive tolerance",
+                self.tolerance
+            )));
+        }
+        if let Some(ibl) = &self.ibl {
+            if !(16..=1024).contains(&ibl.size) || !ibl.size.is_power_of_two() {
+                return Err(Error::Usage(format!(
+                    "--ibl-size {}: must be a power of two between 16 and 1024",
+                    ibl.size
+                )));
+            }
+        }
+        TransferOptions {
+            bands,
+            ..self.transfer.clone()
+        }
+        .validate()
+    }
+}
+
 /// Default of [`BakeOptions::tolerance`]: 1 % relative RMS of the shaded radiance.
 pub const DEFAULT_TOLERANCE: f64 = 0.01;
 
@@ -455,6 +511,7 @@ pub fn bake(
     opts: &BakeOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<BakeReport> {
+    opts.validate()?;
     let t0 = Instant::now();
     let asset = scene::asset::read(input)?;
     let scene = scene::import::import(&asset, opts.scene)?;

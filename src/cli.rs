@@ -492,19 +492,8 @@ pub fn run() -> Result<()> {
     }
 }
 
-fn check_bands(bands: usize) -> Result<()> {
-    if (1..=shbake::math::sh::MAX_BANDS).contains(&bands) {
-        Ok(())
-    } else {
-        Err(Error::Usage(format!(
-            "--bands {bands}: must be between 1 and {}",
-            shbake::math::sh::MAX_BANDS
-        )))
-    }
-}
-
 fn run_env(args: &EnvArgs) -> Result<()> {
-    check_bands(args.bands)?;
+    shbake::transfer::check_bands(args.bands)?;
     let input = args.source.input(args.file.as_deref())?;
     let env = input.project(args.bands)?;
     if args.json {
@@ -590,41 +579,14 @@ fn set_threads(threads: usize) -> Result<()> {
 /// `bake` (whole, or one `--shard`), or `merge` of `parts` when given.
 fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
     use shbake::transfer::{TransferKind, TransferOptions};
-    let check_samples = |flag: &str, n: usize| {
-        if n == 0 || n > 1 << 24 {
-            return Err(Error::Usage(format!(
-                "{flag} {n}: must be between 1 and 16777216"
-            )));
-        }
-        Ok(())
-    };
     let bands = match args.bands {
         Auto::Fixed(n) => n,
         Auto::Auto => args.max_bands,
     };
-    check_bands(bands)?;
     let samples = match args.samples {
         Auto::Fixed(n) => n,
-        Auto::Auto => {
-            check_samples("--min-samples", args.min_samples)?;
-            args.max_samples
-        }
+        Auto::Auto => args.max_samples,
     };
-    check_samples("--samples", samples)?;
-    if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
-        return Err(Error::Usage(format!(
-            "--tolerance {}: must be a finite number ≥ 0 (a relative RMS error, 0.01 = 1 %)",
-            args.tolerance
-        )));
-    }
-    if args.ibl_compat
-        && (!(16..=1024).contains(&args.ibl_size) || !args.ibl_size.is_power_of_two())
-    {
-        return Err(Error::Usage(format!(
-            "--ibl-size {}: must be a power of two between 16 and 1024",
-            args.ibl_size
-        )));
-    }
     let auto = shbake::bake::AutoOptions {
         samples: (args.samples == Auto::Auto).then_some(
             shbake::transfer::adaptive::AdaptiveOptions {
@@ -637,12 +599,6 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         ),
         max_bands: (args.bands == Auto::Auto).then_some(bands),
     };
-    if (auto.samples.is_some() || auto.max_bands.is_some()) && args.tolerance <= 0.0 {
-        return Err(Error::Usage(format!(
-            "--tolerance {}: --samples auto and --bands auto need a positive tolerance",
-            args.tolerance
-        )));
-    }
     if let (Some(sampler), Some(_)) = (args.sampler, &auto.samples) {
         if sampler != SamplerArg::Sobol {
             return Err(Error::Usage(format!(
@@ -650,13 +606,6 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
                 sampler.point_set().name()
             )));
         }
-    }
-    if (parts.is_some() || args.shard.is_some())
-        && (auto.samples.is_some() || auto.max_bands.is_some())
-    {
-        return Err(Error::Usage(
-            "--samples auto and --bands auto cannot be sharded or merged".into(),
-        ));
     }
     set_threads(args.threads)?;
     let output = match &args.output {
@@ -671,15 +620,6 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
             args.input.with_file_name(format!("{stem}.baked.glb"))
         }
     };
-    let envs = if args.env.is_empty() {
-        vec![args.source.input(None)?]
-    } else {
-        args.env
-            .iter()
-            .map(|p| args.source.input(Some(p)))
-            .collect::<Result<Vec<_>>>()?
-    };
-    create_parent(&output)?;
     let opts = shbake::bake::BakeOptions {
         transfer: TransferOptions {
             kind: match args.transfer {
@@ -721,6 +661,17 @@ fn run_bake(args: &BakeArgs, parts: Option<&[PathBuf]>) -> Result<()> {
         }),
         auto,
     };
+    // Options first: a bad option fails before any file is read or folder created.
+    opts.validate()?;
+    let envs = if args.env.is_empty() {
+        vec![args.source.input(None)?]
+    } else {
+        args.env
+            .iter()
+            .map(|p| args.source.input(Some(p)))
+            .collect::<Result<Vec<_>>>()?
+    };
+    create_parent(&output)?;
     if let Some(parts) = parts {
         let started = std::time::Instant::now();
         let report = shbake::shard::merge_bake(&args.input, parts, &output, &envs, &opts)?;
@@ -972,7 +923,7 @@ fn run_render(args: &RenderArgs) -> Result<()> {
 
 fn run_accuracy(args: &AccuracyArgs) -> Result<()> {
     use shbake::accuracy::{self, Strategy, SweepOptions};
-    check_bands(args.bands)?;
+    shbake::transfer::check_bands(args.bands)?;
     if args.max_bands > shbake::math::sh::MAX_BANDS {
         return Err(Error::Usage(format!(
             "--max-bands {}: must be at most {}",

@@ -138,6 +138,18 @@ pub fn scene_digest(scene: &Scene) -> u64 {
     h
 }
 
+/// [`BakeOptions::validate`], and no automatic choice: `--samples auto` and `--bands auto`
+/// decide from every vertex at once, which a shard does not see.
+fn refuse_automatic(opts: &BakeOptions) -> Result<()> {
+    opts.validate()?;
+    if opts.auto.samples.is_some() || opts.auto.max_bands.is_some() {
+        return Err(Error::Usage(
+            "--samples auto and --bands auto cannot be sharded or merged".into(),
+        ));
+    }
+    Ok(())
+}
+
 fn refuse_interreflected(kind: TransferKind) -> Result<()> {
     if kind == TransferKind::Interreflected {
         return Err(Error::Usage(
@@ -197,6 +209,7 @@ pub fn bake_partial(
     shard: Shard,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Partial> {
+    refuse_automatic(opts)?;
     refuse_interreflected(opts.transfer.kind)?;
     let asset = scene::asset::read(input)?;
     let scene = scene::import::import(&asset, opts.scene)?;
@@ -361,6 +374,7 @@ pub fn merge_bake(
     environments: &[EnvInput],
     opts: &BakeOptions,
 ) -> Result<BakeReport> {
+    refuse_automatic(opts)?;
     let t0 = Instant::now();
     let asset = scene::asset::read(input)?;
     let scene = scene::import::import(&asset, opts.scene)?;

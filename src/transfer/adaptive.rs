@@ -306,7 +306,8 @@ fn vertex(
 /// `opts.sampler` are ignored (the rays are always progressive Owen-scrambled Sobol').
 ///
 /// # Panics
-/// If `opts.bands` is 0 or above [`crate::math::sh::MAX_BANDS`].
+/// If `opts.bands` is 0 or above [`crate::math::sh::MAX_BANDS`]: call
+/// [`TransferOptions::validate`] first ([`crate::bake::bake`] does).
 pub fn bake_adaptive(
     scene: &Scene,
     opts: &TransferOptions,

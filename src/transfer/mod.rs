@@ -150,6 +150,44 @@ pub const DEFAULT_BOUNCES: usize = 3;
 /// surface under a unit sky.
 pub const DEFAULT_TOLERANCE: f64 = 1.0 / 1024.0;
 
+/// Most rays per vertex a bake accepts (2^24: beyond it the f32 sums of a vertex lose the
+/// last ray's contribution).
+pub const MAX_SAMPLES: usize = 1 << 24;
+
+/// Checks a band count: 1…[`sh::MAX_BANDS`].
+///
+/// # Errors
+/// [`crate::Error::Usage`] naming the count.
+pub fn check_bands(bands: usize) -> crate::Result<()> {
+    if (1..=sh::MAX_BANDS).contains(&bands) {
+        Ok(())
+    } else {
+        Err(crate::Error::Usage(format!(
+            "--bands {bands}: must be between 1 and {}",
+            sh::MAX_BANDS
+        )))
+    }
+}
+
+impl TransferOptions {
+    /// Checks what [`bake`], [`bake_interreflected`] and [`adaptive::bake_adaptive`] require:
+    /// bands within 1…[`sh::MAX_BANDS`] and a finite, non-negative bounce tolerance. Messages
+    /// name the options by their command-line spelling, which is how users set them.
+    ///
+    /// # Errors
+    /// [`crate::Error::Usage`] naming the option and its value.
+    pub fn validate(&self) -> crate::Result<()> {
+        check_bands(self.bands)?;
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return Err(crate::Error::Usage(format!(
+                "--bounce-tolerance {}: must be a finite number ≥ 0",
+                self.tolerance
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl Default for TransferOptions {
     fn default() -> Self {
         TransferOptions {
@@ -521,7 +559,8 @@ fn sample_visibility_bundle(
 /// count. Triangle indices out of range are ignored by the ray tracer.
 ///
 /// # Panics
-/// If `opts.bands` is 0 or above [`sh::MAX_BANDS`] (validated by the command line).
+/// If `opts.bands` is 0 or above [`sh::MAX_BANDS`]: call [`TransferOptions::validate`] first
+/// ([`crate::bake::bake`] does).
 ///
 /// `TransferKind::Interreflected` is [`bake_interreflected`] with albedo 1 everywhere and every
 /// material single-sided (use that function to pass the materials' albedo).
