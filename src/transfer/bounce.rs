@@ -177,11 +177,89 @@ pub fn bake_interreflected(
     let (positions, triangles) = world_mesh(scene);
     let normals = world_normals(scene);
     let origins = ray_starts(&positions, &normals, &triangles);
-    let nv = positions.len();
 
-    // Per-vertex albedo (clamped to [0, 1]) and per-triangle doubleSided.
+    let (albedo, tri_double_sided) = surface_arrays(scene, surfaces);
+    let coloured = albedo.iter().any(|a| a[0] != a[1] || a[1] != a[2]);
+    let ch = if coloured && opts.bounces > 0 { 3 } else { 1 };
+    let stride = nc * ch;
+
+    // Bounce 0: trace, keep hits.
+    let t0 = Instant::now();
+    let accel = Accel::build(&positions, &triangles);
+    let geo = Geometry {
+        accel: &accel,
+        positions: &positions,
+        triangles: &triangles,
+        tri_double_sided: &tri_double_sided,
+    };
+    let Bounce0 {
+        g0,
+        rays,
+        clear_vertices,
+        chunks,
+    } = trace_bounce0(&geo, &basis, opts, &origins, &normals, progress);
+    drop(accel);
+    let (stored_hits, hit_bytes) = hit_memory(&chunks);
+
+    // prev = g⁰ replicated per channel; total accumulates in f64.
+    let mut prev = replicate_channels(&g0, nc, ch);
+    drop(g0);
+    let mut total: Vec<f64> = prev.iter().map(|&x| f64::from(x)).collect();
+    let mut stats = vec![energy(&prev, stride, ch, t0.elapsed())];
+    let mut stop = StopReason::MaxBounces;
+
+    let gather = Gather {
+        chunks: &chunks,
+        albedo: &albedo,
+        triangles: &triangles,
+        stride,
+        ch,
+        inv_n: if opts.samples == 0 {
+            0.0
+        } else {
+            1.0 / opts.samples as f64
+        },
+    };
+    let mut next = vec![0.0_f32; prev.len()];
+    for b in 1..=opts.bounces {
+        let tb = Instant::now();
+        gather.bounce(&prev, &mut next);
+        for (t, &x) in total.iter_mut().zip(&next) {
+            *t += f64::from(x);
+        }
+        let st = energy(&next, stride, ch, tb.elapsed());
+        let below = st.max_added < opts.tolerance;
+        stats.push(st);
+        std::mem::swap(&mut prev, &mut next);
+        if below && b < opts.bounces {
+            stop = StopReason::Tolerance;
+            break;
+        }
+    }
+
+    Transfer {
+        bands: opts.bands,
+        channels: ch,
+        coeffs: split_by_placement(scene, &total, stride),
+        rays,
+        clear_vertices,
+        interreflection: Some(Interreflection {
+            bounces: stats,
+            stop,
+            stored_hits,
+            hit_bytes,
+        }),
+    }
+}
+
+/// Per-vertex albedo ρ (clamped to [0, 1], NaN → 0; white where `surfaces` has none) in the
+/// order of [`world_mesh`]'s vertices, and per-triangle `doubleSided` in the order of its
+/// triangles.
+fn surface_arrays(scene: &Scene, surfaces: Option<Surfaces>) -> (Vec<[f32; 3]>, Vec<bool>) {
+    let nv = scene.placements.iter().map(|pl| pl.positions.len()).sum();
+    let nt = scene.placements.iter().map(|pl| pl.triangles.len()).sum();
     let mut albedo = Vec::with_capacity(nv);
-    let mut tri_double_sided = Vec::with_capacity(triangles.len());
+    let mut tri_double_sided = Vec::with_capacity(nt);
     for (p, pl) in scene.placements.iter().enumerate() {
         let a = surfaces.and_then(|s| s.albedo.get(p));
         albedo.extend((0..pl.positions.len()).map(|v| {
@@ -196,20 +274,30 @@ pub fn bake_interreflected(
             .unwrap_or(false);
         tri_double_sided.extend(std::iter::repeat_n(ds, pl.triangles.len()));
     }
-    let coloured = albedo.iter().any(|a| a[0] != a[1] || a[1] != a[2]);
-    let ch = if coloured && opts.bounces > 0 { 3 } else { 1 };
-    let stride = nc * ch;
+    (albedo, tri_double_sided)
+}
 
-    // Bounce 0: trace, keep hits.
-    let t0 = Instant::now();
-    let accel = Accel::build(&positions, &triangles);
-    let geo = Geometry {
-        accel: &accel,
-        positions: &positions,
-        triangles: &triangles,
-        tri_double_sided: &tri_double_sided,
-    };
-    let mut g0 = vec![0.0_f32; nv * nc];
+/// The result of bounce 0: g⁰ (`nc` coefficients per vertex), rays traced, vertices found
+/// clear, and the stored hits of each chunk of [`CHUNK`] vertices.
+struct Bounce0 {
+    g0: Vec<f32>,
+    rays: u64,
+    clear_vertices: u64,
+    chunks: Vec<ChunkHits>,
+}
+
+/// Bounce 0 (eq. 8, closest hits): traces every vertex of `geo` from `origins` about
+/// `normals`, in parallel over chunks of [`CHUNK`] vertices, calling `progress` per chunk.
+fn trace_bounce0(
+    geo: &Geometry,
+    basis: &Basis,
+    opts: &TransferOptions,
+    origins: &[Vec3],
+    normals: &[Vec3],
+    progress: &(dyn Fn(usize) + Sync),
+) -> Bounce0 {
+    let nc = basis.len();
+    let mut g0 = vec![0.0_f32; geo.positions.len() * nc];
     let traced: Vec<(u64, u64, ChunkHits)> = g0
         .par_chunks_mut(CHUNK * nc)
         .enumerate()
@@ -227,7 +315,7 @@ pub fn bake_interreflected(
                     starts.push(s.hits.len() as u32);
                     let v = ci * CHUNK + k;
                     let (r, c) =
-                        trace_vertex(&geo, &basis, opts, v as u64, origins[v], normals[v], s, o);
+                        trace_vertex(geo, basis, opts, v as u64, origins[v], normals[v], s, o);
                     rays += r;
                     clear += u64::from(c);
                 }
@@ -238,96 +326,120 @@ pub fn bake_interreflected(
             },
         )
         .collect();
-    drop(accel);
     let rays: u64 = traced.iter().map(|(r, _, _)| r).sum();
     let clear_vertices: u64 = traced.iter().map(|(_, c, _)| c).sum();
     let chunks: Vec<ChunkHits> = traced.into_iter().map(|(_, _, c)| c).collect();
+    Bounce0 {
+        g0,
+        rays,
+        clear_vertices,
+        chunks,
+    }
+}
+
+/// Stored hits and the bytes they and their per-vertex offsets take.
+fn hit_memory(chunks: &[ChunkHits]) -> (u64, u64) {
     let stored_hits: u64 = chunks.iter().map(|c| c.hits.len() as u64).sum();
     let hit_bytes = stored_hits * HIT_BYTES as u64
         + chunks
             .iter()
             .map(|c| 4 * c.starts.len() as u64)
             .sum::<u64>();
+    (stored_hits, hit_bytes)
+}
 
-    // prev = g⁰ replicated per channel; total accumulates in f64.
-    let mut prev = vec![0.0_f32; nv * stride];
-    for (p, g) in prev.chunks_exact_mut(stride).zip(g0.chunks_exact(nc)) {
+/// `g` (`nc` coefficients per vertex) with each coefficient repeated `ch` times.
+fn replicate_channels(g: &[f32], nc: usize, ch: usize) -> Vec<f32> {
+    let stride = nc * ch;
+    let mut out = vec![0.0_f32; g.len() * ch];
+    for (p, g) in out.chunks_exact_mut(stride).zip(g.chunks_exact(nc)) {
         for (i, &x) in g.iter().enumerate() {
             p[i * ch..(i + 1) * ch].fill(x);
         }
     }
-    drop(g0);
-    let mut total: Vec<f64> = prev.iter().map(|&x| f64::from(x)).collect();
-    let mut stats = vec![energy(&prev, stride, ch, t0.elapsed())];
-    let mut stop = StopReason::MaxBounces;
+    out
+}
 
-    let inv_n = if opts.samples == 0 {
-        0.0
-    } else {
-        1.0 / opts.samples as f64
-    };
-    let mut next = vec![0.0_f32; nv * stride];
-    for b in 1..=opts.bounces {
-        let tb = Instant::now();
-        let prev_ref = &prev;
-        let albedo = &albedo;
-        let triangles = &triangles;
+/// What every bounce after the first reads: the stored hits, ρ per vertex, the triangles, and
+/// the layout (`stride` = coefficients × `ch` values per vertex) and weight 1/N of eq. 12.
+struct Gather<'a> {
+    chunks: &'a [ChunkHits],
+    albedo: &'a [[f32; 3]],
+    triangles: &'a [[u32; 3]],
+    stride: usize,
+    ch: usize,
+    inv_n: f64,
+}
+
+impl Gather<'_> {
+    /// One bounce (eq. 12): `next` = g^{b+1} of every vertex from `prev` = g^b.
+    fn bounce(&self, prev: &[f32], next: &mut [f32]) {
+        let stride = self.stride;
         next.par_chunks_mut(CHUNK * stride)
-            .zip(chunks.par_iter())
+            .zip(self.chunks.par_iter())
             .for_each_init(
                 || (vec![0.0_f64; stride], vec![0.0_f32; stride]),
                 |(acc, gi), (out, hc)| {
                     for (k, o) in out.chunks_exact_mut(stride).enumerate() {
-                        acc.fill(0.0);
                         let (s, e) = (hc.starts[k] as usize, hc.starts[k + 1] as usize);
-                        for h in &hc.hits[s..e] {
-                            let Some(&[i0, i1, i2]) = triangles.get(h.tri as usize) else {
-                                continue;
-                            };
-                            let (i0, i1, i2) = (i0 as usize, i1 as usize, i2 as usize);
-                            let u = f32::from(h.u) * (1.0 / 65535.0);
-                            let v = f32::from(h.v) * (1.0 / 65535.0);
-                            let w0 = 1.0 - u - v;
-                            let (Some(a0), Some(a1), Some(a2)) =
-                                (albedo.get(i0), albedo.get(i1), albedo.get(i2))
-                            else {
-                                continue;
-                            };
-                            let rho: [f32; 3] =
-                                std::array::from_fn(|c| w0 * a0[c] + u * a1[c] + v * a2[c]);
-                            let (Some(p0), Some(p1), Some(p2)) = (
-                                prev_ref.get(i0 * stride..(i0 + 1) * stride),
-                                prev_ref.get(i1 * stride..(i1 + 1) * stride),
-                                prev_ref.get(i2 * stride..(i2 + 1) * stride),
-                            ) else {
-                                continue;
-                            };
-                            for (j, g) in gi.iter_mut().enumerate() {
-                                *g = w0 * p0[j] + u * p1[j] + v * p2[j];
-                            }
-                            for (j, (a, g)) in acc.iter_mut().zip(gi.iter()).enumerate() {
-                                *a += f64::from(rho[j % ch] * g);
-                            }
-                        }
-                        for (x, a) in o.iter_mut().zip(acc.iter()) {
-                            *x = (a * inv_n) as f32;
-                        }
+                        self.vertex(&hc.hits[s..e], prev, acc, gi, o);
                     }
                 },
             );
-        for (t, &x) in total.iter_mut().zip(&next) {
-            *t += f64::from(x);
-        }
-        let st = energy(&next, stride, ch, tb.elapsed());
-        let below = st.max_added < opts.tolerance;
-        stats.push(st);
-        std::mem::swap(&mut prev, &mut next);
-        if below && b < opts.bounces {
-            stop = StopReason::Tolerance;
-            break;
-        }
     }
 
+    /// One vertex of [`Gather::bounce`]: `o` = (1/N) Σ ρ(h)·g^b(h) over its `hits`, summed
+    /// in f64 in `acc`; `gi` is scratch for g^b(h). Hits on a missing triangle or vertex are
+    /// skipped.
+    fn vertex(
+        &self,
+        hits: &[StoredHit],
+        prev: &[f32],
+        acc: &mut [f64],
+        gi: &mut [f32],
+        o: &mut [f32],
+    ) {
+        let (stride, ch) = (self.stride, self.ch);
+        acc.fill(0.0);
+        for h in hits {
+            let Some(&[i0, i1, i2]) = self.triangles.get(h.tri as usize) else {
+                continue;
+            };
+            let (i0, i1, i2) = (i0 as usize, i1 as usize, i2 as usize);
+            let u = f32::from(h.u) * (1.0 / 65535.0);
+            let v = f32::from(h.v) * (1.0 / 65535.0);
+            let w0 = 1.0 - u - v;
+            let (Some(a0), Some(a1), Some(a2)) = (
+                self.albedo.get(i0),
+                self.albedo.get(i1),
+                self.albedo.get(i2),
+            ) else {
+                continue;
+            };
+            let rho: [f32; 3] = std::array::from_fn(|c| w0 * a0[c] + u * a1[c] + v * a2[c]);
+            let (Some(p0), Some(p1), Some(p2)) = (
+                prev.get(i0 * stride..(i0 + 1) * stride),
+                prev.get(i1 * stride..(i1 + 1) * stride),
+                prev.get(i2 * stride..(i2 + 1) * stride),
+            ) else {
+                continue;
+            };
+            for (j, g) in gi.iter_mut().enumerate() {
+                *g = w0 * p0[j] + u * p1[j] + v * p2[j];
+            }
+            for (j, (a, g)) in acc.iter_mut().zip(gi.iter()).enumerate() {
+                *a += f64::from(rho[j % ch] * g);
+            }
+        }
+        for (x, a) in o.iter_mut().zip(acc.iter()) {
+            *x = (a * self.inv_n) as f32;
+        }
+    }
+}
+
+/// `total` (`stride` values per vertex, all placements' vertices in order) as one f32 array
+/// per placement.
+fn split_by_placement(scene: &Scene, total: &[f64], stride: usize) -> Vec<Vec<f32>> {
     let mut coeffs = Vec::with_capacity(scene.placements.len());
     let mut start = 0;
     for pl in &scene.placements {
@@ -335,19 +447,7 @@ pub fn bake_interreflected(
         coeffs.push(total[start..end].iter().map(|&x| x as f32).collect());
         start = end;
     }
-    Transfer {
-        bands: opts.bands,
-        channels: ch,
-        coeffs,
-        rays,
-        clear_vertices,
-        interreflection: Some(Interreflection {
-            bounces: stats,
-            stop,
-            stored_hits,
-            hit_bytes,
-        }),
-    }
+    coeffs
 }
 
 /// Radiance a transfer array adds under a unit white environment (L₀ = √(4π)): √(4π)·g₀ per
