@@ -520,16 +520,49 @@ fn load_exr(
     layer: Option<&str>,
 ) -> Result<(EnvMap, Option<bool>)> {
     use exr::meta::attribute::EnvironmentMap;
-    use exr::prelude::{read, FlatSamples, ReadChannels, ReadLayers, Vec2};
     let bad = |e: exr::error::Error| Error::invalid(path, format!("invalid OpenEXR: {e}"));
 
     // Pass 1: headers only — choose the layer and check its size before decoding any pixel.
     let meta = guarded(path, "OpenEXR header", || {
         exr::meta::MetaData::read_from_file(path, false).map_err(bad)
     })?;
-    let mut chosen = None;
+    let (layer_index, prefix, idx) = exr_choose_layer(path, &meta.headers, layer)?;
+    let header = &meta.headers[layer_index];
+    let cube = header
+        .own_attributes
+        .environment_map
+        .map(|e| e == EnvironmentMap::Cube);
+    let (w, h) = exr_check_layer(path, &meta.headers, layer_index, &idx)?;
+    if meta.headers.len() > 1 || !prefix.is_empty() {
+        notes.push(exr_layer_note(header, layer_index, &prefix));
+    }
+    // The other layers' sizes are checked too, since the decoder below reads every layer.
+    for other in &meta.headers {
+        check_size(path, other.layer_size.x(), other.layer_size.y())?;
+    }
+
+    let chosen_name = header.own_attributes.layer_name.as_ref();
+    let data = exr_decode_rgb(path, w, h, &prefix, chosen_name)?;
+    Ok((
+        EnvMap {
+            width: w,
+            height: h,
+            data,
+        },
+        cube,
+    ))
+}
+
+/// The first flat part of `headers` with R, G, B channels ([`find_rgb`]), or with `layer`:
+/// channels "{layer}.R/G/B", or a part named `layer` with R, G, B channels. Returns (part index,
+/// channel prefix, indices of R, G, B); the error lists every channel seen.
+fn exr_choose_layer(
+    path: &Path,
+    headers: &[exr::meta::header::Header],
+    layer: Option<&str>,
+) -> Result<(usize, String, [usize; 3])> {
     let mut all_channels = Vec::new();
-    for (i, header) in meta.headers.iter().enumerate() {
+    for (i, header) in headers.iter().enumerate() {
         let names: Vec<String> = header
             .channels
             .list
@@ -552,8 +585,7 @@ fn load_exr(
             }
         };
         if let Some((prefix, idx)) = found {
-            chosen = Some((i, prefix, idx));
-            break;
+            return Ok((i, prefix, idx));
         }
         let layer_name = header
             .own_attributes
@@ -565,38 +597,35 @@ fn load_exr(
             None => n,
         }));
     }
-    if let (None, Some(want)) = (&chosen, layer) {
-        return Err(Error::invalid(
-            path,
-            format!(
-                "OpenEXR file has no layer \"{want}\" with R, G, B channels (channels: {})",
-                if all_channels.is_empty() {
-                    "none".to_string()
-                } else {
-                    all_channels.join(", ")
-                }
-            ),
-        ));
-    }
-    let Some((layer_index, prefix, idx)) = chosen else {
-        return Err(Error::invalid(
-            path,
-            format!(
-                "OpenEXR file has no layer with R, G, B channels (channels: {})",
-                if all_channels.is_empty() {
-                    "none".to_string()
-                } else {
-                    all_channels.join(", ")
-                }
-            ),
-        ));
+    let channels = if all_channels.is_empty() {
+        "none".to_string()
+    } else {
+        all_channels.join(", ")
     };
-    let header = &meta.headers[layer_index];
-    let cube = header
-        .own_attributes
-        .environment_map
-        .map(|e| e == EnvironmentMap::Cube);
-    for &c in &idx {
+    Err(Error::invalid(
+        path,
+        match layer {
+            Some(want) => format!(
+                "OpenEXR file has no layer \"{want}\" with R, G, B channels (channels: {channels})"
+            ),
+            None => {
+                format!("OpenEXR file has no layer with R, G, B channels (channels: {channels})")
+            }
+        },
+    ))
+}
+
+/// Checks that the chosen part's R, G, B channels `idx` are not subsampled and that its size is
+/// within limits ([`check_size`]); returns (width, height).
+fn exr_check_layer(
+    path: &Path,
+    headers: &[exr::meta::header::Header],
+    layer_index: usize,
+    idx: &[usize; 3],
+) -> Result<(usize, usize)> {
+    use exr::prelude::Vec2;
+    let header = &headers[layer_index];
+    for &c in idx {
         let s = header.channels.list[c].sampling;
         if s != Vec2(1, 1) {
             return Err(Error::unsupported(
@@ -607,23 +636,30 @@ fn load_exr(
     }
     let (w, h) = (header.layer_size.x(), header.layer_size.y());
     check_size(path, w, h)?;
-    if meta.headers.len() > 1 || !prefix.is_empty() {
-        let name = header
-            .own_attributes
-            .layer_name
-            .as_ref()
-            .map_or_else(|| format!("#{layer_index}"), |n| format!("\"{n}\""));
-        notes.push(format!(
-            "using OpenEXR layer {name}, channels {prefix}R, {prefix}G, {prefix}B"
-        ));
-    }
-    // The other layers' sizes are checked too, since the decoder below reads every layer.
-    for other in &meta.headers {
-        check_size(path, other.layer_size.x(), other.layer_size.y())?;
-    }
+    Ok((w, h))
+}
 
-    let chosen_name = header.own_attributes.layer_name.clone();
-    // Pass 2: decode the full-resolution level of every flat layer, then take the chosen one.
+/// The note naming the chosen part (by name, else "#index") and its channels.
+fn exr_layer_note(header: &exr::meta::header::Header, layer_index: usize, prefix: &str) -> String {
+    let name = header
+        .own_attributes
+        .layer_name
+        .as_ref()
+        .map_or_else(|| format!("#{layer_index}"), |n| format!("\"{n}\""));
+    format!("using OpenEXR layer {name}, channels {prefix}R, {prefix}G, {prefix}B")
+}
+
+/// Pass 2: decodes the full-resolution level of every flat layer, then returns the RGB pixels of
+/// the `w`×`h` layer named `chosen_name` with channels "{prefix}R/G/B".
+fn exr_decode_rgb(
+    path: &Path,
+    w: usize,
+    h: usize,
+    prefix: &str,
+    chosen_name: Option<&exr::meta::attribute::Text>,
+) -> Result<Vec<[f32; 3]>> {
+    use exr::prelude::{read, ReadChannels, ReadLayers, Vec2};
+    let bad = |e: exr::error::Error| Error::invalid(path, format!("invalid OpenEXR: {e}"));
     let image = guarded(path, "OpenEXR", || {
         read()
             .no_deep_data()
@@ -641,8 +677,8 @@ fn load_exr(
             .iter()
             .map(|c| c.name.to_string())
             .collect();
-        let (_, idx) = find_rgb_with_prefix(&names, &prefix)?;
-        (layer.size == Vec2(w, h) && layer.attributes.layer_name == chosen_name)
+        let (_, idx) = find_rgb_with_prefix(&names, prefix)?;
+        (layer.size == Vec2(w, h) && layer.attributes.layer_name.as_ref() == chosen_name)
             .then_some((layer, idx))
     });
     let Some((layer, idx)) = layer else {
@@ -651,10 +687,23 @@ fn load_exr(
             "OpenEXR layer with R, G, B channels could not be decoded",
         ));
     };
+    exr_interleave(path, &layer.channel_data.list, &idx, w, h)
+}
+
+/// The channels `idx` (R, G, B) of `channels` as f32 (F16 widened, U32 converted), checked to
+/// hold `w`×`h` samples each, interleaved into RGB pixels.
+fn exr_interleave(
+    path: &Path,
+    channels: &[exr::image::AnyChannel<exr::prelude::FlatSamples>],
+    idx: &[usize; 3],
+    w: usize,
+    h: usize,
+) -> Result<Vec<[f32; 3]>> {
+    use exr::prelude::FlatSamples;
     let n = w * h;
     let mut planes: Vec<Vec<f32>> = Vec::with_capacity(3);
-    for &c in &idx {
-        let samples = &layer.channel_data.list[c].sample_data;
+    for &c in idx {
+        let samples = &channels[c].sample_data;
         let plane: Vec<f32> = match samples {
             FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
             FlatSamples::F32(v) => v.clone(),
@@ -671,17 +720,9 @@ fn load_exr(
         }
         planes.push(plane);
     }
-    let data = (0..n)
+    Ok((0..n)
         .map(|i| [planes[0][i], planes[1][i], planes[2][i]])
-        .collect();
-    Ok((
-        EnvMap {
-            width: w,
-            height: h,
-            data,
-        },
-        cube,
-    ))
+        .collect())
 }
 
 /// Rejects NaN/±Inf pixels (one line: how many and the first one's coordinates) and clamps
