@@ -315,27 +315,78 @@ fn load_primitive(
         .pointer(&ptr)
         .ok_or_else(|| Error::invalid_at(path, ptr.as_str(), "no such primitive"))?;
     let o = Obj::new(path, &ptr, v)?;
+    let mode = match primitive_mode(&o)? {
+        Ok(mode) => mode,
+        Err(name) => return Ok(Err(name)),
+    };
+    let (aptr, attrs) = o
+        .opt_obj("attributes")?
+        .ok_or_else(|| o.err("missing required member \"attributes\""))?;
+    let attrs = Obj::new(path, &aptr, attrs)?;
+    let (pos, normals) = read_position_normal(asset, &attrs)?;
+    let vcount = pos.len();
+    let indices = read_primitive_indices(asset, &o, &attrs, vcount)?;
+    let triangles = assemble_triangles(&o, mode, &indices)?;
+    let material = match o.opt_usize("material")? {
+        Some(mi) => {
+            element(
+                path,
+                &asset.json,
+                "materials",
+                mi,
+                &format!("{ptr}/material"),
+            )?;
+            Some(mi)
+        }
+        None => None,
+    };
+
+    let (positions, triangles, unweld) = if normals.is_none() {
+        unweld_shared(&o, pos, triangles)?
+    } else {
+        (pos, triangles, None)
+    };
+    Ok(Ok(LocalPrim {
+        positions,
+        normals,
+        triangles,
+        unweld,
+        material,
+    }))
+}
+
+/// The primitive's `mode` (glTF §5.24.4; default 4, TRIANGLES): `Ok(Ok(4..=6))` for triangles,
+/// strips and fans, `Ok(Err(name))` for points and lines. Compressed geometry is rejected first.
+fn primitive_mode(o: &Obj) -> Result<std::result::Result<usize, &'static str>> {
     if let Some(ext) = o.get("extensions") {
         if let Some(name) = UNSUPPORTED_EXTENSIONS
             .iter()
             .find(|n| ext.get(**n).is_some())
         {
             return Err(Error::unsupported(
-                path,
-                format!("{ptr} uses {name}: compressed geometry is not supported"),
+                o.path,
+                format!(
+                    "{} uses {name}: compressed geometry is not supported",
+                    o.pointer
+                ),
             ));
         }
     }
     let mode = o.opt_usize("mode")?.unwrap_or(4);
     match mode {
-        0..=3 => return Ok(Err(MODE_NAMES[mode])),
-        4..=6 => {}
-        _ => return Err(o.err_key("mode", format!("invalid primitive mode {mode}"))),
+        0..=3 => Ok(Err(MODE_NAMES[mode])),
+        4..=6 => Ok(Ok(mode)),
+        _ => Err(o.err_key("mode", format!("invalid primitive mode {mode}"))),
     }
-    let (aptr, attrs) = o
-        .opt_obj("attributes")?
-        .ok_or_else(|| o.err("missing required member \"attributes\""))?;
-    let attrs = Obj::new(path, &aptr, attrs)?;
+}
+
+/// POSITION (required, every value finite) and NORMAL (optional, as many as POSITION) of the
+/// primitive's `attrs`.
+fn read_position_normal(
+    asset: &SourceAsset,
+    attrs: &Obj,
+) -> Result<(Vec<DVec3>, Option<Vec<DVec3>>)> {
+    let aptr = attrs.pointer;
     let pos_index = attrs
         .opt_usize("POSITION")?
         .ok_or_else(|| attrs.err("missing POSITION (required for triangle primitives)"))?;
@@ -343,7 +394,7 @@ fn load_primitive(
     let vcount = pos.len();
     if let Some(i) = pos.iter().position(|p| !p.is_finite()) {
         return Err(Error::invalid_at(
-            path,
+            &asset.path,
             format!("/accessors/{pos_index}"),
             format!("POSITION {i} is not finite"),
         ));
@@ -361,10 +412,20 @@ fn load_primitive(
             Some(n)
         }
     };
-    let indices: Vec<u32> = match o.opt_usize("indices")? {
+    Ok((pos, normals))
+}
+
+/// The primitive's `indices`, each checked to be below `vcount`, or 0..`vcount` without them.
+fn read_primitive_indices(
+    asset: &SourceAsset,
+    o: &Obj,
+    attrs: &Obj,
+    vcount: usize,
+) -> Result<Vec<u32>> {
+    Ok(match o.opt_usize("indices")? {
         Some(ii) => {
             element(
-                path,
+                &asset.path,
                 &asset.json,
                 "accessors",
                 ii,
@@ -386,7 +447,12 @@ fn load_primitive(
                 .map_err(|_| attrs.err_key("POSITION", "too many vertices"))?;
             (0..n).collect()
         }
-    };
+    })
+}
+
+/// Triangles of `indices` by `mode` (glTF §3.7.2.1): 4 TRIANGLES (a multiple of 3 indices),
+/// 5 TRIANGLE_STRIP (every other triangle flipped to keep the winding), 6 TRIANGLE_FAN.
+fn assemble_triangles(o: &Obj, mode: usize, indices: &[u32]) -> Result<Vec<[u32; 3]>> {
     let n = indices.len();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
     let ix = |k: usize| indices.get(k).copied().unwrap_or(0);
@@ -414,51 +480,37 @@ fn load_primitive(
             }
         }
     }
-    let material = match o.opt_usize("material")? {
-        Some(mi) => {
-            element(
-                path,
-                &asset.json,
-                "materials",
-                mi,
-                &format!("{ptr}/material"),
-            )?;
-            Some(mi)
-        }
-        None => None,
-    };
+    Ok(triangles)
+}
 
-    let mut positions = pos;
-    let mut unweld = None;
-    if normals.is_none() {
-        let mut uses = vec![0u8; vcount];
-        let mut shared = false;
-        for &v in triangles.iter().flatten() {
-            let u = &mut uses[v as usize];
-            if *u > 0 {
-                shared = true;
-                break;
-            }
-            *u = 1;
+/// For flat normals every triangle needs its own vertices: when some vertex is shared, returns
+/// one vertex per triangle corner and the map to the source vertices; else the input as is.
+fn unweld_shared(
+    o: &Obj,
+    positions: Vec<DVec3>,
+    triangles: Vec<[u32; 3]>,
+) -> Result<(Vec<DVec3>, Vec<[u32; 3]>, Option<Vec<u32>>)> {
+    let mut uses = vec![0u8; positions.len()];
+    let mut shared = false;
+    for &v in triangles.iter().flatten() {
+        let u = &mut uses[v as usize];
+        if *u > 0 {
+            shared = true;
+            break;
         }
-        if shared {
-            let map: Vec<u32> = triangles.iter().flatten().copied().collect();
-            positions = map.iter().map(|&v| positions[v as usize]).collect();
-            let t = u32::try_from(triangles.len())
-                .ok()
-                .and_then(|t| t.checked_mul(3))
-                .ok_or_else(|| o.err("too many triangles"))?;
-            triangles = (0..t / 3).map(|k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
-            unweld = Some(map);
-        }
+        *u = 1;
     }
-    Ok(Ok(LocalPrim {
-        positions,
-        normals,
-        triangles,
-        unweld,
-        material,
-    }))
+    if !shared {
+        return Ok((positions, triangles, None));
+    }
+    let map: Vec<u32> = triangles.iter().flatten().copied().collect();
+    let positions = map.iter().map(|&v| positions[v as usize]).collect();
+    let t = u32::try_from(triangles.len())
+        .ok()
+        .and_then(|t| t.checked_mul(3))
+        .ok_or_else(|| o.err("too many triangles"))?;
+    let triangles = (0..t / 3).map(|k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
+    Ok((positions, triangles, Some(map)))
 }
 
 /// A VEC3 accessor as f64 vectors.
