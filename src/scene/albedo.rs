@@ -257,32 +257,97 @@ fn apply_texture(
     cache: &mut Cache,
     out: &mut [[f32; 3]],
 ) -> Result<()> {
-    let path = &asset.path;
     let index = ti.req_usize("index")?;
-    let mut texcoord = ti.opt_usize("texCoord")?.unwrap_or(0);
-    // KHR_texture_transform: offset, rotation (radians, counter-clockwise in UV), scale.
-    let mut xf = ([0.0_f64; 2], 0.0_f64, [1.0_f64; 2]);
+    let texcoord = ti.opt_usize("texCoord")?.unwrap_or(0);
+    let (xf, texcoord) = texture_transform(ti, texcoord)?;
+    let (tptr, source, ws, wt) = texture_source(asset, ti, index)?;
+    let texture = match cache.get(&source) {
+        Some(t) => t.clone(),
+        None => {
+            let t = std::rc::Rc::new(load_image(asset, source, &format!("{tptr}/source"))?);
+            cache.insert(source, t.clone());
+            t
+        }
+    };
+
+    let name = format!("TEXCOORD_{texcoord}");
+    let (a, uv) = read_texcoord(asset, pl, ti, attrs, &name)?;
+    let (c, s) = (xf.rotation.cos(), xf.rotation.sin());
+    for (i, o) in out.iter_mut().enumerate() {
+        let sidx = source_index(pl, i);
+        let t = sidx
+            .checked_mul(2)
+            .and_then(|k| uv.data.get(k..k + 2))
+            .ok_or_else(|| {
+                a.err_key(
+                    &name,
+                    format!(
+                        "{name} has {} elements, vertex {sidx} is past its end",
+                        uv.count
+                    ),
+                )
+            })?;
+        // uv' = T·R·S·uv (KHR_texture_transform).
+        let (su, sv) = (f64::from(t[0]) * xf.scale[0], f64::from(t[1]) * xf.scale[1]);
+        let u = c * su + s * sv + xf.offset[0];
+        let v = -s * su + c * sv + xf.offset[1];
+        let rgb = texture.sample(u as f32, v as f32, ws, wt);
+        for k in 0..3 {
+            o[k] *= rgb[k];
+        }
+    }
+    Ok(())
+}
+
+/// `KHR_texture_transform` of a texture info: offset, rotation (radians, counter-clockwise in
+/// UV), scale; the identity without the extension.
+struct UvTransform {
+    offset: [f64; 2],
+    rotation: f64,
+    scale: [f64; 2],
+}
+
+/// The texture info's `KHR_texture_transform` and the TEXCOORD set to read (its `texCoord`
+/// override, else `texcoord`).
+fn texture_transform(ti: &Obj, mut texcoord: usize) -> Result<(UvTransform, usize)> {
+    let path = ti.path;
+    let mut xf = UvTransform {
+        offset: [0.0; 2],
+        rotation: 0.0,
+        scale: [1.0; 2],
+    };
     if let Some((eptr, ext)) = ti.opt_obj("extensions")? {
         let ext = Obj::new(path, &eptr, ext)?;
         if let Some((kptr, k)) = ext.opt_obj("KHR_texture_transform")? {
             let k = Obj::new(path, &kptr, k)?;
             if let Some(o) = k.opt_numbers("offset", 2)? {
-                xf.0 = [o[0], o[1]];
+                xf.offset = [o[0], o[1]];
             }
             if let Some(r) = k.get("rotation") {
-                xf.1 = r
+                xf.rotation = r
                     .as_f64()
                     .filter(|r| r.is_finite())
                     .ok_or_else(|| k.err_key("rotation", "must be a finite number"))?;
             }
             if let Some(s) = k.opt_numbers("scale", 2)? {
-                xf.2 = [s[0], s[1]];
+                xf.scale = [s[0], s[1]];
             }
             if let Some(tc) = k.opt_usize("texCoord")? {
                 texcoord = tc;
             }
         }
     }
+    Ok((xf, texcoord))
+}
+
+/// `textures[index]` (referenced from `ti`): its pointer, its `source` image and its sampler's
+/// wrap modes (REPEAT without a sampler).
+fn texture_source(
+    asset: &SourceAsset,
+    ti: &Obj,
+    index: usize,
+) -> Result<(String, usize, Wrap, Wrap)> {
+    let path = &asset.path;
     let (tptr, tv) = element(
         path,
         &asset.json,
@@ -311,16 +376,19 @@ fn apply_texture(
             (wrap_mode(&s, "wrapS")?, wrap_mode(&s, "wrapT")?)
         }
     };
-    let texture = match cache.get(&source) {
-        Some(t) => t.clone(),
-        None => {
-            let t = std::rc::Rc::new(load_image(asset, source, &format!("{tptr}/source"))?);
-            cache.insert(source, t.clone());
-            t
-        }
-    };
+    Ok((tptr, source, ws, wt))
+}
 
-    let name = format!("TEXCOORD_{texcoord}");
+/// The primitive attribute `name` (a TEXCOORD set) as a VEC2 accessor, with the attributes
+/// object for errors about it. `ti` is the texture info that asks for it.
+fn read_texcoord<'a>(
+    asset: &'a SourceAsset,
+    pl: &Placement,
+    ti: &Obj,
+    attrs: Option<&'a (String, &'a serde_json::Value)>,
+    name: &str,
+) -> Result<(Obj<'a>, accessor::Decoded)> {
+    let path = &asset.path;
     let Some((aptr, a)) = attrs else {
         return Err(Error::invalid_at(
             path,
@@ -329,7 +397,7 @@ fn apply_texture(
         ));
     };
     let a = Obj::new(path, aptr, a)?;
-    let uv_index = a.opt_usize(&name)?.ok_or_else(|| {
+    let uv_index = a.opt_usize(name)?.ok_or_else(|| {
         Error::invalid_at(
             path,
             ti.pointer,
@@ -342,37 +410,14 @@ fn apply_texture(
     let uv = accessor::read_f32(asset, uv_index)?;
     if uv.components != 2 {
         return Err(a.err_key(
-            &name,
+            name,
             format!(
                 "must be VEC2, accessors[{uv_index}] has {} components",
                 uv.components
             ),
         ));
     }
-    let (c, s) = (xf.1.cos(), xf.1.sin());
-    for (i, o) in out.iter_mut().enumerate() {
-        let sidx = source_index(pl, i);
-        let t = sidx
-            .checked_mul(2)
-            .and_then(|k| uv.data.get(k..k + 2))
-            .ok_or_else(|| {
-                a.err_key(
-                    &name,
-                    format!(
-                        "{name} has {} elements, vertex {sidx} is past its end",
-                        uv.count
-                    ),
-                )
-            })?;
-        let (su, sv) = (f64::from(t[0]) * xf.2[0], f64::from(t[1]) * xf.2[1]);
-        let u = c * su + s * sv + xf.0[0];
-        let v = -s * su + c * sv + xf.0[1];
-        let rgb = texture.sample(u as f32, v as f32, ws, wt);
-        for k in 0..3 {
-            o[k] *= rgb[k];
-        }
-    }
-    Ok(())
+    Ok((a, uv))
 }
 
 /// Pixels of the base-colour images that [`scene_albedo`] will decode: (sum, largest). Read from
