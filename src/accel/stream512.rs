@@ -226,6 +226,10 @@ impl Accel {
     /// division and the comparisons, in the scalar test's order. A ray drops out of every mask once
     /// occluded.
     ///
+    /// It is one function on purpose: one traversal loop whose state (the occluded mask, the
+    /// stack pointer, the next node and its rays) stays in registers across the node test, the
+    /// leaf tests and the ranked pushes.
+    ///
     /// # Safety
     /// The CPU must support AVX-512F, AVX-512VL, AVX, POPCNT, BMI1 and BMI2.
     #[target_feature(enable = "avx512f,avx512vl,avx,popcnt,bmi1,bmi2")]

@@ -44,6 +44,10 @@ impl Accel {
     /// children that still have live rays are pushed by rank of their nearest entry, the
     /// nearest taken as the next node at once. A ray drops out of every mask once occluded.
     ///
+    /// It is one function on purpose: one traversal loop whose state (the occluded mask, the
+    /// stack pointer, the next node and its rays) stays in registers across the node test, the
+    /// leaf tests and the ranked pushes.
+    ///
     /// # Safety
     /// The CPU must support `V`'s instructions (AVX2, POPCNT, BMI1 and BMI2 for `__m256`,
     /// which [`Accel::transpose`](Lanes8::transpose) and the mask arithmetic use; none for
