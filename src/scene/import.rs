@@ -323,10 +323,10 @@ fn load_primitive(
         .opt_obj("attributes")?
         .ok_or_else(|| o.err("missing required member \"attributes\""))?;
     let attrs = Obj::new(path, &aptr, attrs)?;
-    let (pos, normals) = read_position_normal(asset, &attrs)?;
-    let vcount = pos.len();
+    let (mut positions, normals) = read_position_normal(asset, &attrs)?;
+    let vcount = positions.len();
     let indices = read_primitive_indices(asset, &o, &attrs, vcount)?;
-    let triangles = assemble_triangles(&o, mode, &indices)?;
+    let mut triangles = assemble_triangles(&o, mode, &indices)?;
     let material = match o.opt_usize("material")? {
         Some(mi) => {
             element(
@@ -341,10 +341,10 @@ fn load_primitive(
         None => None,
     };
 
-    let (positions, triangles, unweld) = if normals.is_none() {
-        unweld_shared(&o, pos, triangles)?
+    let unweld = if normals.is_none() {
+        unweld_shared(&o, &mut positions, &mut triangles)?
     } else {
-        (pos, triangles, None)
+        None
     };
     Ok(Ok(LocalPrim {
         positions,
@@ -483,13 +483,14 @@ fn assemble_triangles(o: &Obj, mode: usize, indices: &[u32]) -> Result<Vec<[u32;
     Ok(triangles)
 }
 
-/// For flat normals every triangle needs its own vertices: when some vertex is shared, returns
-/// one vertex per triangle corner and the map to the source vertices; else the input as is.
+/// For flat normals every triangle needs its own vertices: when some vertex is shared, replaces
+/// `positions` and `triangles` by one vertex per triangle corner and returns the map to the
+/// source vertices; else leaves them as they are.
 fn unweld_shared(
     o: &Obj,
-    positions: Vec<DVec3>,
-    triangles: Vec<[u32; 3]>,
-) -> Result<(Vec<DVec3>, Vec<[u32; 3]>, Option<Vec<u32>>)> {
+    positions: &mut Vec<DVec3>,
+    triangles: &mut Vec<[u32; 3]>,
+) -> Result<Option<Vec<u32>>> {
     let mut uses = vec![0u8; positions.len()];
     let mut shared = false;
     for &v in triangles.iter().flatten() {
@@ -501,16 +502,16 @@ fn unweld_shared(
         *u = 1;
     }
     if !shared {
-        return Ok((positions, triangles, None));
+        return Ok(None);
     }
     let map: Vec<u32> = triangles.iter().flatten().copied().collect();
-    let positions = map.iter().map(|&v| positions[v as usize]).collect();
+    *positions = map.iter().map(|&v| positions[v as usize]).collect();
     let t = u32::try_from(triangles.len())
         .ok()
         .and_then(|t| t.checked_mul(3))
         .ok_or_else(|| o.err("too many triangles"))?;
-    let triangles = (0..t / 3).map(|k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
-    Ok((positions, triangles, Some(map)))
+    *triangles = (0..t / 3).map(|k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
+    Ok(Some(map))
 }
 
 /// A VEC3 accessor as f64 vectors.
