@@ -8,10 +8,11 @@
 //! actually available.
 
 use super::json::Obj;
+use super::uri;
+pub use super::uri::resolve_relative;
 use crate::error::{Error, Result};
-use base64::Engine as _;
 use serde_json::Value;
-use std::path::{Component, Path, PathBuf};
+use std::path::{Path, PathBuf};
 
 /// A glTF asset as read from disk.
 #[derive(Debug, Clone)]
@@ -247,21 +248,11 @@ fn load_buffers(root: &Obj, bin: Option<&[u8]>) -> Result<Vec<Vec<u8>>> {
 }
 
 /// Bytes of a buffer URI: a `data:` URI, or a relative reference to a file inside the asset's
-/// folder. Absolute paths, other schemes and `..` escapes are refused.
+/// folder ([`uri::resolve_relative`]). Absolute paths, other schemes and `..` escapes are refused.
 fn load_uri(path: &Path, ptr: &str, uri: &str) -> Result<Vec<u8>> {
     let at = |m: String| Error::invalid_at(path, format!("{ptr}/uri"), m);
-    if let Some(rest) = uri.strip_prefix("data:") {
-        let (header, payload) = rest
-            .split_once(',')
-            .ok_or_else(|| at("data URI without a ',' separator".into()))?;
-        return if header.ends_with(";base64") {
-            let cleaned: String = payload.chars().filter(|c| !c.is_whitespace()).collect();
-            base64::engine::general_purpose::STANDARD
-                .decode(cleaned.as_bytes())
-                .map_err(|e| at(format!("invalid base64 in data URI: {e}")))
-        } else {
-            percent_decode(payload).ok_or_else(|| at("invalid percent-encoding in data URI".into()))
-        };
+    if let uri::Target::Data(rest) = uri::classify(uri).map_err(at)? {
+        return uri::Data::parse(rest).and_then(|d| d.decode()).map_err(at);
     }
     let rel = resolve_relative(uri).map_err(at)?;
     let base = path.parent().unwrap_or(Path::new(""));
@@ -281,117 +272,4 @@ fn load_uri(path: &Path, ptr: &str, uri: &str) -> Result<Vec<u8>> {
         )));
     }
     std::fs::read(&canon_file).map_err(|e| cannot(&file, e))
-}
-
-/// Percent-decodes `uri` and normalises it into a relative path that stays inside the asset's
-/// folder. Refuses schemes, absolute paths, drive letters, NUL bytes and `..` escapes.
-pub fn resolve_relative(uri: &str) -> std::result::Result<PathBuf, String> {
-    if uri.is_empty() {
-        return Err("empty URI".into());
-    }
-    // A scheme is `ALPHA *( ALPHA / DIGIT / "+" / "-" / "." ) ":"` before any '/', '?' or '#'.
-    if let Some(colon) = uri.find(':') {
-        let head = &uri[..colon];
-        if !head.contains(['/', '?', '#']) {
-            return Err(format!(
-                "URI {uri:?} has a scheme (only data: URIs and relative paths are supported)"
-            ));
-        }
-    }
-    // Query and fragment are not part of the path.
-    let path_part = uri.split(['?', '#']).next().unwrap_or("");
-    let decoded =
-        percent_decode(path_part).ok_or_else(|| format!("invalid percent-encoding in {uri:?}"))?;
-    let decoded =
-        String::from_utf8(decoded).map_err(|_| format!("URI {uri:?} is not UTF-8 once decoded"))?;
-    if decoded.contains('\0') {
-        return Err(format!("URI {uri:?} contains a NUL byte"));
-    }
-    if decoded.starts_with(['/', '\\']) || decoded.contains(':') {
-        return Err(format!("URI {uri:?} is an absolute path"));
-    }
-    let mut parts: Vec<&str> = Vec::new();
-    for seg in decoded.split(['/', '\\']) {
-        match seg {
-            "" | "." => {}
-            ".." => {
-                if parts.pop().is_none() {
-                    return Err(format!("URI {uri:?} escapes the asset's folder"));
-                }
-            }
-            s => parts.push(s),
-        }
-    }
-    if parts.is_empty() {
-        return Err(format!("URI {uri:?} names no file"));
-    }
-    let out: PathBuf = parts.iter().collect();
-    // Belt and braces: only plain components may remain.
-    if out.components().all(|c| matches!(c, Component::Normal(_))) {
-        Ok(out)
-    } else {
-        Err(format!("URI {uri:?} is not a plain relative path"))
-    }
-}
-
-/// RFC 3986 percent-decoding; `None` on a malformed escape.
-fn percent_decode(s: &str) -> Option<Vec<u8>> {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%' {
-            let hex = b.get(i + 1..i + 3)?;
-            let hex = std::str::from_utf8(hex).ok()?;
-            out.push(u8::from_str_radix(hex, 16).ok()?);
-            i += 3;
-        } else {
-            out.push(b[i]);
-            i += 1;
-        }
-    }
-    Some(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn relative_uris() {
-        assert_eq!(resolve_relative("a.bin").unwrap(), PathBuf::from("a.bin"));
-        assert_eq!(
-            resolve_relative("sub/../b%20c.bin").unwrap(),
-            PathBuf::from("b c.bin")
-        );
-        assert_eq!(
-            resolve_relative("./x/y.bin").unwrap(),
-            ["x", "y.bin"].iter().collect::<PathBuf>()
-        );
-        for bad in [
-            "../a.bin",
-            "../../etc/passwd",
-            "x/../../a.bin",
-            "%2e%2e/a.bin",
-            "..%2fa.bin",
-            "..\\a.bin",
-            "/etc/passwd",
-            "%2Fetc/passwd",
-            "C:/x.bin",
-            "file:///etc/passwd",
-            "http://example.com/a.bin",
-            "a%00.bin",
-            "a%zz.bin",
-            "",
-            ".",
-        ] {
-            assert!(resolve_relative(bad).is_err(), "{bad} accepted");
-        }
-    }
-
-    #[test]
-    fn percent() {
-        assert_eq!(percent_decode("a%41%2f").unwrap(), b"aA/");
-        assert!(percent_decode("%4").is_none());
-    }
 }

@@ -9,6 +9,7 @@ pub mod albedo;
 pub mod asset;
 pub mod import;
 pub mod json;
+pub mod uri;
 
 use glam::Vec3;
 
