@@ -643,7 +643,10 @@ mod tests {
         )
         .unwrap();
         assert_eq!(el.info.element_size(), 8);
-        assert_eq!(el.info.component_offsets().collect::<Vec<_>>(), [0, 1, 4, 5]);
+        assert_eq!(
+            el.info.component_offsets().collect::<Vec<_>>(),
+            [0, 1, 4, 5]
+        );
     }
 
     #[test]

@@ -45,7 +45,9 @@ pub fn classify(uri: &str) -> Result<Target<'_>, String> {
         return Err(format!("URI {uri:?} contains a NUL byte"));
     }
     if decoded.starts_with(['/', '\\']) || decoded.contains(':') {
-        return Ok(Target::Elsewhere(format!("URI {uri:?} is an absolute path")));
+        return Ok(Target::Elsewhere(format!(
+            "URI {uri:?} is an absolute path"
+        )));
     }
     let mut parts: Vec<&str> = Vec::new();
     for seg in decoded.split(['/', '\\']) {
@@ -115,12 +117,17 @@ impl<'a> Data<'a> {
     pub fn decode(&self) -> Result<Vec<u8>, String> {
         use base64::Engine as _;
         if self.base64 {
-            let cleaned: String = self.payload.chars().filter(|c| !c.is_whitespace()).collect();
+            let cleaned: String = self
+                .payload
+                .chars()
+                .filter(|c| !c.is_whitespace())
+                .collect();
             base64::engine::general_purpose::STANDARD
                 .decode(cleaned.as_bytes())
                 .map_err(|e| format!("invalid base64 in data URI: {e}"))
         } else {
-            percent_decode(self.payload).ok_or_else(|| "invalid percent-encoding in data URI".into())
+            percent_decode(self.payload)
+                .ok_or_else(|| "invalid percent-encoding in data URI".into())
         }
     }
 }
@@ -205,7 +212,13 @@ mod tests {
             classify("data:image/png;base64,AAAA").unwrap(),
             Target::Data("image/png;base64,AAAA")
         );
-        for elsewhere in ["https://x/y.png", "/etc/passwd", "\\x.png", "C:/x.png", "%2Fx"] {
+        for elsewhere in [
+            "https://x/y.png",
+            "/etc/passwd",
+            "\\x.png",
+            "C:/x.png",
+            "%2Fx",
+        ] {
             assert!(
                 matches!(classify(elsewhere), Ok(Target::Elsewhere(_))),
                 "{elsewhere}"

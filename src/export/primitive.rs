@@ -1,0 +1,299 @@
+//! Rewriting one baked primitive (step 2 of [`super::write`]): the SH attribute sets of an
+//! earlier bake are removed, the primitive is de-indexed when it was unwelded, the new sets are
+//! written over the old accessors in place when possible and appended otherwise, and the
+//! primitive's `EXT_sh_radiance_transfer` object is written.
+
+use super::doc::{float_min_max, object_mut, set_min_max, Doc, References};
+use super::{unweld, Baked, WriteSummary};
+use crate::error::{Error, Result};
+use crate::extension;
+use crate::pack::{self, Packed, Storage};
+use crate::scene::Placement;
+use serde_json::{Map, Value};
+
+impl Doc<'_> {
+    /// Writes placement `p` of `baked` into primitive `pl.primitive` of output mesh `mesh`.
+    pub(super) fn bake_primitive<'m>(
+        &mut self,
+        baked: &Baked<'m>,
+        p: usize,
+        mesh: usize,
+        refs: &References,
+        cache: &mut unweld::Cache<'m>,
+        summary: &mut WriteSummary,
+    ) -> Result<()> {
+        let placements: &'m [Placement] = baked.placements;
+        let pl = &placements[p];
+        let coeffs = &baked.transfer.coeffs[p];
+        let t = baked.transfer;
+        let n2 = t.bands * t.bands * t.channels;
+        let pptr = format!("/meshes/{mesh}/primitives/{}", pl.primitive);
+        check_coefficients(p, coeffs, pl.positions.len(), baked)?;
+        let prim = self.json["meshes"][mesh]
+            .get("primitives")
+            .and_then(|a| a.get(pl.primitive))
+            .filter(|v| v.is_object())
+            .ok_or_else(|| Error::invalid_at(self.path(), pptr.clone(), "no such primitive"))?
+            .clone();
+        let mut attrs = prim
+            .get("attributes")
+            .and_then(Value::as_object)
+            .cloned()
+            .ok_or_else(|| {
+                Error::invalid_at(self.path(), format!("{pptr}/attributes"), "missing")
+            })?;
+        let old = drop_previous(&prim, &mut attrs, mesh, pl.primitive, summary);
+        let mut new_prim = prim.as_object().cloned().unwrap_or_default();
+        match &pl.unweld {
+            None => self.check_vertex_count(p, &pptr, &attrs, pl.positions.len())?,
+            Some(map) => {
+                if map.len() != pl.positions.len() || map.len() % 3 != 0 {
+                    return Err(Error::Internal(format!(
+                        "placement {p}: unweld map of {} for {} vertices",
+                        map.len(),
+                        pl.positions.len()
+                    )));
+                }
+                self.deindex(&pptr, &mut new_prim, &mut attrs, map, cache, summary)?;
+            }
+        }
+        let existing: Vec<&str> = attrs.keys().map(String::as_str).collect();
+        let packed = pack::pack_primitive_as(
+            coeffs,
+            pl.positions.len(),
+            n2,
+            baked.packing,
+            baked.storage,
+            &existing,
+        )?;
+        for w in &packed.warnings {
+            summary.warnings.push(format!(
+                "mesh {mesh} primitive {} (node {}): {w}",
+                pl.primitive, pl.node
+            ));
+        }
+        let is_copy = mesh != pl.mesh;
+        self.write_attributes(&packed, &old, is_copy, refs, &mut attrs, summary)?;
+        new_prim.insert("attributes".into(), Value::Object(attrs));
+        let ext = serde_json::to_value(extension_object(baked, &packed))
+            .map_err(|e| Error::Internal(e.to_string()))?;
+        let mut wrapper = Value::Object(new_prim);
+        object_mut(&mut wrapper, "extensions")
+            .ok_or_else(|| {
+                Error::invalid_at(self.path(), format!("{pptr}/extensions"), "not an object")
+            })?
+            .insert(extension::NAME.into(), ext);
+        self.json["meshes"][mesh]["primitives"][pl.primitive] = wrapper;
+        Ok(())
+    }
+
+    /// Without an unweld map, the primitive's POSITION must have one element per vertex.
+    fn check_vertex_count(
+        &self,
+        p: usize,
+        pptr: &str,
+        attrs: &Map<String, Value>,
+        vertices: usize,
+    ) -> Result<()> {
+        let pos = attrs.get("POSITION").and_then(Value::as_u64).and_then(|a| {
+            self.json
+                .get("accessors")
+                .and_then(|x| x.get(a as usize))
+                .and_then(|x| x.get("count"))
+                .and_then(Value::as_u64)
+        });
+        if pos != Some(vertices as u64) {
+            return Err(Error::Internal(format!(
+                "placement {p}: {vertices} vertices, but {pptr} POSITION has {pos:?}"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Puts the attributes of `packed` into `attrs`: over an old SH accessor of `old` (same
+    /// position) in place when it fits and nothing else uses it, appended otherwise.
+    fn write_attributes(
+        &mut self,
+        packed: &Packed,
+        old: &[usize],
+        is_copy: bool,
+        refs: &References,
+        attrs: &mut Map<String, Value>,
+        summary: &mut WriteSummary,
+    ) -> Result<()> {
+        for (j, name) in packed.names.iter().enumerate() {
+            let reused = old.get(j).copied().filter(|&a| {
+                let view = self
+                    .json
+                    .get("accessors")
+                    .and_then(|x| x.get(a))
+                    .and_then(|x| x.get("bufferView"))
+                    .and_then(Value::as_u64)
+                    .map(|v| v as usize);
+                let shared = is_copy || refs.shared(a, view);
+                self.overwrite(a, packed, j, shared)
+            });
+            let index = match reused {
+                Some(a) => {
+                    summary.accessors_reused += 1;
+                    a
+                }
+                None => self.push_attribute(packed, j, summary)?,
+            };
+            attrs.insert(name.clone(), Value::from(index as u64));
+        }
+        if !is_copy {
+            // Old SH accessors this primitive no longer uses (a copy's stay with the original).
+            summary.accessors_orphaned += old
+                .iter()
+                .filter(|&&a| !attrs.values().any(|v| v.as_u64() == Some(a as u64)))
+                .count();
+        }
+        Ok(())
+    }
+
+    /// Writes attribute `j` of `packed` over old accessor `index` when it is a dense, unshared
+    /// accessor of the same component type, normalization, type and count whose bufferView
+    /// holds exactly its elements; returns success.
+    fn overwrite(&mut self, index: usize, packed: &Packed, j: usize, shared: bool) -> bool {
+        let (Some(data), Some(bytes)) = (packed.data.get(j), packed.bytes.get(j)) else {
+            return false;
+        };
+        let (packing, storage) = (packed.packing, packed.storage);
+        if shared {
+            return false;
+        }
+        let c = packing.components();
+        let Some(acc) = self.json.get("accessors").and_then(|a| a.get(index)) else {
+            return false;
+        };
+        let normalized = storage != Storage::F32;
+        let ok = acc.get("componentType").and_then(Value::as_u64) == Some(storage.component_type())
+            && acc.get("type").and_then(Value::as_str) == Some(packing.accessor_type())
+            && acc.get("count").and_then(Value::as_u64) == Some((data.len() / c) as u64)
+            && acc.get("sparse").is_none()
+            && acc.get("byteOffset").and_then(Value::as_u64).unwrap_or(0) == 0
+            && (acc.get("normalized").and_then(Value::as_bool) == Some(true)) == normalized;
+        let Some(view) = acc.get("bufferView").and_then(Value::as_u64) else {
+            return false;
+        };
+        let Some(bv) = self
+            .json
+            .get("bufferViews")
+            .and_then(|a| a.get(view as usize))
+        else {
+            return false;
+        };
+        let len = bytes.len();
+        let stride = storage.element_stride(packing);
+        let stride_ok = match bv.get("byteStride") {
+            None => stride == c * storage.component_bytes(),
+            Some(s) => s.as_u64() == Some(stride as u64),
+        };
+        let (Some(buffer), Some(offset)) = (
+            bv.get("buffer").and_then(Value::as_u64),
+            Some(bv.get("byteOffset").map_or(Some(0), Value::as_u64)).flatten(),
+        ) else {
+            return false;
+        };
+        let ok =
+            ok && stride_ok && bv.get("byteLength").and_then(Value::as_u64) == Some(len as u64);
+        let (buffer, offset) = (buffer as usize, offset as usize);
+        let Some(dst) = self
+            .buffers
+            .get_mut(buffer)
+            .and_then(|b| b.get_mut(offset..offset.saturating_add(len)))
+        else {
+            return false;
+        };
+        if !ok {
+            return false;
+        }
+        dst.copy_from_slice(bytes);
+        if let Some(acc) = self
+            .json
+            .get_mut("accessors")
+            .and_then(|a| a.get_mut(index))
+            .and_then(Value::as_object_mut)
+        {
+            set_min_max(acc, float_min_max(data, c).filter(|_| !normalized));
+        }
+        true
+    }
+}
+
+/// Placement `p`'s coefficients: `vertices` × n² finite values.
+fn check_coefficients(p: usize, coeffs: &[f32], vertices: usize, baked: &Baked) -> Result<()> {
+    let t = baked.transfer;
+    let n2 = t.bands * t.bands * t.channels;
+    if coeffs.len() != vertices * n2 {
+        return Err(Error::Internal(format!(
+            "placement {p}: {} coefficients for {vertices} vertices × {n2}",
+            coeffs.len()
+        )));
+    }
+    if let Some(bad) = coeffs.iter().position(|g| !g.is_finite()) {
+        return Err(Error::Internal(format!(
+            "placement {p}: coefficient {bad} is not finite"
+        )));
+    }
+    Ok(())
+}
+
+/// Re-bake: removes from `attrs` the attributes an earlier bake listed in the primitive's
+/// extension object; returns their accessors, in list order.
+fn drop_previous(
+    prim: &Value,
+    attrs: &mut Map<String, Value>,
+    mesh: usize,
+    primitive: usize,
+    summary: &mut WriteSummary,
+) -> Vec<usize> {
+    let mut old: Vec<usize> = Vec::new();
+    let Some(ext) = prim.get("extensions").and_then(|e| e.get(extension::NAME)) else {
+        return old;
+    };
+    match ext.get("attributes").and_then(Value::as_array) {
+        Some(list) => {
+            for name in list.iter().filter_map(Value::as_str) {
+                if let Some(a) = attrs.shift_remove(name).and_then(|v| v.as_u64()) {
+                    old.push(a as usize);
+                }
+            }
+        }
+        None => summary.warnings.push(format!(
+            "mesh {mesh} primitive {primitive}: earlier {} object has no attribute list; its attributes were kept",
+            extension::NAME
+        )),
+    }
+    old
+}
+
+/// The primitive's `EXT_sh_radiance_transfer` object (spec README, "Primitive").
+fn extension_object(baked: &Baked, packed: &Packed) -> extension::Primitive {
+    let channels = baked.transfer.channels;
+    extension::Primitive {
+        transfer: baked.kind.to_string(),
+        bands: baked.transfer.bands,
+        packing: baked.packing.name().to_string(),
+        attributes: packed.names.clone(),
+        environment: baked.default_environment,
+        samples: baked.samples,
+        channels: (channels == 3).then_some(3),
+        bounces: baked
+            .transfer
+            .interreflection
+            .as_ref()
+            .map(|ir| ir.bounces.len().saturating_sub(1)),
+        quantization: packed
+            .quantization
+            .as_ref()
+            .map(|q| extension::Quantization {
+                component_type: q.storage.component_type(),
+                offset: q.offset.clone(),
+                scale: q.scale.clone(),
+            }),
+        sampler: baked.sampler.map(str::to_string),
+        importance: baked.importance.map(str::to_string),
+    }
+}
