@@ -23,6 +23,10 @@
 //! 4. Every file is written to a temporary file in its target folder and renamed; on error
 //!    nothing is left behind. The input is never overwritten.
 //!
+//! One file per step: `ibl` (0), `instancing` (1), `primitive` and `unweld` (2), `buffers` (3),
+//! `output` (output paths and 4); `doc` holds the document being edited. Accessors are read by
+//! [`crate::scene::accessor`] and URIs resolved by [`crate::scene::uri`], as on import.
+//!
 //! The JSON keeps its key order and the text of every number that was not changed
 //! (`serde_json` `preserve_order` + `arbitrary_precision`); new keys are appended in a fixed
 //! order, so the same input and transfer give byte-identical output.
@@ -38,14 +42,13 @@ mod unweld;
 use crate::error::{Error, Result};
 use crate::extension::{self, Environment};
 use crate::pack::{Packing, Storage};
+use crate::scene::asset::SourceAsset;
 use crate::scene::Placement;
 use crate::transfer::Transfer;
 use doc::{items, mark_used, object_mut, Doc};
 use serde_json::Value;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-
-use crate::scene::asset::SourceAsset;
 
 /// glTF `ARRAY_BUFFER` bufferView target.
 const ARRAY_BUFFER: u64 = 34962;
