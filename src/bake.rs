@@ -88,8 +88,8 @@ impl EnvInput {
             bands: sh.bands,
             coefficients: sh.coeffs,
             rotation: [q.x, q.y, q.z, q.w],
-            window: (window.kind != WindowKind::None).then(|| extension::Window {
-                kind: window.kind.name().into(),
+            window: (window.kind != WindowKind::None).then_some(extension::Window {
+                kind: window.kind,
                 parameter: window.parameter,
             }),
         }
@@ -662,18 +662,18 @@ pub fn finish(
     let baked = Baked {
         placements: &scene.placements,
         transfer,
-        kind: opts.transfer.kind.name(),
+        kind: opts.transfer.kind,
         samples: match opts.transfer.kind {
             transfer::TransferKind::Unshadowed => 0,
             _ => opts.transfer.samples,
         },
         sampler: (opts.transfer.kind != transfer::TransferKind::Unshadowed)
-            .then(|| opts.transfer.sampler.name()),
+            .then_some(opts.transfer.sampler),
         importance: match opts.transfer.kind {
             transfer::TransferKind::Unshadowed => None,
             // The bounce pass needs equal-weight hits, so interreflection always uses cosine.
-            transfer::TransferKind::Interreflected => Some(transfer::Importance::Cosine.name()),
-            transfer::TransferKind::Shadowed => Some(opts.transfer.importance.name()),
+            transfer::TransferKind::Interreflected => Some(transfer::Importance::Cosine),
+            transfer::TransferKind::Shadowed => Some(opts.transfer.importance),
         },
         environments: envs,
         default_environment: 0,

@@ -719,7 +719,9 @@ mod tests {
                 let mut cols: std::collections::BTreeMap<i64, Vec<(f64, String)>> =
                     Default::default();
                 for (x, y, t) in ticks {
-                    rows.entry(y.round() as i64).or_default().push((x, t.clone()));
+                    rows.entry(y.round() as i64)
+                        .or_default()
+                        .push((x, t.clone()));
                     cols.entry(x.round() as i64).or_default().push((y, t));
                 }
                 for (axis, lines, width) in [("x", rows, true), ("y", cols, false)] {

@@ -534,7 +534,7 @@ fn env_table(input: &shbake::bake::EnvInput, env: &shbake::extension::Environmen
     let q = env.rotation;
     let window = env.window.as_ref().map_or_else(
         || "no window".to_string(),
-        |w| format!("{} window {:.6}", w.kind, w.parameter),
+        |w| format!("{} window {:.6}", w.kind.name(), w.parameter),
     );
     let _ = writeln!(
         s,

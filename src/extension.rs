@@ -1,7 +1,14 @@
-//! `EXT_sh_radiance_transfer`: its name and serde types mirroring
-//! spec/EXT_sh_radiance_transfer/schema exactly. The one owner of the extension's JSON shape.
+//! `EXT_sh_radiance_transfer`: its name, serde types mirroring
+//! spec/EXT_sh_radiance_transfer/schema exactly, and their reading from and writing into a glTF
+//! document. The one owner of the extension's JSON shape: export writes it, and inspect,
+//! preview and render read it, through these types only.
 
+use crate::math::sequence::PointSet;
+use crate::math::window::WindowKind;
+use crate::pack::Packing;
+use crate::transfer::{Importance, TransferKind};
 use serde::{Deserialize, Serialize};
+use serde_json::Value;
 
 /// The extension's name.
 pub const NAME: &str = "EXT_sh_radiance_transfer";
@@ -56,8 +63,9 @@ impl Environment {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "camelCase", deny_unknown_fields)]
 pub struct Window {
-    /// "hann", "lanczos", "gauss" or "sloan".
-    pub kind: String,
+    /// "hann", "lanczos", "gauss" or "sloan" (never "none": no window is no object).
+    #[serde(with = "by_name")]
+    pub kind: WindowKind,
     /// The family's strength parameter (spec/environment.md).
     pub parameter: f64,
 }
@@ -67,11 +75,13 @@ pub struct Window {
 #[serde(rename_all = "camelCase", deny_unknown_fields)]
 pub struct Primitive {
     /// "unshadowed", "shadowed" or "interreflected".
-    pub transfer: String,
+    #[serde(with = "by_name")]
+    pub transfer: TransferKind,
     /// Band count n; the primitive stores n² coefficients per vertex.
     pub bands: usize,
     /// "texcoord" (VEC2 float TEXCOORD_k) or "custom" (VEC4 float _SH_TRANSFER_k).
-    pub packing: String,
+    #[serde(with = "by_name")]
+    pub packing: Packing,
     /// Attribute names in coefficient order: coefficient i is component i mod c of
     /// `attributes[i / c]`, c = 2 for "texcoord", 4 for "custom"; unused trailing components are 0.
     pub attributes: Vec<String>,
@@ -91,12 +101,12 @@ pub struct Primitive {
     pub quantization: Option<Quantization>,
     /// Ray-traced transfers: the point set of the rays ("uniform", "stratified", "fibonacci",
     /// "sobol"); with `samples` and the seed it determines the noise. Informative.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sampler: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "by_name_opt")]
+    pub sampler: Option<PointSet>,
     /// Ray-traced transfers: the hemisphere warp of the rays ("cosine" or "uniform").
     /// Informative.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub importance: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "by_name_opt")]
+    pub importance: Option<Importance>,
 }
 
 /// `quantization` of a primitive: its attributes are normalized unsigned integers q ∈ [0, 1] and
@@ -111,4 +121,134 @@ pub struct Quantization {
     pub offset: Vec<f64>,
     /// channels·n² scales (≥ 0), in value order.
     pub scale: Vec<f64>,
+}
+
+/// An enum the extension stores by its lower-case name.
+pub trait Named: Sized + Copy + 'static {
+    /// Every value, in the schema's order.
+    const ALL: &'static [Self];
+    /// The name in the extension.
+    fn name(self) -> &'static str;
+    /// The value of `name`, if it is one.
+    fn parse(name: &str) -> Option<Self> {
+        Self::ALL.iter().copied().find(|v| v.name() == name)
+    }
+}
+
+impl Named for TransferKind {
+    const ALL: &'static [Self] = &[
+        TransferKind::Unshadowed,
+        TransferKind::Shadowed,
+        TransferKind::Interreflected,
+    ];
+    fn name(self) -> &'static str {
+        TransferKind::name(self)
+    }
+}
+
+impl Named for Packing {
+    const ALL: &'static [Self] = &[Packing::Texcoord, Packing::Custom];
+    fn name(self) -> &'static str {
+        Packing::name(self)
+    }
+}
+
+impl Named for PointSet {
+    const ALL: &'static [Self] = &PointSet::ALL;
+    fn name(self) -> &'static str {
+        PointSet::name(self)
+    }
+}
+
+impl Named for Importance {
+    const ALL: &'static [Self] = &Importance::ALL;
+    fn name(self) -> &'static str {
+        Importance::name(self)
+    }
+}
+
+impl Named for WindowKind {
+    const ALL: &'static [Self] = &[
+        WindowKind::Hann,
+        WindowKind::Lanczos,
+        WindowKind::Gauss,
+        WindowKind::Sloan,
+    ];
+    fn name(self) -> &'static str {
+        WindowKind::name(self)
+    }
+}
+
+/// serde of a [`Named`] value as its name.
+mod by_name {
+    use super::Named;
+    use serde::{de::Error, Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer, T: Named>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(v.name())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>, T: Named>(d: D) -> Result<T, D::Error> {
+        let name = String::deserialize(d)?;
+        T::parse(&name).ok_or_else(|| {
+            let names: Vec<&str> = T::ALL.iter().map(|v| v.name()).collect();
+            D::Error::custom(format!("unknown value {name:?}, expected one of {names:?}"))
+        })
+    }
+}
+
+/// serde of an optional [`Named`] value as its name.
+mod by_name_opt {
+    use super::Named;
+    use serde::{Deserializer, Serializer};
+
+    #[allow(clippy::ref_option)] // serde's `with` passes the field by reference
+    pub fn serialize<S: Serializer, T: Named>(v: &Option<T>, s: S) -> Result<S::Ok, S::Error> {
+        match v {
+            Some(v) => super::by_name::serialize(v, s),
+            None => s.serialize_none(),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>, T: Named>(d: D) -> Result<Option<T>, D::Error> {
+        super::by_name::deserialize(d).map(Some)
+    }
+}
+
+/// JSON pointer of the root object.
+#[must_use]
+pub fn root_pointer() -> String {
+    format!("/extensions/{NAME}")
+}
+
+/// True when `extensionsUsed` of the document lists the extension.
+#[must_use]
+pub fn declared(json: &Value) -> bool {
+    json.get("extensionsUsed")
+        .and_then(Value::as_array)
+        .is_some_and(|a| a.iter().any(|e| e.as_str() == Some(NAME)))
+}
+
+/// The root object of a glTF document: `Ok(None)` when absent, `Err` (serde's message) when it
+/// does not match the schema.
+///
+/// # Errors
+/// The reason the object does not match [`Root`].
+pub fn read_root(json: &Value) -> Result<Option<Root>, String> {
+    json.get("extensions")
+        .and_then(|e| e.get(NAME))
+        .map(|v| Root::deserialize(v).map_err(|e| e.to_string()))
+        .transpose()
+}
+
+/// The extension object of a glTF primitive: `Ok(None)` when absent, `Err` when it does not
+/// match the schema.
+///
+/// # Errors
+/// The reason the object does not match [`Primitive`].
+pub fn read_primitive(prim: &Value) -> Result<Option<Primitive>, String> {
+    prim.get("extensions")
+        .and_then(|e| e.get(NAME))
+        .map(|v| Primitive::deserialize(v).map_err(|e| e.to_string()))
+        .transpose()
 }

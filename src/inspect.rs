@@ -8,7 +8,6 @@
 use crate::error::Result;
 use crate::extension;
 use crate::math::sh;
-use crate::pack::Packing;
 use serde_json::{Map, Number, Value};
 
 /// Decimals of every rendered coefficient statistic.
@@ -61,80 +60,69 @@ pub struct Summary {
     pub declared: bool,
     pub environments: Vec<EnvironmentSummary>,
     pub primitives: Vec<PrimitiveSummary>,
+    /// Why the root object could not be read, if so.
+    pub error: Option<String>,
 }
 
-fn as_usize(v: Option<&Value>) -> Option<usize> {
-    v.and_then(Value::as_u64)
-        .and_then(|n| usize::try_from(n).ok())
-}
-
-fn as_string(v: Option<&Value>) -> String {
-    v.and_then(Value::as_str).unwrap_or("?").to_string()
-}
-
-/// Summarises the `EXT_sh_radiance_transfer` content of a glTF document. `read_accessor(i)`
-/// decodes accessor i element-major as f32 (e.g. `scene::accessor::read_f32(..).data`). Never
-/// fails: malformed parts are reported in [`PrimitiveSummary::error`] or shown as "?".
+/// Summarises the `EXT_sh_radiance_transfer` content of a glTF document, read through
+/// [`extension::read_root`] and [`extension::read_primitive`]. `read_accessor(i)` decodes
+/// accessor i element-major as f32 (e.g. `scene::accessor::read_f32(..).data`). Never fails:
+/// an object that does not match the schema is reported in [`Summary::error`] or
+/// [`PrimitiveSummary::error`], with "?" for what could not be read.
 pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>) -> Summary {
-    let declared = json
-        .get("extensionsUsed")
-        .and_then(Value::as_array)
-        .is_some_and(|a| a.iter().any(|e| e.as_str() == Some(extension::NAME)));
-    let environments = json
-        .get("extensions")
-        .and_then(|e| e.get(extension::NAME))
-        .and_then(|r| r.get("environments"))
-        .and_then(Value::as_array)
-        .into_iter()
-        .flatten()
-        .map(|e| EnvironmentSummary {
-            name: as_string(e.get("name")),
-            source: as_string(e.get("source")),
-            bands: as_usize(e.get("bands")).unwrap_or(0),
-            band0: e
-                .get("coefficients")
-                .and_then(|c| c.get(0))
-                .and_then(Value::as_array)
-                .and_then(|rgb| {
-                    let v: Vec<f64> = rgb.iter().filter_map(Value::as_f64).collect();
-                    (v.len() == 3).then(|| [v[0], v[1], v[2]])
-                }),
-        })
-        .collect();
-
+    let (environments, error) = match extension::read_root(json) {
+        Ok(root) => (
+            root.map(|r| r.environments)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|e| EnvironmentSummary {
+                    band0: e.coefficients.first().copied(),
+                    name: e.name,
+                    source: e.source,
+                    bands: e.bands,
+                })
+                .collect(),
+            None,
+        ),
+        Err(e) => (Vec::new(), Some(format!("root object: {e}"))),
+    };
     let mut primitives = Vec::new();
     let meshes = json.get("meshes").and_then(Value::as_array);
     for (m, mesh) in meshes.into_iter().flatten().enumerate() {
         let prims = mesh.get("primitives").and_then(Value::as_array);
         for (p, prim) in prims.into_iter().flatten().enumerate() {
-            let Some(ext) = prim.get("extensions").and_then(|e| e.get(extension::NAME)) else {
-                continue;
-            };
             let mut s = PrimitiveSummary {
                 mesh: m,
                 mesh_name: mesh.get("name").and_then(Value::as_str).map(str::to_string),
                 primitive: p,
-                transfer: as_string(ext.get("transfer")),
-                bands: as_usize(ext.get("bands")).unwrap_or(0),
-                channels: as_usize(ext.get("channels")).unwrap_or(1),
-                packing: as_string(ext.get("packing")),
-                attributes: ext
-                    .get("attributes")
-                    .and_then(Value::as_array)
-                    .into_iter()
-                    .flatten()
-                    .map(|a| as_string(Some(a)))
-                    .collect(),
-                environment: as_usize(ext.get("environment")),
-                samples: as_usize(ext.get("samples")),
+                transfer: "?".into(),
+                bands: 0,
+                channels: 1,
+                packing: "?".into(),
+                attributes: Vec::new(),
+                environment: None,
+                samples: None,
                 vertices: 0,
                 coefficients: Vec::new(),
                 error: None,
             };
-            match statistics(prim, &s, &read_accessor) {
-                Ok((vertices, stats)) => {
-                    s.vertices = vertices;
-                    s.coefficients = stats;
+            match extension::read_primitive(prim) {
+                Ok(None) => continue,
+                Ok(Some(ext)) => {
+                    s.transfer = ext.transfer.name().into();
+                    s.bands = ext.bands;
+                    s.channels = ext.channels.unwrap_or(1);
+                    s.packing = ext.packing.name().into();
+                    s.attributes.clone_from(&ext.attributes);
+                    s.environment = Some(ext.environment);
+                    s.samples = Some(ext.samples);
+                    match statistics(prim, &ext, &read_accessor) {
+                        Ok((vertices, stats)) => {
+                            s.vertices = vertices;
+                            s.coefficients = stats;
+                        }
+                        Err(e) => s.error = Some(e),
+                    }
                 }
                 Err(e) => s.error = Some(e),
             }
@@ -142,27 +130,28 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
         }
     }
     Summary {
-        declared,
+        declared: extension::declared(json),
         environments,
         primitives,
+        error,
     }
 }
 
-/// Reads the SH coefficients a primitive's extension object lists (`bands`, `channels`,
+/// Reads the SH coefficients a primitive's extension object `ext` lists (`bands`, `channels`,
 /// `packing`, `attributes`) back into vertex-major `channels`·n² f32 per vertex — the inverse of
 /// [`crate::pack::pack`]. A primitive with a `quantization` record is dequantized (spec eq. 15):
 /// `read_accessor` returns the normalized values q ∈ [0, 1] and g = offset + scale·q.
 /// Returns (vertex count, coefficients).
+///
+/// # Errors
+/// Why the attributes do not hold what `ext` describes.
 pub fn read_coefficients(
     prim: &Value,
-    bands: usize,
-    channels: usize,
-    packing: &str,
-    attributes: &[String],
+    ext: &extension::Primitive,
     read_accessor: &impl Fn(usize) -> Result<Vec<f32>>,
 ) -> std::result::Result<(usize, Vec<f32>), String> {
-    let packing =
-        Packing::from_name(packing).ok_or_else(|| format!("unknown packing {packing:?}"))?;
+    let (bands, packing, attributes) = (ext.bands, ext.packing, &ext.attributes);
+    let channels = ext.channels.unwrap_or(1);
     let c = packing.components();
     if !(channels == 1 || channels == 3) {
         return Err(format!("channels must be 1 or 3, not {channels}"));
@@ -180,7 +169,11 @@ pub fn read_coefficients(
     let mut data = Vec::with_capacity(attributes.len());
     let mut vertices = None;
     for name in attributes {
-        let index = as_usize(prim.get("attributes").and_then(|a| a.get(name)))
+        let index = prim
+            .get("attributes")
+            .and_then(|a| a.get(name))
+            .and_then(Value::as_u64)
+            .and_then(|n| usize::try_from(n).ok())
             .ok_or_else(|| format!("attribute {name} is missing"))?;
         let d = read_accessor(index).map_err(|e| format!("attribute {name}: {e}"))?;
         if d.len() % c != 0 {
@@ -205,7 +198,12 @@ pub fn read_coefficients(
             *g = data[i / c][v * c + i % c];
         }
     }
-    match quantization(prim, n2)? {
+    match ext
+        .quantization
+        .as_ref()
+        .map(|q| quantization(q, n2))
+        .transpose()?
+    {
         Some(q) => Ok((vertices, q.apply(&coeffs))),
         None => Ok((vertices, coeffs)),
     }
@@ -214,18 +212,9 @@ pub fn read_coefficients(
 /// The primitive's `quantization` record (spec eq. 15), checked: a 5121/5123 component type
 /// and `n2` finite offsets and non-negative finite scales.
 fn quantization(
-    prim: &Value,
+    q: &extension::Quantization,
     n2: usize,
-) -> std::result::Result<Option<crate::pack::Quantization>, String> {
-    let Some(q) = prim
-        .get("extensions")
-        .and_then(|e| e.get(extension::NAME))
-        .and_then(|e| e.get("quantization"))
-    else {
-        return Ok(None);
-    };
-    let q: extension::Quantization =
-        serde_json::from_value(q.clone()).map_err(|e| format!("quantization: {e}"))?;
+) -> std::result::Result<crate::pack::Quantization, String> {
     let storage = crate::pack::Storage::from_component_type(q.component_type)
         .filter(|s| *s != crate::pack::Storage::F32)
         .ok_or_else(|| {
@@ -246,28 +235,21 @@ fn quantization(
     {
         return Err("quantization: offsets must be finite and scales finite and ≥ 0".into());
     }
-    Ok(Some(crate::pack::Quantization {
+    Ok(crate::pack::Quantization {
         storage,
-        offset: q.offset,
-        scale: q.scale,
-    }))
+        offset: q.offset.clone(),
+        scale: q.scale.clone(),
+    })
 }
 
 /// Vertex count and per-coefficient statistics of one primitive.
 fn statistics(
     prim: &Value,
-    s: &PrimitiveSummary,
+    ext: &extension::Primitive,
     read_accessor: &impl Fn(usize) -> Result<Vec<f32>>,
 ) -> std::result::Result<(usize, Vec<CoefficientStats>), String> {
-    let n2 = sh::num_coeffs(s.bands) * s.channels;
-    let (vertices, coeffs) = read_coefficients(
-        prim,
-        s.bands,
-        s.channels,
-        &s.packing,
-        &s.attributes,
-        read_accessor,
-    )?;
+    let (vertices, coeffs) = read_coefficients(prim, ext, read_accessor)?;
+    let n2 = sh::num_coeffs(ext.bands) * ext.channels.unwrap_or(1);
     let stats = (0..n2)
         .map(|i| {
             let mut st = CoefficientStats {
@@ -332,6 +314,9 @@ impl Summary {
                 "not declared in extensionsUsed"
             }
         ));
+        if let Some(e) = &self.error {
+            out.push_str(&format!("error: {e}\n"));
+        }
         out.push_str(&format!("environments: {}\n", self.environments.len()));
         for (i, e) in self.environments.iter().enumerate() {
             let l0 = e.band0.map_or_else(
@@ -399,6 +384,9 @@ impl Summary {
         let mut root = Map::new();
         root.insert("extension".into(), Value::from(extension::NAME));
         root.insert("declared".into(), Value::from(self.declared));
+        if let Some(e) = &self.error {
+            root.insert("error".into(), Value::from(e.clone()));
+        }
         let envs = self
             .environments
             .iter()

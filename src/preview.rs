@@ -35,36 +35,21 @@ pub struct Shaded {
 pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
     let asset = asset::read(path)?;
     let scene = import::import(&asset, None)?;
-    let root: Option<extension::Root> = asset
-        .json
-        .pointer(&format!("/extensions/{}", extension::NAME))
-        .map(|v| serde_json::from_value(v.clone()))
-        .transpose()
-        .map_err(|e| {
-            Error::invalid_at(
-                path,
-                format!("/extensions/{}", extension::NAME),
-                e.to_string(),
-            )
-        })?;
+    let root = extension::read_root(&asset.json)
+        .map_err(|e| Error::invalid_at(path, extension::root_pointer(), e))?;
     let mut out = Vec::new();
     for p in &scene.placements {
         let pointer = format!("/meshes/{}/primitives/{}", p.mesh, p.primitive);
         let prim = asset.json.pointer(&pointer).unwrap_or(&Value::Null);
-        let Some(ext) = prim.pointer(&format!("/extensions/{}", extension::NAME)) else {
+        let Some(ext) =
+            extension::read_primitive(prim).map_err(|e| Error::invalid_at(path, &pointer, e))?
+        else {
             continue; // not baked (e.g. added after the bake): nothing to preview
         };
-        let ext: extension::Primitive = serde_json::from_value(ext.clone())
-            .map_err(|e| Error::invalid_at(path, &pointer, e.to_string()))?;
         let channels = ext.channels.unwrap_or(1);
-        let (vertices, coeffs) = inspect::read_coefficients(
-            prim,
-            ext.bands,
-            channels,
-            &ext.packing,
-            &ext.attributes,
-            &|i| accessor::read_f32(&asset, i).map(|d| d.data),
-        )
+        let (vertices, coeffs) = inspect::read_coefficients(prim, &ext, &|i| {
+            accessor::read_f32(&asset, i).map(|d| d.data)
+        })
         .map_err(|m| Error::invalid_at(path, &pointer, m))?;
         if vertices != p.positions.len() {
             return Err(Error::invalid_at(

@@ -289,7 +289,7 @@ fn baked<'a>(placements: &'a [Placement], transfer: &'a Transfer, packing: Packi
     Baked {
         placements,
         transfer,
-        kind: "unshadowed",
+        kind: shbake::transfer::TransferKind::Unshadowed,
         samples: 0,
         sampler: None,
         importance: None,
@@ -407,7 +407,7 @@ impl Output {
     fn coefficients(&self, mesh: usize) -> Vec<f32> {
         let ext = self.ext(mesh);
         let n2 = ext.bands * ext.bands;
-        let c = if ext.packing == "texcoord" { 2 } else { 4 };
+        let c = ext.packing.components();
         let attrs: Vec<Vec<f32>> = ext
             .attributes
             .iter()
@@ -538,9 +538,9 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
     assert_eq!(
         ext,
         extension::Primitive {
-            transfer: "unshadowed".into(),
+            transfer: shbake::transfer::TransferKind::Unshadowed,
             bands: 3,
-            packing: "texcoord".into(),
+            packing: Packing::Texcoord,
             attributes: (1..=5).map(|k| format!("TEXCOORD_{k}")).collect(),
             environment: 0,
             samples: 0,
@@ -672,7 +672,7 @@ fn custom_packing_uses_vec4_sh_transfer_attributes() {
     .unwrap();
     let o = load(&out);
     let ext = o.ext(0);
-    assert_eq!(ext.packing, "custom");
+    assert_eq!(ext.packing, Packing::Custom);
     assert_eq!(
         ext.attributes,
         ["_SH_TRANSFER_0", "_SH_TRANSFER_1", "_SH_TRANSFER_2"]

@@ -11,10 +11,11 @@ use glam::{DVec3, Quat, Vec3};
 use serde_json::{json, Value};
 use shbake::bake::{BakeOptions, EnvInput};
 use shbake::export::{self, Baked};
+use shbake::math::sequence::PointSet;
 use shbake::math::sh::{self, Basis};
 use shbake::pack::{Packing, Storage};
 use shbake::scene::{asset, import};
-use shbake::transfer::{self, Transfer, TransferKind, TransferOptions};
+use shbake::transfer::{self, Importance, Transfer, TransferKind, TransferOptions};
 use std::path::{Path, PathBuf};
 
 /// A unit cube (flat faces, 24 vertices) placed by one node per entry of `nodes` (each a node
@@ -209,10 +210,13 @@ fn write_direct(
     let baked = Baked {
         placements: &scene.placements,
         transfer,
-        kind,
+        kind: match kind {
+            "unshadowed" => TransferKind::Unshadowed,
+            _ => TransferKind::Shadowed,
+        },
         samples: if kind == "unshadowed" { 0 } else { 64 },
-        sampler: (kind != "unshadowed").then_some("fibonacci"),
-        importance: (kind != "unshadowed").then_some("cosine"),
+        sampler: (kind != "unshadowed").then_some(PointSet::Fibonacci),
+        importance: (kind != "unshadowed").then_some(Importance::Cosine),
         environments: vec![env().project(3).unwrap()],
         default_environment: 0,
         packing: Packing::Texcoord,

@@ -393,18 +393,10 @@ fn quantized_outputs_validate_and_decode_within_half_a_step() {
             // shbake's own reader (inspect / render path) dequantizes the same way.
             let path = format!("/meshes/{m}/primitives/{p}");
             let prim = doc.json.pointer(&path).unwrap();
-            let ext = &prim["extensions"]["EXT_sh_radiance_transfer"];
-            let attributes: Vec<String> = ext["attributes"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|a| a.as_str().unwrap().to_string())
-                .collect();
+            let ext = shbake::extension::read_primitive(prim).unwrap().unwrap();
+            assert_eq!((ext.bands, ext.packing), (3, packing));
             let (_, lib) =
-                shbake::inspect::read_coefficients(prim, 3, 1, packing.name(), &attributes, &|i| {
-                    Ok(decode(&doc, i).1)
-                })
-                .unwrap();
+                shbake::inspect::read_coefficients(prim, &ext, &|i| Ok(decode(&doc, i).1)).unwrap();
             for (&a, &b) in lib.iter().zip(&got) {
                 assert!(
                     (f64::from(a) - b).abs() <= 1e-6 * b.abs().max(1.0),

@@ -7,9 +7,13 @@
 use base64::Engine as _;
 use glam::DVec3;
 use serde_json::{json, Value};
-use shbake::extension::{self, Environment, Primitive, Root};
+use shbake::extension::{self, Environment, Named, Primitive, Root};
+use shbake::math::sequence::PointSet;
 use shbake::math::sequence::Rng;
 use shbake::math::sh::{index, unshadowed_transfer, Basis};
+use shbake::math::window::WindowKind;
+use shbake::pack::Packing;
+use shbake::transfer::{Importance, TransferKind};
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
@@ -511,9 +515,9 @@ fn sample_environment() -> Environment {
 
 fn sample_primitive() -> Primitive {
     Primitive {
-        transfer: "shadowed".into(),
+        transfer: TransferKind::Shadowed,
         bands: 2,
-        packing: "custom".into(),
+        packing: Packing::Custom,
         attributes: vec!["_SH_TRANSFER_0".into()],
         environment: 0,
         samples: 64,
@@ -523,6 +527,48 @@ fn sample_primitive() -> Primitive {
         sampler: None,
         importance: None,
     }
+}
+
+/// The `const` values of a schema property's `anyOf`, in order.
+fn schema_names(schema_name: &str, path: &[&str]) -> Vec<String> {
+    let mut s = schema(schema_name);
+    for key in path {
+        s = s["properties"][key].clone();
+    }
+    s["anyOf"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{schema_name} {path:?} has anyOf"))
+        .iter()
+        .map(|c| c["const"].as_str().expect("const").to_string())
+        .collect()
+}
+
+fn names<T: Named>() -> Vec<String> {
+    T::ALL.iter().map(|v| v.name().to_string()).collect()
+}
+
+/// Every enum the extension stores by name has exactly the schema's values, in its order.
+#[test]
+fn extension_enums_are_the_schema_values() {
+    assert_eq!(
+        names::<TransferKind>(),
+        schema_names(PRIM_SCHEMA, &["transfer"])
+    );
+    assert_eq!(names::<Packing>(), schema_names(PRIM_SCHEMA, &["packing"]));
+    assert_eq!(names::<PointSet>(), schema_names(PRIM_SCHEMA, &["sampler"]));
+    assert_eq!(
+        names::<Importance>(),
+        schema_names(PRIM_SCHEMA, &["importance"])
+    );
+    assert_eq!(
+        names::<WindowKind>(),
+        schema_names(ENV_SCHEMA, &["window", "kind"])
+    );
+    // A value outside the schema is refused with the list of valid ones.
+    let mut bad = serde_json::to_value(sample_primitive()).expect("serialise");
+    bad["packing"] = json!("vertex");
+    let err = serde_json::from_value::<Primitive>(bad).expect_err("unknown packing");
+    assert!(err.to_string().contains("\"texcoord\""), "{err}");
 }
 
 /// The schemas list exactly the fields serde writes (camelCase), all required, nothing else.
@@ -542,7 +588,7 @@ fn schemas_mirror_the_extension_types() {
             ENV_SCHEMA,
             serde_json::to_value(Environment {
                 window: Some(extension::Window {
-                    kind: "sloan".into(),
+                    kind: WindowKind::Sloan,
                     parameter: 0.07,
                 }),
                 ..sample_environment()
@@ -556,11 +602,11 @@ fn schemas_mirror_the_extension_types() {
         (
             PRIM_SCHEMA,
             serde_json::to_value(Primitive {
-                transfer: "interreflected".into(),
+                transfer: TransferKind::Interreflected,
                 channels: Some(3),
                 bounces: Some(2),
-                sampler: Some("sobol".into()),
-                importance: Some("cosine".into()),
+                sampler: Some(PointSet::Sobol),
+                importance: Some(Importance::Cosine),
                 ..sample_primitive()
             })
             .expect("serialise"),
@@ -765,11 +811,7 @@ fn readme_json_example_conforms() {
             assert_eq!(errors_of(PRIM_SCHEMA, ext), Vec::<String>::new());
             let p: Primitive =
                 serde_json::from_value(ext.clone()).expect("example primitive parses");
-            let c = match p.packing.as_str() {
-                "texcoord" => 2,
-                "custom" => 4,
-                other => panic!("packing {other}"),
-            };
+            let c = p.packing.components();
             assert_eq!(p.attributes.len(), (p.bands * p.bands).div_ceil(c));
             assert!(p.environment < root.environments.len());
             assert!(p.bands <= root.environments[p.environment].bands);
@@ -779,7 +821,11 @@ fn readme_json_example_conforms() {
                     "attribute {a} exists on the primitive"
                 );
                 let prefix = if c == 2 { "TEXCOORD_" } else { "_SH_TRANSFER_" };
-                assert!(a.starts_with(prefix), "{a} fits packing {}", p.packing);
+                assert!(
+                    a.starts_with(prefix),
+                    "{a} fits packing {}",
+                    p.packing.name()
+                );
             }
         }
     }

@@ -8,6 +8,7 @@ use super::doc::{array_len, array_mut, Doc};
 use super::{Baked, SharedMesh, WriteSummary};
 use crate::error::{Error, Result};
 use crate::pack;
+use crate::transfer::TransferKind;
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
@@ -207,7 +208,8 @@ pub(super) fn share_error(
     if identical {
         return Ok(Some(0.0));
     }
-    if baked.kind == "unshadowed" || baked.tolerance.is_nan() || baked.tolerance <= 0.0 {
+    if baked.kind == TransferKind::Unshadowed || baked.tolerance.is_nan() || baked.tolerance <= 0.0
+    {
         return Ok(None);
     }
     if baked.environments.is_empty() {

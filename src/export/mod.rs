@@ -41,10 +41,11 @@ mod unweld;
 
 use crate::error::{Error, Result};
 use crate::extension::{self, Environment};
+use crate::math::sequence::PointSet;
 use crate::pack::{Packing, Storage};
 use crate::scene::asset::SourceAsset;
 use crate::scene::Placement;
-use crate::transfer::Transfer;
+use crate::transfer::{Importance, Transfer, TransferKind};
 use doc::{items, mark_used, object_mut, Doc};
 use serde_json::Value;
 use std::collections::BTreeSet;
@@ -66,14 +67,13 @@ pub struct Baked<'a> {
     /// The placements the transfer was computed for (`transfer.coeffs[p]` ↔ `placements[p]`).
     pub placements: &'a [Placement],
     pub transfer: &'a Transfer,
-    /// Transfer kind name ("unshadowed", "shadowed").
-    pub kind: &'a str,
+    pub kind: TransferKind,
     /// Visibility rays per vertex (0 for unshadowed).
     pub samples: usize,
     /// Point set and hemisphere warp of the rays (`None` for unshadowed), recorded as the
     /// extension's `sampler` and `importance`.
-    pub sampler: Option<&'a str>,
-    pub importance: Option<&'a str>,
+    pub sampler: Option<PointSet>,
+    pub importance: Option<Importance>,
     /// Projected environments (replace any environments of an earlier bake).
     pub environments: Vec<Environment>,
     /// Index into `environments` every baked primitive refers to.

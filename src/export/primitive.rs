@@ -273,9 +273,9 @@ fn drop_previous(
 fn extension_object(baked: &Baked, packed: &Packed) -> extension::Primitive {
     let channels = baked.transfer.channels;
     extension::Primitive {
-        transfer: baked.kind.to_string(),
+        transfer: baked.kind,
         bands: baked.transfer.bands,
-        packing: baked.packing.name().to_string(),
+        packing: baked.packing,
         attributes: packed.names.clone(),
         environment: baked.default_environment,
         samples: baked.samples,
@@ -293,7 +293,7 @@ fn extension_object(baked: &Baked, packed: &Packed) -> extension::Primitive {
                 offset: q.offset.clone(),
                 scale: q.scale.clone(),
             }),
-        sampler: baked.sampler.map(str::to_string),
-        importance: baked.importance.map(str::to_string),
+        sampler: baked.sampler,
+        importance: baked.importance,
     }
 }

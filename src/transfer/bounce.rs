@@ -160,7 +160,8 @@ fn trace_vertex(
 /// are bit-identical at any thread count, and bounce 0 equals the shadowed bake exactly.
 ///
 /// # Panics
-/// If `opts.bands` is 0 or above [`crate::math::sh::MAX_BANDS`] (validated by the command line).
+/// If `opts.bands` is 0 or above [`crate::math::sh::MAX_BANDS`]: call
+/// [`TransferOptions::validate`] first ([`crate::bake::bake`] does).
 pub fn bake_interreflected(
     scene: &Scene,
     surfaces: Option<Surfaces>,
