@@ -20,7 +20,7 @@
 //! these `,`-separated strings).
 
 use serde_json::Value;
-use shbake::pack::ErrorSum;
+use shbake::shading::ErrorSum;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;

@@ -454,7 +454,7 @@ pub fn choose_bands(
         let mut worst = 0.0_f64;
         for ((e, full), r) in environments.iter().zip(&shaded).zip(&raw) {
             let trunc = at(e, r, n);
-            let mut sum = pack::ErrorSum::default();
+            let mut sum = crate::shading::ErrorSum::default();
             for (g, a) in vertices().zip(full) {
                 sum.push(
                     *a,

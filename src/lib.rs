@@ -30,6 +30,7 @@ pub mod render;
 pub mod report;
 pub mod samples;
 pub mod scene;
+pub mod shading;
 pub mod shard;
 pub mod transfer;
 

@@ -7,7 +7,6 @@
 use super::doc::{array_len, array_mut, Doc};
 use super::{Baked, SharedMesh, WriteSummary};
 use crate::error::{Error, Result};
-use crate::pack;
 use crate::transfer::TransferKind;
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -164,7 +163,7 @@ impl Doc<'_> {
 /// world normal). Otherwise, only for a ray-traced transfer, `Some(e)` when
 /// e = √(Σ (r_a − r_b)² / Σ r_a²) ≤ [`Baked::tolerance`], with r_c(v) = Σ_i L_i,c g_i(v) the
 /// shaded radiance (spec eq. 9/13) summed over all vertices and channels of all primitives of
-/// the mesh, worst over the baked environments ([`pack::radiance_error`]). An unshadowed
+/// the mesh, worst over the baked environments ([`crate::shading::radiance_error`]). An unshadowed
 /// transfer is exact, so any difference is real and never shared; a ray-traced transfer
 /// already carries Monte Carlo error of the order of the tolerance, which two isolated copies
 /// differ by. `None`: duplicate.
@@ -217,9 +216,15 @@ pub(super) fn share_error(
     }
     let mut worst = 0.0f64;
     for env in &baked.environments {
-        let mut sum = pack::ErrorSum::default();
+        let mut sum = crate::shading::ErrorSum::default();
         for (x, y) in &pairs {
-            sum.add(pack::radiance_error(x, y, n2, channels, &env.coefficients)?);
+            sum.add(crate::shading::radiance_error(
+                x,
+                y,
+                n2,
+                channels,
+                &env.coefficients,
+            )?);
         }
         worst = worst.max(sum.relative_rms());
     }

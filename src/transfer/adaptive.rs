@@ -146,11 +146,7 @@ struct AdaptiveScratch {
 /// Shaded value Σ_i L_i,c·sums_i / m of one replica's sums.
 #[inline]
 fn shade(sums: &[f64], env: &ShRgb, c: usize, inv_m: f64) -> f64 {
-    sums.iter()
-        .zip(&env.coeffs)
-        .map(|(g, l)| g * l[c])
-        .sum::<f64>()
-        * inv_m
+    crate::shading::shade_channel(sums, &env.coeffs, c) * inv_m
 }
 
 /// The stopping test: true when every environment e and channel c has se ≤ thr[3e + c], or, in

@@ -257,33 +257,18 @@ pub struct Interreflection {
 /// Bytes per stored hit: triangle (u32) and barycentrics (u, v) as u16 (2⁻¹⁶ resolution).
 pub const HIT_BYTES: usize = std::mem::size_of::<StoredHit>();
 
-/// The shader's math: radiance (for ρ = 1) Σ_i L_i·g_i per channel, over the coefficients both
-/// vectors have (so a lower-band transfer or environment simply truncates the sum).
-#[must_use]
-pub fn radiance(transfer: &[f32], env: &ShRgb) -> [f32; 3] {
-    let mut acc = [0.0_f64; 3];
-    for (g, l) in transfer.iter().zip(&env.coeffs) {
-        for c in 0..3 {
-            acc[c] += f64::from(*g) * l[c];
-        }
-    }
-    acc.map(|x| x as f32)
-}
-
-/// [`radiance`] for a transfer of `channels` (1 or 3) values per coefficient: with 3, channel c
-/// uses `transfer[3·i + c]` (README eq. 13).
+/// The shader's math, radiance (albedo 1) of one vertex's transfer under `env`, rounded to f32
+/// as a shader computes it: [`crate::shading::shade`] for `channels` (1 or 3) values per
+/// coefficient.
 #[must_use]
 pub fn radiance_channels(transfer: &[f32], channels: usize, env: &ShRgb) -> [f32; 3] {
-    if channels != 3 {
-        return radiance(transfer, env);
-    }
-    let mut acc = [0.0_f64; 3];
-    for (g, l) in transfer.chunks_exact(3).zip(&env.coeffs) {
-        for c in 0..3 {
-            acc[c] += f64::from(g[c]) * l[c];
-        }
-    }
-    acc.map(|x| x as f32)
+    crate::shading::shade(transfer, channels, &env.coeffs).map(|x| x as f32)
+}
+
+/// [`radiance_channels`] of a one-value-per-coefficient transfer.
+#[must_use]
+pub fn radiance(transfer: &[f32], env: &ShRgb) -> [f32; 3] {
+    radiance_channels(transfer, 1, env)
 }
 
 /// The hemisphere rays of one vertex as the bake draws them: `sampler` points on the unit

@@ -1,0 +1,144 @@
+//! The shader's math and the error measured on it: shaded radiance r_c = Σ_i L_i,c·g_i
+//! (spec eq. 9; eq. 13 for an RGB transfer, g_{3i+c}) and the relative RMS error of it that
+//! `--tolerance`, instancing and the automatic choices compare. The one place both are written.
+
+use crate::error::{Error, Result};
+
+/// A stored transfer value: f32 as written to the asset, f64 as accumulated.
+pub trait Coefficient: Copy {
+    fn value(self) -> f64;
+}
+
+impl Coefficient for f32 {
+    #[inline]
+    fn value(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+impl Coefficient for f64 {
+    #[inline]
+    fn value(self) -> f64 {
+        self
+    }
+}
+
+/// Channel `c` of Σ_i L_i,c·g_i for a one-value-per-coefficient transfer, summed in index order
+/// in f64 over the coefficients both have (a lower-band transfer or environment truncates).
+#[inline]
+#[must_use]
+pub fn shade_channel<T: Coefficient>(g: &[T], env: &[[f64; 3]], c: usize) -> f64 {
+    let mut acc = 0.0;
+    for (gi, l) in g.iter().zip(env) {
+        acc += gi.value() * l[c];
+    }
+    acc
+}
+
+/// Shaded radiance (albedo 1) of one vertex: r_c = Σ_i L_i,c·g_i, or with `channels` = 3
+/// r_c = Σ_i L_i,c·g_{3i+c} (eq. 13), each channel summed in index order in f64.
+#[must_use]
+pub fn shade<T: Coefficient>(g: &[T], channels: usize, env: &[[f64; 3]]) -> [f64; 3] {
+    if channels != 3 {
+        return [0, 1, 2].map(|c| shade_channel(g, env, c));
+    }
+    [0, 1, 2].map(|c| {
+        let mut acc = 0.0;
+        for (gi, l) in g.chunks_exact(3).zip(env) {
+            acc += gi[c].value() * l[c];
+        }
+        acc
+    })
+}
+
+/// Squared error and squared reference of the shaded radiance, summed over vertices and colour
+/// channels; sums over primitives add. [`ErrorSum::relative_rms`] is the `--tolerance` measure.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ErrorSum {
+    /// Σ_v Σ_c (r_c(v) − r̂_c(v))².
+    pub error2: f64,
+    /// Σ_v Σ_c r_c(v)².
+    pub reference2: f64,
+}
+
+impl ErrorSum {
+    /// Adds another primitive's sums.
+    pub fn add(&mut self, other: ErrorSum) {
+        self.error2 += other.error2;
+        self.reference2 += other.reference2;
+    }
+
+    /// Adds one vertex: its shaded RGB under the reference and under the other result.
+    pub fn push(&mut self, reference: [f32; 3], other: [f32; 3]) {
+        for (r, o) in reference.iter().zip(&other) {
+            let (r, o) = (f64::from(*r), f64::from(*o));
+            self.error2 += (r - o) * (r - o);
+            self.reference2 += r * r;
+        }
+    }
+
+    /// The sums over paired vertices of shaded RGB (`reference[v]` against `other[v]`).
+    ///
+    /// # Panics
+    /// If the two lists differ in length.
+    #[must_use]
+    pub fn between(reference: &[[f32; 3]], other: &[[f32; 3]]) -> Self {
+        assert_eq!(reference.len(), other.len(), "vertex counts differ");
+        let mut sum = ErrorSum::default();
+        for (r, o) in reference.iter().zip(other) {
+            sum.push(*r, *o);
+        }
+        sum
+    }
+
+    /// √(error2 / reference2): the relative RMS error of the shaded result (0 when both are 0,
+    /// infinite when only the reference is 0).
+    #[must_use]
+    pub fn relative_rms(&self) -> f64 {
+        if self.error2 == 0.0 {
+            0.0
+        } else if self.reference2 == 0.0 {
+            f64::INFINITY
+        } else {
+            (self.error2 / self.reference2).sqrt()
+        }
+    }
+}
+
+/// The shaded radiance of every vertex, r_c(v) = Σ_i L_i,c g_i(v) (spec eq. 9; eq. 13 for an RGB
+/// transfer, g_{3i+c}), of `reference` and `other` (vertex-major, `coeffs_per_vertex` =
+/// channels·n² each) under `env` (≥ n² RGB coefficients), compared.
+pub fn radiance_error(
+    reference: &[f32],
+    other: &[f32],
+    coeffs_per_vertex: usize,
+    channels: usize,
+    env: &[[f64; 3]],
+) -> Result<ErrorSum> {
+    if !(channels == 1 || channels == 3)
+        || coeffs_per_vertex == 0
+        || coeffs_per_vertex % channels != 0
+        || reference.len() != other.len()
+        || reference.len() % coeffs_per_vertex != 0
+        || env.len() < coeffs_per_vertex / channels
+    {
+        return Err(Error::Internal(format!(
+            "radiance_error: {} and {} values, {coeffs_per_vertex} per vertex, {channels} channels, {} environment coefficients",
+            reference.len(),
+            other.len(),
+            env.len()
+        )));
+    }
+    let mut sum = ErrorSum::default();
+    for (a, b) in reference
+        .chunks_exact(coeffs_per_vertex)
+        .zip(other.chunks_exact(coeffs_per_vertex))
+    {
+        let (ra, rb) = (shade(a, channels, env), shade(b, channels, env));
+        for c in 0..3 {
+            sum.error2 += (ra[c] - rb[c]).powi(2);
+            sum.reference2 += ra[c].powi(2);
+        }
+    }
+    Ok(sum)
+}
