@@ -4,7 +4,7 @@
 //! Both traversals share the leaf test, so the answers must be identical: the only tolerated
 //! difference is which of two triangles hit at the same t (a shared edge) `closest_hit` reports.
 
-mod common;
+use crate::common;
 
 use glam::Vec3;
 use shbake::accel::{Accel, Hit, Simd};

@@ -3,7 +3,7 @@
 //! the band sweep reproduces closed forms, and the chart files are valid PNG / SVG.
 //! `cargo test --release --test accuracy -- --nocapture` prints the measured numbers.
 
-mod common;
+use crate::common;
 
 use glam::Vec3;
 use shbake::accuracy::{self, Strategy, SweepOptions};

@@ -3,7 +3,7 @@
 //!
 //! `cargo test --release --test adaptive -- --nocapture` prints the measured numbers.
 
-mod common;
+use crate::common;
 
 use glam::{DVec3, Vec3};
 use serde_json::Value;

@@ -4,9 +4,7 @@
 //!
 //! Run: `cargo test --release --test cli`.
 
-mod common;
-
-use common::{assert_fails, list, read_doc, shbake, shbake_env, shbake_in, write_mesh_gltf};
+use crate::common::{assert_fails, list, read_doc, shbake, shbake_env, shbake_in, write_mesh_gltf};
 use serde_json::{json, Value};
 use shbake::env::EnvMap;
 use std::path::{Path, PathBuf};

@@ -6,9 +6,9 @@
 //! validator warnings seen). Without ../shared or the validator the corpus tests skip with a
 //! one-line message, except under `CI=true`, where they fail.
 
-mod common;
+use crate::common;
 
-use common::{corpus, list, read_doc, shbake, shbake_env, validator_report, Doc};
+use crate::common::{corpus, list, read_doc, shbake, shbake_env, validator_report, Doc};
 use serde_json::Value;
 use shbake::accel::Simd;
 use std::collections::BTreeSet;

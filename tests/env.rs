@@ -1,7 +1,7 @@
 //! Environment maps: equirect convention, exact-solid-angle SH projection, .hdr/.exr loading and
 //! the default sky (spec/environment.md).
 
-mod common;
+use crate::common;
 
 use glam::DVec3;
 use shbake::env::{

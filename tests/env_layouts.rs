@@ -1,6 +1,6 @@
 //! Environment layouts (equirect fast path, angular probes, cube maps) and projection speed.
 
-mod common;
+use crate::common;
 
 use shbake::env::{project, EnvMap};
 use std::time::Instant;

@@ -13,8 +13,6 @@ use shbake::scene::Placement;
 use shbake::transfer::Transfer;
 use std::path::{Path, PathBuf};
 
-mod common;
-
 // ---------------------------------------------------------------------------------------------
 // Fixture builder
 
@@ -444,7 +442,7 @@ fn raw_bytes(json: &Value, bin: &[u8], accessor: usize) -> Vec<u8> {
 
 // The shared helper (tests/common): zero errors, no warnings besides unknown extensions; fails
 // instead of skipping under CI.
-use common::validate;
+use crate::common::validate;
 
 fn tempdir() -> tempfile::TempDir {
     tempfile::tempdir().unwrap()

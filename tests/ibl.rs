@@ -4,7 +4,7 @@
 //! GGX prefilter matches its closed form at roughness 1, RGBD matches Babylon's encoder, and a
 //! baked asset carries a light the Khronos validator accepts.
 
-mod common;
+use crate::common;
 
 use glam::{DMat3, DQuat, DVec3};
 use shbake::bake::{BakeOptions, EnvInput};

@@ -1,7 +1,7 @@
 //! glTF reading, accessor decoding and world-space import: synthetic assets built here (JSON +
 //! bytes in a temp dir) with independently computed expectations, and the shared corpus.
 
-mod common;
+use crate::common;
 
 use glam::{Mat4, Quat, Vec3};
 use serde_json::{json, Value};

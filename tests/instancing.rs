@@ -5,7 +5,7 @@
 //!
 //! Run: `cargo test --release --test instancing -- --nocapture` (prints the measured errors).
 
-mod common;
+use crate::common;
 
 use glam::{DVec3, Quat, Vec3};
 use serde_json::{json, Value};

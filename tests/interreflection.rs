@@ -4,7 +4,7 @@
 //! convergence with samples, the hit-store memory bound and determinism; per-vertex albedo from
 //! a small in-memory glTF.
 
-mod common;
+use crate::common;
 
 use glam::{DVec3, Vec3};
 use shbake::scene::albedo::{self, srgb_to_linear};

@@ -4,9 +4,7 @@
 //! bytes do not depend on the thread count. The accessors are decoded here by the test's own
 //! reader (normalized integers per glTF 2.0 §3.11), not shbake's.
 
-mod common;
-
-use common::{read_doc, shbake, validate, Doc};
+use crate::common::{read_doc, shbake, validate, Doc};
 use serde_json::Value;
 use shbake::bake::{self, BakeOptions, BakeReport, EnvInput};
 use shbake::pack::{self, Packing, QuantizeChoice, Storage};

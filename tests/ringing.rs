@@ -3,7 +3,7 @@
 //! minimal: half its λ goes negative again). Prints a table of min radiance / min irradiance
 //! by band count and window, and the Sloan attenuation per band.
 
-mod common;
+use crate::common;
 
 use shbake::env::{default_env, load, project, EnvMap};
 use shbake::math::window::{

@@ -15,10 +15,8 @@
 //!
 //! Run: `cargo test --release --test roundtrip -- --nocapture` (one summary line per asset).
 
-mod common;
-
+use crate::common::{corpus, list, shbake};
 use base64::Engine as _;
-use common::{corpus, list, shbake};
 use serde_json::{Map, Value};
 use shbake::scene::accessor::{read_f32, read_indices};
 use shbake::scene::asset::{self, SourceAsset};

@@ -1,6 +1,6 @@
 //! Warps (sample, pdf, inverse), the tangent frame, point sets and the RNG.
 
-mod common;
+use crate::common;
 
 use glam::{DVec2, DVec3};
 use shbake::math::quadrature::{gauss_legendre, sphere_product};

@@ -9,7 +9,7 @@
 //! component or index in a snippet fails here. The Rust mirror then evaluates exactly those terms
 //! on attributes packed by the spec rule and is compared with the direct sum.
 
-mod common;
+use crate::common;
 
 use glam::DVec3;
 use naga::valid::{Capabilities, ValidationFlags, Validator};

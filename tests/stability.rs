@@ -12,7 +12,7 @@
 //! Sizes are modest so that the suite also finishes in debug builds; the heaviest measurement
 //! uses fewer vertices there (`cfg!(debug_assertions)`).
 
-mod common;
+use crate::common;
 
 use glam::{DVec3, Vec3};
 use shbake::bake::{self, BakeOptions, EnvInput};

@@ -4,7 +4,6 @@
 //!
 //! CI policy: when the `CI` environment variable is set (and not "false"/"0"), a missing corpus
 //! or validator FAILS the test instead of skipping it, so CI can never pass by skipping.
-#![allow(dead_code)] // each test binary uses a different subset
 
 use base64::Engine as _;
 use serde_json::Value;
