@@ -1,7 +1,7 @@
 //! The accuracy sweep (src/accuracy.rs) and its charts (src/chart.rs) on tiny generated scenes:
 //! errors fall with samples at a fitted rate, the reference is much better than what it judges,
 //! the band sweep reproduces closed forms, and the chart files are valid PNG / SVG.
-//! `cargo test --release --test accuracy -- --nocapture` prints the measured numbers.
+//! `cargo test --release --test integration accuracy:: -- --nocapture` prints the measured numbers.
 
 use crate::common;
 

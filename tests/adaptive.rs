@@ -1,7 +1,7 @@
 //! "Model no more than a scene needs": rays skipped where they cannot matter
 //! (`Accel::hemisphere_clear`), `--samples auto`, `--bands auto`, `--report`.
 //!
-//! `cargo test --release --test adaptive -- --nocapture` prints the measured numbers.
+//! `cargo test --release --test integration adaptive:: -- --nocapture` prints the measured numbers.
 
 use crate::common;
 

@@ -2,7 +2,7 @@
 //! its exit-code class (src/error.rs: Usage 2, Input 3, Unsupported 4, Output 5), a one-line
 //! message naming the file, nothing on stdout, no panic, and leaves no output or temporary file.
 //!
-//! Run: `cargo test --release --test cli`.
+//! Run: `cargo test --release --test integration cli::`.
 
 use crate::common::{assert_fails, list, read_doc, shbake, shbake_env, shbake_in, write_mesh_gltf};
 use serde_json::{json, Value};

@@ -2,8 +2,8 @@
 //! by the Khronos glTF-Validator and read back with the test's own decoder (tests/common), plus
 //! the spec's test vectors and closed forms through the whole pipeline (glTF in → glTF out).
 //!
-//! Run: `cargo test --release --test corpus -- --nocapture` (prints per-asset timings and the
-//! validator warnings seen). Without ../shared or the validator the corpus tests skip with a
+//! Run: `cargo test --release --test integration corpus:: -- --nocapture` (prints per-asset
+//! timings and the validator warnings seen). Without ../shared or the validator the corpus tests skip with a
 //! one-line message, except under `CI=true`, where they fail.
 
 use crate::common;

@@ -3,7 +3,8 @@
 //! translations), or for ray-traced transfers within `BakeOptions::tolerance` of relative RMS
 //! shaded radiance — and is duplicated as a whole otherwise.
 //!
-//! Run: `cargo test --release --test instancing -- --nocapture` (prints the measured errors).
+//! Run: `cargo test --release --test integration instancing:: -- --nocapture` (prints the
+//! measured errors).
 
 use crate::common;
 

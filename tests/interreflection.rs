@@ -562,7 +562,8 @@ fn hit_store_memory_bound() {
 }
 
 /// Optional: the real ReciprocatingSaw bake at 1024 samples and 3 bounces (set
-/// SHBAKE_SAW_BAKE=1; run under /usr/bin/time -v to measure the peak memory).
+/// SHBAKE_SAW_BAKE=1). To measure its peak memory, run it alone in the test process under
+/// /usr/bin/time -v: `cargo test --release --test integration reciprocating_saw_bake`.
 #[test]
 fn reciprocating_saw_bake() {
     if std::env::var_os("SHBAKE_SAW_BAKE").is_none() {

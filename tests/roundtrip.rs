@@ -13,7 +13,8 @@
 //! `bufferView` + `mimeType` with identical bytes. Everything else is compared as serialised JSON
 //! text (key order and number text exact: serde_json `preserve_order` + `arbitrary_precision`).
 //!
-//! Run: `cargo test --release --test roundtrip -- --nocapture` (one summary line per asset).
+//! Run: `cargo test --release --test integration roundtrip:: -- --nocapture` (one summary
+//! line per asset).
 
 use crate::common::{corpus, list, shbake};
 use base64::Engine as _;

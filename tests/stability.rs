@@ -1,5 +1,5 @@
 //! The stability suite: where SH PRT methods fail, each test with a number it must meet and its
-//! measurements printed (`cargo test --release --test stability -- --nocapture`).
+//! measurements printed (`cargo test --release --test integration stability:: -- --nocapture`).
 //!
 //! * ringing of a sun-dominated environment, unwindowed vs Sloan-windowed;
 //! * many bands: orthonormality per band count up to `MAX_BANDS`, projection at 10+ bands;
