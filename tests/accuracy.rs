@@ -221,7 +221,7 @@ fn charts_are_valid_png_and_svg() {
     ];
     let mut report = accuracy::sweep(&scene, &sh, &map, &opts).expect("sweep");
     report.asset = "box_on_plane".into();
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let written = shbake::chart::write_charts(&report, dir.path(), "t_").expect("charts");
     assert_eq!(written.len(), 6);
     accuracy::write_json(&report, &dir.path().join("accuracy.json")).expect("json");
@@ -271,7 +271,7 @@ fn charts_are_valid_png_and_svg() {
 
 #[test]
 fn cli_writes_json_charts_and_a_table_and_refuses_bad_arguments() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let scene = box_on_plane();
     // One .gltf with both meshes merged (the helper writes one primitive).
     let mut positions = Vec::new();
@@ -369,7 +369,7 @@ fn scaling_chart_has_one_line_per_sweep_and_thread_count() {
     assert_eq!(xs(1), [1_280_000.0, 12_800_000.0]);
     assert_eq!(sweeps[3].points[1].1, 1.35);
     assert!(sweeps[1].across_meshes && !sweeps[0].across_meshes);
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let written = shbake::chart::write_scaling_chart(&rows, dir.path()).expect("chart");
     assert_eq!(written.len(), 2);
     let svg = std::fs::read_to_string(dir.path().join("scaling.svg")).expect("svg");

@@ -560,7 +560,7 @@ fn bake_reporting(input: &Path, dir: &Path, args: &[&str]) -> (String, Value) {
 
 #[test]
 fn a_convex_asset_under_samples_auto_traces_no_rays() {
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let (_, ball) = write_assets(d.path());
     let (stderr, r) = bake_reporting(&ball, d.path(), &["--samples", "auto"]);
     assert_eq!(r["rays"], 0, "{r}");
@@ -574,7 +574,7 @@ fn a_convex_asset_under_samples_auto_traces_no_rays() {
 fn samples_auto_refuses_a_sampler_it_would_ignore() {
     // --samples auto always draws progressive Sobol' points: another --sampler is an error that
     // names the option and writes nothing; --sampler sobol is accepted.
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let (_, ball) = write_assets(d.path());
     let out = d.path().join("refused.glb");
     let (ball_s, out_s) = (ball.to_string_lossy(), out.to_string_lossy());
@@ -607,7 +607,7 @@ fn samples_auto_refuses_a_sampler_it_would_ignore() {
 
 #[test]
 fn the_report_is_byte_identical_across_runs_and_thread_counts() {
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let (scene, _) = write_assets(d.path());
     let s = |p: &Path| p.to_string_lossy().into_owned();
     let mut reports = Vec::new();
@@ -755,7 +755,7 @@ fn all_auto_choices_together_meet_the_tolerance_against_a_many_band_reference() 
     // `--bands auto --samples auto --quantize auto` share the tolerance (spec eq. 22),
     // so the stored result as a whole — truncation, noise and rounding — is within T of a
     // bake with more bands and far more rays. CIE overcast sky, shadowed.
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let (scene, _) = write_assets(d.path());
     let env = env_of("overcast", |d| (1.0 + 2.0 * d.y.max(0.0)) / 3.0);
     let tol = 0.02;
@@ -812,7 +812,7 @@ fn all_auto_choices_together_meet_the_tolerance_against_a_many_band_reference() 
 fn bands_auto_says_when_no_band_count_below_the_maximum_meets_the_tolerance() {
     // Under the default sky's sun, 2 bands are far from 3: the choice is the maximum, and the
     // report and the warning say it is not shown to meet the tolerance.
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let (scene, _) = write_assets(d.path());
     let args = ["--samples", "64", "--bands", "auto"];
     let (stderr, r) = bake_reporting(

@@ -4,7 +4,9 @@
 //!
 //! Run: `cargo test --release --test integration cli::`.
 
-use crate::common::{assert_fails, list, read_doc, shbake, shbake_env, shbake_in, write_mesh_gltf};
+use crate::common::{
+    assert_fails, glb, list, read_doc, shbake, shbake_env, shbake_in, tempdir, write_mesh_gltf,
+};
 use serde_json::{json, Value};
 use shbake::env::EnvMap;
 use std::path::{Path, PathBuf};
@@ -13,10 +15,6 @@ const USAGE: i32 = 2;
 const INPUT: i32 = 3;
 const UNSUPPORTED: i32 = 4;
 const OUTPUT: i32 = 5;
-
-fn tempdir() -> tempfile::TempDir {
-    tempfile::tempdir().unwrap()
-}
 
 fn s(p: &Path) -> String {
     p.display().to_string()
@@ -75,30 +73,6 @@ fn triangle_parts() -> (Value, Vec<u8>) {
         ]
     });
     (json, bin)
-}
-
-/// A GLB container (glTF 2.0 §4.4) of `json` and `bin`.
-fn glb(json: &Value, bin: &[u8]) -> Vec<u8> {
-    let mut j = serde_json::to_vec(json).unwrap();
-    while j.len() % 4 != 0 {
-        j.push(b' ');
-    }
-    let mut b = bin.to_vec();
-    while b.len() % 4 != 0 {
-        b.push(0);
-    }
-    let total = 12 + 8 + j.len() + 8 + b.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&b);
-    out
 }
 
 /// Writes a valid triangle .glb at `path`.

@@ -8,7 +8,9 @@
 
 use crate::common;
 
-use crate::common::{corpus, list, read_doc, shbake, shbake_env, validator_report, Doc};
+use crate::common::{
+    corpus, json_of, list, read_doc, shbake, shbake_env, tempdir, validator_report, Doc,
+};
 use serde_json::Value;
 use shbake::accel::Simd;
 use std::collections::BTreeSet;
@@ -32,18 +34,6 @@ fn models(dir: &Path) -> Vec<String> {
         .collect()
 }
 
-/// The JSON of a .gltf or .glb, decoded by the test itself.
-fn json_of(path: &Path) -> Value {
-    let bytes = std::fs::read(path).unwrap();
-    let json = if bytes.starts_with(b"glTF") {
-        let jlen = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-        bytes[20..20 + jlen].to_vec()
-    } else {
-        bytes
-    };
-    serde_json::from_slice(&json).unwrap()
-}
-
 /// Compression extensions an asset requires (shbake must refuse these).
 fn required_compression(json: &Value) -> Vec<String> {
     json["extensionsRequired"]
@@ -54,10 +44,6 @@ fn required_compression(json: &Value) -> Vec<String> {
         .filter(|e| *e == "KHR_draco_mesh_compression" || *e == "EXT_meshopt_compression")
         .map(str::to_string)
         .collect()
-}
-
-fn tempdir() -> tempfile::TempDir {
-    tempfile::tempdir().unwrap()
 }
 
 fn flat_name(rel: &str) -> String {

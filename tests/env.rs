@@ -247,7 +247,7 @@ fn projection_is_bit_identical_at_any_thread_count() {
 
 #[test]
 fn hdr_and_exr_round_trips_give_the_same_coefficients() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let env = axis_lobes(128, 64);
     let (hdr, exr) = (dir.path().join("lobes.hdr"), dir.path().join("lobes.exr"));
     write_hdr(&hdr, &env).expect("write hdr");
@@ -282,7 +282,7 @@ fn err_of(r: shbake::Result<EnvMap>) -> Error {
 
 #[test]
 fn bad_inputs_are_errors_naming_the_file() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let check = |path: &Path, class: ErrorClass, needle: &str| {
         let e = err_of(load(path));
         let msg = e.to_string();
@@ -365,7 +365,7 @@ fn bad_inputs_are_errors_naming_the_file() {
 
 #[test]
 fn negative_pixels_are_clamped_and_counted() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let mut env = EnvMap::constant(16, 8, [1.0; 3]);
     env.data[16 + 4] = [-0.5, 2.0, 1.0];
     env.data[3 * 16 + 1] = [0.5, -1e-3, -2.0];

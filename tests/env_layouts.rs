@@ -315,7 +315,7 @@ fn kerner_cube_and_latlong_agree() {
 
 #[test]
 fn png_and_jpeg_are_srgb_decoded() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let (w, h) = (8, 4);
     let mut img = image::RgbImage::new(w, h);
     for (x, _, p) in img.enumerate_pixels_mut() {
@@ -359,7 +359,7 @@ fn png_and_jpeg_are_srgb_decoded() {
 #[test]
 fn exr_layer_selection() {
     use exr::prelude::*;
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let path = dir.path().join("layers.exr");
     let (w, h) = (8usize, 4usize);
     let layer = |name: &str, v: f32| {

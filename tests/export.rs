@@ -2,6 +2,7 @@
 //! crate (an independent reader) and, when `node` and `tests/validator/node_modules` exist, checked
 //! by the Khronos glTF-Validator (zero errors).
 
+use crate::common::{glb, tempdir};
 use glam::Vec3;
 use serde_json::{json, Value};
 use shbake::error::Error;
@@ -193,11 +194,7 @@ fn materialize(fx: &Fixture, dir: &Path, input: Input) -> SourceAsset {
         }
         Input::Glb => {
             path = dir.join("input.glb");
-            std::fs::write(
-                &path,
-                make_glb(&serde_json::to_vec(&json).unwrap(), &fx.bin),
-            )
-            .unwrap();
+            std::fs::write(&path, glb(&json, &fx.bin)).unwrap();
         }
     }
     SourceAsset {
@@ -206,28 +203,6 @@ fn materialize(fx: &Fixture, dir: &Path, input: Input) -> SourceAsset {
         buffers: vec![fx.bin.clone()],
         is_glb: input == Input::Glb,
     }
-}
-
-fn make_glb(json: &[u8], bin: &[u8]) -> Vec<u8> {
-    let mut j = json.to_vec();
-    while j.len() % 4 != 0 {
-        j.push(b' ');
-    }
-    let mut b = bin.to_vec();
-    while b.len() % 4 != 0 {
-        b.push(0);
-    }
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&((12 + 8 + j.len() + 8 + b.len()) as u32).to_le_bytes());
-    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&b);
-    out
 }
 
 /// A placement of mesh 0 primitive 0 by `node` (positions as given, no unweld).
@@ -443,10 +418,6 @@ fn raw_bytes(json: &Value, bin: &[u8], accessor: usize) -> Vec<u8> {
 // The shared helper (tests/common): zero errors, no warnings besides unknown extensions; fails
 // instead of skipping under CI.
 use crate::common::validate;
-
-fn tempdir() -> tempfile::TempDir {
-    tempfile::tempdir().unwrap()
-}
 
 fn list(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)

@@ -3,6 +3,7 @@
 //! short byte description (our own minimised artefacts, not third-party files). Each must come back
 //! as a typed input error naming the file — never a panic, never a silent success.
 
+use crate::common::tempdir;
 use shbake::env::load::{load_env, load_with_report, LoadOptions};
 use shbake::scene::{asset, import};
 use shbake::ErrorClass;
@@ -11,7 +12,7 @@ use std::path::Path;
 /// Runs both env entry points on `bytes` saved as `name`; both must fail with an input (or
 /// unsupported, e.g. over the size limit) error whose message names the file.
 fn env_must_reject(name: &str, bytes: &[u8]) -> String {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tempdir();
     let p = dir.path().join(name);
     std::fs::write(&p, bytes).unwrap();
     let a = load_with_report(&p).map(|_| ()).unwrap_err();
@@ -54,6 +55,8 @@ fn gltf_must_reject(name: &str, bytes: &[u8]) -> String {
 }
 
 /// A GLB container: 12-byte header, then (length, type, payload) chunks, lengths as given.
+/// Deliberately not shbake's `export::glb`: it writes chunk lengths that contradict their
+/// payloads, the malformed containers these tests need.
 fn glb(chunks: &[(u32, u32, &[u8])]) -> Vec<u8> {
     let mut out = b"glTF".to_vec();
     out.extend(2u32.to_le_bytes());

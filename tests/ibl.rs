@@ -403,7 +403,7 @@ fn decode_png(bytes: &[u8]) -> (u32, Vec<u8>) {
 
 #[test]
 fn bake_writes_a_valid_ext_lights_image_based_light() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let input = box_glb(dir.path());
     let out = dir.path().join("box.baked.glb");
     let mut env = EnvInput::default_env(128, 64);
@@ -533,7 +533,7 @@ fn bake_writes_a_valid_ext_lights_image_based_light() {
 
 #[test]
 fn cli_flag_writes_the_light_and_checks_the_size() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let input = box_glb(dir.path());
     let out = dir.path().join("o.gltf");
     let args = [
@@ -596,7 +596,7 @@ fn assert_no_orphans(doc: &common::Doc) {
 
 #[test]
 fn rebake_replaces_the_light_and_a_plain_rebake_removes_it() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let input = box_glb(dir.path());
     let plain_opts = BakeOptions {
         transfer: TransferOptions {
@@ -678,7 +678,7 @@ fn rebake_replaces_the_light_and_a_plain_rebake_removes_it() {
 fn rebake_keeps_lights_shbake_did_not_write() {
     // A user's own light (no marker) and its image survive a re-bake with --ibl-compat; the
     // new light is appended after it and the scene refers to the new one.
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let input = box_glb(dir.path());
     let opts = BakeOptions {
         transfer: TransferOptions {

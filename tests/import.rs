@@ -62,29 +62,7 @@ fn write_gltf(dir: &Path, mut json: Value, bin: &[u8]) -> PathBuf {
 fn glb_bytes(mut json: Value, bin: &[u8]) -> Vec<u8> {
     json["asset"] = json!({"version": "2.0"});
     json["buffers"] = json!([{"byteLength": bin.len()}]);
-    glb_raw(&json, bin)
-}
-
-/// GLB bytes with `json` as is and `bin` as the BIN chunk.
-fn glb_raw(json: &Value, bin: &[u8]) -> Vec<u8> {
-    let mut j = serde_json::to_vec(json).unwrap();
-    while j.len() % 4 != 0 {
-        j.push(b' ');
-    }
-    let mut b = bin.to_vec();
-    pad4(&mut b);
-    let total = 12 + 8 + j.len() + 8 + b.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&b);
-    out
+    common::glb(&json, bin)
 }
 
 /// A unit right triangle in the XY plane (CCW seen from +Z), indexed, no normals, as JSON + bin.
@@ -158,7 +136,7 @@ fn expect_err(p: &Path, needle: &str) -> shbake::Error {
 
 #[test]
 fn normalized_and_integer_components_follow_the_spec_formulas() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let mut bin: Vec<u8> = vec![0x80, 0x81, 0x00, 0x7f]; // i8: -128 -127 0 127
     bin.extend([0u8, 51, 255, 0]); // u8: 0 51 255 (+pad)
     let o16 = bin.len();
@@ -202,7 +180,7 @@ fn normalized_and_integer_components_follow_the_spec_formulas() {
 
 #[test]
 fn strided_views_zero_accessors_sparse_and_matrices() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     // Interleaved: [pos.xyz f32][u8 x4] per vertex, stride 16, 3 vertices.
     let mut bin = Vec::new();
     for v in 0..3u8 {
@@ -254,7 +232,7 @@ fn strided_views_zero_accessors_sparse_and_matrices() {
 
 #[test]
 fn accessor_bounds_are_checked_before_reading() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let bin = f32_bytes(&[0.0; 12]); // 48 bytes
     let json = json!({
         "bufferViews": [
@@ -318,7 +296,7 @@ fn accessor_bounds_are_checked_before_reading() {
 
 #[test]
 fn trs_matches_matrix_and_hierarchy_composes() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let q = Quat::from_axis_angle(Vec3::new(1.0, 2.0, 3.0).normalize(), 0.7);
     let (t, s) = (Vec3::new(1.0, -2.0, 0.5), Vec3::new(2.0, 0.5, 3.0));
     let m = Mat4::from_scale_rotation_translation(s, q, t);
@@ -355,7 +333,7 @@ fn trs_matches_matrix_and_hierarchy_composes() {
 
 #[test]
 fn negative_scale_flips_winding_and_normals_stay_consistent() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     // Triangle with file normals +Z, mirrored in X by the node.
     let mut bin = f32_bytes(&[0., 0., 0., 1., 0., 0., 0., 1., 0.]);
     bin.extend(f32_bytes(&[0., 0., 1., 0., 0., 1., 0., 0., 0.])); // last normal zero-length
@@ -390,7 +368,7 @@ fn negative_scale_flips_winding_and_normals_stay_consistent() {
 
 #[test]
 fn strip_fan_winding_and_flat_normal_unwelding() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     // A 2×3 grid of vertices in the XY plane, CCW strip order seen from +Z.
     let verts = [
         0., 0., 0., 0., 1., 0., 1., 0., 0., 1., 1., 0., 2., 0., 0., 2., 1., 0.,
@@ -447,7 +425,7 @@ fn strip_fan_winding_and_flat_normal_unwelding() {
 
 #[test]
 fn scene_selection_and_sceneless_assets() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let nodes = json!([{"mesh": 0}, {"mesh": 0, "translation": [5, 0, 0]}, {"children": [1]}]);
     let (mut json, bin) = triangle_asset(nodes, json!([0]));
     json["scenes"] = json!([{"nodes": [0]}, {"nodes": [2]}]);
@@ -470,7 +448,7 @@ fn scene_selection_and_sceneless_assets() {
 
 #[test]
 fn glb_round_trip_and_malformed_containers() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let (json, bin) = triangle_asset(json!([{"mesh": 0}]), json!([0]));
     let glb = glb_bytes(json.clone(), &bin);
     let good = dir.path().join("t.glb");
@@ -512,16 +490,16 @@ fn glb_round_trip_and_malformed_containers() {
     j["asset"] = json!({"version": "2.0"});
     j["buffers"] = json!([{"byteLength": 4096}]);
     expect_err(
-        &write("biglen.glb", &glb_raw(&j, &bin)),
+        &write("biglen.glb", &common::glb(&j, &bin)),
         "/buffers/0: byteLength 4096",
     );
     j["buffers"] = json!([{"byteLength": 8}, {"byteLength": 8}]);
-    expect_err(&write("nouri.glb", &glb_raw(&j, &bin)), "/buffers/1");
+    expect_err(&write("nouri.glb", &common::glb(&j, &bin)), "/buffers/1");
 }
 
 #[test]
 fn malformed_graphs_and_indices_are_errors() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let case = |nodes: Value, roots: Value, needle: &str| {
         let (json, bin) = triangle_asset(nodes, roots);
         expect_err(&write_gltf(dir.path(), json, &bin), needle);
@@ -577,7 +555,7 @@ fn malformed_graphs_and_indices_are_errors() {
 
 #[test]
 fn buffer_uris_are_confined_to_the_asset_folder() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let sub = dir.path().join("asset");
     std::fs::create_dir(&sub).unwrap();
     std::fs::write(dir.path().join("secret.bin"), [0u8; 64]).unwrap();
@@ -629,7 +607,7 @@ fn buffer_uris_are_confined_to_the_asset_folder() {
 
 #[test]
 fn draco_and_meshopt_in_use_are_refused_by_name() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let (mut json, bin) = triangle_asset(json!([{"mesh": 0}]), json!([0]));
     json["meshes"][0]["primitives"][0]["extensions"] =
         json!({"KHR_draco_mesh_compression": {"bufferView": 0, "attributes": {"POSITION": 0}}});
@@ -1050,9 +1028,9 @@ fn random_mutations_never_panic() {
         let repl = &edges[(rng.next() as usize) % edges.len()];
         mutate_number(&mut j, &mut pick, repl);
         let g = if rng.next() % 4 == 0 {
-            glb_raw(&j, &bin[..bin.len() / 2])
+            common::glb(&j, &bin[..bin.len() / 2])
         } else {
-            glb_raw(&j, bin)
+            common::glb(&j, bin)
         };
         let ok = parse(&p, &g).and_then(|a| import(&a, None)).is_ok();
 
@@ -1064,7 +1042,7 @@ fn random_mutations_never_panic() {
 
 #[test]
 fn overflowing_world_transform_is_an_error() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let (json, bin) = triangle_asset(
         json!([{"children": [1], "scale": [1e300, 1, 1]}, {"mesh": 0, "scale": [1e300, 1, 1]}]),
         json!([0]),
@@ -1077,7 +1055,7 @@ fn overflowing_world_transform_is_an_error() {
 
 #[test]
 fn json_with_bom_and_nul_padding_is_read() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = common::tempdir();
     let (json, bin) = triangle_asset(json!([{"mesh": 0}]), json!([0]));
     let p = write_gltf(dir.path(), json, &bin);
     let mut text = b"\xEF\xBB\xBF".to_vec();

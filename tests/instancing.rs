@@ -107,7 +107,7 @@ const TEXCOORD_F32_BYTES_3_BANDS: u64 = 5 * 2 * 4;
 
 #[test]
 fn translated_copies_under_unshadowed_share_one_mesh() {
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let input = d.path().join("three.gltf");
     write_instanced(
         &input,
@@ -155,7 +155,7 @@ fn translated_copies_under_unshadowed_share_one_mesh() {
 
 #[test]
 fn rotated_copy_is_duplicated() {
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let input = d.path().join("rot.gltf");
     let q = Quat::from_rotation_y(std::f32::consts::FRAC_PI_2 * 0.5);
     write_instanced(
@@ -226,7 +226,7 @@ fn write_direct(
 
 #[test]
 fn a_mesh_is_shared_or_duplicated_as_a_whole() {
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let input = d.path().join("two_prims.gltf");
     write_instanced(
         &input,
@@ -302,7 +302,7 @@ fn shadowed_pair(dir: &Path, name: &str, offset: [f64; 3]) -> (PathBuf, BakeOpti
 
 #[test]
 fn far_apart_shadowed_copies_share_within_tolerance() {
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let (input, o) = shadowed_pair(d.path(), "far", [60.0, 0.0, 0.0]);
     let out = d.path().join("far.baked.gltf");
     let report = shbake::bake::bake(&input, &out, &[env()], &o, &|_, _| {}).unwrap();
@@ -326,7 +326,7 @@ fn far_apart_shadowed_copies_share_within_tolerance() {
 
 #[test]
 fn a_copy_that_shadows_the_other_is_duplicated() {
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let (input, o) = shadowed_pair(d.path(), "stack", [0.0, 1.25, 0.0]);
     let out = d.path().join("stack.baked.gltf");
     let report = shbake::bake::bake(&input, &out, &[env()], &o, &|_, _| {}).unwrap();
@@ -346,7 +346,7 @@ fn a_copy_that_shadows_the_other_is_duplicated() {
 
 #[test]
 fn instanced_output_is_byte_identical_at_1_and_2_threads() {
-    let d = tempfile::tempdir().unwrap();
+    let d = common::tempdir();
     let (input, _) = shadowed_pair(d.path(), "far", [60.0, 0.0, 0.0]);
     let mut outputs = Vec::new();
     for threads in ["1", "2"] {

@@ -136,7 +136,7 @@ fn estimate_bounds_the_measured_peak() {
         eprintln!("skipping: no /proc/self/status to read the peak resident set from");
         return;
     }
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let input = sphere_glb(dir.path(), 300); // 180k triangles
     let out = dir.path().join("out.glb");
     let cases: [(&[&str], f64); 4] = [
@@ -176,7 +176,7 @@ fn estimate_bounds_the_peak_on_corpus_assets() {
         common::skip_or_fail("../shared/corpus (memory estimate on corpus assets)");
         return;
     };
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let out = dir.path().join("out.glb");
     for (model, factor) in [
         ("ReciprocatingSaw/glTF-Binary/ReciprocatingSaw.glb", 2.5),
@@ -192,7 +192,7 @@ fn estimate_bounds_the_peak_on_corpus_assets() {
 
 #[test]
 fn a_limit_below_the_estimate_refuses_before_baking() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let input = sphere_glb(dir.path(), 40);
     let out = dir.path().join("out.glb");
     let args = [

@@ -4,7 +4,7 @@
 //! bytes do not depend on the thread count. The accessors are decoded here by the test's own
 //! reader (normalized integers per glTF 2.0 §3.11), not shbake's.
 
-use crate::common::{read_doc, shbake, validate, Doc};
+use crate::common::{read_doc, shbake, tempdir, validate, Doc};
 use serde_json::Value;
 use shbake::bake::{self, BakeOptions, BakeReport, EnvInput};
 use shbake::pack::{self, Packing, QuantizeChoice, Storage};
@@ -233,7 +233,7 @@ fn round_trip_is_within_half_a_step_per_coefficient() {
 
 #[test]
 fn u16_costs_less_error_than_u8_and_auto_follows_the_tolerance() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tempdir();
     let input = sample(dir.path());
     let out = dir.path().join("o.glb");
     let auto = |packing, tol| {
@@ -337,7 +337,7 @@ fn radiance_error_matches_a_closed_form() {
 
 #[test]
 fn quantized_outputs_validate_and_decode_within_half_a_step() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tempdir();
     let input = sample(dir.path());
     let reference = dir.path().join("f32.glb");
     run(
@@ -418,7 +418,7 @@ fn quantized_outputs_validate_and_decode_within_half_a_step() {
 
 #[test]
 fn rebaking_a_quantized_file_replaces_its_attributes() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tempdir();
     let input = sample(dir.path());
     let first = dir.path().join("first.gltf");
     let opts = |s| {
@@ -482,7 +482,7 @@ fn rebaking_a_quantized_file_replaces_its_attributes() {
 fn constant_coefficients_quantize_to_scale_zero_exactly() {
     // A flat plane under unshadowed transfer: every vertex has the same normal, so every
     // coefficient column is constant (max = min).
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tempdir();
     let input = dir.path().join("plane.glb");
     shbake::samples::write_glb(
         &input,
@@ -529,7 +529,7 @@ fn constant_coefficients_quantize_to_scale_zero_exactly() {
 
 #[test]
 fn cli_quantized_bytes_do_not_depend_on_threads_and_f32_is_the_default() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tempdir();
     let input = sample(dir.path());
     let s = |p: &Path| p.to_string_lossy().into_owned();
     let bake = |name: &str, extra: &[&str]| {

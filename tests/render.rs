@@ -5,6 +5,7 @@
 // Per-channel index loops read more clearly than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
+use crate::common::tempdir;
 use glam::Vec3;
 use shbake::render::{self, tone, Camera, Image, Mesh, Options, ToneMap};
 
@@ -981,7 +982,7 @@ fn png_round_trips() {
         &o,
     )
     .expect("render");
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = tempdir();
     let path = dir.path().join("preview.png");
     std::fs::write(&path, b"old contents").expect("write");
     render::write_png(&path, &img).expect("write png");

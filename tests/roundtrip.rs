@@ -16,7 +16,7 @@
 //! Run: `cargo test --release --test integration roundtrip:: -- --nocapture` (one summary
 //! line per asset).
 
-use crate::common::{corpus, list, shbake};
+use crate::common::{corpus, json_of, list, shbake, tempdir};
 use base64::Engine as _;
 use serde_json::{Map, Value};
 use shbake::scene::accessor::{read_f32, read_indices};
@@ -572,15 +572,7 @@ fn requires_compression(a: &SourceAsset) -> bool {
 
 /// Reads the input's JSON without shbake's refusal of compressed assets.
 fn required_of(path: &Path) -> Vec<String> {
-    let bytes = std::fs::read(path).unwrap();
-    let json = if bytes.starts_with(b"glTF") {
-        let jlen = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-        bytes[20..20 + jlen].to_vec()
-    } else {
-        bytes
-    };
-    let v: Value = serde_json::from_slice(&json).unwrap();
-    arr(&v, "extensionsRequired")
+    arr(&json_of(path), "extensionsRequired")
         .iter()
         .filter_map(Value::as_str)
         .map(str::to_string)
@@ -602,7 +594,7 @@ fn corpus_roundtrip_changes_only_documented_parts() {
         "Fox/glTF/Fox.gltf",
         "MultiUVTest/glTF/MultiUVTest.gltf",
     ];
-    let tmp = tempfile::tempdir().unwrap();
+    let tmp = tempdir();
     let mut failures = Vec::new();
     let (mut checked, mut skipped) = (0, 0);
     for rel in &models {
@@ -678,7 +670,7 @@ fn corpus_roundtrip_changes_only_documented_parts() {
 fn differential_check_detects_undocumented_edits() {
     let Some(dir) = corpus() else { return };
     let input = dir.join("models/BoxTextured/glTF/BoxTextured.gltf");
-    let tmp = tempfile::tempdir().unwrap();
+    let tmp = tempdir();
     let output = tmp.path().join("out.glb");
     bake(&input, &output).unwrap();
     let a = asset::read(&input).unwrap();

@@ -665,7 +665,7 @@ fn sampler_and_importance_are_recorded_in_the_extension_and_shard_headers() {
     use shbake::bake::{self, BakeOptions, EnvInput};
     use shbake::shard::{self, Shard};
     use shbake::transfer::{Importance, TransferKind, TransferOptions};
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     shbake::samples::write_sample_scene(dir.path(), "scene").expect("sample scene");
     let input = dir.path().join("scene.gltf");
     let env = [EnvInput::default_env(32, 16)];
@@ -761,23 +761,23 @@ fn sampler_and_importance_are_recorded_in_the_extension_and_shard_headers() {
 #[test]
 fn the_command_line_default_sampler_is_the_library_default() {
     use shbake::transfer::{DEFAULT_IMPORTANCE, DEFAULT_SAMPLER};
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     shbake::samples::write_sample_scene(dir.path(), "scene").expect("sample scene");
     let out = dir.path().join("out.gltf");
-    let run = std::process::Command::new(env!("CARGO_BIN_EXE_shbake"))
-        .arg("bake")
-        .arg(dir.path().join("scene.gltf"))
-        .args(["--samples", "2", "--bands", "1", "-o"])
-        .arg(&out)
-        .output()
-        .expect("run shbake");
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&out).expect("output")).expect("json");
+    let input = dir.path().join("scene.gltf");
+    let (input, out_arg) = (input.to_str().expect("utf-8"), out.to_str().expect("utf-8"));
+    let run = common::shbake(&[
+        "bake",
+        input,
+        "--samples",
+        "2",
+        "--bands",
+        "1",
+        "-o",
+        out_arg,
+    ]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let json = common::json_of(&out);
     let ext = &json["meshes"][0]["primitives"][0]["extensions"]["EXT_sh_radiance_transfer"];
     assert_eq!(ext["sampler"], DEFAULT_SAMPLER.name());
     assert_eq!(ext["importance"], DEFAULT_IMPORTANCE.name());

@@ -1,6 +1,7 @@
 //! Sharded bakes: shards 0/3, 1/3, 2/3 merged equal the single-machine bake bit for bit, in the
 //! Transfer and in the written file; bad shard sets are refused.
 
+use crate::common::tempdir;
 use shbake::bake::{self, BakeOptions, EnvInput};
 use shbake::pack::Packing;
 use shbake::shard::{self, Partial, Shard};
@@ -41,7 +42,7 @@ fn partials(input: &Path, opts: &BakeOptions, n: usize) -> Vec<Partial> {
 
 #[test]
 fn merged_shards_equal_full_bake_bit_for_bit() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tempdir();
     let input = sample(dir.path());
     for kind in [TransferKind::Shadowed, TransferKind::Unshadowed] {
         let opts = options(kind);
@@ -96,7 +97,7 @@ fn merged_shards_equal_full_bake_bit_for_bit() {
 
 #[test]
 fn bad_shard_sets_are_refused() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tempdir();
     let input = sample(dir.path());
     let opts = options(TransferKind::Unshadowed);
     let parts = partials(&input, &opts, 3);
@@ -162,7 +163,7 @@ fn shard_parsing_and_file_errors() {
             assert_eq!(sum, total);
         }
     }
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tempdir();
     let input = sample(dir.path());
     let p = &partials(&input, &options(TransferKind::Unshadowed), 2)[0];
     let bytes = p.to_bytes();

@@ -504,7 +504,7 @@ fn vis(values: &[f32], v: usize) -> f64 {
 /// interreflected), with the documented outcome.
 #[test]
 fn degenerate_geometry_bakes_without_nan_and_with_the_documented_outcome() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let up = [0.0, 1.0, 0.0];
     let quad =
         |y: f32, h: f32| -> Vec<[f32; 3]> { vec![[-h, y, -h], [h, y, -h], [h, y, h], [-h, y, h]] };

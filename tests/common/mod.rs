@@ -49,6 +49,11 @@ pub fn corpus_path(rel: &str) -> Option<PathBuf> {
     }
 }
 
+/// A fresh temporary directory, removed when dropped (every test writes below its own).
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::tempdir().expect("tempdir")
+}
+
 // ---------------------------------------------------------------------------------------------
 // Running the binary
 
@@ -311,6 +316,19 @@ pub fn read_doc(path: &Path) -> Doc {
     Doc { json, buffers }
 }
 
+/// The JSON of a .gltf or .glb (its JSON chunk), decoded by the test itself; unlike
+/// [`read_doc`] it loads no buffers.
+pub fn json_of(path: &Path) -> Value {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let json = if bytes.starts_with(b"glTF") {
+        let jlen = u32_le(&bytes, 12);
+        &bytes[20..20 + jlen]
+    } else {
+        &bytes[..]
+    };
+    serde_json::from_slice(json).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 impl Doc {
     /// Float accessor `index` as `count` elements of `comps` f32 (dense or strided, no sparse).
     pub fn floats(&self, index: usize) -> (usize, Vec<f32>) {
@@ -406,6 +424,12 @@ impl Doc {
 
 // ---------------------------------------------------------------------------------------------
 // Writing small test assets
+
+/// A well-formed GLB container of `json` and `bin`, written by shbake's own GLB writer (the
+/// readers' tests corrupt its bytes; outputs are checked by the independent reader above).
+pub fn glb(json: &Value, bin: &[u8]) -> Vec<u8> {
+    shbake::export::glb(serde_json::to_vec(json).expect("JSON"), bin).expect("GLB")
+}
 
 /// Writes a one-mesh .gltf (buffer as a data URI) with float POSITION and NORMAL (optional) and
 /// u32 indices, as `path`.
