@@ -3,13 +3,11 @@
 //! the spec's test vectors and closed forms through the whole pipeline (glTF in → glTF out).
 //!
 //! Run: `cargo test --release --test integration corpus:: -- --nocapture` (prints per-asset
-//! timings and the validator warnings seen). Without ../shared or the validator the corpus tests skip with a
-//! one-line message, except under `CI=true`, where they fail.
-
-use crate::common;
+//! timings and the validator warnings seen). Without ../shared or the validator the corpus tests
+//! skip with a one-line message, except under `CI=true`, where they fail.
 
 use crate::common::{
-    corpus, json_of, list, read_doc, shbake, shbake_env, tempdir, validator_report, Doc,
+    self, corpus, json_of, list, read_doc, shbake, shbake_env, tempdir, validator_report, Doc,
 };
 use serde_json::Value;
 use shbake::accel::Simd;

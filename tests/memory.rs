@@ -4,9 +4,7 @@
 //! prints after a bake on Linux) without being uselessly loose, and a limit below it must refuse
 //! the bake before it starts: exit 3, a message naming the file and the estimate, no output.
 
-use crate::common;
-
-use crate::common::{assert_fails, shbake};
+use crate::common::{self, assert_fails, shbake};
 use glam::Vec3;
 use shbake::memory::{estimate, format_size, parse_size, Footprint};
 use shbake::samples::{self, write_glb};
