@@ -1,6 +1,6 @@
-//! The integration tests: one test binary whose modules are the files in tests/ (each a former
-//! binary of its own), sharing the helpers in tests/common. Linking one binary against shbake and
-//! its dependencies instead of one per file is most of what a cold `cargo test --release` saves.
+//! The integration tests: one test binary whose modules are the files in tests/, sharing the
+//! helpers in tests/common. One binary links shbake and its dependencies once; a binary per file
+//! would link them once per file, which dominates a cold `cargo test --release`.
 //!
 //! Cargo.toml sets `autotests = false`, so a new tests/*.rs file runs only once it is listed
 //! here; `every_test_file_is_a_module` fails until it is. Run one file's tests with a filter on
