@@ -1,5 +1,5 @@
 //! The stability suite: where SH PRT methods fail, each test with a number it must meet and its
-//! measurements printed (`cargo test --release --test stability -- --nocapture`).
+//! measurements printed (`cargo test --release --test integration stability:: -- --nocapture`).
 //!
 //! * ringing of a sun-dominated environment, unwindowed vs Sloan-windowed;
 //! * many bands: orthonormality per band count up to `MAX_BANDS`, projection at 10+ bands;
@@ -12,7 +12,7 @@
 //! Sizes are modest so that the suite also finishes in debug builds; the heaviest measurement
 //! uses fewer vertices there (`cfg!(debug_assertions)`).
 
-mod common;
+use crate::common;
 
 use glam::{DVec3, Vec3};
 use shbake::bake::{self, BakeOptions, EnvInput};
@@ -504,7 +504,7 @@ fn vis(values: &[f32], v: usize) -> f64 {
 /// interreflected), with the documented outcome.
 #[test]
 fn degenerate_geometry_bakes_without_nan_and_with_the_documented_outcome() {
-    let dir = tempfile::tempdir().expect("tempdir");
+    let dir = common::tempdir();
     let up = [0.0, 1.0, 0.0];
     let quad =
         |y: f32, h: f32| -> Vec<[f32; 3]> { vec![[-h, y, -h], [h, y, -h], [h, y, h], [-h, y, h]] };
