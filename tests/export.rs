@@ -325,6 +325,17 @@ fn load(path: &Path) -> Output {
         };
         (bytes.clone(), bin)
     };
+    // The independent reader resolves the buffers (GLB BIN chunk or relative URI) to the same bytes.
+    let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    if let Some(first) = buffers.first() {
+        assert_eq!(
+            &first[..bin.len()],
+            &bin[..],
+            "{}: buffers[0]",
+            path.display()
+        );
+    }
     Output {
         json: serde_json::from_slice(&json_bytes).unwrap(),
         bin,
