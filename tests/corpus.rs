@@ -15,7 +15,7 @@ use std::collections::BTreeSet;
 use std::path::Path;
 use std::time::Instant;
 
-/// Rays per vertex of the corpus bakes: 64 in release (the product issue's setting); 4 in debug
+/// Rays per vertex of the corpus bakes: 64 in release (the corpus setting of the README's figures); 4 in debug
 /// builds, where tracing is ~40x slower (ReciprocatingSaw: 34 s at 8 rays), so that a debug
 /// `cargo test` stays within minutes.
 const SAMPLES: &str = if cfg!(debug_assertions) { "4" } else { "64" };

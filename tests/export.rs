@@ -443,7 +443,7 @@ fn list(dir: &Path) -> Vec<String> {
 // Tests
 
 /// Bakes the triangle fixture (one node) with 3 bands into `out` and checks everything the
-/// product issue asks of the output.
+/// output promises (README, "Guarantees").
 fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, WriteSummary) {
     let fx = triangle(1);
     let in_dir = tempdir();

@@ -18,6 +18,7 @@ mod env;
 mod env_layouts;
 mod export;
 mod fuzz_regressions;
+mod gltf_crates;
 mod ibl;
 mod import;
 mod instancing;

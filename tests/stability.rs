@@ -883,8 +883,13 @@ fn the_default_sampler_is_the_measured_best() {
             .collect(),
     );
     scenes.push(("sample scene".into(), sample, stride_scene));
-    // Debug builds: the sample scene only (the measurement is a release-mode check).
-    if let Some(corpus) = RELEASE.then(common::corpus).flatten() {
+    // Debug builds: the sample scene only (the measurement is a release-mode check). Release
+    // builds rank on both scenes, as the table at `TransferOptions::default` does; the sample
+    // scene alone is too small to separate Fibonacci from Sobol' (a corpus-less run skips).
+    if RELEASE {
+        let Some(corpus) = common::corpus() else {
+            return;
+        };
         let path = corpus.join("models/Duck/glTF-Binary/Duck.glb");
         let asset = shbake::scene::asset::read(&path).expect("Duck");
         let duck = shbake::scene::import::import(&asset, None).expect("Duck import");
