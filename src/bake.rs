@@ -141,11 +141,13 @@ impl BakeOptions {
         };
         let bands = self.auto.max_bands.unwrap_or(self.transfer.bands);
         transfer::check_bands(bands)?;
+        // The exact unshadowed transfer traces no rays and ignores its sample count.
         match &self.auto.samples {
             Some(a) => {
                 check_samples("--min-samples", a.min_samples)?;
                 check_samples("--samples", a.max_samples)?;
             }
+            None if self.transfer.kind == transfer::TransferKind::Unshadowed => {}
             None => check_samples("--samples", self.transfer.samples)?,
         }
         if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {

@@ -10,6 +10,22 @@
 //! [`export`] edits the original glTF JSON, appends the coefficient accessors and the
 //! `EXT_sh_radiance_transfer` extension ([`extension`]), and writes the result atomically.
 //! The math ([`math`]) is pure and reads no files.
+//!
+//! ## Public API
+//!
+//! * The whole job: [`bake::bake`] with [`bake::BakeOptions`] (checked by
+//!   [`bake::BakeOptions::validate`]) and [`bake::EnvInput`]; [`shard`] splits it across
+//!   machines and merges the parts.
+//! * The stages, each data in → data out: [`scene`] (read and import), [`accel`] (ray
+//!   queries), [`transfer`] (transfer vectors), [`env`] (load and project environments),
+//!   [`pack`] (layout and quantization), [`shading`] (Σ L_i g_i and its error), [`export`]
+//!   (write), [`extension`] (the extension's types).
+//! * Reading a bake back: [`inspect`], [`preview`], [`render`].
+//! * Measuring: [`accuracy`] and, with the `charts` feature, [`chart`]; [`memory`] estimates a
+//!   bake's peak before it allocates; [`report`] is `--report`'s JSON; [`samples`] generates
+//!   the project's sample scene and meshes.
+//! * [`Error`] with its [`ErrorClass`] (the command's exit code) for every failure; nothing in
+//!   the library prints, exits or panics on bad input or options.
 
 pub mod accel;
 pub mod accuracy;
@@ -20,7 +36,7 @@ pub mod env;
 pub mod error;
 pub mod export;
 pub mod extension;
-pub mod fsutil;
+pub(crate) mod fsutil;
 pub mod inspect;
 pub mod math;
 pub mod memory;

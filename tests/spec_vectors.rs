@@ -529,7 +529,8 @@ fn sample_primitive() -> Primitive {
     }
 }
 
-/// The `const` values of a schema property's `anyOf`, in order.
+/// The `const` values of a schema property's `anyOf`, in order (an open enum's `{"type":
+/// "string"}` entry, which admits later values, has none).
 fn schema_names(schema_name: &str, path: &[&str]) -> Vec<String> {
     let mut s = schema(schema_name);
     for key in path {
@@ -539,7 +540,7 @@ fn schema_names(schema_name: &str, path: &[&str]) -> Vec<String> {
         .as_array()
         .unwrap_or_else(|| panic!("{schema_name} {path:?} has anyOf"))
         .iter()
-        .map(|c| c["const"].as_str().expect("const").to_string())
+        .filter_map(|c| c["const"].as_str().map(str::to_string))
         .collect()
 }
 

@@ -169,7 +169,7 @@ pub fn write_with_ibl(
     let json = serde_json::to_vec_pretty(&doc.json)
         .map_err(|e| Error::Internal(format!("serialising the output JSON: {e}")))?;
     let files = plan.files(&copies, json, buffer)?;
-    output::commit(&files)?;
+    crate::fsutil::commit(&files)?;
     summary.files = files.into_iter().map(|(p, _)| p).collect();
     Ok(summary)
 }
