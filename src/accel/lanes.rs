@@ -8,7 +8,8 @@
 //! with no fused multiply-add, so all of them answer bit for bit like the scalar Möller–Trumbore
 //! test ([`super::Accel::intersect`]).
 
-use super::{TriPack, BARY_SLACK, GROUP, SIGN_BIT};
+use super::binning::GROUP;
+use super::{TriPack, BARY_SLACK, SIGN_BIT};
 use glam::Vec3A;
 
 /// A register of [`PackTerms`]: the lane-wise operations its set-up needs, and a load of one

@@ -38,7 +38,9 @@
 //!   integer-ULP method of Wächter & Binder (Ray Tracing Gems, ch. 6), with the absolute epsilon
 //!   near the coordinate origin scaled by the scene extent instead of a fixed 1/65536.
 
+mod binning;
 mod build;
+mod bundle;
 mod hemisphere;
 mod lanes;
 mod simd;
@@ -53,7 +55,6 @@ use build::{build_binary, collapse};
 use glam::{Vec3, Vec3A};
 use obvhs::bvh2::Bvh2;
 use obvhs::ray::Ray;
-use std::ops::Range;
 
 /// A closest hit: triangle index (into the triangle list given to [`Accel::build`]), distance
 /// and barycentrics (u, v) of vertices 1 and 2: the hit point is (1−u−v)·p0 + u·p1 + v·p2.
@@ -173,90 +174,6 @@ impl TriPack {
     }
 }
 
-/// Rays of a bundle are regrouped by direction in chunks of at most this many (see
-/// [`GroupRays::prepare`]).
-const BIN_CHUNK: usize = 256;
-
-/// 1 << r for each ray slot r of a group.
-static RAY_BIT: [i64; GROUP] = {
-    let mut b = [0; GROUP];
-    let mut r = 0;
-    while r < GROUP {
-        b[r] = 1 << r;
-        r += 1;
-    }
-    b
-};
-
-/// Most rays in one group of [`Accel::stream`] (one bit each in a `u64` mask; measured a few
-/// per cent faster than 32 on the saw and the helmet).
-const GROUP: usize = 64;
-
-/// Cells per axis of the direction binning's grid within an octant ([`GroupRays::prepare`]),
-/// as a power of two (8×8 cells; 4×4 and 16×16 measured within noise of it on the saw and the
-/// helmet).
-const BIN_BITS: u32 = 3;
-
-/// Writes to `order` a permutation of `0..dirs.len()` (≤ [`BIN_CHUNK`]) that lists the
-/// directions octant by octant (sign bits of x, y, z), and within an octant cell by cell along
-/// a Z-order curve over (|x|, |z|)/‖d‖₁, the octahedral map's coordinates (Meyer et al. 2010).
-/// So consecutive entries share their direction signs and span a small solid angle: a group of
-/// them from one origin is a narrow frustum, whose rays mostly enter the same boxes (ray
-/// sorting by direction as in Garanzha & Loop 2010; Embree's ray streams also group by
-/// octant). A counting sort: stable, O(n + cells), no allocation. Only the grouping changes,
-/// never a ray's answer. [`GroupRays::prepare`] uses it; [`GroupRays::prepare_avx512`] computes
-/// the same permutation 16 rays at a time.
-#[inline(always)]
-fn bin_by_direction(dirs: &[Vec3], order: &mut [u16]) {
-    debug_assert!(dirs.len() <= BIN_CHUNK && order.len() == dirs.len());
-    let mut keys = [0_u16; BIN_CHUNK];
-    for (k, d) in keys.iter_mut().zip(dirs) {
-        *k = direction_key(*d);
-    }
-    counting_sort(&keys[..dirs.len()], order);
-}
-
-/// Number of distinct [`direction_key`]s: 8 octants × 2^(2·BIN_BITS) cells.
-const KEYS: usize = 8 << (2 * BIN_BITS);
-
-/// [`bin_by_direction`]'s key of one direction: octant (sign bits, `d < 0`) first, then the
-/// cell of a Z-order grid over (|x|, |z|) / ‖d‖₁ within it; 0 for a zero or non-finite
-/// direction. [`GroupRays::prepare_avx512`] computes the same keys 16 at a time.
-#[inline(always)]
-fn direction_key(d: Vec3) -> u16 {
-    const CELLS: usize = 1 << BIN_BITS;
-    let l1 = d.x.abs() + d.y.abs() + d.z.abs();
-    if !(l1 > 0.0 && l1.is_finite()) {
-        return 0;
-    }
-    let oct = u16::from(d.x < 0.0) | u16::from(d.y < 0.0) << 1 | u16::from(d.z < 0.0) << 2;
-    let q = |x: f32| ((x / l1) * CELLS as f32).clamp(0.0, (CELLS - 1) as f32) as u16;
-    oct << (2 * BIN_BITS) | spread3(q(d.x.abs())) | (spread3(q(d.z.abs())) << 1)
-}
-
-/// The 3 low bits of `x` moved to bits 0, 2 and 4 (one axis of a Z-order index).
-#[inline(always)]
-fn spread3(x: u16) -> u16 {
-    (x & 1) | (x & 2) << 1 | (x & 4) << 2
-}
-
-/// Stable counting sort: writes to `order` the indices of `keys` (each < [`KEYS`]) by
-/// increasing key. O(n + KEYS), no allocation.
-#[inline(always)]
-fn counting_sort(keys: &[u16], order: &mut [u16]) {
-    let mut start = [0_u16; KEYS + 1];
-    for &k in keys {
-        start[k as usize + 1] += 1;
-    }
-    for c in 1..=KEYS {
-        start[c] += start[c - 1];
-    }
-    for (i, &k) in keys.iter().enumerate() {
-        order[start[k as usize] as usize] = i as u16;
-        start[k as usize] += 1;
-    }
-}
-
 /// Bits of [`Node8::count`] holding a leaf's triangle count; the bits above hold its first
 /// [`TriPack`].
 const COUNT_BITS: u32 = 8;
@@ -290,7 +207,7 @@ struct SlabRay {
 /// Direction components with |d_c| below this (2⁻⁶⁴) are treated as ±2⁻⁶⁴ (sign kept) before
 /// 1/d, so the reciprocal stays finite: then (plane − o)·(1/d) is never NaN, and the ray moves
 /// by at most 2⁻⁶⁴·t sideways, far inside the box padding. [`SlabRay::new`] and
-/// [`GroupRays::prepare`] both apply it.
+/// [`GroupRays::prepare`](binning::GroupRays::prepare) both apply it.
 const SLAB_TINY: f32 = 1.0 / (1u64 << 63) as f32 / 2.0;
 
 /// Octant bit c of a ray whose reciprocal direction component is `inv_c`: set unless
@@ -389,129 +306,6 @@ unsafe fn slab8_avx(n: &Node8, r: &SlabRay, tmax: f32) -> (u32, [f32; 8]) {
         _mm256_storeu_ps(tn.as_mut_ptr(), near);
         (mask, tn)
     }
-}
-
-/// The rays of one [`BIN_CHUNK`] in direction-binned order ([`GroupRays::prepare`]), as
-/// structure of arrays for [`Accel::stream`]: direction, the slab test's safe reciprocal
-/// ([`SlabRay::new`]), and the octant (sign bits of the reciprocal: x, y, z) or
-/// [`GroupRays::DEAD`] for a ray [`Accel::ray`] would reject.
-///
-/// `d` and `inv` run [`GROUP`] entries past the chunk, so that every group's rays are one
-/// fixed-size window ([`GroupRays::window`]); entries past the rays prepared are never live.
-struct GroupRays {
-    d: [[f32; BIN_CHUNK + GROUP]; 3],
-    inv: [[f32; BIN_CHUNK + GROUP]; 3],
-    octant: [u8; BIN_CHUNK],
-}
-
-impl GroupRays {
-    /// Octant of a ray that is never live (zero or non-finite direction).
-    const DEAD: u8 = 8;
-
-    /// Empty arrays, filled by [`GroupRays::prepare`].
-    fn new() -> Self {
-        GroupRays {
-            d: [[0.0; BIN_CHUNK + GROUP]; 3],
-            inv: [[0.0; BIN_CHUNK + GROUP]; 3],
-            octant: [0; BIN_CHUNK],
-        }
-    }
-
-    /// The group `range` (at most [`GROUP`] rays with the octant of its first, unless they are
-    /// not live) as the streams read it: the windows of its rows, its live rays as a bit mask
-    /// over the range, and the near and far slab planes of its direction signs (as
-    /// [`SlabRay::new`]).
-    #[inline(always)]
-    fn group(&self, range: Range<usize>) -> Group<'_> {
-        debug_assert!(range.len() <= GROUP);
-        // Windows, not copies: six copies per group were six memcpy calls.
-        let w = |a| GroupRays::window(a, range.start);
-        let mut live: u64 = 0;
-        for (lane, &oct) in self.octant[range.clone()].iter().enumerate() {
-            live |= u64::from(oct != GroupRays::DEAD) << lane;
-        }
-        let (near, far) = slab_planes(self.octant[range.start]);
-        Group {
-            d: [w(&self.d[0]), w(&self.d[1]), w(&self.d[2])],
-            inv: [w(&self.inv[0]), w(&self.inv[1]), w(&self.inv[2])],
-            live,
-            near,
-            far,
-        }
-    }
-
-    /// The [`GROUP`] entries of `a` (a row of `d` or `inv`) from `start` < [`BIN_CHUNK`]: the
-    /// group starting there, then whatever follows (not live in that group).
-    #[inline(always)]
-    fn window(a: &[f32; BIN_CHUNK + GROUP], start: usize) -> &[f32; GROUP] {
-        let w = &a[start..start + GROUP];
-        w.try_into().expect("a window is GROUP long")
-    }
-
-    /// Bins `dirs` (at most [`BIN_CHUNK`]) with [`bin_by_direction`], writing the permutation
-    /// to `order[..dirs.len()]`, and fills the first `dirs.len()` entries in that order: the
-    /// direction, the slab test's safe reciprocal ([`SlabRay::new`]) and the octant, or
-    /// [`GroupRays::DEAD`] for a zero or non-finite direction.
-    #[inline(always)]
-    fn prepare(&mut self, dirs: &[Vec3], order: &mut [u16; BIN_CHUNK]) {
-        let order = &mut order[..dirs.len()];
-        bin_by_direction(dirs, order);
-        self.fill(dirs, order);
-    }
-
-    /// Fills the first `order.len()` entries with `dirs[order[i]]`: a gather, then the
-    /// reciprocals and octants in loops over whole rows (the arithmetic of [`SlabRay::new`]
-    /// and [`SlabRay::octant`], lane by lane), a shape the compiler can vectorise.
-    #[inline(always)]
-    fn fill(&mut self, dirs: &[Vec3], order: &[u16]) {
-        let n = order.len();
-        for (i, &k) in order.iter().enumerate() {
-            let dir = dirs[k as usize];
-            for c in 0..3 {
-                self.d[c][i] = dir[c];
-            }
-        }
-        for c in 0..3 {
-            for (inv, &x) in self.inv[c][..n].iter_mut().zip(&self.d[c][..n]) {
-                let safe = if x.abs() < SLAB_TINY {
-                    SLAB_TINY.copysign(x)
-                } else {
-                    x
-                };
-                *inv = 1.0 / safe;
-            }
-        }
-        let [dx, dy, dz] = &self.d;
-        let [ix, iy, iz] = &self.inv;
-        for (i, oct) in self.octant[..n].iter_mut().enumerate() {
-            let (x, y, z) = (dx[i], dy[i], dz[i]);
-            let finite =
-                x.abs() < f32::INFINITY && y.abs() < f32::INFINITY && z.abs() < f32::INFINITY;
-            let zero = x == 0.0 && y == 0.0 && z == 0.0;
-            let o = u8::from(octant_bit(ix[i]))
-                | u8::from(octant_bit(iy[i])) << 1
-                | u8::from(octant_bit(iz[i])) << 2;
-            *oct = if finite && !zero { o } else { Self::DEAD };
-        }
-    }
-}
-
-/// One group of a [`GroupRays`] chunk ([`GroupRays::group`]).
-struct Group<'a> {
-    /// Direction rows, x, y, z.
-    d: [&'a [f32; GROUP]; 3],
-    /// Safe reciprocal rows, x, y, z.
-    inv: [&'a [f32; GROUP]; 3],
-    /// The live rays, one bit per ray of the group.
-    live: u64,
-    /// Indices into [`Node8::b`] of the entry and exit plane per axis.
-    near: [usize; 3],
-    far: [usize; 3],
-}
-
-/// Traversal stack of [`Accel::stream`]: node and ray mask; allocated once per bundle.
-struct StreamStack {
-    node: [(u32, u64); STACK],
 }
 
 /// A BVH over world-space triangles.
@@ -777,146 +571,6 @@ impl Accel {
                 .iter()
                 .any(|tri| Self::intersect(tri, o, d, tmax).is_some())
         })
-    }
-
-    /// [`Accel::occluded`] for rays sharing one origin (e.g. all rays of a vertex):
-    /// `out[k] = occluded(origin, dirs[k], tmax)` for k < min(dirs.len(), out.len()).
-    ///
-    /// Except on the [`Simd::Scalar`] path the rays are regrouped by direction (octant, then a
-    /// Z-order grid of the octahedral map within it) and cut into groups of at most [`GROUP`]
-    /// consecutive rays with the same direction signs, and each group traverses the wide BVH
-    /// together as a ray stream ([`Accel::stream`] with AVX-512, [`Accel::stream8`] with AVX2
-    /// or portably). Every ray's triangle tests do the scalar test's operations in its order, so
-    /// each answer is bit-identical to [`Accel::occluded`] (the box tests may differ only in
-    /// which conservative boxes are entered, which cannot change an any-hit answer). On the
-    /// scalar path the rays are traced one by one.
-    pub fn occluded_bundle(&self, origin: Vec3, dirs: &[Vec3], tmax: f32, out: &mut [bool]) {
-        let n = dirs.len().min(out.len());
-        let (dirs, out) = (&dirs[..n], &mut out[..n]);
-        match self.bundle_path() {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `simd` is only ever a path that `Simd::is_available` confirmed.
-            Simd::Avx512 => unsafe { self.occluded_bundle_avx512(origin, dirs, tmax, out) },
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above.
-            Simd::Avx2 => unsafe { self.occluded_bundle_avx2(origin, dirs, tmax, out) },
-            Simd::Portable => self.occluded_bundle_portable(origin, dirs, tmax, out),
-            _ => {
-                for (o, d) in out.iter_mut().zip(dirs) {
-                    *o = self.occluded(origin, *d, tmax);
-                }
-            }
-        }
-    }
-
-    /// The streams' bundle driver: the rays, regrouped by direction [`BIN_CHUNK`] at a time
-    /// (`prepare`), are traced in groups of at most [`GROUP`] consecutive rays with equal
-    /// direction signs (`stream(o, rays, range, stack)`, the occluded rays as a bit mask).
-    #[inline(always)]
-    fn bundle(
-        &self,
-        origin: Vec3,
-        dirs: &[Vec3],
-        tmax: f32,
-        out: &mut [bool],
-        mut prepare: impl FnMut(&mut GroupRays, &[Vec3], &mut [u16; BIN_CHUNK]),
-        mut stream: impl FnMut(Vec3A, &GroupRays, Range<usize>, &mut StreamStack) -> u64,
-    ) {
-        out.fill(false);
-        if !origin.is_finite() || tmax.is_nan() {
-            return;
-        }
-        let o = Vec3A::from(origin);
-        let mut order = [0_u16; BIN_CHUNK];
-        let mut rays = GroupRays::new();
-        let mut stack = StreamStack {
-            node: [(0, 0); STACK],
-        };
-        for (cd, co) in dirs.chunks(BIN_CHUNK).zip(out.chunks_mut(BIN_CHUNK)) {
-            prepare(&mut rays, cd, &mut order);
-            let order = &order[..cd.len()];
-            let mut i = 0;
-            while i < cd.len() {
-                let oct = rays.octant[i];
-                let mut j = i + 1;
-                while j < cd.len() && j - i < GROUP && rays.octant[j] == oct {
-                    j += 1;
-                }
-                let hits = stream(o, &rays, i..j, &mut stack);
-                for (lane, &k) in order[i..j].iter().enumerate() {
-                    co[k as usize] = (hits >> lane) & 1 != 0;
-                }
-                i = j;
-            }
-        }
-    }
-
-    /// [`Accel::occluded_bundle`] with AVX-512 ([`Accel::stream`]).
-    ///
-    /// # Safety
-    /// The CPU must support AVX-512F, AVX-512VL, AVX, POPCNT, BMI1 and BMI2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx,popcnt,bmi1,bmi2")]
-    unsafe fn occluded_bundle_avx512(
-        &self,
-        origin: Vec3,
-        dirs: &[Vec3],
-        tmax: f32,
-        out: &mut [bool],
-    ) {
-        // SAFETY (both closures): these features are enabled here (caller's contract).
-        let prepare = |rays: &mut GroupRays, cd: &[Vec3], order: &mut [u16; BIN_CHUNK]| unsafe {
-            rays.prepare_avx512(cd, order);
-        };
-        self.bundle(
-            origin,
-            dirs,
-            tmax,
-            out,
-            prepare,
-            |o, rays, range, st| unsafe {
-                if tmax == f32::INFINITY {
-                    self.stream::<false>(o, rays, range, tmax, st)
-                } else {
-                    self.stream::<true>(o, rays, range, tmax, st)
-                }
-            },
-        );
-    }
-
-    /// [`Accel::occluded_bundle`] with AVX2 ([`Accel::stream8`] over `__m256`).
-    ///
-    /// # Safety
-    /// The CPU must support AVX2, AVX, POPCNT, BMI1 and BMI2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,avx,popcnt,bmi1,bmi2")]
-    unsafe fn occluded_bundle_avx2(
-        &self,
-        origin: Vec3,
-        dirs: &[Vec3],
-        tmax: f32,
-        out: &mut [bool],
-    ) {
-        use std::arch::x86_64::__m256;
-        // The closure is defined here, so it is compiled with this function's features.
-        // SAFETY: AVX2, AVX, POPCNT and BMI1/2 are enabled here (caller's contract).
-        let stream = |o, rays: &_, range, st: &mut _| unsafe {
-            self.stream8_any::<__m256>(o, rays, range, tmax, st)
-        };
-        // A closure defined here, not the function path: LLVM keeps the preparation out of
-        // line (a call through FnMut), and such a closure is compiled with this function's
-        // features while a plain function is not.
-        let prepare = |rays: &mut GroupRays, cd: &[Vec3], order: &mut _| rays.prepare(cd, order);
-        self.bundle(origin, dirs, tmax, out, prepare, stream);
-    }
-
-    /// [`Accel::occluded_bundle`] in plain Rust ([`Accel::stream8`] over [`lanes::F8`]).
-    fn occluded_bundle_portable(&self, origin: Vec3, dirs: &[Vec3], tmax: f32, out: &mut [bool]) {
-        // SAFETY: F8 needs no CPU feature.
-        let stream = |o, rays: &_, range, st: &mut _| unsafe {
-            self.stream8_any::<lanes::F8>(o, rays, range, tmax, st)
-        };
-        self.bundle(origin, dirs, tmax, out, GroupRays::prepare, stream);
     }
 
     /// [`Accel::occluded_wide`] compiled with AVX enabled.

@@ -2,11 +2,10 @@
 //! time ([`GroupRays::prepare_avx512`]) and traced two per 16-lane operation, one ray's 8
 //! lanes in each half ([`Accel::stream`], [`PackTerms::hits2`]).
 
+use super::binning::{counting_sort, Group, GroupRays, BIN_BITS, BIN_CHUNK, GROUP, RAY_BIT};
+use super::bundle::StreamStack;
 use super::lanes::{dot, PackTerms};
-use super::{
-    counting_sort, leaf_packs, Accel, Group, GroupRays, StreamStack, BARY_SLACK, BIN_BITS,
-    BIN_CHUNK, GROUP, RAY_BIT, SIGN_BIT, SLAB_TINY,
-};
+use super::{leaf_packs, Accel, BARY_SLACK, SIGN_BIT, SLAB_TINY};
 use glam::{Vec3, Vec3A};
 
 impl PackTerms<std::arch::x86_64::__m512> {

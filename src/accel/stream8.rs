@@ -2,8 +2,10 @@
 //! ([`Accel::stream`]) with one ray per 8-lane operation, written once over [`Lanes8`] and
 //! compiled twice: with AVX2 (`__m256`) and portably ([`super::lanes::F8`], any target).
 
+use super::binning::{Group, GroupRays, GROUP};
+use super::bundle::StreamStack;
 use super::lanes::{Lanes8, PackTerms};
-use super::{leaf_packs, Accel, Group, GroupRays, StreamStack, GROUP, LEAF};
+use super::{leaf_packs, Accel, LEAF};
 use glam::Vec3A;
 
 impl Accel {

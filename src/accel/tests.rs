@@ -1,5 +1,6 @@
 //! Unit tests of the tree build, the ray binning and the pack tests.
 
+use super::binning::*;
 use super::build::*;
 use super::*;
 #[cfg(target_arch = "x86_64")]
