@@ -1,0 +1,279 @@
+//! The band sweep: truncated SH radiance for n = 1…max_bands against a brute-force,
+//! non-SH quadrature of the environment map (see the parent module's docs).
+
+use super::{compare, gather, radiance_truncated, rms, shadowed, vertex_errors};
+use super::{BandRecord, BandSweep, SweepOptions};
+use crate::accel::Accel;
+use crate::env::{self, EnvMap};
+use crate::math::sh;
+use crate::scene::Scene;
+use crate::transfer;
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Largest sub-pixel grid side of the brute-force quadrature.
+const MAX_SUBDIVISION: usize = 32;
+/// A pixel is split until a visibility edge across it can change the result by about this
+/// fraction of the total ∫L dω.
+const EDGE_TOLERANCE: f64 = 1e-4;
+
+/// The band sweep of [`super::sweep`]: `transfer_samples` and `seeds` are the reference's.
+pub(super) fn band_sweep(
+    scene: &Scene,
+    env_map: &EnvMap,
+    opts: &SweepOptions,
+    transfer_samples: usize,
+    seeds: [u64; 2],
+) -> BandSweep {
+    let started = Instant::now();
+    let nb = opts.max_bands.max(1);
+    let nc = sh::num_coeffs(nb);
+    let map = downsample(env_map, opts.band_env_width.max(8));
+    let env_sh = env::project(&map, nb, 0.0);
+    let (positions, triangles) = transfer::world_mesh(scene);
+    let normals = transfer::world_normals(scene);
+    let starts = transfer::ray_starts(&positions, &normals, &triangles);
+    let usable: Vec<usize> = (0..starts.len())
+        .filter(|&g| starts[g].is_finite() && unit(normals[g]).is_some())
+        .collect();
+    let count = opts.band_vertices.clamp(1, usable.len().max(1));
+    let picked: Vec<usize> = (0..count)
+        .filter_map(|k| usable.get(k * usable.len() / count).copied())
+        .collect();
+    let mut mask = vec![false; starts.len()];
+    for &g in &picked {
+        mask[g] = true;
+    }
+    let bake = |seed: u64| {
+        let o = shadowed(nb, opts.reference, transfer_samples, seed);
+        let t = transfer::bake_vertices(
+            scene,
+            &o,
+            &|g| mask.get(g as usize).copied().unwrap_or(false),
+            &|_| {},
+        );
+        gather(&t, &picked, nc)
+    };
+    let (g1, g2) = (bake(seeds[0]), bake(seeds[1]));
+    let g: Vec<f64> = g1.iter().zip(&g2).map(|(a, b)| 0.5 * (a + b)).collect();
+
+    let accel = Accel::build(&positions, &triangles);
+    let table = PixelTable::new(&map);
+    let brute: Vec<([f64; 3], u64)> = picked
+        .par_iter()
+        .map(|&g| {
+            let n = unit(normals[g]).unwrap_or(DVec3::Y);
+            let origin = accel.offset_origin(starts[g], n.as_vec3());
+            brute_radiance(&accel, &map, &table, origin, n)
+        })
+        .collect();
+    let exact: Vec<[f64; 3]> = brute.iter().map(|b| b.0).collect();
+    let rays: u64 = brute.iter().map(|b| b.1).sum();
+    let exact_rms = rms(&exact).max(f64::MIN_POSITIVE);
+    let records = (1..=nb)
+        .map(|n| {
+            let k = n * n;
+            let approx: Vec<[f64; 3]> = g
+                .chunks_exact(nc)
+                .map(|v| radiance_truncated(v, &env_sh, k))
+                .collect();
+            let (sum, max) = vertex_errors(&approx, &exact);
+            BandRecord {
+                bands: n,
+                radiance_rms: (sum / approx.len().max(1) as f64).sqrt() / exact_rms,
+                max_vertex: max / exact_rms,
+            }
+        })
+        .collect();
+    let noise = compare(&g1, &g2, nc, &env_sh, exact_rms).radiance_rms / 2.0;
+    BandSweep {
+        vertices: picked.len(),
+        env_width: map.width,
+        env_height: map.height,
+        brute_rays_per_vertex: rays as f64 / picked.len().max(1) as f64,
+        transfer_samples,
+        noise_radiance_rms: noise,
+        seconds: started.elapsed().as_secs_f64(),
+        records,
+    }
+}
+
+fn unit(n: Vec3) -> Option<DVec3> {
+    let n = n.as_dvec3();
+    let l2 = n.length_squared();
+    (l2.is_finite() && l2 > 1e-24).then(|| n / l2.sqrt())
+}
+
+/// `map` box-filtered (solid-angle weighted) to at most `max_width` columns, keeping the aspect
+/// ratio; returned unchanged when already that small.
+#[must_use]
+pub fn downsample(map: &EnvMap, max_width: usize) -> EnvMap {
+    let (w, h) = (map.width, map.height);
+    if w <= max_width || h == 0 {
+        return map.clone();
+    }
+    let w2 = max_width;
+    let h2 = (h * w2 / w).max(1);
+    let mut sum = vec![[0.0_f64; 3]; w2 * h2];
+    let mut weight = vec![0.0_f64; w2 * h2];
+    for row in 0..h {
+        let omega = env::row_solid_angle(row, w, h);
+        let r2 = (row * h2 / h).min(h2 - 1);
+        for col in 0..w {
+            let c2 = (col * w2 / w).min(w2 - 1);
+            let Some(px) = map.get(col, row) else {
+                continue;
+            };
+            let k = r2 * w2 + c2;
+            for c in 0..3 {
+                sum[k][c] += omega * f64::from(px[c]);
+            }
+            weight[k] += omega;
+        }
+    }
+    let data = sum
+        .iter()
+        .zip(&weight)
+        .map(|(s, &wt)| {
+            if wt > 0.0 {
+                [(s[0] / wt) as f32, (s[1] / wt) as f32, (s[2] / wt) as f32]
+            } else {
+                [0.0; 3]
+            }
+        })
+        .collect();
+    EnvMap {
+        width: w2,
+        height: h2,
+        data,
+    }
+}
+
+/// Sub-pixel grid side of every pixel of the brute-force quadrature.
+struct PixelTable {
+    sub: Vec<u8>,
+}
+
+impl PixelTable {
+    /// Side k of pixel p: ⌈w_p / (ε·Σw)⌉ clamped to 1…32, w_p = mean(L_p)·ΔΩ_p: a visibility
+    /// edge crossing k of the k² sub-pixels misjudges at most ~w_p/k.
+    fn new(map: &EnvMap) -> Self {
+        let (w, h) = (map.width, map.height);
+        let weight = |row: usize, px: [f32; 3]| {
+            f64::from(px[0] + px[1] + px[2]) / 3.0 * env::row_solid_angle(row, w, h)
+        };
+        let mut total = 0.0;
+        for row in 0..h {
+            for col in 0..w {
+                total += map.get(col, row).map_or(0.0, |px| weight(row, px));
+            }
+        }
+        let mut sub = Vec::with_capacity(w * h);
+        for row in 0..h {
+            for col in 0..w {
+                let wp = map.get(col, row).map_or(0.0, |px| weight(row, px));
+                let k = if total > 0.0 {
+                    (wp / (EDGE_TOLERANCE * total)).ceil()
+                } else {
+                    1.0
+                };
+                sub.push(k.clamp(1.0, MAX_SUBDIVISION as f64) as u8);
+            }
+        }
+        PixelTable { sub }
+    }
+}
+
+/// E = ∫ L(ω)·V(ω)·max(n·ω, 0)/π dω by sub-pixel quadrature of the piecewise-constant map: one
+/// ray through the centre of each sub-pixel, weighted by its exact solid angle. Returns the RGB
+/// radiance and the rays traced.
+fn brute_radiance(
+    accel: &Accel,
+    map: &EnvMap,
+    table: &PixelTable,
+    origin: Vec3,
+    n: DVec3,
+) -> ([f64; 3], u64) {
+    use std::f64::consts::{FRAC_1_PI, PI, TAU};
+    let (w, h) = (map.width, map.height);
+    let mut acc = [0.0_f64; 3];
+    let mut rays = 0_u64;
+    for row in 0..h {
+        for col in 0..w {
+            let (Some(px), Some(&k)) = (map.get(col, row), table.sub.get(row * w + col)) else {
+                continue;
+            };
+            if px == [0.0; 3] {
+                continue;
+            }
+            let k = usize::from(k);
+            let kf = k as f64;
+            for b in 0..k {
+                // Sub-row b spans v from v0 (top) to v1; latitude λ = π(v − ½).
+                let v0 = 1.0 - (row as f64 + b as f64 / kf) / h as f64;
+                let v1 = 1.0 - (row as f64 + (b as f64 + 1.0) / kf) / h as f64;
+                let d_omega =
+                    TAU / (w as f64 * kf) * (((v0 - 0.5) * PI).sin() - ((v1 - 0.5) * PI).sin());
+                let v = 0.5 * (v0 + v1);
+                for a in 0..k {
+                    let u = (col as f64 + (a as f64 + 0.5) / kf) / w as f64;
+                    let dir = env::uv_to_dir(u, v);
+                    let c = n.dot(dir);
+                    if c <= 0.0 {
+                        continue;
+                    }
+                    rays += 1;
+                    if !accel.occluded(origin, dir.as_vec3(), f32::INFINITY) {
+                        let f = c * FRAC_1_PI * d_omega;
+                        for ch in 0..3 {
+                            acc[ch] += f * f64::from(px[ch]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    (acc, rays)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn downsample_preserves_the_integral_of_radiance() {
+        // L = 1 + y (y = sin latitude): ∫ L dω = 4π; solid-angle weighting keeps it exactly
+        // for any map that is constant along rows.
+        let map = EnvMap::from_fn(64, 32, |d| [(1.0 + d.y) as f32, 1.0, 2.0]);
+        let small = downsample(&map, 16);
+        assert_eq!((small.width, small.height), (16, 8));
+        let integral = |m: &EnvMap| {
+            let mut s = 0.0;
+            for row in 0..m.height {
+                for col in 0..m.width {
+                    s += f64::from(m.get(col, row).unwrap_or([0.0; 3])[0])
+                        * env::row_solid_angle(row, m.width, m.height);
+                }
+            }
+            s
+        };
+        let (a, b) = (integral(&map), integral(&small));
+        assert!((a - b).abs() < 1e-5 * a, "{a} {b}");
+    }
+
+    #[test]
+    fn brute_force_of_a_constant_sky_without_occluders_is_its_radiance() {
+        // ∫ L·max(n·ω,0)/π dω = L for constant L (and no occluder: an empty BVH).
+        let map = EnvMap::constant(64, 32, [2.0, 1.0, 0.5]);
+        let table = PixelTable::new(&map);
+        let accel = Accel::build(&[], &[]);
+        for n in [DVec3::Y, DVec3::new(0.6, 0.0, 0.8), -DVec3::Z] {
+            let (e, rays) = brute_radiance(&accel, &map, &table, Vec3::ZERO, n);
+            assert!(rays > 0);
+            for (got, want) in e.iter().zip([2.0, 1.0, 0.5]) {
+                assert!((got - want).abs() < 2e-3 * want, "{n}: {e:?}");
+            }
+        }
+    }
+}
