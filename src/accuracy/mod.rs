@@ -533,15 +533,9 @@ fn radiance_all(g: &[f64], nc: usize, env: &ShRgb) -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// Σ_{i<k} L_ic·g_i.
+/// Σ_{i<k} L_ic·g_i ([`crate::shading::shade`] of the first k coefficients).
 fn radiance_truncated(g: &[f64], env: &ShRgb, k: usize) -> [f64; 3] {
-    let mut e = [0.0; 3];
-    for (gi, l) in g.iter().zip(&env.coeffs).take(k) {
-        for c in 0..3 {
-            e[c] += gi * l[c];
-        }
-    }
-    e
+    crate::shading::shade(&g[..k.min(g.len())], 1, &env.coeffs)
 }
 
 /// √(mean_{v,c} x²).

@@ -8,7 +8,6 @@ use crate::scene::asset::SourceAsset;
 use crate::scene::uri::{self, Target};
 use serde_json::Value;
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Output container, from the output file's extension.
@@ -179,4 +178,3 @@ fn same_file(a: &Path, b: &Path) -> bool {
         }
     }
 }
-
