@@ -230,6 +230,19 @@ fn charts_are_valid_png_and_svg() {
     )
     .expect("parse json");
     assert_eq!(json["records"].as_array().map(Vec::len), Some(4));
+    // The JSON holds the whole report: `shbake accuracy --redraw` draws the same charts from it.
+    let back = accuracy::read_json(&dir.path().join("accuracy.json")).expect("read back");
+    assert_eq!(back, report);
+    let redrawn = common::tempdir();
+    shbake::chart::write_charts(&back, redrawn.path(), "t_").expect("charts");
+    for kind in ["error_time", "error_samples", "error_bands"] {
+        let name = format!("t_{kind}.svg");
+        assert_eq!(
+            std::fs::read(dir.path().join(&name)).expect("svg"),
+            std::fs::read(redrawn.path().join(&name)).expect("redrawn svg"),
+            "{name}"
+        );
+    }
     assert_eq!(
         json["band_sweep"]["records"].as_array().map(Vec::len),
         Some(3)

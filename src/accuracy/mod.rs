@@ -38,14 +38,14 @@ use crate::math::sequence::PointSet;
 use crate::math::sh;
 use crate::scene::Scene;
 use crate::transfer::{self, Importance, Transfer, TransferKind, TransferOptions};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 mod bands;
 mod table;
 
 pub use bands::downsample;
-pub use table::{fit_slope, samples_to_reach, strategies, table, write_json, Reach};
+pub use table::{fit_slope, read_json, samples_to_reach, strategies, table, write_json, Reach};
 
 /// Default sample ladder: 16…16384 rays per vertex, powers of 4.
 pub const DEFAULT_SAMPLES: [usize; 6] = [16, 64, 256, 1024, 4096, 16384];
@@ -143,7 +143,7 @@ impl Default for SweepOptions {
 }
 
 /// The three error measures of one bake (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Errors {
     pub coeff_rms: f64,
     /// Relative to the RMS reference radiance.
@@ -153,7 +153,7 @@ pub struct Errors {
 }
 
 /// One measured bake.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Record {
     /// [`Strategy::name`].
     pub strategy: String,
@@ -172,7 +172,7 @@ pub struct Record {
 }
 
 /// The reference and its estimated error.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ReferenceInfo {
     pub strategy: String,
     pub samples: usize,
@@ -184,7 +184,7 @@ pub struct ReferenceInfo {
 }
 
 /// Truncation error at one band count.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BandRecord {
     pub bands: usize,
     /// RMS over the band-sweep vertices of |E_n − E_brute|, relative to the RMS of E_brute.
@@ -194,7 +194,7 @@ pub struct BandRecord {
 }
 
 /// Error against band count.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BandSweep {
     pub vertices: usize,
     pub env_width: usize,
@@ -211,7 +211,7 @@ pub struct BandSweep {
 }
 
 /// Everything [`sweep`] measured.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {
     /// Free-form labels for charts and tables (left empty by [`sweep`]).
     pub asset: String,

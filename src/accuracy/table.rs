@@ -189,6 +189,16 @@ pub fn write_json(report: &Report, path: &Path) -> Result<()> {
     crate::fsutil::write_bytes_atomically(path, text.as_bytes())
 }
 
+/// Reads a report [`write_json`] wrote (to redraw its charts without measuring again).
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be read, [`Error::Invalid`] when it is not such a report.
+pub fn read_json(path: &Path) -> Result<Report> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_slice(&bytes)
+        .map_err(|e| Error::invalid(path, format!("not an accuracy report: {e}")))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,6 +7,14 @@ use shbake::{Error, Result};
 
 pub(super) fn run_accuracy(args: &AccuracyArgs) -> Result<()> {
     use shbake::accuracy::{self, Strategy, SweepOptions};
+    if args.redraw {
+        let report = accuracy::read_json(&args.input)?;
+        std::fs::create_dir_all(&args.out).map_err(|e| Error::output(&args.out, e.to_string()))?;
+        let charts = shbake::chart::write_charts(&report, &args.out, &args.chart_prefix)?;
+        print!("{}", accuracy::table(&report));
+        eprintln!("drew {} charts into {}", charts.len(), args.out.display());
+        return Ok(());
+    }
     shbake::transfer::check_bands(args.bands)?;
     if args.max_bands > shbake::math::sh::MAX_BANDS {
         return Err(Error::Usage(format!(

@@ -419,8 +419,12 @@ struct RenderArgs {
 
 #[derive(Debug, Args)]
 struct AccuracyArgs {
-    /// Input .gltf or .glb.
+    /// Input .gltf or .glb (with --redraw: an accuracy.json of an earlier run).
     input: PathBuf,
+    /// Measure nothing: draw the charts of the accuracy.json given as INPUT into --out (with
+    /// --chart-prefix) and print its table.
+    #[arg(long)]
+    redraw: bool,
     /// Equirectangular environment map (.hdr, .exr, .png, .jpg); the embedded default when absent.
     #[arg(long)]
     env: Option<PathBuf>,
