@@ -4,22 +4,16 @@
 //!
 //! Needs `node`, `npm ci` in tests/browser (three, playwright-core) and tests/validator, and
 //! `/usr/bin/chromium` (Debian's `chromium`). Without them the test skips with a message, unless
-//! `CI=true`, where it fails (the Node test itself fails on a missing browser under CI).
+//! under CI ([`common::ci`]), where it fails; the Node test reads `CI` by the same rule and fails
+//! on a missing browser there too.
 
+use crate::common;
 use std::path::Path;
 use std::process::Command;
 
-fn ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| v == "true")
-}
-
-/// Skips (prints why and returns) outside CI; panics under CI=true.
+/// [`common::skip_or_fail`] naming this test.
 fn skip(why: &str) {
-    assert!(
-        !ci(),
-        "browser test prerequisites missing under CI=true: {why}"
-    );
-    eprintln!("skipping the three.js browser test: {why}");
+    common::skip_or_fail(&format!("the three.js browser test: {why}"));
 }
 
 #[test]

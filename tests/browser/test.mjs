@@ -42,7 +42,8 @@ import { framing } from '../../spec/EXT_sh_radiance_transfer/three/framing.js';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const pluginDir = path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/three');
-const CI = process.env.CI === 'true';
+// The rule of tests/common/mod.rs `ci()`: CI set, not empty, not "false" or "0".
+const CI = !!process.env.CI && !['false', '0'].includes(process.env.CI);
 const W = 480, H = 360;
 /** Mean |Δ| over the object's pixels, fraction of 255 (the task's acceptance bound). */
 const MEAN_LIMIT = 0.02;
