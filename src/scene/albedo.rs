@@ -16,13 +16,11 @@
 //!   colour (README eq. 9), so the bounced light uses the same ρ the shader uses.
 
 use super::accessor;
-use super::asset::{resolve_relative, SourceAsset};
+use super::asset::SourceAsset;
 use super::json::{element, Obj};
 use super::{Placement, Scene};
 use crate::error::{Error, Result};
-use base64::Engine as _;
 use std::collections::HashMap;
-use std::path::Path;
 
 /// Albedo and `doubleSided` of every placement of a scene (`albedo[p][v]` for vertex v of
 /// `scene.placements[p]`).
@@ -484,7 +482,7 @@ fn image_bytes(asset: &SourceAsset, index: usize, referrer: &str) -> Result<Vec<
     let (iptr, iv) = element(path, &asset.json, "images", index, referrer)?;
     let img = Obj::new(path, &iptr, iv)?;
     let bytes: Vec<u8> = if let Some(uri) = img.opt_str("uri")? {
-        read_uri(path, &iptr, uri)?
+        super::uri::read(path, &iptr, uri)?
     } else if let Some(bv) = img.opt_usize("bufferView")? {
         let (bptr, b) = element(
             path,
@@ -516,38 +514,4 @@ fn image_bytes(asset: &SourceAsset, index: usize, referrer: &str) -> Result<Vec<
         return Err(img.err("image has neither \"uri\" nor \"bufferView\""));
     };
     Ok(bytes)
-}
-
-/// Bytes of an image URI (data: URI or a file inside the asset's folder).
-fn read_uri(path: &Path, ptr: &str, uri: &str) -> Result<Vec<u8>> {
-    let at = |m: String| Error::invalid_at(path, format!("{ptr}/uri"), m);
-    if let Some(rest) = uri.strip_prefix("data:") {
-        let (header, payload) = rest
-            .split_once(',')
-            .ok_or_else(|| at("data URI without a ',' separator".into()))?;
-        if !header.ends_with(";base64") {
-            return Err(at("image data URIs must be base64".into()));
-        }
-        let cleaned: String = payload.chars().filter(|c| !c.is_whitespace()).collect();
-        return base64::engine::general_purpose::STANDARD
-            .decode(cleaned.as_bytes())
-            .map_err(|e| at(format!("invalid base64 in data URI: {e}")));
-    }
-    let rel = resolve_relative(uri).map_err(at)?;
-    let base = path.parent().unwrap_or(Path::new(""));
-    let file = base.join(rel);
-    let canon_base = std::fs::canonicalize(if base.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        base
-    })
-    .map_err(|e| at(format!("cannot read {}: {e}", base.display())))?;
-    let canon = std::fs::canonicalize(&file)
-        .map_err(|e| at(format!("cannot read {}: {e}", file.display())))?;
-    if !canon.starts_with(&canon_base) {
-        return Err(at(format!(
-            "URI {uri:?} resolves outside the asset's folder"
-        )));
-    }
-    std::fs::read(&canon).map_err(|e| at(format!("cannot read {}: {e}", file.display())))
 }

@@ -233,7 +233,7 @@ fn load_buffers(root: &Obj, bin: Option<&[u8]>) -> Result<Vec<Vec<u8>>> {
                     }))
                 }
             },
-            Some(uri) => load_uri(path, &ptr, uri)?,
+            Some(uri) => uri::read(path, &ptr, uri)?,
         };
         if data.len() < byte_length {
             return Err(buf.err(format!(
@@ -245,31 +245,4 @@ fn load_buffers(root: &Obj, bin: Option<&[u8]>) -> Result<Vec<Vec<u8>>> {
         out.push(data);
     }
     Ok(out)
-}
-
-/// Bytes of a buffer URI: a `data:` URI, or a relative reference to a file inside the asset's
-/// folder ([`uri::resolve_relative`]). Absolute paths, other schemes and `..` escapes are refused.
-fn load_uri(path: &Path, ptr: &str, uri: &str) -> Result<Vec<u8>> {
-    let at = |m: String| Error::invalid_at(path, format!("{ptr}/uri"), m);
-    if let uri::Target::Data(rest) = uri::classify(uri).map_err(at)? {
-        return uri::Data::parse(rest).and_then(|d| d.decode()).map_err(at);
-    }
-    let rel = resolve_relative(uri).map_err(at)?;
-    let base = path.parent().unwrap_or(Path::new(""));
-    let file = base.join(&rel);
-    // Symbolic links could still lead outside the folder: compare canonical paths.
-    let cannot = |f: &Path, e: std::io::Error| at(format!("cannot read {}: {e}", f.display()));
-    let canon_base = std::fs::canonicalize(if base.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        base
-    })
-    .map_err(|e| cannot(base, e))?;
-    let canon_file = std::fs::canonicalize(&file).map_err(|e| cannot(&file, e))?;
-    if !canon_file.starts_with(&canon_base) {
-        return Err(at(format!(
-            "URI {uri:?} resolves outside the asset's folder (through a symbolic link)"
-        )));
-    }
-    std::fs::read(&canon_file).map_err(|e| cannot(&file, e))
 }

@@ -3,7 +3,7 @@
 //! path), or a relative path, which is percent-decoded, stripped of query and fragment and
 //! normalised. Whether a relative path may be used is decided by one rule, [`inside`].
 
-use std::path::{Component, PathBuf};
+use std::path::{Component, Path, PathBuf};
 
 /// What a URI refers to.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -89,6 +89,35 @@ pub fn resolve_relative(uri: &str) -> Result<PathBuf, String> {
             "URI {uri:?} has a scheme (only data: URIs and relative paths are supported)"
         )),
     }
+}
+
+/// Bytes of a buffer or image URI of the asset at `path` (`ptr` names the referring object in
+/// errors): a `data:` URI, or a relative reference to a file inside the asset's folder
+/// ([`resolve_relative`]; symbolic links are followed and must stay inside too). Absolute
+/// paths, other schemes and `..` escapes are refused.
+pub fn read(path: &Path, ptr: &str, uri: &str) -> crate::Result<Vec<u8>> {
+    let at = |m: String| crate::Error::invalid_at(path, format!("{ptr}/uri"), m);
+    if let Target::Data(rest) = classify(uri).map_err(at)? {
+        return Data::parse(rest).and_then(|d| d.decode()).map_err(at);
+    }
+    let rel = resolve_relative(uri).map_err(at)?;
+    let base = path.parent().unwrap_or(Path::new(""));
+    let file = base.join(&rel);
+    // Symbolic links could still lead outside the folder: compare canonical paths.
+    let cannot = |f: &Path, e: std::io::Error| at(format!("cannot read {}: {e}", f.display()));
+    let canon_base = std::fs::canonicalize(if base.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        base
+    })
+    .map_err(|e| cannot(base, e))?;
+    let canon_file = std::fs::canonicalize(&file).map_err(|e| cannot(&file, e))?;
+    if !canon_file.starts_with(&canon_base) {
+        return Err(at(format!(
+            "URI {uri:?} resolves outside the asset's folder (through a symbolic link)"
+        )));
+    }
+    std::fs::read(&canon_file).map_err(|e| cannot(&file, e))
 }
 
 /// A `data:` URI split into its parts (RFC 2397): `data:[<mime>][;…][;base64],<payload>`.
