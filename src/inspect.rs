@@ -21,6 +21,12 @@ pub struct EnvironmentSummary {
     pub bands: usize,
     /// RGB of L_0 (the band-0, DC coefficient), if present.
     pub band0: Option<[f64; 3]>,
+    /// Rotation applied before projection, unit quaternion [x, y, z, w].
+    pub rotation: [f64; 4],
+    /// Deringing window (kind, parameter), if one was applied.
+    pub window: Option<(String, f64)>,
+    /// Every RGB coefficient, in index order.
+    pub coefficients: Vec<[f64; 3]>,
 }
 
 /// min/max/mean of one coefficient over a primitive's vertices.
@@ -45,6 +51,11 @@ pub struct PrimitiveSummary {
     pub attributes: Vec<String>,
     pub environment: Option<usize>,
     pub samples: Option<usize>,
+    /// The informative and storage fields: point set, warp, bounces, quantized component type.
+    pub sampler: Option<String>,
+    pub importance: Option<String>,
+    pub bounces: Option<usize>,
+    pub quantization: Option<u64>,
     /// Vertex count of the SH attributes (0 when they could not be read).
     pub vertices: usize,
     /// Statistics per coefficient, in index order (empty when they could not be read).
@@ -62,6 +73,25 @@ pub struct Summary {
     pub primitives: Vec<PrimitiveSummary>,
     /// Why the root object could not be read, if so.
     pub error: Option<String>,
+    /// A hash of the asset's bytes ([`content_hash`]), so that a change the summary does not
+    /// show (a material, a node, a texture) still changes the text.
+    pub content: Option<u64>,
+}
+
+/// FNV-1a (64-bit) of `parts` in order, each preceded by its length: a change detector for the
+/// textconv (not a cryptographic hash).
+#[must_use]
+pub fn content_hash<'a>(parts: impl IntoIterator<Item = &'a [u8]>) -> u64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut h = OFFSET;
+    for part in parts {
+        for b in (part.len() as u64).to_le_bytes().iter().chain(part) {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(PRIME);
+        }
+    }
+    h
 }
 
 /// Summarises the `EXT_sh_radiance_transfer` content of a glTF document, read through
@@ -80,6 +110,9 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
                     name: e.name,
                     source: e.source,
                     bands: e.bands,
+                    rotation: e.rotation,
+                    window: e.window.map(|w| (w.kind.name().to_string(), w.parameter)),
+                    coefficients: e.coefficients,
                 })
                 .collect(),
             None,
@@ -102,6 +135,10 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
                 attributes: Vec::new(),
                 environment: None,
                 samples: None,
+                sampler: None,
+                importance: None,
+                bounces: None,
+                quantization: None,
                 vertices: 0,
                 coefficients: Vec::new(),
                 error: None,
@@ -116,6 +153,10 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
                     s.attributes.clone_from(&ext.attributes);
                     s.environment = Some(ext.environment);
                     s.samples = Some(ext.samples);
+                    s.sampler = ext.sampler.map(|v| v.name().to_string());
+                    s.importance = ext.importance.map(|v| v.name().to_string());
+                    s.bounces = ext.bounces;
+                    s.quantization = ext.quantization.as_ref().map(|q| q.component_type);
                     match statistics(prim, &ext, &read_accessor) {
                         Ok((vertices, stats)) => {
                             s.vertices = vertices;
@@ -134,6 +175,7 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
         environments,
         primitives,
         error,
+        content: None,
     }
 }
 
@@ -327,6 +369,27 @@ impl Summary {
                 "  [{i}] {:?} source {:?}, {} bands, L0 rgb {l0}\n",
                 e.name, e.source, e.bands
             ));
+            let q = e.rotation;
+            let window = e
+                .window
+                .as_ref()
+                .map_or_else(|| "none".to_string(), |(k, p)| format!("{k} {}", fixed(*p)));
+            out.push_str(&format!(
+                "      rotation {} {} {} {}, window {window}\n",
+                fixed(q[0]),
+                fixed(q[1]),
+                fixed(q[2]),
+                fixed(q[3])
+            ));
+            for (k, c) in e.coefficients.iter().enumerate() {
+                let (l, m) = sh::band_order(k);
+                out.push_str(&format!(
+                    "      L {k:>3} {l:>2} {m:>3} {} {} {}\n",
+                    fixed(c[0]),
+                    fixed(c[1]),
+                    fixed(c[2])
+                ));
+            }
         }
         out.push_str(&format!("primitives: {}\n", self.primitives.len()));
         for p in &self.primitives {
@@ -348,6 +411,15 @@ impl Summary {
                 p.vertices,
                 opt(p.environment),
                 opt(p.samples),
+            ));
+            let text = |v: &Option<String>| v.clone().unwrap_or_else(|| "-".into());
+            out.push_str(&format!(
+                "    sampler {}, importance {}, bounces {}, quantization {}\n",
+                text(&p.sampler),
+                text(&p.importance),
+                p.bounces.map_or_else(|| "-".to_string(), |b| b.to_string()),
+                p.quantization
+                    .map_or_else(|| "none".to_string(), |c| c.to_string()),
             ));
             if let Some(e) = &p.error {
                 out.push_str(&format!("    error: {e}\n"));
@@ -374,6 +446,9 @@ impl Summary {
                 ));
             }
         }
+        if let Some(h) = self.content {
+            out.push_str(&format!("content: fnv1a-64 {h:016x}\n"));
+        }
         out
     }
 
@@ -395,6 +470,26 @@ impl Summary {
                 o.insert("name".into(), Value::from(e.name.clone()));
                 o.insert("source".into(), Value::from(e.source.clone()));
                 o.insert("bands".into(), Value::from(e.bands));
+                o.insert(
+                    "rotation".into(),
+                    Value::Array(e.rotation.iter().map(|&x| fixed_number(x)).collect()),
+                );
+                o.insert(
+                    "window".into(),
+                    e.window.as_ref().map_or(
+                        Value::Null,
+                        |(k, p)| serde_json::json!({"kind": k, "parameter": fixed_number(*p)}),
+                    ),
+                );
+                o.insert(
+                    "coefficients".into(),
+                    Value::Array(
+                        e.coefficients
+                            .iter()
+                            .map(|c| Value::Array(c.iter().map(|&x| fixed_number(x)).collect()))
+                            .collect(),
+                    ),
+                );
                 o.insert(
                     "band0".into(),
                     e.band0.map_or(Value::Null, |c| {
@@ -426,6 +521,19 @@ impl Summary {
                     p.environment.map_or(Value::Null, Value::from),
                 );
                 o.insert("samples".into(), p.samples.map_or(Value::Null, Value::from));
+                o.insert(
+                    "sampler".into(),
+                    p.sampler.clone().map_or(Value::Null, Value::from),
+                );
+                o.insert(
+                    "importance".into(),
+                    p.importance.clone().map_or(Value::Null, Value::from),
+                );
+                o.insert("bounces".into(), p.bounces.map_or(Value::Null, Value::from));
+                o.insert(
+                    "quantization".into(),
+                    p.quantization.map_or(Value::Null, Value::from),
+                );
                 o.insert("vertices".into(), Value::from(p.vertices));
                 o.insert(
                     "coefficients".into(),
@@ -449,6 +557,9 @@ impl Summary {
             })
             .collect();
         root.insert("primitives".into(), Value::Array(prims));
+        if let Some(h) = self.content {
+            root.insert("content".into(), Value::from(format!("fnv1a-64 {h:016x}")));
+        }
         Value::Object(root)
     }
 }
@@ -497,7 +608,15 @@ mod tests {
                 name: "sky".into(),
                 source: "sky.hdr".into(),
                 bands: 2,
-                band0: Some([1.5, 0.25, -0.125])
+                band0: Some([1.5, 0.25, -0.125]),
+                rotation: [0.0, 0.0, 0.0, 1.0],
+                window: None,
+                coefficients: vec![
+                    [1.5, 0.25, -0.125],
+                    [0.0, 0.0, 0.0],
+                    [0.0, 0.0, 0.0],
+                    [0.0, 0.0, 0.0]
+                ],
             }]
         );
         assert_eq!(s.primitives.len(), 2);
@@ -550,6 +669,24 @@ mod tests {
             "[1.500000,0.250000,-0.125000]"
         );
         assert_eq!(fixed(-0.0000001), "0.000000");
+    }
+
+    #[test]
+    fn content_hash_sees_every_byte_and_the_boundaries() {
+        let h = content_hash([b"ab".as_slice(), b"c".as_slice()]);
+        assert_eq!(h, content_hash([b"ab".as_slice(), b"c".as_slice()]));
+        assert_ne!(h, content_hash([b"a".as_slice(), b"bc".as_slice()]));
+        assert_ne!(h, content_hash([b"ab".as_slice(), b"d".as_slice()]));
+        // FNV-1a's published offset basis: the hash of no bytes.
+        assert_eq!(content_hash([]), 0xcbf2_9ce4_8422_2325);
+        let mut s = summarize(&doc(), reader);
+        s.content = Some(h);
+        assert!(s
+            .to_text()
+            .ends_with(&format!("content: fnv1a-64 {h:016x}\n")));
+        assert!(s
+            .to_text()
+            .contains("      L   3  1   1 0.000000 0.000000 0.000000\n"));
     }
 
     #[test]

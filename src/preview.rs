@@ -15,11 +15,18 @@ use serde_json::Value;
 use std::path::Path;
 
 /// `shbake inspect FILE`.
+/// The summary ends with a hash of the file and the buffers it references
+/// ([`inspect::content_hash`]), so that as a git textconv every change to the asset shows.
 pub fn inspect(path: &Path) -> Result<Summary> {
-    let asset = asset::read(path)?;
-    Ok(inspect::summarize(&asset.json, |i| {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let asset = asset::parse(path, &bytes)?;
+    let mut summary = inspect::summarize(&asset.json, |i| {
         accessor::read_f32(&asset, i).map(|d| d.data)
-    }))
+    });
+    summary.content = Some(inspect::content_hash(
+        std::iter::once(bytes.as_slice()).chain(asset.buffers.iter().map(Vec::as_slice)),
+    ));
+    Ok(summary)
 }
 
 /// One baked placement ready to draw: world positions, triangles and per-vertex radiance.

@@ -835,3 +835,66 @@ fn sharded_bake_merged_equals_the_unsharded_bake_byte_for_byte() {
     assert_fails(&run, &a, 2, &["missing shard"]);
     assert!(!partial.exists());
 }
+
+/// `shbake inspect` as a git textconv: a pure re-bake gives the same text; a change of the
+/// environment's rotation shows in the rotation and coefficient lines; a change the summary
+/// does not itemise (a material's baseColorFactor) still shows, in the content hash line.
+#[test]
+fn inspect_text_shows_every_change_and_no_rebake_noise() {
+    let dir = tempdir();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("samples/scene.gltf");
+    let bake = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut a = vec!["bake".to_string(), s(&scene), "-o".into(), s(&out)];
+        a.extend(
+            ["--samples", "16"]
+                .iter()
+                .chain(extra)
+                .map(|x| x.to_string()),
+        );
+        let run = shbake(&a);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        out
+    };
+    let inspect = |p: &Path| {
+        let run = shbake(&["inspect".to_string(), s(p)]);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        run.stdout
+    };
+    let a = inspect(&bake("a.glb", &[]));
+    let b = inspect(&bake("b.glb", &[]));
+    assert_eq!(a, b, "a pure re-bake changes the textconv");
+    assert!(
+        a.contains("rotation 0.000000 0.000000 0.000000 1.000000, window none"),
+        "{a}"
+    );
+    assert!(
+        a.contains("      L   8  2   2 "),
+        "every coefficient is listed:\n{a}"
+    );
+    assert!(a.contains("sampler fibonacci, importance cosine"), "{a}");
+
+    let r = inspect(&bake("r.glb", &["--rotate-y", "30"]));
+    let changed: Vec<&str> = r.lines().filter(|l| !a.lines().any(|x| x == *l)).collect();
+    assert!(
+        changed
+            .iter()
+            .any(|l| l.contains("rotation 0.000000 0.258819")),
+        "{changed:?}"
+    );
+    assert!(
+        changed.iter().any(|l| l.trim_start().starts_with("L ")),
+        "{changed:?}"
+    );
+
+    let out = dir.path().join("a.glb");
+    let asset = shbake::scene::asset::read(&out).expect("read");
+    let mut json = asset.json.clone();
+    json["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = json!([0.5, 0.5, 0.5, 1.0]);
+    let edited = dir.path().join("edited.glb");
+    std::fs::write(&edited, glb(&json, &asset.buffers[0])).expect("write");
+    let e = inspect(&edited);
+    let diff: Vec<&str> = e.lines().filter(|l| !a.lines().any(|x| x == *l)).collect();
+    assert_eq!(diff.len(), 1, "{diff:?}");
+    assert!(diff[0].starts_with("content: fnv1a-64 "), "{diff:?}");
+}
