@@ -178,6 +178,54 @@ impl BakeOptions {
     }
 }
 
+/// Refuses an asset with nothing to bake: no scene, or a scene that places no triangle
+/// primitive (points and lines are skipped). An output would only copy the input.
+///
+/// # Errors
+/// [`Error::Invalid`] at `/scenes` or `/scenes/i`, naming what the scene holds instead.
+pub fn check_something_to_bake(
+    asset: &SourceAsset,
+    scene: &Scene,
+    chosen: Option<usize>,
+) -> Result<()> {
+    if !scene.placements.is_empty() {
+        return Ok(());
+    }
+    let scenes = asset
+        .json
+        .get("scenes")
+        .and_then(serde_json::Value::as_array)
+        .map_or(0, Vec::len);
+    if scenes == 0 {
+        return Err(Error::invalid_at(
+            &asset.path,
+            "/scenes",
+            "nothing to bake: the asset has no scene",
+        ));
+    }
+    let i = chosen
+        .or_else(|| {
+            let s = asset.json.get("scene")?.as_u64()?;
+            usize::try_from(s).ok()
+        })
+        .unwrap_or(0);
+    let skipped = match scene.skipped.first() {
+        Some(s) => format!(
+            " ({} primitive(s) skipped, e.g. mesh {} primitive {}: mode {})",
+            scene.skipped.len(),
+            s.mesh,
+            s.primitive,
+            s.mode
+        ),
+        None => String::new(),
+    };
+    Err(Error::invalid_at(
+        &asset.path,
+        format!("/scenes/{i}"),
+        format!("nothing to bake: scene {i} places no triangle primitive{skipped}"),
+    ))
+}
+
 /// Default of [`BakeOptions::tolerance`]: 1 % relative RMS of the shaded radiance.
 pub const DEFAULT_TOLERANCE: f64 = 0.01;
 
@@ -517,6 +565,7 @@ pub fn bake(
     let t0 = Instant::now();
     let asset = scene::asset::read(input)?;
     let scene = scene::import::import(&asset, opts.scene)?;
+    check_something_to_bake(&asset, &scene, opts.scene)?;
     let import_time = t0.elapsed();
     let memory = check_memory(&asset, &scene, environments, opts)?;
 

@@ -213,6 +213,7 @@ pub fn bake_partial(
     refuse_interreflected(opts.transfer.kind)?;
     let asset = scene::asset::read(input)?;
     let scene = scene::import::import(&asset, opts.scene)?;
+    bake::check_something_to_bake(&asset, &scene, opts.scene)?;
     // A shard still builds the whole scene's BVH and result array.
     bake::check_memory(&asset, &scene, &[], opts)?;
     let total: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
@@ -378,6 +379,7 @@ pub fn merge_bake(
     let t0 = Instant::now();
     let asset = scene::asset::read(input)?;
     let scene = scene::import::import(&asset, opts.scene)?;
+    bake::check_something_to_bake(&asset, &scene, opts.scene)?;
     // Merging traces no rays: no BVH.
     let merge_opts = BakeOptions {
         transfer: TransferOptions {

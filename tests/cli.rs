@@ -898,3 +898,67 @@ fn inspect_text_shows_every_change_and_no_rebake_noise() {
     assert_eq!(diff.len(), 1, "{diff:?}");
     assert!(diff[0].starts_with("content: fnv1a-64 "), "{diff:?}");
 }
+
+/// An asset with nothing to bake (no scene; a scene whose only primitive is POINTS) is refused
+/// with exit 3 at the scene's JSON pointer, and no output is written.
+#[test]
+fn nothing_to_bake_is_refused_with_the_scene_pointer() {
+    let dir = tempdir();
+    let none = dir.path().join("none.gltf");
+    std::fs::write(&none, r#"{"asset":{"version":"2.0"}}"#).unwrap();
+    let (mut points, bin) = triangle_parts();
+    points["meshes"][0]["primitives"][0]["mode"] = json!(0);
+    let points_path = dir.path().join("points.glb");
+    std::fs::write(&points_path, glb(&points, &bin)).unwrap();
+    for (input, needles) in [
+        (&none, ["nothing to bake", "/scenes: "]),
+        (&points_path, ["places no triangle primitive", "POINTS"]),
+    ] {
+        let out = dir.path().join("out.glb");
+        let a = ["bake".to_string(), s(input), "-o".into(), s(&out)];
+        let run = shbake(&a);
+        assert_fails(&run, &a, 3, &needles);
+        assert!(!out.exists(), "{} wrote an output", input.display());
+    }
+}
+
+/// Empty top-level arrays of the input (invalid glTF: EMPTY_ENTITY) are not written: the output
+/// has no empty `images`, `samplers`, `textures`, `animations` or `extensionsRequired`, and the
+/// Khronos validator finds no error in it.
+#[test]
+fn empty_arrays_of_the_input_are_not_written() {
+    let dir = tempdir();
+    let (mut json, bin) = triangle_parts();
+    for key in [
+        "images",
+        "samplers",
+        "textures",
+        "animations",
+        "extensionsRequired",
+    ] {
+        json[key] = json!([]);
+    }
+    let input = dir.path().join("empty.glb");
+    std::fs::write(&input, glb(&json, &bin)).unwrap();
+    for name in ["out.glb", "out.gltf"] {
+        let out = dir.path().join(name);
+        let a = [
+            "bake".to_string(),
+            s(&input),
+            "-o".into(),
+            s(&out),
+            "--samples".into(),
+            "8".into(),
+        ];
+        let run = shbake(&a);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        let doc = crate::common::json_of(&out);
+        for (k, v) in doc.as_object().expect("object") {
+            assert!(
+                v.as_array().is_none_or(|a| !a.is_empty()),
+                "{name}: empty {k}"
+            );
+        }
+        crate::common::validate(&out);
+    }
+}

@@ -166,6 +166,7 @@ pub fn write_with_ibl(
     let buffer = doc.consolidate(plan.bin_uri().as_deref())?;
     summary.bytes_added = doc.appended.len() as u64;
     summary.buffer_bytes = buffer.len() as u64;
+    drop_empty_arrays(&mut doc.json);
     let json = serde_json::to_vec_pretty(&doc.json)
         .map_err(|e| Error::Internal(format!("serialising the output JSON: {e}")))?;
     let files = plan.files(&copies, json, buffer)?;
@@ -281,6 +282,36 @@ fn warn_untouched(json: &Value, baked: &BTreeSet<(usize, usize)>, summary: &mut 
                 ));
             }
         }
+    }
+}
+
+/// Top-level arrays glTF requires to be absent rather than empty (glTF 2.0 JSON schema:
+/// `minItems: 1`; the validator's EMPTY_ENTITY).
+const NON_EMPTY_ARRAYS: [&str; 15] = [
+    "extensionsUsed",
+    "extensionsRequired",
+    "accessors",
+    "animations",
+    "buffers",
+    "bufferViews",
+    "cameras",
+    "images",
+    "materials",
+    "meshes",
+    "nodes",
+    "samplers",
+    "scenes",
+    "skins",
+    "textures",
+];
+
+/// Removes every top-level array of [`NON_EMPTY_ARRAYS`] that is empty, whether the input had
+/// it or an export step emptied it: an output never holds an empty entity glTF forbids.
+fn drop_empty_arrays(json: &mut Value) {
+    if let Some(root) = json.as_object_mut() {
+        root.retain(|k, v| {
+            !(NON_EMPTY_ARRAYS.contains(&k.as_str()) && v.as_array().is_some_and(Vec::is_empty))
+        });
     }
 }
 
