@@ -962,3 +962,43 @@ fn empty_arrays_of_the_input_are_not_written() {
         crate::common::validate(&out);
     }
 }
+
+/// An engine limit is said once per bake, naming the primitives it concerns: the sample
+/// scene's four primitives all reach TEXCOORD_4 with 3 bands.
+#[test]
+fn engine_limit_warning_is_said_once_per_bake() {
+    let dir = tempdir();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("samples/scene.gltf");
+    let out = dir.path().join("scene.glb");
+    let a = [
+        "bake".to_string(),
+        s(&scene),
+        "-o".into(),
+        s(&out),
+        "--transfer".into(),
+        "unshadowed".into(),
+    ];
+    let run = shbake(&a);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let texcoord: Vec<&str> = run
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("warning:") && l.contains("TEXCOORD sets"))
+        .collect();
+    assert_eq!(texcoord.len(), 1, "{}", run.stderr);
+    assert!(
+        texcoord[0].starts_with("warning: 4 primitives (mesh 0 primitive 0 (node 0), "),
+        "{}",
+        texcoord[0]
+    );
+    assert!(
+        texcoord[0].contains(" and 1 more): uses TEXCOORD sets up to TEXCOORD_4"),
+        "{}",
+        texcoord[0]
+    );
+    assert!(
+        texcoord[0].contains("the three.js plugin in spec/ reads every set"),
+        "{}",
+        texcoord[0]
+    );
+}

@@ -237,7 +237,7 @@ impl Doc<'_> {
         self.apply_sharing(&sharing, baked, n2, summary)?;
         // Accessors/bufferViews referenced more than once may not be overwritten in place.
         let refs = self.reference_counts();
-        let mut cache = unweld::Cache::default();
+        let mut pass = primitive::Pass::default();
         let mut baked_prims = BTreeSet::new();
         for (p, pl) in baked.placements.iter().enumerate() {
             if !sharing.writes[p] {
@@ -245,8 +245,9 @@ impl Doc<'_> {
             }
             let mesh = sharing.target[&(pl.node, pl.mesh)];
             baked_prims.insert((mesh, pl.primitive));
-            self.bake_primitive(baked, p, mesh, &refs, &mut cache, summary)?;
+            self.bake_primitive(baked, p, mesh, &refs, &mut pass, summary)?;
         }
+        pass.limits.finish(summary);
         warn_untouched(&self.json, &baked_prims, summary);
         self.add_root_extension(baked)
     }

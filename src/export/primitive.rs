@@ -11,6 +11,47 @@ use crate::pack::{self, Packed, Storage};
 use crate::scene::Placement;
 use serde_json::{Map, Value};
 
+/// What the primitives of one bake share: the gather cache of de-indexing and the warnings
+/// said once per bake.
+#[derive(Debug, Default)]
+pub(super) struct Pass<'m> {
+    pub(super) cache: unweld::Cache<'m>,
+    pub(super) limits: LimitWarnings,
+}
+
+/// The packing's engine-limit warnings ([`pack::limit_warnings`]), grouped by message so that a
+/// bake says each once, naming the primitives it concerns.
+#[derive(Debug, Default)]
+pub(super) struct LimitWarnings(Vec<(String, Vec<String>)>);
+
+impl LimitWarnings {
+    fn add(&mut self, message: &str, place: String) {
+        match self.0.iter_mut().find(|(m, _)| m == message) {
+            Some((_, places)) => places.push(place),
+            None => self.0.push((message.to_string(), vec![place])),
+        }
+    }
+
+    /// One warning per message, in first-seen order: "mesh 0 primitive 0 (node 0): …" for one
+    /// primitive, "4 primitives (mesh 0 …, mesh 1 …, mesh 2 … and 1 more): …" for several.
+    pub(super) fn finish(self, summary: &mut WriteSummary) {
+        for (message, places) in self.0 {
+            let which = match places.as_slice() {
+                [one] => one.clone(),
+                all => {
+                    let shown = all.iter().take(3).cloned().collect::<Vec<_>>().join(", ");
+                    let more = match all.len() {
+                        0..=3 => String::new(),
+                        n => format!(" and {} more", n - 3),
+                    };
+                    format!("{} primitives ({shown}{more})", all.len())
+                }
+            };
+            summary.warnings.push(format!("{which}: {message}"));
+        }
+    }
+}
+
 impl Doc<'_> {
     /// Writes placement `p` of `baked` into primitive `pl.primitive` of output mesh `mesh`.
     pub(super) fn bake_primitive<'m>(
@@ -19,7 +60,7 @@ impl Doc<'_> {
         p: usize,
         mesh: usize,
         refs: &References,
-        cache: &mut unweld::Cache<'m>,
+        pass: &mut Pass<'m>,
         summary: &mut WriteSummary,
     ) -> Result<()> {
         let placements: &'m [Placement] = baked.placements;
@@ -54,7 +95,14 @@ impl Doc<'_> {
                         pl.positions.len()
                     )));
                 }
-                self.deindex(&pptr, &mut new_prim, &mut attrs, map, cache, summary)?;
+                self.deindex(
+                    &pptr,
+                    &mut new_prim,
+                    &mut attrs,
+                    map,
+                    &mut pass.cache,
+                    summary,
+                )?;
             }
         }
         let existing: Vec<&str> = attrs.keys().map(String::as_str).collect();
@@ -67,10 +115,10 @@ impl Doc<'_> {
             &existing,
         )?;
         for w in &packed.warnings {
-            summary.warnings.push(format!(
-                "mesh {mesh} primitive {} (node {}): {w}",
-                pl.primitive, pl.node
-            ));
+            pass.limits.add(
+                w,
+                format!("mesh {mesh} primitive {} (node {})", pl.primitive, pl.node),
+            );
         }
         let is_copy = mesh != pl.mesh;
         self.write_attributes(&packed, &old, is_copy, refs, &mut attrs, summary)?;
