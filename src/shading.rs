@@ -36,19 +36,26 @@ pub fn shade_channel<T: Coefficient>(g: &[T], env: &[[f64; 3]], c: usize) -> f64
 }
 
 /// Shaded radiance (albedo 1) of one vertex: r_c = Σ_i L_i,c·g_i, or with `channels` = 3
-/// r_c = Σ_i L_i,c·g_{3i+c} (eq. 13), each channel summed in index order in f64.
+/// r_c = Σ_i L_i,c·g_{3i+c} (eq. 13). One pass over the coefficients; each channel is summed in
+/// index order in f64, so it has the bits of [`shade_channel`].
 #[must_use]
 pub fn shade<T: Coefficient>(g: &[T], channels: usize, env: &[[f64; 3]]) -> [f64; 3] {
-    if channels != 3 {
-        return [0, 1, 2].map(|c| shade_channel(g, env, c));
-    }
-    [0, 1, 2].map(|c| {
-        let mut acc = 0.0;
+    let mut acc = [0.0; 3];
+    if channels == 3 {
         for (gi, l) in g.chunks_exact(3).zip(env) {
-            acc += gi[c].value() * l[c];
+            for c in 0..3 {
+                acc[c] += gi[c].value() * l[c];
+            }
         }
-        acc
-    })
+    } else {
+        for (gi, l) in g.iter().zip(env) {
+            let v = gi.value();
+            for c in 0..3 {
+                acc[c] += v * l[c];
+            }
+        }
+    }
+    acc
 }
 
 /// Squared error and squared reference of the shaded radiance, summed over vertices and colour
@@ -141,4 +148,44 @@ pub fn radiance_error(
         }
     }
     Ok(sum)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One pass gives each channel the bits of its own sum, and a shorter side truncates.
+    #[test]
+    fn shade_is_the_per_channel_sum_bit_for_bit() {
+        let env: Vec<[f64; 3]> = (0..9)
+            .map(|i| {
+                [
+                    0.1 * i as f64 + 0.3,
+                    -0.7 / (i + 1) as f64,
+                    1e-3 * (i * i) as f64,
+                ]
+            })
+            .collect();
+        let g: Vec<f32> = (0..9).map(|i| (i as f32 * 0.37).sin()).collect();
+        let r = shade(&g, 1, &env);
+        for (c, rc) in r.iter().enumerate() {
+            assert_eq!(
+                rc.to_bits(),
+                shade_channel(&g, &env, c).to_bits(),
+                "channel {c}"
+            );
+        }
+        assert_eq!(shade(&g, 1, &env[..4]), shade(&g[..4], 1, &env));
+        // RGB: channel c reads g[3i + c].
+        let rgb: Vec<f64> = (0..27).map(|k| f64::from(k as u8) * 0.01).collect();
+        let r = shade(&rgb, 3, &env);
+        for (c, rc) in r.iter().enumerate() {
+            let want: Vec<f64> = rgb.iter().skip(c).step_by(3).copied().collect();
+            assert_eq!(
+                rc.to_bits(),
+                shade_channel(&want, &env, c).to_bits(),
+                "rgb {c}"
+            );
+        }
+    }
 }
