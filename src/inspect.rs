@@ -19,14 +19,20 @@ pub struct EnvironmentSummary {
     pub name: String,
     pub source: String,
     pub bands: usize,
-    /// RGB of L_0 (the band-0, DC coefficient), if present.
-    pub band0: Option<[f64; 3]>,
     /// Rotation applied before projection, unit quaternion [x, y, z, w].
     pub rotation: [f64; 4],
     /// Deringing window (kind, parameter), if one was applied.
     pub window: Option<(String, f64)>,
     /// Every RGB coefficient, in index order.
     pub coefficients: Vec<[f64; 3]>,
+}
+
+impl EnvironmentSummary {
+    /// RGB of L_0 (the band-0, DC coefficient), if present.
+    #[must_use]
+    pub fn band0(&self) -> Option<[f64; 3]> {
+        self.coefficients.first().copied()
+    }
 }
 
 /// min/max/mean of one coefficient over a primitive's vertices.
@@ -106,7 +112,6 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
                 .unwrap_or_default()
                 .into_iter()
                 .map(|e| EnvironmentSummary {
-                    band0: e.coefficients.first().copied(),
                     name: e.name,
                     source: e.source,
                     bands: e.bands,
@@ -361,7 +366,7 @@ impl Summary {
         }
         out.push_str(&format!("environments: {}\n", self.environments.len()));
         for (i, e) in self.environments.iter().enumerate() {
-            let l0 = e.band0.map_or_else(
+            let l0 = e.band0().map_or_else(
                 || "?".to_string(),
                 |c| format!("{} {} {}", fixed(c[0]), fixed(c[1]), fixed(c[2])),
             );
@@ -492,7 +497,7 @@ impl Summary {
                 );
                 o.insert(
                     "band0".into(),
-                    e.band0.map_or(Value::Null, |c| {
+                    e.band0().map_or(Value::Null, |c| {
                         Value::Array(c.iter().map(|&x| fixed_number(x)).collect())
                     }),
                 );
@@ -608,7 +613,6 @@ mod tests {
                 name: "sky".into(),
                 source: "sky.hdr".into(),
                 bands: 2,
-                band0: Some([1.5, 0.25, -0.125]),
                 rotation: [0.0, 0.0, 0.0, 1.0],
                 window: None,
                 coefficients: vec![
@@ -619,6 +623,7 @@ mod tests {
                 ],
             }]
         );
+        assert_eq!(s.environments[0].band0(), Some([1.5, 0.25, -0.125]));
         assert_eq!(s.primitives.len(), 2);
         let p = &s.primitives[0];
         assert_eq!((p.mesh, p.primitive, p.vertices), (1, 0, 2));

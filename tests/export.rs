@@ -1123,7 +1123,7 @@ fn inspect_summarizes_a_baked_file() {
     let s = shbake::inspect::summarize(&o.json, |i| Ok(o.floats(i)));
     assert!(s.declared);
     assert_eq!(s.environments.len(), 1);
-    assert_eq!(s.environments[0].band0, Some([1.0, 0.5, 0.25]));
+    assert_eq!(s.environments[0].band0(), Some([1.0, 0.5, 0.25]));
     assert_eq!(s.primitives.len(), 1);
     let p = &s.primitives[0];
     assert_eq!((p.mesh, p.primitive, p.vertices, p.bands), (0, 0, 3, 3));
