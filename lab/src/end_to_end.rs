@@ -116,11 +116,9 @@ pub fn end_to_end(
 #[must_use]
 pub fn end_to_end_table(rows: &[EndToEnd]) -> String {
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "| mesh | verts | threads | error target | strategy | rays/vertex needed | Embree best Mrays/s | Embree ray time of a plain bake s | shbake rays/vertex | shbake whole bake s | Embree time ÷ shbake time |"
-    );
-    let _ = writeln!(s, "|{}", "---|".repeat(11));
+    s.push_str(&crate::table::markdown_head(
+        "| mesh | verts | threads | error target | strategy | rays/vertex needed | Embree best Mrays/s | Embree ray time of a plain bake s | shbake rays/vertex | shbake whole bake s | Embree time ÷ shbake time |",
+    ));
     for r in rows {
         for (name, k) in &r.needed {
             let (kv, shown) = match k {

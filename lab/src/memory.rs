@@ -68,11 +68,9 @@ pub fn parse_max_rss(report: &str) -> Option<u64> {
 #[must_use]
 pub fn memory_table(rows: &[MemoryRow]) -> String {
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "| mesh | tris | verts | transfer | K | peak RSS MB | MB per M tris | MB per M verts | slope MB per M tris | slope MB per M verts |"
-    );
-    let _ = writeln!(s, "|{}", "---|".repeat(10));
+    s.push_str(&crate::table::markdown_head(
+        "| mesh | tris | verts | transfer | K | peak RSS MB | MB per M tris | MB per M verts | slope MB per M tris | slope MB per M verts |",
+    ));
     for r in rows {
         let mb = |b: u64| b as f64 / (1 << 20) as f64;
         let per = |x: f64, n: usize| x / (n as f64 / 1e6).max(1e-9);

@@ -67,11 +67,9 @@ pub fn scaling(
 #[must_use]
 pub fn scaling_table(rows: &[ScalingRow]) -> String {
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "| mesh | tris | verts | K | threads | bake s | ns / vertex·sample | speed-up vs 1T |"
-    );
-    let _ = writeln!(s, "|{}", "---|".repeat(8));
+    s.push_str(&crate::table::markdown_head(
+        "| mesh | tris | verts | K | threads | bake s | ns / vertex·sample | speed-up vs 1T |",
+    ));
     for r in rows {
         let one = rows
             .iter()

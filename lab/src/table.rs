@@ -361,17 +361,22 @@ fn row_line(r: &Row, threads: usize) -> String {
     ) + &rounds
 }
 
+/// The first two lines of a Markdown table: `header` ("| a | b |") and its separator, with as
+/// many columns as the header has.
+pub(crate) fn markdown_head(header: &str) -> String {
+    let columns = header.trim().trim_matches('|').split('|').count();
+    format!("{}\n|{}\n", header.trim(), "---|".repeat(columns))
+}
+
 /// A Markdown table of `rows` (rates are medians; the ×single and ×best columns are medians of
 /// per-round ratios, ×peak the ratio of the fastest runs; T = `threads`).
 #[must_use]
 pub fn table(rows: &[Row], threads: usize) -> String {
     let mut s = String::new();
     let t = threads;
-    let _ = writeln!(
-        s,
+    s.push_str(&markdown_head(&format!(
         "| mesh | tris | verts | build ms | obvhs 1T | shbake single 1T | shbake 1T | shbake {t}T | occl. | Embree single 1T / {t}T | Embree stream 1T / {t}T | Embree best 1T / {t}T | Embree occl. | ×single 1T | ×single {t}T | ×best 1T | ×best {t}T | ×peak 1T / {t}T | bake Mvs/s 1T / {t}T | CLI Mvs/s 1T / {t}T | CLI ×best 1T / {t}T |"
-    );
-    let _ = writeln!(s, "|{}", "---|".repeat(21));
+    )));
     for r in rows {
         let _ = write!(
             s,
