@@ -110,6 +110,10 @@ pub struct BakeOptions {
     pub scene: Option<usize>,
     /// Allow the output to replace the input file (and its buffers); still atomic.
     pub in_place: bool,
+    /// `--root`: refuse to read any buffer or image outside this folder, after `..`,
+    /// percent-escapes and symbolic links (untrusted input; [`scene::uri::locate`]). `None`
+    /// follows any relative URI.
+    pub root: Option<std::path::PathBuf>,
     /// Refuse, before the large allocations, a bake whose estimated peak memory
     /// ([`crate::memory::estimate`]) is above this many bytes. `None`: no limit.
     pub max_memory: Option<u64>,
@@ -239,6 +243,7 @@ impl Default for BakeOptions {
             tolerance: DEFAULT_TOLERANCE,
             scene: None,
             in_place: false,
+            root: None,
             max_memory: None,
             ibl: None,
             auto: AutoOptions::default(),
@@ -563,7 +568,7 @@ pub fn bake(
 ) -> Result<BakeReport> {
     opts.validate()?;
     let t0 = Instant::now();
-    let asset = scene::asset::read(input)?;
+    let asset = scene::asset::read_within(input, opts.root.as_deref())?;
     let scene = scene::import::import(&asset, opts.scene)?;
     check_something_to_bake(&asset, &scene, opts.scene)?;
     let import_time = t0.elapsed();

@@ -211,7 +211,7 @@ pub fn bake_partial(
 ) -> Result<Partial> {
     refuse_automatic(opts)?;
     refuse_interreflected(opts.transfer.kind)?;
-    let asset = scene::asset::read(input)?;
+    let asset = scene::asset::read_within(input, opts.root.as_deref())?;
     let scene = scene::import::import(&asset, opts.scene)?;
     bake::check_something_to_bake(&asset, &scene, opts.scene)?;
     // A shard still builds the whole scene's BVH and result array.
@@ -377,7 +377,7 @@ pub fn merge_bake(
 ) -> Result<BakeReport> {
     refuse_automatic(opts)?;
     let t0 = Instant::now();
-    let asset = scene::asset::read(input)?;
+    let asset = scene::asset::read_within(input, opts.root.as_deref())?;
     let scene = scene::import::import(&asset, opts.scene)?;
     bake::check_something_to_bake(&asset, &scene, opts.scene)?;
     // Merging traces no rays: no BVH.

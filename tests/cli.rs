@@ -639,12 +639,15 @@ fn cyclic_nodes() {
     malformed(d.path(), "self.glb", &json, &["/nodes/0"]);
 }
 
+/// `..` URIs are legal glTF and are followed; `--root DIR` confines every read to DIR (untrusted
+/// input), whether the escape is spelled `..`, `%2e%2e` or a symbolic link. Absolute paths and
+/// schemes are refused either way.
 #[test]
-fn path_traversal_uri_is_refused_and_not_read() {
+fn dotdot_uris_are_read_unless_root_confines_them() {
     let d = tempdir();
     let deep = d.path().join("a").join("b");
     std::fs::create_dir_all(&deep).unwrap();
-    // A valid buffer IS at ../../secret.bin: reading it would make the bake succeed.
+    // A valid buffer IS at ../../secret.bin.
     let g = write_triangle_gltf(
         &deep,
         "in.gltf",
@@ -653,27 +656,100 @@ fn path_traversal_uri_is_refused_and_not_read() {
     );
     assert!(d.path().join("secret.bin").is_file());
     let out = deep.join("o.glb");
+    let bake = |g: &Path, extra: &[&str]| {
+        let mut a = args(&["bake", &s(g), "-o", &s(&out), "--samples", "16"]);
+        a.extend(extra.iter().map(|x| x.to_string()));
+        a
+    };
+    let ok = shbake(&bake(&g, &[]));
+    assert_eq!(ok.code, 0, "{}", ok.stderr);
+    std::fs::remove_file(&out).unwrap();
+    let root = s(&deep);
     let err = fails_cleanly(
         d.path(),
-        &args(&["bake", &s(&g), "-o", &s(&out)]),
+        &bake(&g, &["--root", &root]),
         INPUT,
-        &["in.gltf", "/buffers/0"],
+        &["in.gltf", "/buffers/0", "outside the root folder"],
     );
     assert!(err.contains("../../secret.bin"), "{err}");
-    for uri in [
-        "../../etc/passwd",
-        "/etc/passwd",
-        "file:///etc/passwd",
-        "%2e%2e/%2e%2e/etc/passwd",
+    // A root that holds the shared file admits it.
+    let ok = shbake(&bake(&g, &["--root", &s(d.path())]));
+    assert_eq!(ok.code, 0, "{}", ok.stderr);
+    std::fs::remove_file(&out).unwrap();
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(d.path().join("secret.bin"), deep.join("link.bin")).unwrap();
+    for (uri, rooted) in [
+        ("%2e%2e/%2e%2e/secret.bin", "outside the root folder"),
+        ("sub/..%2F..%2F../secret.bin", "outside the root folder"),
+        #[cfg(unix)]
+        ("link.bin", "outside the root folder"),
+        ("/etc/passwd", "absolute"),
+        ("file:///etc/passwd", "scheme"),
+        ("../../etc/passwd", "cannot read"),
     ] {
         let g = write_triangle_gltf(&deep, "evil.gltf", uri, None);
         fails_cleanly(
             d.path(),
-            &args(&["bake", &s(&g), "-o", &s(&out)]),
+            &bake(&g, &["--root", &root]),
             INPUT,
-            &["evil.gltf", "/buffers/0"],
+            &["evil.gltf", "/buffers/0", rooted],
         );
     }
+}
+
+/// An image URI with a query and a fragment (`tex.png?v=1#x`) names `tex.png` at import (the
+/// albedo of an interreflected bake) and at export alike: baked to a `.gltf` elsewhere (the
+/// image is copied and its URI names the copy) and to a `.glb` (embedded), both valid.
+#[test]
+fn query_and_fragment_uris_are_read_the_same_at_import_and_export() {
+    let d = tempdir();
+    let (mut json, mut bin) = triangle_parts();
+    let uv_at = bin.len();
+    for c in [0.0f32, 0.0, 1.0, 0.0, 0.0, 1.0] {
+        bin.extend_from_slice(&c.to_le_bytes());
+    }
+    json["buffers"][0] = json!({"uri": "in.bin", "byteLength": bin.len()});
+    json["bufferViews"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"buffer": 0, "byteOffset": uv_at, "byteLength": 24, "target": 34962}));
+    json["accessors"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"bufferView": 3, "componentType": 5126, "count": 3, "type": "VEC2"}));
+    json["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = json!(3);
+    json["meshes"][0]["primitives"][0]["material"] = json!(0);
+    json["materials"] = json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]);
+    json["textures"] = json!([{"source": 0}]);
+    json["images"] = json!([{"uri": "tex/a%20b.png?v=1#x"}]);
+    std::fs::write(d.path().join("in.bin"), &bin).unwrap();
+    std::fs::create_dir(d.path().join("tex")).unwrap();
+    let img = image::RgbaImage::from_pixel(2, 2, image::Rgba([200, 50, 20, 255]));
+    img.save(d.path().join("tex/a b.png")).unwrap();
+    let input = d.path().join("in.gltf");
+    std::fs::write(&input, serde_json::to_vec(&json).unwrap()).unwrap();
+    let out = d.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    for name in ["o.gltf", "o.glb"] {
+        let o = out.join(name);
+        let r = shbake(&args(&[
+            "bake",
+            &s(&input),
+            "-o",
+            &s(&o),
+            "--transfer",
+            "interreflected",
+            "--samples",
+            "16",
+        ]));
+        assert_eq!(r.code, 0, "{name}: {}", r.stderr);
+        crate::common::validate(&o);
+    }
+    assert!(out.join("tex/a b.png").is_file(), "{:?}", list(&out));
+    assert_eq!(
+        read_doc(&out.join("o.gltf")).json["images"][0]["uri"],
+        "tex/a%20b.png"
+    );
 }
 
 #[test]

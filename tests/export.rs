@@ -202,6 +202,7 @@ fn materialize(fx: &Fixture, dir: &Path, input: Input) -> SourceAsset {
         json,
         buffers: vec![fx.bin.clone()],
         is_glb: input == Input::Glb,
+        root: None,
     }
 }
 
@@ -686,6 +687,7 @@ fn rebake_replaces_coefficients_in_place() {
             o1.bin[..o1.json["buffers"][0]["byteLength"].as_u64().unwrap() as usize].to_vec(),
         ],
         is_glb: true,
+        root: None,
     };
     let second = d.path().join("second.glb");
     let t2 = fake_transfer(3, &[3], 7.0);
@@ -981,7 +983,7 @@ fn failure_leaves_nothing_behind() {
     let fx = triangle(1);
     let placements = [placement(0, &fx.positions)];
     let transfer = fake_transfer(2, &[3], 0.0);
-    // An image file that does not exist: embedding into .glb fails.
+    // An image file that does not exist: embedding into .glb fails, naming the image.
     let mut broken = fx.json.clone();
     broken["images"] = json!([{"uri": "missing.png"}]);
     let d = tempdir();
@@ -995,7 +997,10 @@ fn failure_leaves_nothing_behind() {
         &baked(&placements, &transfer, Packing::Texcoord),
         &out_dir.path().join("o.glb"),
     );
-    assert!(matches!(r, Err(Error::Io { .. })), "{r:?}");
+    assert!(
+        matches!(&r, Err(e @ Error::Invalid { .. }) if e.to_string().contains("/images/0/uri")),
+        "{r:?}"
+    );
     assert!(list(out_dir.path()).is_empty());
     // Transfer that does not match the placements.
     let bad = fake_transfer(2, &[4], 0.0);
@@ -1096,24 +1101,64 @@ fn images_are_copied_or_embedded() {
     validate(&out.path().join("o.glb"));
 }
 
+/// A `..` image URI names a file shared with other assets: a `.gltf` written elsewhere refers to
+/// the same file by a new relative URI (nothing is copied), a `.glb` embeds it, and a root
+/// folder that does not hold it refuses it.
 #[test]
-fn image_uri_escaping_the_folder_is_refused_when_it_would_be_copied() {
+fn image_uri_outside_the_folder_is_referenced_not_copied() {
     let d = tempdir();
     let sub = d.path().join("in");
     std::fs::create_dir(&sub).unwrap();
     let mut asset = textured(&sub);
-    asset.json["images"][0]["uri"] = json!("../outside.png");
-    std::fs::write(d.path().join("outside.png"), png([0, 0, 0, 255])).unwrap();
+    asset.json["images"][0]["uri"] = json!("../shared%20lib/outside.png?v=3");
+    std::fs::create_dir(d.path().join("shared lib")).unwrap();
+    let shared = d.path().join("shared lib/outside.png");
+    std::fs::write(&shared, png([10, 20, 30, 255])).unwrap();
     let fx = triangle(1);
     let placements = [placement(0, &fx.positions)];
     let transfer = fake_transfer(2, &[3], 0.0);
     let b = baked(&placements, &transfer, Packing::Texcoord);
-    let out = tempdir();
-    let r = export::write(&asset, &b, &out.path().join("o.gltf"));
-    assert!(matches!(r, Err(Error::Unsupported { .. })), "{r:?}");
-    assert!(list(out.path()).is_empty());
-    // Beside the input the URI keeps working and is left alone.
+    let out = d.path().join("out/deeper");
+    std::fs::create_dir_all(&out).unwrap();
+    export::write(&asset, &b, &out.join("o.gltf")).unwrap();
+    let o = load(&out.join("o.gltf"));
+    assert_eq!(o.json["images"][0]["uri"], "../../shared%20lib/outside.png");
+    let mut names = list(&out);
+    names.sort();
+    assert_eq!(names, ["o.bin", "o.gltf"], "nothing copied");
+    validate(&out.join("o.gltf"));
+    // Beside the input the URI is left alone.
     export::write(&asset, &b, &sub.join("o.gltf")).unwrap();
+    assert_eq!(
+        load(&sub.join("o.gltf")).json["images"][0]["uri"],
+        "../shared%20lib/outside.png?v=3"
+    );
+    // A .glb embeds the shared file.
+    export::write(&asset, &b, &out.join("o.glb")).unwrap();
+    let g = load(&out.join("o.glb"));
+    let view = &g.json["bufferViews"][g.json["images"][0]["bufferView"].as_u64().unwrap() as usize];
+    let (start, len) = (
+        view["byteOffset"].as_u64().unwrap() as usize,
+        view["byteLength"].as_u64().unwrap() as usize,
+    );
+    assert_eq!(
+        g.bin[start..start + len],
+        std::fs::read(&shared).unwrap()[..]
+    );
+    // Confined to the input's folder, the shared file is refused before anything is written.
+    let confined = SourceAsset {
+        root: Some(sub.clone()),
+        ..asset.clone()
+    };
+    let elsewhere = tempdir();
+    for name in ["o.gltf", "o.glb"] {
+        let r = export::write(&confined, &b, &elsewhere.path().join(name));
+        assert!(
+            matches!(&r, Err(e @ Error::Invalid { .. }) if e.to_string().contains("outside the root folder")),
+            "{r:?}"
+        );
+    }
+    assert!(list(elsewhere.path()).is_empty());
 }
 
 #[test]

@@ -347,8 +347,9 @@ fn gltf_out_of_range_accessor_is_none_without_reason() {
 // gltf::import's URI handling
 
 /// `gltf::import` resolves a relative URI with `Path::join` and reads `file:` URIs as given, so
-/// `../outside.bin` and `file:///abs/path` read files outside the asset's folder. shbake refuses
-/// both. Justifies src/scene/uri.rs (`classify`, `inside`) used by import and export alike.
+/// `../outside.bin` and `file:///abs/path` read files outside the asset's folder, with no way
+/// to confine it. shbake refuses `file:` always and `..` out of a root folder (`--root`).
+/// Justifies src/scene/uri.rs (`classify`, `locate`) used by import and export alike.
 #[test]
 fn gltf_import_reads_outside_the_asset_folder() {
     let dir = tempfile::tempdir().unwrap();
@@ -369,7 +370,7 @@ fn gltf_import_reads_outside_the_asset_folder() {
             gltf::import(&path).unwrap_or_else(|e| panic!("gltf now refuses {uri}: {e}"));
         assert_eq!(&buffers[0][..4], [1, 2, 3, 4], "{uri}");
 
-        let err = asset::read(&path).unwrap_err();
+        let err = asset::read_within(&path, Some(&dir.path().join("asset"))).unwrap_err();
         assert!(err.to_string().contains("/buffers/0/uri"), "{uri}: {err}");
     }
 }

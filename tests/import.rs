@@ -553,13 +553,16 @@ fn malformed_graphs_and_indices_are_errors() {
     expect_err(&write_gltf(dir.path(), json, &bin), "not finite");
 }
 
+/// Relative URIs may leave the asset's folder with `..` (asset libraries share files between
+/// models); with a root folder (`--root`) every read must stay inside it, whichever way the
+/// URI spells the escape. Absolute paths and schemes are refused either way.
 #[test]
-fn buffer_uris_are_confined_to_the_asset_folder() {
+fn buffer_uris_follow_dotdot_and_the_root_rule() {
     let dir = common::tempdir();
     let sub = dir.path().join("asset");
     std::fs::create_dir(&sub).unwrap();
-    std::fs::write(dir.path().join("secret.bin"), [0u8; 64]).unwrap();
     let (json, bin) = triangle_asset(json!([{"mesh": 0}]), json!([0]));
+    std::fs::write(dir.path().join("shared.bin"), &bin).unwrap();
     let with_uri = |uri: &str, name: &str| {
         let mut j = json.clone();
         j["asset"] = json!({"version": "2.0"});
@@ -568,13 +571,38 @@ fn buffer_uris_are_confined_to_the_asset_folder() {
         std::fs::write(&p, serde_json::to_vec(&j).unwrap()).unwrap();
         p
     };
+    let within = |p: &Path, root: &Path| {
+        shbake::scene::asset::read_within(p, Some(root)).and_then(|a| import(&a, None))
+    };
+    let refused = |p: &Path, root: &Path, needle: &str| {
+        let e = within(p, root).expect_err(needle);
+        let msg = e.to_string();
+        assert!(msg.contains(needle), "{msg:?} lacks {needle:?}");
+        assert!(msg.contains("/buffers/0/uri"), "{msg:?}");
+        assert_eq!(e.class(), ErrorClass::Input);
+    };
     std::fs::write(sub.join("data file.bin"), &bin).unwrap();
     std::fs::create_dir(sub.join("d")).unwrap();
     assert!(read(&with_uri("data%20file.bin", "ok1.gltf")).is_ok());
     assert!(read(&with_uri("d/../data%20file.bin", "ok2.gltf")).is_ok());
-    expect_err(&with_uri("../secret.bin", "t1.gltf"), "escapes");
-    expect_err(&with_uri("../../etc/passwd", "t2.gltf"), "escapes");
-    expect_err(&with_uri("%2e%2e/secret.bin", "t3.gltf"), "escapes");
+    assert!(within(&with_uri("d/../data%20file.bin", "ok3.gltf"), &sub).is_ok());
+    for (i, up) in [
+        "../shared.bin",
+        "%2e%2e/shared.bin",
+        "d/../../shared.bin",
+        "..%2Fshared.bin",
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let p = with_uri(up, &format!("up{i}.gltf"));
+        let a = read(&p).unwrap_or_else(|e| panic!("{up}: {e}"));
+        assert_eq!(a.buffers[0], bin, "{up}");
+        refused(&p, &sub, "outside the root folder");
+        // A root above both files admits them.
+        assert!(within(&p, dir.path()).is_ok(), "{up}");
+    }
+    expect_err(&with_uri("../missing.bin", "t0.gltf"), "missing.bin");
     expect_err(&with_uri("/etc/passwd", "t4.gltf"), "absolute");
     expect_err(&with_uri("file:///etc/passwd", "t5.gltf"), "scheme");
     expect_err(&with_uri("https://example.com/a.bin", "t6.gltf"), "scheme");
@@ -582,8 +610,10 @@ fn buffer_uris_are_confined_to_the_asset_folder() {
     assert_eq!(e.class(), ErrorClass::Input);
     #[cfg(unix)]
     {
-        std::os::unix::fs::symlink(dir.path().join("secret.bin"), sub.join("link.bin")).unwrap();
-        expect_err(&with_uri("link.bin", "t8.gltf"), "outside");
+        std::os::unix::fs::symlink(dir.path().join("shared.bin"), sub.join("link.bin")).unwrap();
+        let p = with_uri("link.bin", "t8.gltf");
+        assert!(read(&p).is_ok());
+        refused(&p, &sub, "outside the root folder");
     }
     // Data URI, base64.
     use base64::Engine as _;

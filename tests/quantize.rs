@@ -61,6 +61,7 @@ fn options(
         tolerance: tol,
         scene: None,
         in_place: false,
+        root: None,
         max_memory: None,
         ibl: None,
         auto: Default::default(),

@@ -28,6 +28,7 @@ fn options(kind: TransferKind) -> BakeOptions {
         tolerance: shbake::bake::DEFAULT_TOLERANCE,
         scene: None,
         in_place: false,
+        root: None,
         max_memory: None,
         ibl: None,
         auto: Default::default(),

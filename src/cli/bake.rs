@@ -53,6 +53,7 @@ fn bake_options(args: &BakeArgs) -> Result<BakeOptions> {
         tolerance: args.tolerance,
         scene: args.scene,
         in_place: args.in_place,
+        root: args.root.clone(),
         max_memory: max_memory(args.max_memory.as_deref())?,
         ibl: args.ibl_compat.then_some(shbake::env::ibl::IblOptions {
             size: args.ibl_size,

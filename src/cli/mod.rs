@@ -293,6 +293,10 @@ struct BakeArgs {
     /// The write is atomic: a failure leaves the input as it was.
     #[arg(long = "in-place")]
     in_place: bool,
+    /// Refuse to read any buffer or image outside DIR (after `..`, percent-escapes and
+    /// symbolic links): for untrusted input. Without it, relative URIs may use `..`.
+    #[arg(long, value_name = "DIR")]
+    root: Option<PathBuf>,
     /// Transfer kind.
     #[arg(long, value_enum, default_value_t = TransferArg::Shadowed)]
     transfer: TransferArg,

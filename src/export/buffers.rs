@@ -90,13 +90,14 @@ impl Doc<'_> {
     }
 
     /// Images: `.glb` embeds every image file (and data URI) as a bufferView; `.gltf` keeps URIs
-    /// and returns the (source, destination) copies needed when the output is in another folder.
-    /// URIs are resolved by [`uri::classify`]; references elsewhere (schemes, absolute paths)
-    /// are kept as they are, relative ones must stay inside the asset's folder ([`uri::inside`]).
+    /// and returns the (source, destination) copies needed when the output is in another folder,
+    /// whose URIs then name the copies. URIs are resolved by [`uri::classify`] and files found by [`uri::locate`] (the asset's
+    /// `root` rule); references elsewhere (schemes, absolute paths) are kept as they are. A `..`
+    /// URI names a file outside the asset's folder, shared with other assets: a `.gltf` written
+    /// elsewhere refers to that same file by a new relative URI instead of copying it.
     pub(super) fn images(
         &mut self,
         format: Format,
-        in_dir: &Path,
         out_dir: &Path,
         same_folder: bool,
     ) -> Result<Vec<(PathBuf, PathBuf)>> {
@@ -112,22 +113,25 @@ impl Doc<'_> {
                 continue;
             };
             match format {
-                Format::Glb => self.embed(&ptr, i, &uri, in_dir)?,
+                Format::Glb => self.embed(&ptr, i, &uri)?,
                 Format::Gltf => {
-                    if same_folder {
-                        continue;
-                    }
                     let Some(rel) = self.image_file(&ptr, &uri)? else {
                         continue;
                     };
-                    let rel = uri::inside(&uri, rel).map_err(|m| {
-                        Error::unsupported(
-                            self.path(),
-                            format!("{ptr}: image {m}; write the output beside the input"),
-                        )
-                    })?;
-                    if seen.insert(rel.clone()) {
-                        copies.push((in_dir.join(&rel), out_dir.join(&rel)));
+                    // Checked even when nothing is copied: the root rule covers every file.
+                    let src = self.locate(&ptr, &uri)?;
+                    if same_folder {
+                        continue;
+                    }
+                    if rel.starts_with("..") {
+                        let uri = self.uri_from(out_dir, &ptr, &src)?;
+                        self.json["images"][i]["uri"] = Value::from(uri);
+                    } else {
+                        // The copy's own name: a query or fragment named no file of its own.
+                        self.json["images"][i]["uri"] = Value::from(uri::encode_path(&rel));
+                        if seen.insert(rel.clone()) {
+                            copies.push((src, out_dir.join(&rel)));
+                        }
                     }
                 }
             }
@@ -135,10 +139,33 @@ impl Doc<'_> {
         Ok(copies)
     }
 
+    /// The file of image `ptr`'s relative URI `uri`, by the asset's root rule.
+    fn locate(&self, ptr: &str, uri: &str) -> Result<PathBuf> {
+        uri::locate(&self.asset.path, self.asset.root.as_deref(), ptr, uri)
+    }
+
+    /// A relative URI from the folder `out_dir` to the canonical file `src`.
+    fn uri_from(&self, out_dir: &Path, ptr: &str, src: &Path) -> Result<String> {
+        let out = fs::canonicalize(out_dir).map_err(|e| Error::io(out_dir, e))?;
+        let rel = uri::relative_path(&out, src).ok_or_else(|| {
+            Error::unsupported(
+                self.path(),
+                format!(
+                    "{ptr}: no relative URI leads from {} to {}; write the output beside the input",
+                    out.display(),
+                    src.display()
+                ),
+            )
+        })?;
+        Ok(uri::encode_path(&rel))
+    }
+
     /// The relative path of image `ptr`'s URI (`None` for a data URI or a reference elsewhere).
     fn image_file(&self, ptr: &str, uri: &str) -> Result<Option<PathBuf>> {
         match uri::classify(uri) {
-            Ok(Target::Relative(rel)) => Ok(Some(rel)),
+            Ok(Target::Relative(rel)) => uri::file_path(uri, rel)
+                .map(Some)
+                .map_err(|m| Error::invalid_at(self.path(), format!("{ptr}/uri"), m)),
             Ok(Target::Data(_) | Target::Elsewhere(_)) => Ok(None),
             Err(m) => Err(Error::invalid_at(self.path(), format!("{ptr}/uri"), m)),
         }
@@ -146,7 +173,7 @@ impl Doc<'_> {
 
     /// Embeds image `i` (at `ptr`, URI `uri`) as a new bufferView, with its MIME type when the
     /// image declares none; a reference elsewhere is kept.
-    fn embed(&mut self, ptr: &str, i: usize, uri: &str, in_dir: &Path) -> Result<()> {
+    fn embed(&mut self, ptr: &str, i: usize, uri: &str) -> Result<()> {
         let path = self.asset.path.clone();
         let (bytes, mime) = if let Ok(Target::Data(rest)) = uri::classify(uri) {
             let data = Data::parse(rest)
@@ -165,9 +192,7 @@ impl Doc<'_> {
             let Some(rel) = self.image_file(ptr, uri)? else {
                 return Ok(()); // A URL: a .glb may reference it as it is.
             };
-            let rel = uri::inside(uri, rel)
-                .map_err(|m| Error::unsupported(&path, format!("{ptr}: image {m}")))?;
-            let file = in_dir.join(&rel);
+            let file = self.locate(ptr, uri)?;
             let bytes = fs::read(&file).map_err(|e| Error::io(&file, e))?;
             (bytes, mime_from_name(&rel).map(str::to_string))
         };

@@ -162,7 +162,7 @@ pub fn write_with_ibl(
     if let Some((light, scene)) = ibl {
         doc.add_ibl(light, scene, &mut summary)?;
     }
-    let copies = doc.images(plan.format, &plan.in_dir, &plan.out_dir, plan.same_folder())?;
+    let copies = doc.images(plan.format, &plan.out_dir, plan.same_folder())?;
     let buffer = doc.consolidate(plan.bin_uri().as_deref())?;
     summary.bytes_added = doc.appended.len() as u64;
     summary.buffer_bytes = buffer.len() as u64;

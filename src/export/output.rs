@@ -27,14 +27,6 @@ pub(super) struct Plan {
     pub(super) bin_path: Option<PathBuf>,
 }
 
-/// The folder of `path` (`.` for a bare file name).
-fn folder(path: &Path) -> PathBuf {
-    match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    }
-}
-
 impl Plan {
     /// Checks the output path of `asset`: a `.gltf` or `.glb` in an existing folder that is
     /// not a file of the input. With `in_place` (`--in-place`) the asset file and its buffers
@@ -58,8 +50,8 @@ impl Plan {
         let out_name = out
             .file_name()
             .ok_or_else(|| Error::output(out, "not a file name"))?;
-        let out_dir = folder(out);
-        let in_dir = folder(&asset.path);
+        let out_dir = uri::folder(out).to_path_buf();
+        let in_dir = uri::folder(&asset.path).to_path_buf();
         if !out_dir.is_dir() {
             return Err(Error::output(out, "the output folder does not exist"));
         }

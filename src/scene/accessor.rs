@@ -700,6 +700,7 @@ mod tests {
             json,
             buffers: vec![vec![255, 0, 9, 9, 51, 102, 9, 9, 1, 0, 0, 255]],
             is_glb: false,
+            root: None,
         };
         let el = Source::from(&asset).read_bytes(0).unwrap();
         assert_eq!(el.bytes, [255, 0, 0, 255]);

@@ -482,7 +482,7 @@ fn image_bytes(asset: &SourceAsset, index: usize, referrer: &str) -> Result<Vec<
     let (iptr, iv) = element(path, &asset.json, "images", index, referrer)?;
     let img = Obj::new(path, &iptr, iv)?;
     let bytes: Vec<u8> = if let Some(uri) = img.opt_str("uri")? {
-        super::uri::read(path, &iptr, uri)?
+        super::uri::read(path, asset.root.as_deref(), &iptr, uri)?
     } else if let Some(bv) = img.opt_usize("bufferView")? {
         let (bptr, b) = element(
             path,

@@ -26,6 +26,9 @@ pub struct SourceAsset {
     pub buffers: Vec<Vec<u8>>,
     /// True when read from a .glb.
     pub is_glb: bool,
+    /// The folder every file the asset references must lie in (see [`uri::locate`]), when
+    /// reading untrusted input; `None` follows any relative URI.
+    pub root: Option<PathBuf>,
 }
 
 /// Extensions whose geometry shbake cannot decode; assets requiring or using them are refused.
@@ -37,19 +40,31 @@ const CHUNK_JSON: u32 = 0x4E4F_534A;
 const CHUNK_BIN: u32 = 0x004E_4942;
 
 /// Reads a .gltf or .glb file and every buffer it references. URIs are resolved relative to the
-/// file; absolute paths and `..` escapes out of the asset's folder are refused.
+/// file (`..` included); absolute paths and schemes other than `data:` are refused.
 ///
 /// A file is read as GLB when its name ends in `.glb` (case-insensitive) or its first four bytes are
 /// `glTF`; otherwise as JSON. Assets that require or use Draco or meshopt compression are refused
 /// with [`Error::Unsupported`] naming the extension.
 pub fn read(path: &Path) -> Result<SourceAsset> {
+    read_within(path, None)
+}
+
+/// Like [`read`], refusing every buffer and image outside the folder `root` when one is given
+/// (the rule of [`uri::locate`], for untrusted input). The asset file itself is the caller's
+/// choice and is not checked.
+pub fn read_within(path: &Path, root: Option<&Path>) -> Result<SourceAsset> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse(path, &bytes)
+    parse_within(path, root, &bytes)
 }
 
 /// Like [`read`], with the file's content already in memory: `path` names the asset in errors,
 /// selects GLB by its extension and is the base for relative buffer URIs.
 pub fn parse(path: &Path, bytes: &[u8]) -> Result<SourceAsset> {
+    parse_within(path, None, bytes)
+}
+
+/// [`parse`] with the `root` rule of [`read_within`].
+pub fn parse_within(path: &Path, root: Option<&Path>, bytes: &[u8]) -> Result<SourceAsset> {
     let named_glb = path
         .extension()
         .and_then(|e| e.to_str())
@@ -70,15 +85,16 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<SourceAsset> {
         .map_or(0, |i| i + 1);
     let json: Value = serde_json::from_slice(&json_bytes[..end])
         .map_err(|e| Error::invalid(path, format!("invalid JSON: {e}")))?;
-    let root = Obj::new(path, "", &json)?;
-    check_version(&root)?;
-    check_extensions(&root)?;
-    let buffers = load_buffers(&root, bin)?;
+    let obj = Obj::new(path, "", &json)?;
+    check_version(&obj)?;
+    check_extensions(&obj)?;
+    let buffers = load_buffers(&obj, root, bin)?;
     Ok(SourceAsset {
         path: path.to_path_buf(),
         json,
         buffers,
         is_glb,
+        root: root.map(Path::to_path_buf),
     })
 }
 
@@ -214,7 +230,7 @@ fn array(v: &Value) -> &[Value] {
 }
 
 /// Loads every `buffers[i]`: GLB BIN chunk, data URI or external file.
-fn load_buffers(root: &Obj, bin: Option<&[u8]>) -> Result<Vec<Vec<u8>>> {
+fn load_buffers(root: &Obj, within: Option<&Path>, bin: Option<&[u8]>) -> Result<Vec<Vec<u8>>> {
     let path = root.path;
     let list = root.opt_array("buffers")?.map_or(&[][..], Vec::as_slice);
     let mut out = Vec::with_capacity(list.len());
@@ -233,7 +249,7 @@ fn load_buffers(root: &Obj, bin: Option<&[u8]>) -> Result<Vec<Vec<u8>>> {
                     }))
                 }
             },
-            Some(uri) => uri::read(path, &ptr, uri)?,
+            Some(uri) => uri::read(path, within, &ptr, uri)?,
         };
         if data.len() < byte_length {
             return Err(buf.err(format!(

@@ -1,7 +1,8 @@
 //! glTF URIs (glTF 2.0 §2.8 "URIs", RFC 3986), resolved the same way by import and export:
 //! a `data:` URI, a reference that is not a local relative file (a scheme, or an absolute
 //! path), or a relative path, which is percent-decoded, stripped of query and fragment and
-//! normalised. Whether a relative path may be used is decided by one rule, [`inside`].
+//! normalised. Whether a file may be read is decided by one rule, [`locate`] (`..` is followed;
+//! a root folder, when given, confines every read).
 
 use std::path::{Component, Path, PathBuf};
 
@@ -62,28 +63,29 @@ pub fn classify(uri: &str) -> Result<Target<'_>, String> {
     Ok(Target::Relative(parts.iter().collect()))
 }
 
-/// The rule for a relative path `rel` of `uri` (from [`classify`]): it must name a file inside
-/// the asset's folder (no `..` above it).
-pub fn inside(uri: &str, rel: PathBuf) -> Result<PathBuf, String> {
-    if rel.components().next() == Some(Component::ParentDir) {
-        return Err(format!("URI {uri:?} escapes the asset's folder"));
-    }
-    if rel.as_os_str().is_empty() {
+/// The rule for a relative path `rel` of `uri` (from [`classify`]): it must name a file, and
+/// only `..` (at the front, where [`classify`] leaves it) and plain names may remain. Whether
+/// the file may be read is decided by [`locate`].
+pub fn file_path(uri: &str, rel: PathBuf) -> Result<PathBuf, String> {
+    if rel.as_os_str().is_empty() || rel.components().next_back() == Some(Component::ParentDir) {
         return Err(format!("URI {uri:?} names no file"));
     }
-    // Belt and braces: only plain components may remain.
-    if rel.components().all(|c| matches!(c, Component::Normal(_))) {
+    // Belt and braces: only `..` and plain components may remain.
+    if rel
+        .components()
+        .all(|c| matches!(c, Component::Normal(_) | Component::ParentDir))
+    {
         Ok(rel)
     } else {
         Err(format!("URI {uri:?} is not a plain relative path"))
     }
 }
 
-/// The file a URI names relative to the asset's folder, per [`classify`] and [`inside`]:
-/// data URIs, schemes, absolute paths and escapes are refused.
+/// The file a URI names relative to the asset's folder, per [`classify`] and [`file_path`]
+/// (`..` may lead out of the folder): data URIs, schemes and absolute paths are refused.
 pub fn resolve_relative(uri: &str) -> Result<PathBuf, String> {
     match classify(uri)? {
-        Target::Relative(rel) => inside(uri, rel),
+        Target::Relative(rel) => file_path(uri, rel),
         Target::Elsewhere(m) => Err(m),
         Target::Data(_) => Err(format!(
             "URI {uri:?} has a scheme (only data: URIs and relative paths are supported)"
@@ -91,33 +93,79 @@ pub fn resolve_relative(uri: &str) -> Result<PathBuf, String> {
     }
 }
 
+/// The file that the relative URI `uri` of the asset at `path` names (`ptr` names the referring
+/// object in errors), after [`resolve_relative`]. With `root`, the file's canonical path (every
+/// `..`, percent-escape and symbolic link resolved) must lie inside `root`'s: the rule for
+/// untrusted input. Without it, any relative reference is followed, `..` included. The file
+/// must exist.
+pub fn locate(path: &Path, root: Option<&Path>, ptr: &str, uri: &str) -> crate::Result<PathBuf> {
+    let at = |m: String| crate::Error::invalid_at(path, format!("{ptr}/uri"), m);
+    let rel = resolve_relative(uri).map_err(at)?;
+    let file = folder(path).join(&rel);
+    let canon = |f: &Path| {
+        std::fs::canonicalize(f).map_err(|e| at(format!("cannot read {}: {e}", f.display())))
+    };
+    let canon_file = canon(&file)?;
+    if let Some(root) = root {
+        let canon_root = canon(root)?;
+        if !canon_file.starts_with(&canon_root) {
+            return Err(at(format!(
+                "URI {uri:?} resolves to {}, outside the root folder {} (--root)",
+                canon_file.display(),
+                canon_root.display()
+            )));
+        }
+    }
+    Ok(canon_file)
+}
+
 /// Bytes of a buffer or image URI of the asset at `path` (`ptr` names the referring object in
-/// errors): a `data:` URI, or a relative reference to a file inside the asset's folder
-/// ([`resolve_relative`]; symbolic links are followed and must stay inside too). Absolute
-/// paths, other schemes and `..` escapes are refused.
-pub fn read(path: &Path, ptr: &str, uri: &str) -> crate::Result<Vec<u8>> {
+/// errors): a `data:` URI, or a relative reference read by the rule of [`locate`]. Absolute
+/// paths and other schemes are refused.
+pub fn read(path: &Path, root: Option<&Path>, ptr: &str, uri: &str) -> crate::Result<Vec<u8>> {
     let at = |m: String| crate::Error::invalid_at(path, format!("{ptr}/uri"), m);
     if let Target::Data(rest) = classify(uri).map_err(at)? {
         return Data::parse(rest).and_then(|d| d.decode()).map_err(at);
     }
-    let rel = resolve_relative(uri).map_err(at)?;
-    let base = path.parent().unwrap_or(Path::new(""));
-    let file = base.join(&rel);
-    // Symbolic links could still lead outside the folder: compare canonical paths.
-    let cannot = |f: &Path, e: std::io::Error| at(format!("cannot read {}: {e}", f.display()));
-    let canon_base = std::fs::canonicalize(if base.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        base
-    })
-    .map_err(|e| cannot(base, e))?;
-    let canon_file = std::fs::canonicalize(&file).map_err(|e| cannot(&file, e))?;
-    if !canon_file.starts_with(&canon_base) {
-        return Err(at(format!(
-            "URI {uri:?} resolves outside the asset's folder (through a symbolic link)"
-        )));
+    let file = locate(path, root, ptr, uri)?;
+    std::fs::read(&file).map_err(|e| at(format!("cannot read {}: {e}", file.display())))
+}
+
+/// The folder relative URIs of the asset at `path` start from (`.` for a bare file name).
+pub fn folder(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
     }
-    std::fs::read(&canon_file).map_err(|e| cannot(&file, e))
+}
+
+/// The relative path from folder `from` to `file`, both canonical (absolute, no `..`); `None`
+/// when they share no prefix (another drive).
+pub fn relative_path(from: &Path, file: &Path) -> Option<PathBuf> {
+    let (a, b): (Vec<_>, Vec<_>) = (from.components().collect(), file.components().collect());
+    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    if common == 0 {
+        return None;
+    }
+    let mut out = PathBuf::new();
+    for _ in common..a.len() {
+        out.push("..");
+    }
+    for c in &b[common..] {
+        out.push(c);
+    }
+    Some(out)
+}
+
+/// A relative path as a URI: each segment percent-encoded by [`encode`], joined by `/`.
+pub fn encode_path(rel: &Path) -> String {
+    rel.components()
+        .map(|c| match c {
+            Component::ParentDir => "..".to_string(),
+            c => encode(&c.as_os_str().to_string_lossy()),
+        })
+        .collect::<Vec<_>>()
+        .join("/")
 }
 
 /// A `data:` URI split into its parts (RFC 2397): `data:[<mime>][;…][;base64],<payload>`.
@@ -212,13 +260,18 @@ mod tests {
             resolve_relative("a%20b/c.png?v=2#top").unwrap(),
             ["a b", "c.png"].iter().collect::<PathBuf>()
         );
+        // `..` may leave the folder; `--root` is checked on the canonical path by `locate`.
+        for (up, want) in [
+            ("../a.bin", "../a.bin"),
+            ("x/../../a.bin", "../a.bin"),
+            ("%2e%2e/a.bin", "../a.bin"),
+            ("..%2fa.bin", "../a.bin"),
+            ("..\\a.bin", "../a.bin"),
+            ("../../t/w.png?v=1", "../../t/w.png"),
+        ] {
+            assert_eq!(resolve_relative(up).unwrap(), PathBuf::from(want), "{up}");
+        }
         for bad in [
-            "../a.bin",
-            "../../etc/passwd",
-            "x/../../a.bin",
-            "%2e%2e/a.bin",
-            "..%2fa.bin",
-            "..\\a.bin",
             "/etc/passwd",
             "%2Fetc/passwd",
             "C:/x.bin",
@@ -257,7 +310,8 @@ mod tests {
             classify("../x/./y/../z.png").unwrap(),
             Target::Relative(["..", "x", "z.png"].iter().collect())
         );
-        assert!(inside("../z.png", PathBuf::from("../z.png")).is_err());
+        assert!(file_path("x/..", PathBuf::from("..")).is_err());
+        assert!(file_path("..", PathBuf::from("..")).is_err());
         assert!(classify("bad%2").is_err());
     }
 
@@ -277,5 +331,17 @@ mod tests {
         assert_eq!(percent_decode("a%41%2f").unwrap(), b"aA/");
         assert!(percent_decode("%4").is_none());
         assert_eq!(encode("my out.bin"), "my%20out.bin");
+        assert_eq!(encode_path(Path::new("../a b/c.png")), "../a%20b/c.png");
+    }
+
+    #[test]
+    fn relative_paths() {
+        let rel = |a: &str, b: &str| relative_path(Path::new(a), Path::new(b));
+        assert_eq!(rel("/a/b", "/a/c/x.png"), Some(PathBuf::from("../c/x.png")));
+        assert_eq!(rel("/a", "/a/x.png"), Some(PathBuf::from("x.png")));
+        assert_eq!(
+            rel("/a/b/c", "/x.png"),
+            Some(PathBuf::from("../../../x.png"))
+        );
     }
 }
