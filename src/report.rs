@@ -43,6 +43,9 @@ pub struct Report {
     pub instancing_bytes_saved: u64,
     /// Largest relative RMS shaded-radiance difference a shared mesh costs (0: bit-identical).
     pub instancing_max_error: f64,
+    /// `EXT_mesh_gpu_instancing` nodes and their instance groups (absent without any).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub instance_groups: Vec<InstanceGroupsReport>,
     /// Warnings of the writer, each naming its mesh/primitive.
     pub warnings: Vec<String>,
     /// Wall times in seconds (`--report-timing` only; absent otherwise).
@@ -51,6 +54,17 @@ pub struct Report {
 }
 
 /// `--quantize`: what was stored and what each candidate storage would have cost.
+/// One `EXT_mesh_gpu_instancing` node of the report ([`crate::export::InstanceGroups`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InstanceGroupsReport {
+    pub node: u64,
+    pub instances: u64,
+    /// Groups of instances that share one baked mesh.
+    pub groups: u64,
+    /// The child nodes that hold the groups after the first.
+    pub nodes_added: Vec<u64>,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Quantization {
     /// "f32", "u16" or "u8".
@@ -224,6 +238,17 @@ impl Report {
             shared_meshes: r.write.shared_meshes as u64,
             instancing_bytes_saved: r.write.bytes_saved,
             instancing_max_error: r.write.shared.iter().map(|s| s.error).fold(0.0, f64::max),
+            instance_groups: r
+                .write
+                .instance_groups
+                .iter()
+                .map(|g| InstanceGroupsReport {
+                    node: g.node as u64,
+                    instances: g.instances as u64,
+                    groups: g.groups as u64,
+                    nodes_added: g.nodes_added.iter().map(|&n| n as u64).collect(),
+                })
+                .collect(),
             warnings: r.write.warnings.clone(),
             timing: timing.then_some(Timing {
                 import: r.import_time.as_secs_f64(),

@@ -19,6 +19,7 @@ fn scene_of(meshes: Vec<MeshData>) -> Scene {
             node: k,
             mesh: k,
             primitive: 0,
+            instance: None,
             positions: m.positions,
             normals: m.normals,
             triangles: m.indices.chunks(3).map(|t| [t[0], t[1], t[2]]).collect(),

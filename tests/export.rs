@@ -212,6 +212,7 @@ fn placement(node: usize, positions: &[Vec3]) -> Placement {
         node,
         mesh: 0,
         primitive: 0,
+        instance: None,
         positions: positions.to_vec(),
         normals: vec![Vec3::Z; positions.len()],
         triangles: (0..positions.len() as u32 / 3)

@@ -19,6 +19,7 @@ mod env_layouts;
 mod export;
 mod fuzz_regressions;
 mod gltf_crates;
+mod gpu_instancing;
 mod ibl;
 mod import;
 mod instancing;

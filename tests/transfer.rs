@@ -30,6 +30,7 @@ impl Mesh {
             node: 0,
             mesh: 0,
             primitive: 0,
+            instance: None,
             positions: self.positions,
             normals: self.normals,
             triangles: self.triangles,

@@ -105,7 +105,22 @@ pub(super) fn summary(
     }
     if r.write.shared_meshes > 0 {
         let worst = r.write.shared.iter().map(|m| m.error).fold(0.0, f64::max);
-        let _ = writeln!(s, "{} nodes share another node's baked mesh (same transfer; largest shaded-radiance difference {:.3}%), saving {} bytes.", r.write.shared_meshes, worst * 100.0, r.write.bytes_saved);
+        let _ = writeln!(s, "{} nodes or instances share another's baked mesh (same transfer; largest shaded-radiance difference {:.3}%), saving {} bytes.", r.write.shared_meshes, worst * 100.0, r.write.bytes_saved);
+    }
+    for g in &r.write.instance_groups {
+        let _ = writeln!(
+            s,
+            "EXT_mesh_gpu_instancing node {}: {} instances in {} group{} sharing one baked mesh each{}.",
+            g.node,
+            g.instances,
+            g.groups,
+            if g.groups == 1 { "" } else { "s" },
+            if g.nodes_added.is_empty() {
+                String::new()
+            } else {
+                format!(" (groups after the first are new child nodes {:?})", g.nodes_added)
+            }
+        );
     }
     if r.write.deindexed_primitives > 0 {
         let _ = writeln!(

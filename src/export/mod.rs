@@ -5,11 +5,13 @@
 //! 0. Re-bake: an `EXT_lights_image_based` light an earlier `--ibl-compat` bake wrote (marked
 //!    [`IBL_MARKER`]) is removed with its images, their bufferViews and bytes; later image and
 //!    bufferView indices are renumbered (the only case where existing indices change).
-//! 1. Instancing: every node after the first that places a given mesh shares an already baked
-//!    version of it when their transfers are the same (bit-identical, or for ray-traced
-//!    transfers within [`Baked::tolerance`]; see `share_error`), and otherwise gets its own
-//!    copy of the mesh (the world-space transfer differs per placement); a copy shares the
-//!    original attribute accessors and gets its own SH attributes.
+//! 1. Instancing: every node (or `EXT_mesh_gpu_instancing` instance) after the first that
+//!    places a given mesh shares an already baked version of it when their transfers are the
+//!    same (bit-identical, or for ray-traced transfers within [`Baked::tolerance`]; see
+//!    `share_error`), and otherwise gets its own copy of the mesh (the world-space transfer
+//!    differs per placement); a copy shares the original attribute accessors and gets its own
+//!    SH attributes. An instanced node whose instances need several copies is split into
+//!    instance groups, one child node per further copy.
 //! 2. Per placement: attributes listed by an earlier `EXT_sh_radiance_transfer` on the primitive
 //!    are removed (re-bake), the primitive is de-indexed when it was unwelded
 //!    ([`Placement::unweld`]), and the new SH attributes are added after the primitive's own sets
@@ -92,20 +94,38 @@ pub struct Baked<'a> {
     pub tolerance: f64,
 }
 
-/// A node that shares the baked mesh of another node placing the same mesh (instancing).
+/// A node (or one `EXT_mesh_gpu_instancing` instance of it) that shares the baked mesh of
+/// another placer of the same mesh (instancing).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SharedMesh {
     /// The sharing node.
     pub node: usize,
+    /// The node's GPU instance, when its mesh is instanced.
+    pub instance: Option<usize>,
     /// The mesh the node placed in the input.
     pub mesh: usize,
     /// The output mesh it now places (holding `with_node`'s transfer).
     pub output_mesh: usize,
-    /// The node whose transfer is stored.
+    /// The node (and GPU instance) whose transfer is stored.
     pub with_node: usize,
+    pub with_instance: Option<usize>,
     /// Relative RMS difference of the shaded radiance between the two nodes' transfers, worst
     /// over the baked environments (0: bit-identical). At most [`Baked::tolerance`].
     pub error: f64,
+}
+
+/// An `EXT_mesh_gpu_instancing` node after instancing: its instances in groups that share one
+/// baked mesh each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InstanceGroups {
+    /// The instanced node of the input.
+    pub node: usize,
+    /// Its instances.
+    pub instances: usize,
+    /// Groups made (1: every instance shares the node's baked mesh).
+    pub groups: usize,
+    /// The child nodes that hold the groups after the first (the node keeps that one).
+    pub nodes_added: Vec<usize>,
 }
 
 /// What [`write`] did.
@@ -122,6 +142,8 @@ pub struct WriteSummary {
     pub shared_meshes: usize,
     /// Every sharing node, in node order, with the measured difference it costs.
     pub shared: Vec<SharedMesh>,
+    /// Every `EXT_mesh_gpu_instancing` node, in node order, with its instance groups.
+    pub instance_groups: Vec<InstanceGroups>,
     /// Bytes of SH coefficient data the shared meshes did not add (alignment padding aside).
     pub bytes_saved: u64,
     /// Re-bake: (lights, images, bufferViews) of an earlier bake's `EXT_lights_image_based`
@@ -243,7 +265,7 @@ impl Doc<'_> {
             if !sharing.writes[p] {
                 continue; // Shares another node's baked mesh (step 1).
             }
-            let mesh = sharing.target[&(pl.node, pl.mesh)];
+            let mesh = sharing.target[&((pl.node, pl.instance), pl.mesh)];
             baked_prims.insert((mesh, pl.primitive));
             self.bake_primitive(baked, p, mesh, &refs, &mut pass, summary)?;
         }

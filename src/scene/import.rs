@@ -26,7 +26,12 @@
 //!   triangles and unused vertices get +Y.
 //! * **Skins and morph targets** are baked in the bind pose: the mesh node's own world matrix is
 //!   used, joints and inverse bind matrices are ignored, and no morph weights are applied (the
-//!   base POSITION/NORMAL). `EXT_mesh_gpu_instancing` is refused as unsupported.
+//!   base POSITION/NORMAL).
+//! * **`EXT_mesh_gpu_instancing`**: a node whose mesh is instanced places it once per instance
+//!   and not at the node itself, instance i at `node_world × T_i·R_i·S_i` (its TRANSLATION,
+//!   ROTATION, SCALE elements; absent ones are identity). Every instance occludes every other.
+//!   The attributes must share one count; ROTATION is a float or normalized VEC4 quaternion
+//!   (renormalised; zero length is an error).
 
 use super::accessor::{self, Decoded};
 use super::asset::{SourceAsset, UNSUPPORTED_EXTENSIONS};
@@ -36,6 +41,9 @@ use crate::error::{Error, Result};
 use glam::{DMat3, DMat4, DQuat, DVec3, Vec3};
 use std::collections::HashMap;
 use std::rc::Rc;
+
+/// The glTF extension that places a node's mesh once per instance.
+pub const GPU_INSTANCING: &str = "EXT_mesh_gpu_instancing";
 
 /// Builds the world-space scene of `scene_index` (default scene when `None`).
 pub fn import(asset: &SourceAsset, scene_index: Option<usize>) -> Result<Scene> {
@@ -54,6 +62,14 @@ pub fn import(asset: &SourceAsset, scene_index: Option<usize>) -> Result<Scene> 
             stack.push((c, world));
         }
         let Some(mesh) = node.mesh else { continue };
+        let worlds: Vec<(Option<usize>, DMat4)> = match &node.instances {
+            None => vec![(None, world)],
+            Some(list) => list
+                .iter()
+                .enumerate()
+                .map(|(i, m)| (Some(i), world * *m))
+                .collect(),
+        };
         let mesh_ptr = format!("/nodes/{n}/mesh");
         let (mptr, mv) = element(&asset.path, &asset.json, "meshes", mesh, &mesh_ptr)?;
         let m = Obj::new(&asset.path, &mptr, mv)?;
@@ -77,12 +93,20 @@ pub fn import(asset: &SourceAsset, scene_index: Option<usize>) -> Result<Scene> 
                     e
                 }
             };
-            if let Some(prim) = entry {
-                let placed = place(&prim, n, mesh, p, &world);
+            let Some(prim) = entry else { continue };
+            for &(instance, world) in &worlds {
+                let mut placed = place(&prim, n, mesh, p, &world);
+                placed.instance = instance;
                 if !placed.positions.iter().all(|v| v.is_finite()) {
+                    let at = match instance {
+                        Some(i) => {
+                            format!("/nodes/{n}/extensions/EXT_mesh_gpu_instancing (instance {i})")
+                        }
+                        None => format!("/nodes/{n}"),
+                    };
                     return Err(Error::invalid_at(
                         &asset.path,
-                        format!("/nodes/{n}"),
+                        at,
                         "the world transform makes vertex positions non-finite",
                     ));
                 }
@@ -93,11 +117,13 @@ pub fn import(asset: &SourceAsset, scene_index: Option<usize>) -> Result<Scene> 
     Ok(scene)
 }
 
-/// A node as parsed: local matrix, children, mesh.
+/// A node as parsed: local matrix, children, mesh, GPU instances.
 struct Node {
     local: DMat4,
     children: Vec<usize>,
     mesh: Option<usize>,
+    /// `EXT_mesh_gpu_instancing`: each instance's T·R·S, applied before `local`'s world.
+    instances: Option<Vec<DMat4>>,
 }
 
 /// The nodes and each node's parent; errors on multiple parents and cycles.
@@ -111,15 +137,6 @@ fn parse_nodes(asset: &SourceAsset) -> Result<(Vec<Node>, Vec<Option<usize>>)> {
     for (i, v) in list.iter().enumerate() {
         let ptr = format!("/nodes/{i}");
         let o = Obj::new(path, &ptr, v)?;
-        if o.get("extensions")
-            .and_then(|e| e.get("EXT_mesh_gpu_instancing"))
-            .is_some()
-        {
-            return Err(Error::unsupported(
-                path,
-                format!("{ptr} uses EXT_mesh_gpu_instancing, which is not supported"),
-            ));
-        }
         let local = local_matrix(&o)?;
         let mut children = Vec::new();
         for (j, c) in o
@@ -151,10 +168,15 @@ fn parse_nodes(asset: &SourceAsset) -> Result<(Vec<Node>, Vec<Option<usize>>)> {
             children.push(c);
         }
         let mesh = o.opt_usize("mesh")?;
+        let instances = match mesh {
+            Some(_) => gpu_instances(asset, &o)?,
+            None => None,
+        };
         nodes.push(Node {
             local,
             children,
             mesh,
+            instances,
         });
     }
     // With at most one parent each, any cycle is a closed loop of parent links.
@@ -187,6 +209,89 @@ fn parse_nodes(asset: &SourceAsset) -> Result<(Vec<Node>, Vec<Option<usize>>)> {
         }
     }
     Ok((nodes, parent))
+}
+
+/// The instance transforms T·R·S of node `o`'s `EXT_mesh_gpu_instancing`, if it has one.
+fn gpu_instances(asset: &SourceAsset, o: &Obj) -> Result<Option<Vec<DMat4>>> {
+    let path = &asset.path;
+    let Some((eptr, ext)) = o
+        .opt_obj("extensions")?
+        .and_then(|(p, e)| Some((p, e.get(GPU_INSTANCING)?)))
+    else {
+        return Ok(None);
+    };
+    let ext_ptr = format!("{eptr}/{GPU_INSTANCING}");
+    let ext = Obj::new(path, &ext_ptr, ext)?;
+    let (aptr, attrs) = ext
+        .opt_obj("attributes")?
+        .ok_or_else(|| ext.err("missing required member \"attributes\""))?;
+    let attrs = Obj::new(path, &aptr, attrs)?;
+    let mut count = None;
+    let mut read = |name: &str, components: usize| -> Result<Option<Vec<f32>>> {
+        let Some(index) = attrs.opt_usize(name)? else {
+            return Ok(None);
+        };
+        let d = accessor::read_f32(asset, index)?;
+        if d.components != components {
+            return Err(attrs.err_key(
+                name,
+                format!(
+                    "must be a VEC{components} accessor, has {} components",
+                    d.components
+                ),
+            ));
+        }
+        match count {
+            Some(c) if c != d.count => {
+                return Err(attrs.err_key(
+                    name,
+                    format!(
+                        "has {} elements, another instancing attribute has {c}",
+                        d.count
+                    ),
+                ))
+            }
+            _ => count = Some(d.count),
+        }
+        Ok(Some(d.data))
+    };
+    let t = read("TRANSLATION", 3)?;
+    let r = read("ROTATION", 4)?;
+    let s = read("SCALE", 3)?;
+    let count = count.unwrap_or(0);
+    let mut out = Vec::with_capacity(count);
+    for i in 0..count {
+        let v3 = |a: &Option<Vec<f32>>, d: f64| {
+            a.as_ref().map_or(DVec3::splat(d), |a| {
+                DVec3::new(a[3 * i] as f64, a[3 * i + 1] as f64, a[3 * i + 2] as f64)
+            })
+        };
+        let q = match &r {
+            None => DQuat::IDENTITY,
+            Some(r) => {
+                let q = DQuat::from_xyzw(
+                    r[4 * i] as f64,
+                    r[4 * i + 1] as f64,
+                    r[4 * i + 2] as f64,
+                    r[4 * i + 3] as f64,
+                );
+                let len = q.length();
+                if !(len > 1e-12 && len.is_finite()) {
+                    return Err(attrs.err_key(
+                        "ROTATION",
+                        format!("instance {i}: rotation quaternion has zero length"),
+                    ));
+                }
+                q / len
+            }
+        };
+        out.push(DMat4::from_scale_rotation_translation(
+            v3(&s, 1.0),
+            q,
+            v3(&t, 0.0),
+        ));
+    }
+    Ok(Some(out))
 }
 
 /// `matrix` or T·R·S of a node.
@@ -588,6 +693,7 @@ fn place(prim: &LocalPrim, node: usize, mesh: usize, primitive: usize, world: &D
         node,
         mesh,
         primitive,
+        instance: None,
         positions: wpos.iter().map(|p| p.as_vec3()).collect(),
         normals: normals
             .iter()

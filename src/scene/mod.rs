@@ -13,8 +13,9 @@ pub mod uri;
 
 use glam::Vec3;
 
-/// One placement of one triangle primitive in the world: a (node, mesh, primitive) triple whose
-/// vertices are transformed by the node's world matrix.
+/// One placement of one triangle primitive in the world: a (node, mesh, primitive) triple, and
+/// the GPU instance of the node when its mesh is instanced, whose vertices are transformed by
+/// the node's world matrix (times the instance's).
 #[derive(Debug, Clone)]
 pub struct Placement {
     /// Index of the node in the glTF `nodes` array.
@@ -23,6 +24,9 @@ pub struct Placement {
     pub mesh: usize,
     /// Index of the primitive within the mesh.
     pub primitive: usize,
+    /// The node's `EXT_mesh_gpu_instancing` instance this placement is, if the node's mesh is
+    /// instanced.
+    pub instance: Option<usize>,
     /// World-space vertex positions (one per output vertex).
     pub positions: Vec<Vec3>,
     /// World-space unit normals; face normals when the primitive has no NORMAL (see `unweld`).

@@ -502,6 +502,7 @@ pub fn placement(m: shbake::samples::MeshData) -> shbake::scene::Placement {
         node: 0,
         mesh: 0,
         primitive: 0,
+        instance: None,
         triangles: m
             .indices
             .chunks_exact(3)
