@@ -20,6 +20,7 @@ mod export;
 mod fuzz_regressions;
 mod gltf_crates;
 mod gpu_instancing;
+mod hostile;
 mod ibl;
 mod import;
 mod instancing;
