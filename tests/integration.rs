@@ -25,6 +25,7 @@ mod instancing;
 mod interreflection;
 mod lights;
 mod memory;
+mod pipeline;
 mod quantize;
 mod render;
 mod ringing;

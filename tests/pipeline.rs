@@ -1,0 +1,123 @@
+//! The bake through the asset pipeline: runs `node --test tests/pipeline/test.mjs` with this
+//! build's `shbake` (it bakes corpus assets, runs every glTF-Transform step with the
+//! EXT_sh_radiance_transfer extension of spec/EXT_sh_radiance_transfer/gltf-transform, and
+//! gltfpack, and checks the coefficients vertex by vertex; see that file), then runs the Khronos
+//! glTF-Validator and `shbake inspect` on every file it lists in its manifest.
+//!
+//! Needs `node`, `npm ci` in tests/pipeline (@gltf-transform/cli, gltfpack) and tests/validator,
+//! and the corpus. Without them the test skips with a message, unless under CI
+//! ([`common::ci`]), where it fails; the Node test reads `CI` by the same rule.
+
+use crate::common;
+use serde_json::Value;
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::process::Command;
+
+/// [`common::skip_or_fail`] naming this test.
+fn skip(why: &str) {
+    common::skip_or_fail(&format!("the pipeline test: {why}"));
+}
+
+/// Warning codes (severity 1) of a validator report, without the unknown-extension notice.
+fn warning_codes(report: &Value) -> BTreeSet<String> {
+    common::messages(report, 1)
+        .into_iter()
+        .map(|(c, _)| c)
+        .filter(|c| c != "UNSUPPORTED_EXTENSION")
+        .collect()
+}
+
+#[test]
+fn the_bake_survives_gltf_transform_steps_and_gltfpack_before_the_bake() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = root.join("tests/pipeline");
+    if !dir.join("node_modules/@gltf-transform/cli").exists()
+        || !dir.join("node_modules/gltfpack").exists()
+    {
+        return skip("run `npm ci` in tests/pipeline");
+    }
+    if common::corpus().is_none() {
+        return;
+    }
+    let out = common::tempdir();
+    let run = match Command::new("node")
+        .arg("--test")
+        .arg("--test-reporter=tap")
+        .arg(dir.join("test.mjs"))
+        .current_dir(root)
+        .env("SHBAKE_BIN", env!("CARGO_BIN_EXE_shbake"))
+        .env("PIPELINE_OUT", out.path())
+        .output()
+    {
+        Ok(o) => o,
+        Err(e) => return skip(&format!("cannot run node ({e})")),
+    };
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    // Shown with --nocapture, and on failure: each step's vertex counts and largest |Δg|.
+    println!("{stdout}");
+    eprintln!("{stderr}");
+    assert!(
+        run.status.success(),
+        "node --test tests/pipeline/test.mjs failed ({}):\n{stdout}\n{stderr}",
+        run.status
+    );
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.starts_with("# pass ") && l != "# pass 0"),
+        "no passing test in the Node run:\n{stdout}"
+    );
+    assert!(stdout.lines().any(|l| l == "# fail 0"), "{stdout}");
+    assert!(
+        stdout.lines().any(|l| l == "# skipped 0"),
+        "the Node run skipped tests:\n{stdout}"
+    );
+
+    // Every file the steps wrote: zero validator errors, no warning its input did not have, and
+    // `shbake inspect` lists its baked primitives.
+    let manifest: Vec<Value> = serde_json::from_slice(
+        &std::fs::read(out.path().join("manifest.json")).expect("manifest.json"),
+    )
+    .expect("manifest JSON");
+    assert!(manifest.len() >= 30, "only {} outputs listed", manifest.len());
+    for entry in &manifest {
+        let file = Path::new(entry["file"].as_str().expect("file"));
+        let reference = Path::new(entry["reference"].as_str().expect("reference"));
+        let primitives = entry["primitives"].as_u64().expect("primitives");
+        let Some(report) = common::validator_report(file) else {
+            return;
+        };
+        let errors = common::messages(&report, 0);
+        assert!(
+            errors.is_empty() && report["issues"]["numErrors"] == 0,
+            "{}: validator errors:\n{errors:?}",
+            file.display()
+        );
+        let warnings = warning_codes(&report);
+        if !warnings.is_empty() {
+            let Some(before) = common::validator_report(reference) else {
+                return;
+            };
+            let new: Vec<&String> = warnings.difference(&warning_codes(&before)).collect();
+            assert!(
+                new.is_empty(),
+                "{}: warnings its input {} does not have: {new:?}",
+                file.display(),
+                reference.display()
+            );
+        }
+        let inspect = common::shbake(&[std::ffi::OsStr::new("inspect"), file.as_os_str()]);
+        assert_eq!(inspect.code, 0, "{}: {}", file.display(), inspect.stderr);
+        assert!(
+            inspect
+                .stdout
+                .lines()
+                .any(|l| l == format!("primitives: {primitives}")),
+            "{}: shbake inspect does not list {primitives} primitives:\n{}",
+            file.display(),
+            inspect.stdout
+        );
+    }
+}

@@ -1,0 +1,392 @@
+// The bake through the asset pipeline: glTF-Transform (CLI and scripts) with the
+// EXT_sh_radiance_transfer extension of spec/EXT_sh_radiance_transfer/gltf-transform, and gltfpack.
+//
+//   node --test tests/pipeline/test.mjs        (after `npm ci` in tests/pipeline; run by tests/pipeline.rs)
+//
+// 1. Bakes corpus assets with shbake (DamagedHelmet: textured, one primitive; ShapeCollection: seven
+//    mesh nodes that join into one primitive; CesiumMilkTruck: nested, animated, instanced wheels;
+//    DamagedHelmet again with custom packing and u16 quantization).
+// 2. Runs each glTF-Transform CLI step on them with `--config …/config.mjs` and checks the output:
+//    the extension and every primitive object survive with names the spec allows, no anonymous or
+//    private coefficient set is left, every vertex carries the coefficients of an input vertex at
+//    the same world position and normal (and, for steps that drop no vertex, every input vertex is
+//    still there), and `shbake inspect` reads it.
+// 3. gltfpack: before the bake it is fine (the output bakes); after the bake it drops the extension
+//    whatever the flags.
+// 4. The extension from a script (io.registerExtensions): transforms by function, the warnings and
+//    removals when a transfer cannot be kept, and malformed input.
+//
+// Environment: SHBAKE_BIN (the shbake binary; default `cargo run --release --`), PIPELINE_OUT (a
+// folder to keep the outputs in and a manifest.json listing them, which tests/pipeline.rs runs the
+// Khronos glTF-Validator on; default a temporary folder), CI=true (a missing corpus fails instead
+// of skipping).
+import { test, describe, before } from 'node:test';
+import assert from 'node:assert/strict';
+import { execFile as execFileCb } from 'node:child_process';
+import { existsSync, mkdirSync, mkdtempSync, writeFileSync } from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { promisify } from 'node:util';
+
+import { NodeIO, Logger } from '@gltf-transform/core';
+import { ALL_EXTENSIONS } from '@gltf-transform/extensions';
+import { weld, join, prune, flatten, dedup } from '@gltf-transform/functions';
+import draco3d from 'draco3dgltf';
+
+import { readGltf, bakedVertices, matchVertices, accessor } from './gltf.mjs';
+import { EXTSHRadianceTransfer } from '../../spec/EXT_sh_radiance_transfer/gltf-transform/index.mjs';
+
+const execFile = promisify(execFileCb);
+const here = path.dirname(fileURLToPath(import.meta.url));
+const repoRoot = path.resolve(here, '../..');
+const EXT = 'EXT_sh_radiance_transfer';
+// The rule of tests/common/mod.rs `ci()`: CI set, not empty, not "false" or "0".
+const CI = !!process.env.CI && !['false', '0'].includes(process.env.CI);
+const CORPUS = path.resolve(repoRoot, '../shared/corpus/models');
+const CONFIG = path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/gltf-transform/config.mjs');
+const CLI = path.join(here, 'node_modules/@gltf-transform/cli/bin/cli.js');
+const GLTFPACK = path.join(here, 'node_modules/gltfpack/cli.js');
+const OUT = process.env.PIPELINE_OUT || mkdtempSync(path.join(os.tmpdir(), 'shbake-pipeline-'));
+mkdirSync(OUT, { recursive: true });
+/** Rays per vertex: the checks compare the coefficients as baked, not their accuracy. */
+const SAMPLES = '64';
+
+/** Files for tests/pipeline.rs: { file, reference, primitives }; written at the end. */
+const manifest = [];
+process.on('exit', () => writeFileSync(path.join(OUT, 'manifest.json'), JSON.stringify(manifest, null, 2) + '\n'));
+
+async function run(cmd, args) {
+  try {
+    return await execFile(cmd, args, { maxBuffer: 64 << 20 });
+  } catch (e) {
+    throw new Error(`${[cmd, ...args].join(' ')} failed (${e.code}):\n${e.stdout}\n${e.stderr}`);
+  }
+}
+
+function shbake(...args) {
+  return process.env.SHBAKE_BIN
+    ? run(process.env.SHBAKE_BIN, args)
+    : run('cargo', ['run', '--quiet', '--release', '--manifest-path', path.join(repoRoot, 'Cargo.toml'), '--', ...args]);
+}
+
+function corpusFile(rel) {
+  const p = path.join(CORPUS, rel);
+  if (existsSync(p)) return p;
+  if (CI) throw new Error(`CI must not skip: corpus file ${p} is missing`);
+  return null;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Baked inputs
+
+const ASSETS = {
+  helmet: { src: 'DamagedHelmet/glTF-Binary/DamagedHelmet.glb', args: [] },
+  'helmet-custom-u16': { src: 'DamagedHelmet/glTF-Binary/DamagedHelmet.glb', args: ['--pack', 'custom', '--quantize', 'u16'] },
+  shapes: { src: 'gltf-transform/ShapeCollection.glb', args: [] },
+  truck: { src: 'CesiumMilkTruck/glTF/CesiumMilkTruck.gltf', args: [] },
+};
+
+/** name → baked file (null when the corpus is absent). */
+const baked = {};
+async function bake(name) {
+  if (name in baked) return baked[name];
+  const { src, args } = ASSETS[name];
+  const input = corpusFile(src);
+  if (!input) return (baked[name] = null);
+  const out = path.join(OUT, `${name}.glb`);
+  await shbake('bake', input, '--samples', SAMPLES, ...args, '-o', out);
+  manifest.push({ file: out, reference: input, primitives: countPrimitives(readGltf(out).json) });
+  return (baked[name] = out);
+}
+
+function countPrimitives(json) {
+  return (json.meshes || []).flatMap((m) => m.primitives).filter((p) => p.extensions?.[EXT]).length;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The steps
+
+/**
+ * vertices: how the count of baked world-space vertices may change. cover: every input vertex
+ * must still be found in the output. tol: max |Δg| allowed.
+ */
+const STEPS = {
+  copy: { args: ['copy'], vertices: 'same' },
+  dedup: { args: ['dedup'], vertices: 'same' },
+  weld: { args: ['weld'], vertices: 'fewer-or-same' },
+  unweld: { args: ['unweld'], vertices: 'more' },
+  resample: { args: ['resample'], vertices: 'same' },
+  prune: { args: ['prune'], vertices: 'same' },
+  join: { args: ['join'], vertices: 'same' },
+  // Fewer vertices on the helmet (asserted below); the shapes' flat-shaded seams lock every vertex.
+  simplify: { args: ['simplify', '--ratio', '0.5', '--error', '0.01'], vertices: 'fewer-or-same', cover: false },
+  reorder: { args: ['reorder', '--target', 'size'], vertices: 'same' },
+  optimize: { args: ['optimize', '--compress', 'false', '--texture-compress', 'false'], vertices: 'fewer-or-same', cover: false },
+  // quantize's default 12 bits for custom attributes over [-1, 1] (one step 1/2047; its bit
+  // replication adds up to about half a step), plus the extension's u16 re-expression
+  // (≤ scale/131070).
+  quantize: { args: ['quantize'], vertices: 'same', tol: 1 / 2047 + 2 / 131070, lossy: true },
+};
+
+const PLAN = {
+  helmet: Object.keys(STEPS),
+  shapes: Object.keys(STEPS),
+  // Custom names and shbake's own u16 storage (which quantize re-rounds to its 12 bits in place).
+  'helmet-custom-u16': ['copy', 'weld', 'prune', 'quantize', 'optimize'],
+  // Nested and animated nodes, and instanced wheels that shbake gave a mesh each.
+  truck: ['resample', 'optimize', 'quantize'],
+};
+
+/** Output primitive objects compared with the input's, besides `attributes` and `quantization`. */
+function stripDef(def) {
+  const d = structuredClone(def);
+  delete d.attributes;
+  delete d.quantization;
+  return d;
+}
+
+/**
+ * Checks an output of a step against its baked input; returns a one-line summary.
+ */
+async function checkOutput(inputFile, outputFile, stepName, step) {
+  const input = readGltf(inputFile);
+  const output = readGltf(outputFile);
+  const ij = input.json;
+  const oj = output.json;
+  assert.ok(oj.extensionsUsed?.includes(EXT), `${stepName}: ${EXT} missing from extensionsUsed`);
+  assert.ok(!oj.extensionsRequired?.includes(EXT), `${stepName}: ${EXT} must not be required`);
+  assert.deepEqual(oj.extensions?.[EXT], ij.extensions[EXT], `${stepName}: the root object changed`);
+
+  const inputPrims = ij.meshes.flatMap((m) => m.primitives);
+  const template = stripDef(inputPrims.find((p) => p.extensions?.[EXT]).extensions[EXT]);
+  const inputQuantized = inputPrims.some((p) => p.extensions?.[EXT]?.quantization);
+  // Attribute names of the input that are not coefficient sets.
+  const own = new Set(inputPrims.flatMap((p) => Object.keys(p.attributes).filter((a) => !p.extensions?.[EXT]?.attributes.includes(a))));
+  let primitives = 0;
+  oj.meshes.forEach((mesh, mi) => {
+    mesh.primitives.forEach((prim, pi) => {
+      const where = `${stepName}: /meshes/${mi}/primitives/${pi}`;
+      const def = prim.extensions?.[EXT];
+      const names = Object.keys(prim.attributes);
+      assert.ok(!names.some((n) => n.startsWith('_SHRT')), `${where}: private attribute names written: ${names}`);
+      if (!def) {
+        assert.ok(prim.mode !== undefined && prim.mode !== 4, `${where}: a triangle primitive lost its transfer`);
+        return;
+      }
+      primitives++;
+      assert.deepEqual(stripDef(def), template, `${where}: the primitive object changed`);
+      if (def.quantization) assert.ok(inputQuantized || step.lossy, `${where}: quantized by a lossless step`);
+      const extra = names.filter((n) => !def.attributes.includes(n) && !own.has(n));
+      assert.deepEqual(extra, [], `${where}: attributes that are neither the input's own nor listed coefficient sets`);
+      if (def.packing === 'texcoord') {
+        const ownSets = names.filter((n) => /^TEXCOORD_\d+$/.test(n) && !def.attributes.includes(n)).length;
+        assert.deepEqual(def.attributes, def.attributes.map((_, k) => `TEXCOORD_${ownSets + k}`), `${where}: coefficient sets must follow the primitive's own TEXCOORD sets`);
+      } else {
+        assert.deepEqual(def.attributes, inputPrims.find((p) => p.extensions?.[EXT]).extensions[EXT].attributes, `${where}: custom names changed`);
+      }
+      const vertices = oj.accessors[prim.attributes.POSITION].count;
+      for (const name of def.attributes) {
+        const acc = oj.accessors[prim.attributes[name]];
+        const want = def.quantization ? def.quantization.componentType : 5126;
+        assert.equal(acc.componentType, want, `${where}: ${name} componentType`);
+        assert.equal(!!acc.normalized, !!def.quantization, `${where}: ${name} normalized`);
+        assert.equal(acc.type, def.packing === 'texcoord' ? 'VEC2' : 'VEC4', `${where}: ${name} type`);
+        assert.equal(acc.count, vertices, `${where}: ${name} count`);
+      }
+    });
+  });
+
+  // Every vertex keeps the coefficients of an input vertex at its world position and normal.
+  const a = bakedVertices(input);
+  const b = bakedVertices(output);
+  const tol = step.tol ?? 1e-6;
+  const posTol = (step.lossy ? 2e-4 : 1e-5) * a.diagonal;
+  const minDot = step.lossy ? 0.999 : 0.99999;
+  const fwd = matchVertices(a.vertices, b.vertices, posTol, minDot);
+  assert.equal(fwd.unmatched, 0, `${stepName}: ${fwd.unmatched} of ${fwd.count} output vertices match no input vertex`);
+  assert.ok(fwd.worst <= tol, `${stepName}: coefficients changed by up to ${fwd.worst} (limit ${tol})`);
+  if (step.cover !== false) {
+    const back = matchVertices(b.vertices, a.vertices, posTol, minDot);
+    assert.equal(back.unmatched, 0, `${stepName}: ${back.unmatched} of ${back.count} input vertices are gone`);
+  }
+  const [na, nb] = [a.vertices.length, b.vertices.length];
+  const relation = { same: nb === na, 'fewer-or-same': nb <= na, fewer: nb < na, more: nb > na }[step.vertices];
+  assert.ok(relation, `${stepName}: ${na} → ${nb} vertices, expected ${step.vertices}`);
+
+  // shbake reads the output and lists the primitives.
+  const { stdout } = await shbake('inspect', '--json', outputFile);
+  const inspected = JSON.parse(stdout);
+  assert.equal(inspected.primitives.length, primitives, `${stepName}: shbake inspect lists ${inspected.primitives.length} primitives, expected ${primitives}`);
+  manifest.push({ file: outputFile, reference: inputFile, primitives });
+  return `${primitives} primitives, ${na} → ${nb} vertices, max |Δg| ${fwd.worst.toExponential(2)}`;
+}
+
+for (const [asset, steps] of Object.entries(PLAN)) {
+  describe(`glTF-Transform CLI on ${asset}`, { concurrency: 2 }, () => {
+    let input;
+    before(async () => {
+      input = await bake(asset);
+    });
+    for (const stepName of steps) {
+      const step = STEPS[stepName];
+      test(stepName, async (t) => {
+        if (!input) return t.skip('corpus not found');
+        const out = path.join(OUT, `${asset}.${stepName}.glb`);
+        const { stderr, stdout } = await run(process.execPath, [CLI, ...step.args, input, out, '--config', CONFIG]);
+        const said = (stdout + stderr).split('\n').filter((l) => l.includes(EXT));
+        if (stepName === 'quantize' && !ASSETS[asset].args.includes('--quantize')) {
+          // Float coefficients become 12-bit normalized integers: the extension re-expresses them.
+          assert.ok(said.some((l) => l.includes('re-expressed')), `quantize: the re-expression is not said:\n${stdout}${stderr}`);
+        } else if (stepName !== 'quantize') {
+          assert.deepEqual(said, [], `${stepName}: unexpected warnings from the extension`);
+        }
+        if (stepName === 'join' && asset === 'shapes') {
+          // Seven sibling mesh nodes without materials: join must really merge them.
+          assert.equal(countPrimitives(readGltf(out).json), 1, 'join did not merge the seven shapes');
+        }
+        t.diagnostic(`${asset} ${stepName}: ${await checkOutput(input, out, stepName, step)}`);
+        if (stepName === 'simplify' && asset === 'helmet') {
+          const [a, b] = [input, out].map((f) => bakedVertices(readGltf(f)).vertices.length);
+          assert.ok(b < 0.8 * a, `simplify removed too few vertices to test anything: ${a} → ${b}`);
+        }
+      });
+    }
+  });
+}
+
+// ---------------------------------------------------------------------------------------------
+// gltfpack
+
+describe('gltfpack', { concurrency: 2 }, () => {
+  test('before the bake: its output bakes', async (t) => {
+    const src = corpusFile('DamagedHelmet/glTF-Binary/DamagedHelmet.glb');
+    if (!src) return t.skip('corpus not found');
+    const packed = path.join(OUT, 'gltfpack-helmet.glb');
+    await run(process.execPath, [GLTFPACK, '-i', src, '-o', packed]);
+    const pj = readGltf(packed).json;
+    assert.ok(pj.extensionsRequired?.includes('KHR_mesh_quantization'), 'gltfpack quantized nothing: the test would not test it');
+    const out = path.join(OUT, 'gltfpack-helmet.baked.glb');
+    await shbake('bake', packed, '--samples', SAMPLES, '-o', out);
+    const doc = readGltf(out);
+    const n = countPrimitives(doc.json);
+    assert.equal(n, 1);
+    const { vertices } = bakedVertices(doc);
+    assert.equal(vertices.length, pj.accessors[pj.meshes[0].primitives[0].attributes.POSITION].count);
+    assert.ok(vertices.every((v) => v.g[0] >= 0 && v.g.every(Number.isFinite)), 'coefficients not finite, or negative g_0');
+    assert.ok(vertices.filter((v) => v.g[0] > 0.1).length > vertices.length / 2, 'coefficients not baked');
+    await shbake('inspect', out);
+    manifest.push({ file: out, reference: packed, primitives: n });
+  });
+
+  test('after the bake: drops the extension whatever the flags', async (t) => {
+    const input = await bake('helmet');
+    if (!input) return t.skip('corpus not found');
+    for (const flags of [[], ['-kv'], ['-kv', '-noq', '-vtf', '-ke']]) {
+      const out = path.join(OUT, `helmet.gltfpack${flags.join('')}.glb`);
+      await run(process.execPath, [GLTFPACK, '-i', input, '-o', out, ...flags]);
+      const j = readGltf(out).json;
+      assert.ok(!j.extensionsUsed?.includes(EXT) && !j.extensions?.[EXT], `gltfpack ${flags.join(' ')} kept the root object: update README's Pipelines`);
+      assert.equal(countPrimitives(j), 0, `gltfpack ${flags.join(' ')} kept a primitive object: update README's Pipelines`);
+    }
+  });
+});
+
+// ---------------------------------------------------------------------------------------------
+// Decompression before the bake
+
+test('a Draco asset decompressed by glTF-Transform bakes', async (t) => {
+  const src = corpusFile('Duck/glTF-Draco/Duck.gltf');
+  if (!src) return t.skip('corpus not found');
+  const io = new NodeIO()
+    .registerExtensions(ALL_EXTENSIONS)
+    .registerDependencies({ 'draco3d.decoder': await draco3d.createDecoderModule() });
+  const doc = await io.read(src);
+  for (const ext of doc.getRoot().listExtensionsUsed()) if (ext.extensionName === 'KHR_draco_mesh_compression') ext.dispose();
+  const plain = path.join(OUT, 'duck-decompressed.glb');
+  await io.write(plain, doc);
+  const out = path.join(OUT, 'duck-decompressed.baked.glb');
+  await shbake('bake', plain, '--samples', SAMPLES, '-o', out);
+  assert.equal(countPrimitives(readGltf(out).json), 1);
+  manifest.push({ file: out, reference: plain, primitives: 1 });
+});
+
+// ---------------------------------------------------------------------------------------------
+// From a script
+
+/** A NodeIO with every glTF-Transform extension and ours, logging into `lines`. */
+function scriptIO(lines) {
+  const logger = new Logger(Logger.Verbosity.WARN);
+  logger.warn = (m) => lines.push(m);
+  return new NodeIO().setLogger(logger).registerExtensions([...ALL_EXTENSIONS, EXTSHRadianceTransfer]);
+}
+
+describe('from a script', () => {
+  test('dedup, weld, flatten, join, prune by function keep the transfer', async (t) => {
+    const input = await bake('shapes');
+    if (!input) return t.skip('corpus not found');
+    const lines = [];
+    const io = scriptIO(lines);
+    const doc = await io.read(input);
+    await doc.transform(dedup(), weld(), flatten(), join(), prune());
+    const ext = doc.getRoot().listExtensionsUsed().find((e) => e.extensionName === EXT);
+    const prims = doc.getRoot().listMeshes().flatMap((m) => m.listPrimitives());
+    assert.equal(prims.length, 1);
+    const c = ext.readCoefficients(prims[0]);
+    assert.equal(c.bands, 3);
+    assert.equal(c.data.length, c.values * prims[0].getAttribute('POSITION').getCount());
+    const out = path.join(OUT, 'shapes.script.glb');
+    await io.write(out, doc);
+    t.diagnostic(await checkOutput(input, out, 'script', { vertices: 'same' }));
+  });
+
+  test('a primitive that lost coefficient sets loses the rest and its object, with a warning', async (t) => {
+    const input = await bake('truck');
+    if (!input) return t.skip('corpus not found');
+    const lines = [];
+    const io = scriptIO(lines);
+    const doc = await io.read(input);
+    const prim = doc.getRoot().listMeshes()[1].listPrimitives()[0];
+    const victim = prim.listSemantics().find((s) => s.startsWith('_SHRT') && s.endsWith('_2'));
+    assert.ok(victim, `no in-memory coefficient attribute: ${prim.listSemantics()}`);
+    prim.setAttribute(victim, null);
+    const out = path.join(OUT, 'truck.lost-set.glb');
+    await io.write(out, doc);
+    assert.ok(lines.some((l) => l.includes('removed some of the coefficient attributes') && l.includes('mesh 1')), lines.join('\n'));
+    const j = readGltf(out).json;
+    const written = j.meshes[1].primitives[0];
+    assert.equal(written.extensions?.[EXT], undefined);
+    assert.deepEqual(Object.keys(written.attributes).sort(), ['NORMAL', 'POSITION', 'TEXCOORD_0']);
+    assert.equal(countPrimitives(j), countPrimitives(readGltf(input).json) - 1);
+  });
+
+  test('malformed input is refused naming the primitive and the problem', async (t) => {
+    const input = await bake('helmet');
+    if (!input) return t.skip('corpus not found');
+    const io = scriptIO([]);
+    const jsonDoc = await io.readAsJSON(input);
+    const def = jsonDoc.json.meshes[0].primitives[0].extensions[EXT];
+    def.attributes = def.attributes.slice(0, 4);
+    await assert.rejects(io.readJSON(jsonDoc), /\/meshes\/0\/primitives\/0.*attributes must list 5 names/);
+    const again = await io.readAsJSON(input);
+    delete again.json.meshes[0].primitives[0].attributes.TEXCOORD_3;
+    await assert.rejects(io.readJSON(again), /\/meshes\/0\/primitives\/0.*TEXCOORD_3 is not on the primitive/);
+  });
+
+  test('a document written without changes keeps its bytes of coefficients', async (t) => {
+    const input = await bake('helmet-custom-u16');
+    if (!input) return t.skip('corpus not found');
+    const io = scriptIO([]);
+    const doc = await io.read(input);
+    const out = path.join(OUT, 'helmet-custom-u16.script-copy.glb');
+    await io.write(out, doc);
+    const a = readGltf(input);
+    const b = readGltf(out);
+    const pa = a.json.meshes[0].primitives[0];
+    const pb = b.json.meshes[0].primitives[0];
+    assert.deepEqual(pb.extensions[EXT], pa.extensions[EXT]);
+    for (const name of pa.extensions[EXT].attributes) {
+      assert.deepEqual(accessor(b, pb.attributes[name]), accessor(a, pa.attributes[name]), name);
+    }
+  });
+});
