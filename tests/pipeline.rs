@@ -76,48 +76,67 @@ fn the_bake_survives_gltf_transform_steps_and_gltfpack_before_the_bake() {
     );
 
     // Every file the steps wrote: zero validator errors, no warning its input did not have, and
-    // `shbake inspect` lists its baked primitives.
+    // `shbake inspect` lists its baked primitives. Two at a time (two cores).
     let manifest: Vec<Value> = serde_json::from_slice(
         &std::fs::read(out.path().join("manifest.json")).expect("manifest.json"),
     )
     .expect("manifest JSON");
-    assert!(manifest.len() >= 30, "only {} outputs listed", manifest.len());
-    for entry in &manifest {
-        let file = Path::new(entry["file"].as_str().expect("file"));
-        let reference = Path::new(entry["reference"].as_str().expect("reference"));
-        let primitives = entry["primitives"].as_u64().expect("primitives");
-        let Some(report) = common::validator_report(file) else {
+    assert!(
+        manifest.len() >= 30,
+        "only {} outputs listed",
+        manifest.len()
+    );
+    if !root
+        .join("tests/validator/node_modules/gltf-validator")
+        .exists()
+    {
+        return skip("glTF-Validator not installed: run `npm ci` in tests/validator");
+    }
+    let (even, odd): (Vec<_>, Vec<_>) = manifest.iter().enumerate().partition(|(i, _)| i % 2 == 0);
+    std::thread::scope(|s| {
+        for half in [even, odd] {
+            s.spawn(move || half.into_iter().for_each(|(_, e)| check_output(e)));
+        }
+    });
+}
+
+/// Validator and `shbake inspect` checks of one manifest entry (see the test above).
+fn check_output(entry: &Value) {
+    let file = Path::new(entry["file"].as_str().expect("file"));
+    let reference = Path::new(entry["reference"].as_str().expect("reference"));
+    let primitives = entry["primitives"].as_u64().expect("primitives");
+    let Some(report) = common::validator_report(file) else {
+        return;
+    };
+    let errors = common::messages(&report, 0);
+    assert!(
+        errors.is_empty() && report["issues"]["numErrors"] == 0,
+        "{}: validator errors:\n{errors:?}",
+        file.display()
+    );
+    let warnings = warning_codes(&report);
+    if !warnings.is_empty() {
+        let Some(before) = common::validator_report(reference) else {
             return;
         };
-        let errors = common::messages(&report, 0);
+        let had = warning_codes(&before);
+        let new: Vec<&String> = warnings.difference(&had).collect();
         assert!(
-            errors.is_empty() && report["issues"]["numErrors"] == 0,
-            "{}: validator errors:\n{errors:?}",
-            file.display()
-        );
-        let warnings = warning_codes(&report);
-        if !warnings.is_empty() {
-            let Some(before) = common::validator_report(reference) else {
-                return;
-            };
-            let new: Vec<&String> = warnings.difference(&warning_codes(&before)).collect();
-            assert!(
-                new.is_empty(),
-                "{}: warnings its input {} does not have: {new:?}",
-                file.display(),
-                reference.display()
-            );
-        }
-        let inspect = common::shbake(&[std::ffi::OsStr::new("inspect"), file.as_os_str()]);
-        assert_eq!(inspect.code, 0, "{}: {}", file.display(), inspect.stderr);
-        assert!(
-            inspect
-                .stdout
-                .lines()
-                .any(|l| l == format!("primitives: {primitives}")),
-            "{}: shbake inspect does not list {primitives} primitives:\n{}",
+            new.is_empty(),
+            "{}: warnings its input {} does not have: {new:?}",
             file.display(),
-            inspect.stdout
+            reference.display()
         );
     }
+    let inspect = common::shbake(&[std::ffi::OsStr::new("inspect"), file.as_os_str()]);
+    assert_eq!(inspect.code, 0, "{}: {}", file.display(), inspect.stderr);
+    assert!(
+        inspect
+            .stdout
+            .lines()
+            .any(|l| l == format!("primitives: {primitives}")),
+        "{}: shbake inspect does not list {primitives} primitives:\n{}",
+        file.display(),
+        inspect.stdout
+    );
 }

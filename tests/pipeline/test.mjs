@@ -31,7 +31,8 @@ import { promisify } from 'node:util';
 
 import { NodeIO, Logger } from '@gltf-transform/core';
 import { ALL_EXTENSIONS } from '@gltf-transform/extensions';
-import { weld, join, prune, flatten, dedup } from '@gltf-transform/functions';
+import { weld, unweld, join, prune, flatten, dedup, resample, simplify, reorder, quantize } from '@gltf-transform/functions';
+import { MeshoptEncoder, MeshoptSimplifier } from 'meshoptimizer';
 import draco3d from 'draco3dgltf';
 
 import { readGltf, bakedVertices, matchVertices, accessor } from './gltf.mjs';
@@ -108,34 +109,53 @@ function countPrimitives(json) {
 // The steps
 
 /**
- * vertices: how the count of baked world-space vertices may change. cover: every input vertex
- * must still be found in the output. tol: max |Δg| allowed.
+ * args: the CLI command; fn: the same transforms by function (for the assets run from a script;
+ * none: the CLI only). vertices: how the count of baked world-space vertices may change. cover:
+ * every input vertex must still be found in the output. tol: max |Δg| allowed.
  */
 const STEPS = {
-  copy: { args: ['copy'], vertices: 'same' },
-  dedup: { args: ['dedup'], vertices: 'same' },
-  weld: { args: ['weld'], vertices: 'fewer-or-same' },
-  unweld: { args: ['unweld'], vertices: 'more' },
-  resample: { args: ['resample'], vertices: 'same' },
-  prune: { args: ['prune'], vertices: 'same' },
-  join: { args: ['join'], vertices: 'same' },
+  copy: { args: ['copy'], fn: () => [], vertices: 'same' },
+  dedup: { args: ['dedup'], fn: () => [dedup()], vertices: 'same' },
+  weld: { args: ['weld'], fn: () => [weld()], vertices: 'fewer-or-same' },
+  unweld: { args: ['unweld'], fn: () => [unweld()], vertices: 'more' },
+  resample: { args: ['resample'], fn: () => [resample()], vertices: 'same' },
+  prune: { args: ['prune'], fn: () => [prune()], vertices: 'same' },
+  join: { args: ['join'], fn: () => [join()], vertices: 'same' },
   // Fewer vertices on the helmet (asserted below); the shapes' flat-shaded seams lock every vertex.
-  simplify: { args: ['simplify', '--ratio', '0.5', '--error', '0.01'], vertices: 'fewer-or-same', cover: false },
-  reorder: { args: ['reorder', '--target', 'size'], vertices: 'same' },
+  simplify: {
+    args: ['simplify', '--ratio', '0.5', '--error', '0.01'],
+    fn: () => [weld(), simplify({ simplifier: MeshoptSimplifier, ratio: 0.5, error: 0.01 })],
+    vertices: 'fewer-or-same',
+    cover: false,
+  },
+  reorder: { args: ['reorder', '--target', 'size'], fn: () => [reorder({ encoder: MeshoptEncoder, target: 'size' })], vertices: 'same' },
   optimize: { args: ['optimize', '--compress', 'false', '--texture-compress', 'false'], vertices: 'fewer-or-same', cover: false },
   // quantize's default 12 bits for custom attributes over [-1, 1] (one step 1/2047; its bit
   // replication adds up to about half a step), plus the extension's u16 re-expression
   // (≤ scale/131070).
-  quantize: { args: ['quantize'], vertices: 'same', tol: 1 / 2047 + 2 / 131070, lossy: true },
+  quantize: { args: ['quantize'], fn: () => [quantize()], vertices: 'same', tol: 1 / 2047 + 2 / 131070, lossy: true },
+  // Geometry only: the coefficients' in-memory names left out of the pattern stay FLOAT.
+  'quantize-geometry': {
+    args: ['quantize', '--pattern', '!_SHRT_*'],
+    fn: () => [quantize({ pattern: /^(?!_SHRT_)/ })],
+    vertices: 'same',
+    lossy: true,
+    float: true,
+  },
 };
 
+/**
+ * asset → [steps, how]. Every step runs through the CLI on the helmet; the other assets run the
+ * same transforms by function in this process (a CLI start costs about a second), optimize (a
+ * CLI composite) through the CLI.
+ */
 const PLAN = {
-  helmet: Object.keys(STEPS),
-  shapes: Object.keys(STEPS),
+  helmet: [Object.keys(STEPS), 'cli'],
+  shapes: [Object.keys(STEPS).filter((s) => s !== 'quantize-geometry'), 'script'],
   // Custom names and shbake's own u16 storage (which quantize re-rounds to its 12 bits in place).
-  'helmet-custom-u16': ['copy', 'weld', 'prune', 'quantize', 'optimize'],
+  'helmet-custom-u16': [['copy', 'weld', 'prune', 'quantize', 'optimize'], 'script'],
   // Nested and animated nodes, and instanced wheels that shbake gave a mesh each.
-  truck: ['resample', 'optimize', 'quantize'],
+  truck: [['resample', 'optimize', 'quantize'], 'script'],
 };
 
 /** Output primitive objects compared with the input's, besides `attributes` and `quantization`. */
@@ -176,7 +196,7 @@ async function checkOutput(inputFile, outputFile, stepName, step) {
       }
       primitives++;
       assert.deepEqual(stripDef(def), template, `${where}: the primitive object changed`);
-      if (def.quantization) assert.ok(inputQuantized || step.lossy, `${where}: quantized by a lossless step`);
+      if (def.quantization) assert.ok(inputQuantized || (step.lossy && !step.float), `${where}: quantized by a step that keeps coefficients as they are`);
       const extra = names.filter((n) => !def.attributes.includes(n) && !own.has(n));
       assert.deepEqual(extra, [], `${where}: attributes that are neither the input's own nor listed coefficient sets`);
       if (def.packing === 'texcoord') {
@@ -222,8 +242,20 @@ async function checkOutput(inputFile, outputFile, stepName, step) {
   return `${primitives} primitives, ${na} → ${nb} vertices, max |Δg| ${fwd.worst.toExponential(2)}`;
 }
 
-for (const [asset, steps] of Object.entries(PLAN)) {
-  describe(`glTF-Transform CLI on ${asset}`, { concurrency: 2 }, () => {
+/** Runs a step by function with the extension registered; returns what was logged. */
+async function runScript(step, input, out) {
+  const lines = [];
+  const io = scriptIO(lines);
+  const doc = await io.read(input);
+  await doc.transform(...step.fn());
+  await io.write(out, doc);
+  return lines.join('\n');
+}
+
+await Promise.all([MeshoptSimplifier.ready, MeshoptEncoder.ready]);
+
+for (const [asset, [steps, how]] of Object.entries(PLAN)) {
+  describe(`glTF-Transform on ${asset} (${how === 'cli' ? 'CLI' : 'functions; optimize by CLI'})`, { concurrency: 2 }, () => {
     let input;
     before(async () => {
       input = await bake(asset);
@@ -233,11 +265,17 @@ for (const [asset, steps] of Object.entries(PLAN)) {
       test(stepName, async (t) => {
         if (!input) return t.skip('corpus not found');
         const out = path.join(OUT, `${asset}.${stepName}.glb`);
-        const { stderr, stdout } = await run(process.execPath, [CLI, ...step.args, input, out, '--config', CONFIG]);
-        const said = (stdout + stderr).split('\n').filter((l) => l.includes(EXT));
+        const log =
+          how === 'cli' || !step.fn
+            ? Object.values(await run(process.execPath, [CLI, ...step.args, input, out, '--config', CONFIG])).join('\n')
+            : await runScript(step, input, out);
+        const said = log.split('\n').filter((l) => l.includes(EXT));
+        if (stepName === 'quantize-geometry') {
+          assert.ok(readGltf(out).json.extensionsRequired?.includes('KHR_mesh_quantization'), 'quantize-geometry quantized nothing');
+        }
         if (stepName === 'quantize' && !ASSETS[asset].args.includes('--quantize')) {
           // Float coefficients become 12-bit normalized integers: the extension re-expresses them.
-          assert.ok(said.some((l) => l.includes('re-expressed')), `quantize: the re-expression is not said:\n${stdout}${stderr}`);
+          assert.ok(said.some((l) => l.includes('re-expressed')), `quantize: the re-expression is not said:\n${log}`);
         } else if (stepName !== 'quantize') {
           assert.deepEqual(said, [], `${stepName}: unexpected warnings from the extension`);
         }
