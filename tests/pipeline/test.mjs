@@ -12,7 +12,8 @@
 //    the same world position and normal (and, for steps that drop no vertex, every input vertex is
 //    still there), and `shbake inspect` reads it.
 // 3. gltfpack: before the bake it is fine (the output bakes); after the bake it drops the extension
-//    whatever the flags.
+//    whatever the flags. glTF-Transform before the bake: decompressed Draco and meshopt assets, and
+//    an optimized (welded, simplified) one, bake.
 // 4. The extension from a script (io.registerExtensions): transforms by function, the warnings and
 //    removals when a transfer cannot be kept, and malformed input.
 //
@@ -32,7 +33,7 @@ import { promisify } from 'node:util';
 import { NodeIO, Logger } from '@gltf-transform/core';
 import { ALL_EXTENSIONS } from '@gltf-transform/extensions';
 import { weld, unweld, join, prune, flatten, dedup, resample, simplify, reorder, quantize } from '@gltf-transform/functions';
-import { MeshoptEncoder, MeshoptSimplifier } from 'meshoptimizer';
+import { MeshoptDecoder, MeshoptEncoder, MeshoptSimplifier } from 'meshoptimizer';
 import draco3d from 'draco3dgltf';
 
 import { readGltf, bakedVertices, matchVertices, accessor } from './gltf.mjs';
@@ -252,7 +253,7 @@ async function runScript(step, input, out) {
   return lines.join('\n');
 }
 
-await Promise.all([MeshoptSimplifier.ready, MeshoptEncoder.ready]);
+await Promise.all([MeshoptSimplifier.ready, MeshoptEncoder.ready, MeshoptDecoder.ready]);
 
 for (const [asset, [steps, how]] of Object.entries(PLAN)) {
   describe(`glTF-Transform on ${asset} (${how === 'cli' ? 'CLI' : 'functions; optimize by CLI'})`, { concurrency: 2 }, () => {
@@ -330,23 +331,58 @@ describe('gltfpack', { concurrency: 2 }, () => {
   });
 });
 
-// ---------------------------------------------------------------------------------------------
-// Decompression before the bake
+test('without the extension registered, glTF-Transform loses the bake', async (t) => {
+  const input = await bake('helmet');
+  if (!input) return t.skip('corpus not found');
+  const out = path.join(OUT, 'helmet.prune-unregistered.glb');
+  await run(process.execPath, [CLI, 'prune', input, out]);
+  const j = readGltf(out).json;
+  assert.ok(!j.extensionsUsed?.includes(EXT) && countPrimitives(j) === 0, 'the extension survived: update README\'s Pipelines');
+  // The coefficient sets no material samples are gone too.
+  assert.deepEqual(Object.keys(j.meshes[0].primitives[0].attributes).filter((a) => a.startsWith('TEXCOORD_')), ['TEXCOORD_0']);
+});
 
-test('a Draco asset decompressed by glTF-Transform bakes', async (t) => {
-  const src = corpusFile('Duck/glTF-Draco/Duck.gltf');
-  if (!src) return t.skip('corpus not found');
-  const io = new NodeIO()
-    .registerExtensions(ALL_EXTENSIONS)
-    .registerDependencies({ 'draco3d.decoder': await draco3d.createDecoderModule() });
-  const doc = await io.read(src);
-  for (const ext of doc.getRoot().listExtensionsUsed()) if (ext.extensionName === 'KHR_draco_mesh_compression') ext.dispose();
-  const plain = path.join(OUT, 'duck-decompressed.glb');
-  await io.write(plain, doc);
-  const out = path.join(OUT, 'duck-decompressed.baked.glb');
-  await shbake('bake', plain, '--samples', SAMPLES, '-o', out);
-  assert.equal(countPrimitives(readGltf(out).json), 1);
-  manifest.push({ file: out, reference: plain, primitives: 1 });
+// ---------------------------------------------------------------------------------------------
+// glTF-Transform before the bake
+
+describe('glTF-Transform before the bake', { concurrency: 2 }, () => {
+  for (const [name, rel, ext] of [
+    ['Draco', 'Duck/glTF-Draco/Duck.gltf', 'KHR_draco_mesh_compression'],
+    ['meshopt', 'gltf-transform/BoxMeshopt.glb', 'EXT_meshopt_compression'],
+  ]) {
+    test(`a ${name} asset decompressed by glTF-Transform bakes`, async (t) => {
+      const src = corpusFile(rel);
+      if (!src) return t.skip('corpus not found');
+      const io = new NodeIO()
+        .registerExtensions(ALL_EXTENSIONS)
+        .registerDependencies({ 'draco3d.decoder': await draco3d.createDecoderModule(), 'meshopt.decoder': MeshoptDecoder });
+      const doc = await io.read(src);
+      // Disposing the compression extension makes the writer store plain accessors.
+      for (const e of doc.getRoot().listExtensionsUsed()) if (e.extensionName === ext) e.dispose();
+      const plain = path.join(OUT, `${name}-decompressed.glb`);
+      await io.write(plain, doc);
+      assert.ok(!readGltf(plain).json.extensionsUsed?.includes(ext), `${ext} still used`);
+      const out = path.join(OUT, `${name}-decompressed.baked.glb`);
+      await shbake('bake', plain, '--samples', SAMPLES, '-o', out);
+      const n = countPrimitives(readGltf(out).json);
+      assert.ok(n >= 1, 'nothing baked');
+      manifest.push({ file: out, reference: plain, primitives: n });
+    });
+  }
+
+  test('optimize without compression (weld, simplify, join, …), then the bake', async (t) => {
+    const src = corpusFile('DamagedHelmet/glTF-Binary/DamagedHelmet.glb');
+    if (!src) return t.skip('corpus not found');
+    const optimized = path.join(OUT, 'helmet-optimized.glb');
+    await run(process.execPath, [CLI, 'optimize', src, optimized, '--compress', 'false', '--texture-compress', 'false', '--simplify-ratio', '0.5', '--simplify-error', '0.01']);
+    const oj = readGltf(optimized).json;
+    const before = readGltf(src).json;
+    assert.ok(oj.accessors[oj.meshes[0].primitives[0].attributes.POSITION].count < 0.8 * before.accessors[before.meshes[0].primitives[0].attributes.POSITION].count, 'optimize simplified nothing');
+    const out = path.join(OUT, 'helmet-optimized.baked.glb');
+    await shbake('bake', optimized, '--samples', SAMPLES, '-o', out);
+    assert.equal(countPrimitives(readGltf(out).json), 1);
+    manifest.push({ file: out, reference: optimized, primitives: 1 });
+  });
 });
 
 // ---------------------------------------------------------------------------------------------
