@@ -1,0 +1,383 @@
+// EXT_sh_radiance_transfer for Babylon.js: a glTF loader extension that lights baked primitives
+// with their precomputed radiance transfer (../README.md, eq. 9):
+//
+//     L_out = baseColor · max(Σ_i L_i g_i, 0)  (+ emissive)
+//
+// or, for an RGB transfer ("channels": 3; eq. 13), per channel c: baseColor_c · max(Σ_i L_i,c g_{3i+c}, 0).
+//
+// Babylon's glTF loader maps only TEXCOORD_0…5 to uv…uv6 and drops custom attributes, so the
+// extension loads every accessor the primitive's extension lists itself (the loader's
+// `_loadVertexAccessorAsync`, which keeps normalized UNSIGNED_SHORT/BYTE storage normalized) and
+// sets them on the mesh as vertex buffers of the kinds shTransfer0…k. Each baked primitive gets a
+// clone of its PBRMaterial with a material plugin (GLSL and WGSL) that computes Σ L_i g_i per
+// vertex and replaces Babylon's lighting by baseColor × that sum per fragment, before fog and
+// image processing.
+//
+//     import '@babylonjs/loaders/glTF/2.0/index.js';
+//     import { registerSHRadianceTransfer, getSHRadianceTransfer } from './index.js';
+//     registerSHRadianceTransfer();
+//     const result = await ImportMeshAsync('scene.glb', scene);
+//     getSHRadianceTransfer(result).setRotationY(45); // .setEnvironment(…), .setEnabled(false)
+
+import { MaterialPluginBase } from '@babylonjs/core/Materials/materialPluginBase.js';
+import { Vector3 } from '@babylonjs/core/Maths/math.vector.js';
+import { registerGLTFExtension, unregisterGLTFExtension } from '@babylonjs/loaders/glTF/2.0/glTFLoaderExtensionRegistry.js';
+import {
+  EXTENSION_NAME,
+  checkEnvironment,
+  dequantizationUniforms,
+  planPrimitive,
+  quaternionToMatrix,
+  rotateCoefficients,
+  rotationY,
+} from '../three/sh.js';
+import { attributeKind, attributesForBands, bandsThatFit, otherAttributes, packingThatFits, shaderCode } from './shader.js';
+
+export { EXTENSION_NAME } from '../three/sh.js';
+export { framing } from '../three/framing.js';
+export * from './shader.js';
+
+/** The name of the material plugin (one per SH-lit material). */
+export const PLUGIN_NAME = 'SHRadianceTransfer';
+
+/** Babylon's ShaderLanguage enum values (Materials/shaderLanguage.js). */
+const WGSL = 1;
+
+/**
+ * Converts a [x, y, z, w] quaternion, a Babylon Quaternion (its x, y, z, w) or a row-major 3×3
+ * array, all in glTF axes, to a row-major 3×3 array.
+ */
+function toRowMajor3(r) {
+  if (r == null) return [1, 0, 0, 0, 1, 0, 0, 0, 1];
+  if (Array.isArray(r) && r.length === 9) return r.slice();
+  if (Array.isArray(r) && r.length === 4) return quaternionToMatrix(r);
+  if (typeof r === 'object' && ['x', 'y', 'z', 'w'].every((k) => Number.isFinite(r[k]))) return quaternionToMatrix([r.x, r.y, r.z, r.w]);
+  throw new Error('rotation must be a Quaternion, [x,y,z,w] or a row-major 3×3 array (glTF axes)');
+}
+
+/**
+ * The material plugin of one SH-lit material: its shader code comes from `shaderCode` (shader.js),
+ * its uniforms are the n² RGB coefficients `shEnv` and, for quantized storage, per-attribute
+ * `shScale` and `shOffset` (eq. 15).
+ */
+export class SHRadianceTransferMaterialPlugin extends MaterialPluginBase {
+  /**
+   * @param {import('@babylonjs/core').Material} material a PBRMaterial
+   * @param {object} shader `{ bands, components, channels, attributes, quantized, clampNegative }`
+   * @param {{scale: number[][], offset: number[][]}|null} dequantization per-attribute uniforms
+   */
+  constructor(material, shader, dequantization) {
+    // The defines name the shader variant: Babylon caches compiled effects by their defines.
+    super(material, PLUGIN_NAME, 200, {
+      SH_RADIANCE_TRANSFER: false,
+      SH_BANDS: shader.bands,
+      SH_COMPONENTS: shader.components,
+      SH_CHANNELS: shader.channels,
+      SH_ATTRIBUTES: shader.attributes,
+      SH_QUANTIZED: !!shader.quantized,
+      SH_CLAMP: shader.clampNegative !== false,
+    }, false);
+    this.shader = shader;
+    this.doNotSerialize = true;
+    /** RGB coefficients, 3 floats per coefficient (uploaded as vec3 array). */
+    this.coefficients = new Float32Array(3 * shader.bands * shader.bands);
+    const flat = (rows) => Float32Array.from(rows.flatMap((v) => [v[0] ?? 0, v[1] ?? 0, v[2] ?? 0, v[3] ?? 0]));
+    this._scale = dequantization ? flat(dequantization.scale.slice(0, shader.attributes)) : null;
+    this._offset = dequantization ? flat(dequantization.offset.slice(0, shader.attributes)) : null;
+    // Added to the material only now: adding asks for getCustomCode, which needs the fields above.
+    this._pluginManager._addPlugin(this);
+    this._enable(true);
+  }
+
+  getClassName() {
+    return 'SHRadianceTransferMaterialPlugin';
+  }
+
+  isCompatible(shaderLanguage) {
+    return shaderLanguage === 0 || shaderLanguage === WGSL;
+  }
+
+  /** Sets the n² RGB coefficients shown (array of [r, g, b]; missing ones are 0). */
+  setCoefficients(coeffs) {
+    const n2 = this.shader.bands * this.shader.bands;
+    for (let i = 0; i < n2; i++) for (let c = 0; c < 3; c++) this.coefficients[3 * i + c] = coeffs[i]?.[c] ?? 0;
+  }
+
+  prepareDefines(defines) {
+    defines.SH_RADIANCE_TRANSFER = true;
+  }
+
+  getAttributes(attributes) {
+    for (let k = 0; k < this.shader.attributes; k++) attributes.push(attributeKind(k));
+  }
+
+  getUniforms() {
+    const n2 = this.shader.bands * this.shader.bands;
+    const K = this.shader.attributes;
+    const ubo = [{ name: 'shEnv', size: 3, type: 'vec3', arraySize: n2 }];
+    let decl = `uniform vec3 shEnv[${n2}];\n`;
+    if (this._scale) {
+      ubo.push({ name: 'shScale', size: 4, type: 'vec4', arraySize: K }, { name: 'shOffset', size: 4, type: 'vec4', arraySize: K });
+      decl += `uniform vec4 shScale[${K}];\nuniform vec4 shOffset[${K}];\n`;
+    }
+    // `vertex` is the declaration for engines without uniform buffers (WebGL 1).
+    return { ubo, vertex: decl };
+  }
+
+  bindForSubMesh(uniformBuffer) {
+    uniformBuffer.updateFloatArray('shEnv', this.coefficients);
+    if (this._scale) {
+      uniformBuffer.updateFloatArray('shScale', this._scale);
+      uniformBuffer.updateFloatArray('shOffset', this._offset);
+    }
+  }
+
+  getCustomCode(shaderType, shaderLanguage = 0) {
+    if (shaderType !== 'vertex' && shaderType !== 'fragment') return null;
+    return shaderCode(this.shader, shaderType, shaderLanguage === WGSL ? 'WGSL' : 'GLSL');
+  }
+}
+
+/**
+ * Run-time control of the SH lighting of one loaded asset (the same API as the three.js plugin's
+ * `gltf.userData.shRadianceTransfer`); find it with {@link getSHRadianceTransfer}.
+ */
+export class SHRadianceTransfer {
+  constructor(root) {
+    /** The asset's environments (`extensions.EXT_sh_radiance_transfer.environments`). */
+    this.environments = (root?.environments ?? []).map((e) => ({ ...e, ...checkEnvironment(e) }));
+    /** SH-lit meshes: `{ mesh, primitive, plan, bands, material, original, plugin }` (`bands` as shaded). */
+    this.entries = [];
+    /** Primitives the extension could not light, with the reason: `{ mesh, primitive, error }`. */
+    this.skipped = [];
+    /** Primitives lit with fewer bands than baked, with the reason: `{ mesh, primitive, warning }`. */
+    this.reduced = [];
+    this._override = null;
+    this._rotation = null;
+    this._enabled = true;
+    this._scene = null;
+  }
+
+  /**
+   * Lights every baked primitive with `env`: an index into `environments`, an environment object,
+   * or `{ bands, coefficients }` (e.g. the JSON printed by `shbake env FILE --json`); `null`
+   * returns each primitive to the environment it names.
+   */
+  setEnvironment(env) {
+    if (env === null || env === undefined) this._override = null;
+    else if (Number.isInteger(env)) {
+      const e = this.environments[env];
+      if (!e) throw new RangeError(`environment ${env} not in 0..${this.environments.length - 1}`);
+      this._override = e;
+    } else this._override = checkEnvironment(env);
+    this.update();
+  }
+
+  /**
+   * Rotates the lighting: the environment is shown as L'(ω) = L(R⁻¹ω), R in glTF axes (the
+   * convention of the extension's `rotation` and `shbake --rotate-y`). Accepts a Quaternion
+   * (x, y, z, w), a [x, y, z, w] array or a row-major 3×3 array; `null` resets. Every band is
+   * rotated exactly (`bandRotation` in ../three/sh.js).
+   */
+  setRotation(rotation) {
+    this._rotation = rotation == null ? null : toRowMajor3(rotation);
+    this.update();
+  }
+
+  /** Rotation about glTF +Y by `degrees` (counter-clockwise seen from above), like `--rotate-y`. */
+  setRotationY(degrees) {
+    this.setRotation(rotationY(degrees));
+  }
+
+  /** Switches between the SH materials (true) and the asset's original materials (false). */
+  setEnabled(enabled) {
+    this._enabled = !!enabled;
+    // An instance draws with its source mesh's material.
+    for (const e of this.entries) if (!e.mesh.sourceMesh) e.mesh.material = this._enabled ? e.material : e.original;
+  }
+
+  /** Uploads the coefficients of every SH material (called by the setters). */
+  update() {
+    const cache = new Map();
+    for (const e of this.entries) {
+      const env = this._override ?? this.environments[e.plan.environment];
+      const key = this._override ? 'override' : e.plan.environment;
+      let c = cache.get(key);
+      if (!c) {
+        c = this._rotation ? rotateCoefficients(env.coefficients, env.bands, this._rotation) : env.coefficients;
+        cache.set(key, c);
+      }
+      e.plugin.setCoefficients(c);
+    }
+    // A scene re-binds a material's uniforms only when another material was bound in between.
+    this._scene?.resetCachedMaterial();
+  }
+
+  /** World-space bounds `{ min, max }` (Vector3) of the SH-lit meshes' vertices. */
+  bounds() {
+    const min = new Vector3(Infinity, Infinity, Infinity), max = new Vector3(-Infinity, -Infinity, -Infinity);
+    const v = new Vector3();
+    for (const { mesh } of this.entries) {
+      const m = mesh.computeWorldMatrix(true);
+      const p = mesh.getVerticesData('position');
+      for (let i = 0; p && i < p.length; i += 3) {
+        Vector3.TransformCoordinatesFromFloatsToRef(p[i], p[i + 1], p[i + 2], m, v);
+        min.minimizeInPlace(v);
+        max.maximizeInPlace(v);
+      }
+    }
+    return { min, max };
+  }
+}
+
+/**
+ * The {@link SHRadianceTransfer} of a loaded asset: pass the result of ImportMeshAsync /
+ * LoadAssetContainerAsync, its `meshes`, or its root mesh (`__root__`). Null if it has none.
+ */
+export function getSHRadianceTransfer(loaded) {
+  const meshes = loaded?.meshes ?? (Array.isArray(loaded) ? loaded : [loaded]);
+  for (const m of meshes) {
+    for (let n = m; n; n = n.parent) if (n.metadata?.shRadianceTransfer) return n.metadata.shRadianceTransfer;
+  }
+  return null;
+}
+
+/**
+ * The loader extension (created by Babylon's glTF loader for every asset that lists
+ * EXT_sh_radiance_transfer in `extensionsUsed`). Options, through the loader's
+ * `extensionOptions.EXT_sh_radiance_transfer`: `enabled` (false: load the asset without SH),
+ * `clampNegative` (default true: max(Σ L_i g_i, 0), README "Shading"), `onLoaded(control)`.
+ */
+export class EXT_sh_radiance_transfer {
+  constructor(loader) {
+    this.name = EXTENSION_NAME;
+    this._loader = loader;
+    this.enabled = loader.isExtensionUsed(EXTENSION_NAME);
+    this._options = loader.parent?.extensionOptions?.[EXTENSION_NAME] ?? {};
+    this._control = null;
+    this._materials = new Map();
+    this._bound = new WeakSet();
+  }
+
+  dispose() {
+    this._loader = null;
+    this._materials.clear();
+  }
+
+  onLoading() {
+    const root = this._loader.gltf.extensions?.[EXTENSION_NAME];
+    try {
+      this._control = new SHRadianceTransfer(root);
+      if (this._control.environments.length === 0) throw new Error('the root extension has no environments');
+    } catch (e) {
+      console.warn(`${EXTENSION_NAME}: ignoring the extension: ${e.message}`);
+      this._control = null;
+    }
+  }
+
+  async onReady() {
+    const control = this._control;
+    if (!control) return;
+    control._scene = this._loader.babylonScene;
+    control.update();
+    const root = this._loader.rootBabylonMesh;
+    if (root) root.metadata = { ...(root.metadata ?? {}), shRadianceTransfer: control };
+    this._options.onLoaded?.(control);
+  }
+
+  /** Loads the primitive as Babylon does, then binds its coefficient attributes and SH material. */
+  _loadMeshPrimitiveAsync(context, name, node, mesh, primitive, assign) {
+    const ext = primitive.extensions?.[EXTENSION_NAME];
+    if (!ext || !this._control) return null;
+    return this._loader._loadMeshPrimitiveAsync(context, name, node, mesh, primitive, assign).then(async (babylonMesh) => {
+      await this._bind(context, mesh, primitive, ext, babylonMesh);
+      return babylonMesh;
+    });
+  }
+
+  async _bind(context, mesh, primitive, ext, babylonMesh) {
+    const control = this._control;
+    const gltf = this._loader.gltf;
+    const where = `mesh ${mesh.index}${mesh.name ? ` (${mesh.name})` : ''} primitive ${primitive.index}`;
+    const skip = (msg) => {
+      control.skipped.push({ mesh: babylonMesh, primitive: where, error: msg });
+      console.warn(`${EXTENSION_NAME}: ${where}: ${msg}; keeping its material`);
+    };
+    const root = gltf.extensions?.[EXTENSION_NAME];
+    const { plan, error } = planPrimitive(ext, root, primitive, gltf.accessors);
+    if (error) return skip(error);
+    // An instance of a mesh several nodes share draws with its source mesh's buffers and material.
+    const source = babylonMesh.sourceMesh ?? babylonMesh;
+    if (this._bound.has(source)) {
+      const first = control.entries.find((e) => e.mesh === source);
+      if (first) control.entries.push({ ...first, mesh: babylonMesh });
+      return;
+    }
+    const original = source.material;
+    if (!original || original.getClassName?.() !== 'PBRMaterial') {
+      return skip(`material is a ${original?.getClassName?.() ?? 'missing material'}, not a PBRMaterial (e.g. OpenPBR)`);
+    }
+    if (original.unlit) return skip('material is unlit (KHR_materials_unlit)');
+    // Vertex attribute budget (WebGL 2 guarantees 16): shade the most whole bands that fit.
+    const material = primitive.material !== undefined ? gltf.materials?.[primitive.material] : undefined;
+    const instanced = (gltf.nodes ?? []).filter((n) => n.mesh === mesh.index).length > 1;
+    const limit = this._loader.babylonScene.getEngine().getCaps().maxVertexAttribs ?? 16;
+    const available = limit - otherAttributes(primitive, material, instanced);
+    const bands = bandsThatFit(plan, available);
+    const needed = attributesForBands(plan, plan.bands);
+    if (bands < plan.bands) {
+      const other = packingThatFits(plan, available);
+      const fix = plan.packing === 'texcoord' && other
+        ? `bake with --pack custom (${other.attributes} attributes) to shade all ${plan.bands} bands`
+        : `bake with fewer bands (--bands ${Math.max(1, bands)}) or fewer other attributes`;
+      const what = `${needed} coefficient attributes ("${plan.packing}" packing, ${plan.channels} channel${plan.channels > 1 ? 's' : ''}) do not fit in the ${available} of this GPU's ${limit} vertex attributes the rest of the primitive leaves`;
+      if (bands === 0) return skip(`${what}; ${fix}`);
+      const warning = `${what}; shading the first ${bands} of ${plan.bands} bands; ${fix}`;
+      control.reduced.push({ mesh: babylonMesh, primitive: where, warning });
+      console.warn(`${EXTENSION_NAME}: ${where}: ${warning}`);
+    }
+    const attributes = attributesForBands(plan, bands);
+    try {
+      for (let k = 0; k < attributes; k++) {
+        const index = plan.accessors[k];
+        const accessor = gltf.accessors[index];
+        const buffer = await this._loader._loadVertexAccessorAsync(`/accessors/${index}`, accessor, attributeKind(k));
+        source.setVerticesBuffer(buffer, false);
+      }
+    } catch (e) {
+      return skip(`cannot load coefficient attribute ${plan.attributes[attributes - 1]}: ${e.message}`);
+    }
+    // Quantization scales and offsets are per primitive, so a quantized plan gets its own material.
+    const quantized = plan.quantization ? `:q${plan.accessors.join(',')}` : '';
+    const key = `${original.uniqueId}:${bands}:${plan.channels}:${plan.packing}:${plan.environment}${quantized}`;
+    let made = this._materials.get(key);
+    if (!made) {
+      const clone = original.clone(`${original.name || 'material'} (SH)`);
+      const shader = {
+        bands,
+        components: plan.components,
+        channels: plan.channels,
+        attributes,
+        quantized: !!plan.quantization,
+        clampNegative: this._options.clampNegative !== false,
+      };
+      const plugin = new SHRadianceTransferMaterialPlugin(clone, shader, dequantizationUniforms(plan));
+      made = { material: clone, plugin };
+      this._materials.set(key, made);
+    }
+    this._bound.add(source);
+    source.material = made.material;
+    control.entries.push({ mesh: babylonMesh, primitive: where, plan, bands, material: made.material, original, plugin: made.plugin });
+  }
+}
+
+/**
+ * Registers the loader extension with Babylon's glTF loader (idempotent; importing this module
+ * does it, as importing one of Babylon's own extensions does).
+ */
+export function registerSHRadianceTransfer() {
+  unregisterGLTFExtension(EXTENSION_NAME);
+  registerGLTFExtension(EXTENSION_NAME, true, (loader) => new EXT_sh_radiance_transfer(loader));
+}
+
+registerSHRadianceTransfer();
