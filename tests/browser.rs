@@ -1,8 +1,10 @@
-//! The three.js plugin (spec/EXT_sh_radiance_transfer/three) in headless Chromium, compared with
-//! shbake's CPU preview: runs `node --test tests/browser/test.mjs` with this build's `shbake`
-//! binary (see that file for what it checks; it prints the measured differences).
+//! The three.js plugin (spec/EXT_sh_radiance_transfer/three) and the Babylon.js loader extension
+//! (spec/EXT_sh_radiance_transfer/babylon) in headless Chromium, compared with shbake's CPU
+//! preview: runs `node --test tests/browser/test.mjs` with this build's `shbake` binary (see that
+//! file for what it checks; it prints the measured differences).
 //!
-//! Needs `node`, `npm ci` in tests/browser (three, playwright-core) and tests/validator, and
+//! Needs `node`, `npm ci` in tests/browser (three, @babylonjs/core, @babylonjs/loaders,
+//! playwright-core) and tests/validator, and
 //! `/usr/bin/chromium` (Debian's `chromium`). Without them the test skips with a message, unless
 //! under CI ([`common::ci`]), where it fails; the Node test reads `CI` by the same rule and fails
 //! on a missing browser there too.
@@ -13,15 +15,22 @@ use std::process::Command;
 
 /// [`common::skip_or_fail`] naming this test.
 fn skip(why: &str) {
-    common::skip_or_fail(&format!("the three.js browser test: {why}"));
+    common::skip_or_fail(&format!("the browser test: {why}"));
 }
 
 #[test]
-fn three_plugin_matches_cpu_preview_in_headless_chromium() {
+fn three_and_babylon_plugins_match_cpu_preview_in_headless_chromium() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = root.join("tests/browser");
-    if !dir.join("node_modules/playwright-core").exists()
-        || !dir.join("node_modules/three").exists()
+    let packages = [
+        "playwright-core",
+        "three",
+        "@babylonjs/core",
+        "@babylonjs/loaders",
+    ];
+    if packages
+        .iter()
+        .any(|p| !dir.join("node_modules").join(p).exists())
     {
         return skip("run `npm ci` in tests/browser");
     }

@@ -1,9 +1,11 @@
-// A tiny static file server for the three.js example page and the browser test (Node built-ins only).
+// A tiny static file server for the three.js and Babylon.js example pages and the browser test
+// (Node built-ins only).
 //
 //   node tests/browser/serve.mjs [--port 8080] [--mount /data=DIR ...]
 //
-// Serves the repository root at /, three.js (tests/browser/node_modules/three) at /vendor/three/,
-// and each --mount PREFIX=DIR. Listens on 127.0.0.1 only. Then open
+// Serves the repository root at /, the packages of tests/browser/node_modules at /vendor/ (three.js
+// at /vendor/three/, Babylon.js at /vendor/@babylonjs/core/ and /vendor/@babylonjs/loaders/), and
+// each --mount PREFIX=DIR. Listens on 127.0.0.1 only. Then open
 //   http://127.0.0.1:8080/spec/EXT_sh_radiance_transfer/three/example.html?model=/data/scene.glb
 import { createServer } from 'node:http';
 import { stat, readFile } from 'node:fs/promises';
@@ -12,7 +14,7 @@ import { fileURLToPath } from 'node:url';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 export const repoRoot = path.resolve(here, '..', '..');
-export const threeDir = path.join(here, 'node_modules', 'three');
+export const vendorDir = path.join(here, 'node_modules');
 
 const TYPES = {
   '.html': 'text/html; charset=utf-8',
@@ -33,7 +35,7 @@ const TYPES = {
  * Resolves to `{ server, url }` once listening (port 0 picks a free port).
  */
 export function serve({ port = 0, mounts = {} } = {}) {
-  const table = Object.entries({ '/vendor/three/': threeDir, ...mounts, '/': repoRoot })
+  const table = Object.entries({ '/vendor/': vendorDir, ...mounts, '/': repoRoot })
     .map(([prefix, dir]) => [prefix.endsWith('/') ? prefix : `${prefix}/`, path.resolve(dir)])
     .sort((a, b) => b[0].length - a[0].length);
   const server = createServer(async (req, res) => {
@@ -49,7 +51,9 @@ export function serve({ port = 0, mounts = {} } = {}) {
       res.writeHead(200, {
         'content-type': TYPES[path.extname(file).toLowerCase()] ?? 'application/octet-stream',
         'content-length': body.length,
-        'cache-control': 'no-store',
+        // Packages never change during a run (and Babylon.js is hundreds of modules per page load);
+        // everything else (bakes, the plugins) is read fresh.
+        'cache-control': prefix === '/vendor/' ? 'max-age=3600' : 'no-store',
       });
       res.end(req.method === 'HEAD' ? undefined : body);
     } catch (e) {
@@ -81,6 +85,7 @@ if (process.argv[1] && path.resolve(process.argv[1]) === fileURLToPath(import.me
     }
   }
   const { url } = await serve({ port, mounts });
-  console.log(`serving ${repoRoot} at ${url}/ (three.js at ${url}/vendor/three/)`);
-  console.log(`example: ${url}/spec/EXT_sh_radiance_transfer/three/example.html`);
+  console.log(`serving ${repoRoot} at ${url}/ (tests/browser/node_modules at ${url}/vendor/)`);
+  console.log(`examples: ${url}/spec/EXT_sh_radiance_transfer/three/example.html`);
+  console.log(`          ${url}/spec/EXT_sh_radiance_transfer/babylon/example.html`);
 }

@@ -1,21 +1,24 @@
-// Browser test of the three.js EXT_sh_radiance_transfer plugin (spec/EXT_sh_radiance_transfer/three):
+// Browser tests of the EXT_sh_radiance_transfer engine integrations in spec/EXT_sh_radiance_transfer/:
+// the three.js plugin (three/) and the Babylon.js loader extension (babylon/):
 //
 //   node --test tests/browser/test.mjs        (after `npm ci` in tests/browser; run by tests/browser.rs)
 //
-// 1. Unit tests of the plugin's pure math (sh.js, framing.js) against closed forms and the spec's
-//    GLSL snippet.
+// 1. Unit tests of the three.js plugin's pure math (sh.js, framing.js, shared by both engines)
+//    against closed forms and the spec's GLSL snippet.
 // 2. Bakes samples/scene.gltf with shbake (unshadowed, shadowed, shadowed with "custom" packing,
-//    interreflected with an RGB transfer, "channels": 3),
+//    interreflected with an RGB transfer, "channels": 3, quantized u16 and u8), once for both engines,
 //    runs the Khronos glTF-Validator on the outputs, renders each with shbake's CPU preview, loads
-//    each in headless Chromium (/usr/bin/chromium, SwiftShader WebGL) with the plugin on the example
-//    page (test mode: shbake's preview camera), and compares the pixels: mean |Δ| over the object's
+//    each in headless Chromium (/usr/bin/chromium, SwiftShader WebGL) on each engine's example page
+//    (test mode: shbake's preview camera), and compares the pixels: mean |Δ| over the object's
 //    pixels (either image non-black) < 2 % of 255. Also checks run-time rotation and environment
-//    switching against CPU renders of rotated environments.
+//    switching against CPU renders of rotated environments. The Babylon.js cases add RGB transfer
+//    in TEXCOORD_0..13, u8 VEC2 storage and a 6-band bake over WebGL 2's attribute limit; the
+//    Babylon.js plugin's WGSL is compiled by Chromium's WebGPU (SwiftShader) shader compiler.
 //
 // Environment: SHBAKE_BIN (the shbake binary; default `cargo run --release --`), CHROMIUM
 // (default /usr/bin/chromium), BROWSER_TEST_SAMPLES (shadowed rays per vertex, default 512),
 // CI=true (a missing browser or validator fails instead of skipping), UPDATE_SCREENSHOTS=1
-// (rewrites the README images in spec/EXT_sh_radiance_transfer/three/).
+// (rewrites the README images in spec/EXT_sh_radiance_transfer/three/ and babylon/).
 // Images of each comparison go to target/browser-test/.
 import { test, describe, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -355,89 +358,118 @@ function validate(file) {
   return report.issues;
 }
 
-describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
-  let tmp, server, url, context, page;
-  const artifacts = path.join(repoRoot, 'target/browser-test');
-  const results = [];
+// Shared by the three.js and the Babylon.js cases: one set of bakes and CPU renders, one server
+// and one browser.
+let shared = null;
+const artifacts = path.join(repoRoot, 'target/browser-test');
 
-  before(async () => {
-    tmp = mkdtempSync(path.join(os.tmpdir(), 'shbake-browser-'));
-    mkdirSync(artifacts, { recursive: true });
-    const bake = (name, ...extra) => shbake(['bake', 'samples/scene.gltf', '-o', path.join(tmp, name), ...extra]);
-    bake('scene_u.glb', '--transfer', 'unshadowed');
-    bake('scene_s.glb', '--transfer', 'shadowed', '--samples', SAMPLES);
-    bake('scene_c.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--pack', 'custom');
-    bake('scene_g.gltf', '--transfer', 'unshadowed');
-    bake('scene_hdr.glb', '--transfer', 'unshadowed', '--env', 'samples/default_env.hdr');
-    bake('scene_ir.glb', '--transfer', 'interreflected', '--samples', SAMPLES, '--pack', 'custom');
-    bake('scene_s16.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--quantize', 'u16');
-    bake('scene_c8.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--pack', 'custom', '--quantize', 'u8');
-    const render = (file, out, ...extra) => shbake(['render', path.join(tmp, file), '-o', path.join(tmp, out), '--width', `${W}`, '--height', `${H}`, ...extra]);
-    render('scene_u.glb', 'cpu_u.png');
-    render('scene_s.glb', 'cpu_s.png');
-    render('scene_c.glb', 'cpu_c.png');
-    render('scene_hdr.glb', 'cpu_hdr.png');
-    render('scene_ir.glb', 'cpu_ir.png');
-    render('scene_s16.glb', 'cpu_s16.png');
-    render('scene_c8.glb', 'cpu_c8.png');
-    render('scene_hdr.glb', 'cpu_hdr_rot90.png', '--env', 'samples/default_env.hdr', '--rotate-y', '90');
-    render('scene_u.glb', 'cpu_u_env_m60.png', '--env', 'samples/default_env.hdr', '--rotate-y', '-60');
-    writeFileSync(path.join(tmp, 'env_m60.json'), shbake(['env', 'samples/default_env.hdr', '--rotate-y', '-60', '--json']));
+function setup() {
+  shared ??= prepare();
+  return shared;
+}
 
-    ({ server, url } = await serve({ mounts: { '/data/': tmp } }));
-    const { chromium: pw } = await import('playwright-core');
-    context = await pw.launchPersistentContext(path.join(tmp, 'profile'), {
-      executablePath: chromium,
-      headless: true,
-      viewport: { width: W, height: H },
-      deviceScaleFactor: 1,
-      args: [
-        '--headless', '--no-sandbox', '--disable-gpu', '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-        '--disable-background-networking', '--disable-component-update', '--disable-sync', '--no-first-run',
-        '--force-color-profile=srgb',
-      ],
-    });
-    page = context.pages()[0] ?? (await context.newPage());
-    page.on('pageerror', (e) => console.log(`page error: ${e.message}`));
-    page.on('console', (m) => m.type() !== 'debug' && console.log(`page ${m.type()}: ${m.text()}`));
+async function prepare() {
+  const tmp = mkdtempSync(path.join(os.tmpdir(), 'shbake-browser-'));
+  mkdirSync(artifacts, { recursive: true });
+  const bake = (name, ...extra) => shbake(['bake', 'samples/scene.gltf', '-o', path.join(tmp, name), ...extra]);
+  bake('scene_u.glb', '--transfer', 'unshadowed');
+  bake('scene_s.glb', '--transfer', 'shadowed', '--samples', SAMPLES);
+  bake('scene_c.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--pack', 'custom');
+  bake('scene_g.gltf', '--transfer', 'unshadowed');
+  bake('scene_hdr.glb', '--transfer', 'unshadowed', '--env', 'samples/default_env.hdr');
+  bake('scene_ir.glb', '--transfer', 'interreflected', '--samples', SAMPLES, '--pack', 'custom');
+  bake('scene_s16.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--quantize', 'u16');
+  bake('scene_c8.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--pack', 'custom', '--quantize', 'u8');
+  // Babylon.js only: RGB with "texcoord" packing (TEXCOORD_0..13, past Babylon's TEXCOORD_0..5),
+  // u8 VEC2 (byteStride 4), and 6 bands (18 VEC2 sets, more than WebGL 2's 16 attributes).
+  bake('scene_irt.glb', '--transfer', 'interreflected', '--samples', SAMPLES);
+  bake('scene_s8.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--quantize', 'u8');
+  bake('scene_b6.glb', '--transfer', 'unshadowed', '--bands', '6');
+  const render = (file, out, ...extra) => shbake(['render', path.join(tmp, file), '-o', path.join(tmp, out), '--width', `${W}`, '--height', `${H}`, ...extra]);
+  render('scene_u.glb', 'cpu_u.png');
+  render('scene_s.glb', 'cpu_s.png');
+  render('scene_c.glb', 'cpu_c.png');
+  render('scene_hdr.glb', 'cpu_hdr.png');
+  render('scene_ir.glb', 'cpu_ir.png');
+  render('scene_s16.glb', 'cpu_s16.png');
+  render('scene_c8.glb', 'cpu_c8.png');
+  render('scene_irt.glb', 'cpu_irt.png');
+  render('scene_s8.glb', 'cpu_s8.png');
+  render('scene_b6.glb', 'cpu_b6.png');
+  render('scene_hdr.glb', 'cpu_hdr_rot90.png', '--env', 'samples/default_env.hdr', '--rotate-y', '90');
+  render('scene_u.glb', 'cpu_u_env_m60.png', '--env', 'samples/default_env.hdr', '--rotate-y', '-60');
+  writeFileSync(path.join(tmp, 'env_m60.json'), shbake(['env', 'samples/default_env.hdr', '--rotate-y', '-60', '--json']));
+
+  const { server, url } = await serve({ mounts: { '/data/': tmp } });
+  const { chromium: pw } = await import('playwright-core');
+  const context = await pw.launchPersistentContext(path.join(tmp, 'profile'), {
+    executablePath: chromium,
+    headless: true,
+    viewport: { width: W, height: H },
+    deviceScaleFactor: 1,
+    args: [
+      '--headless', '--no-sandbox', '--disable-gpu', '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
+      '--disable-background-networking', '--disable-component-update', '--disable-sync', '--no-first-run',
+      '--force-color-profile=srgb',
+    ],
   });
+  const page = context.pages()[0] ?? (await context.newPage());
+  page.on('pageerror', (e) => console.log(`page error: ${e.message}`));
+  page.on('console', (m) => m.type() !== 'debug' && console.log(`page ${m.type()}: ${m.text()}`));
+  return { tmp, server, url, context, page };
+}
 
-  after(async () => {
-    await context?.close();
-    server?.close();
-    if (tmp) rmSync(tmp, { recursive: true, force: true });
-    if (results.length) {
-      console.log('\n  case                  mean|Δ|    max|Δ|  max|Δ| where both cover  px off by >2/255 / object px');
-      for (const r of results) {
-        const pct = (v, d) => `${(100 * v).toFixed(d)} %`;
-        console.log(`  ${r.name.padEnd(20)} ${pct(r.mean, 3).padStart(8)} ${pct(r.max, 1).padStart(8)} ${pct(r.maxBoth, 1).padStart(10)}  ${r.over2} / ${r.maskPixels}`);
-      }
-    }
-  });
+after(async () => {
+  const s = await shared?.catch(() => null);
+  if (!s) return;
+  await s.context.close();
+  s.server.close();
+  rmSync(s.tmp, { recursive: true, force: true });
+});
 
-  async function open(model, extra = '', { primitives = 4, skipped = [] } = {}) {
-    await page.goto(`${url}/spec/EXT_sh_radiance_transfer/three/example.html?test=1&w=${W}&h=${H}&model=/data/${model}${extra}`);
+function printResults(title, results) {
+  if (!results.length) return;
+  console.log(`\n  ${title.padEnd(22)} mean|Δ|    max|Δ|  max|Δ| where both cover  px off by >2/255 / object px`);
+  for (const r of results) {
+    const pct = (v, d) => `${(100 * v).toFixed(d)} %`;
+    console.log(`  ${r.name.padEnd(20)} ${pct(r.mean, 3).padStart(8)} ${pct(r.max, 1).padStart(8)} ${pct(r.maxBoth, 1).padStart(10)}  ${r.over2} / ${r.maskPixels}`);
+  }
+}
+
+/**
+ * The page-driving helpers of one engine's example page (`spec/EXT_sh_radiance_transfer/<dir>/example.html`
+ * in test mode); `results` collects the comparisons for the summary table.
+ */
+function harness(dir, state, results) {
+  const prefix = dir === 'three' ? '' : `${dir}-`;
+  async function open(model, extra = '', { primitives = 4, skipped = [], reduced = [] } = {}) {
+    const { page, url } = state;
+    await page.goto(`${url}/spec/EXT_sh_radiance_transfer/${dir}/example.html?test=1&w=${W}&h=${H}&model=/data/${model}${extra}`);
     await page.waitForFunction(() => window.shbakeReady || window.shbakeError, null, { timeout: 60000 });
     const err = await page.evaluate(() => window.shbakeError);
     assert.equal(err, undefined, `page failed: ${err}`);
-    const info = await page.evaluate(() => ({ primitives: window.shbake.primitives, skipped: window.shbake.skipped, bound: window.shbake.bound }));
+    const info = await page.evaluate(() => ({ ...window.shbake, setRotationY: undefined, setEnvironment: undefined, shown: undefined }));
     assert.equal(info.skipped.length, skipped.length, `skipped: ${info.skipped.join('; ')}`);
     info.skipped.forEach((msg, k) => assert.match(msg, skipped[k]));
+    if (info.reduced) {
+      assert.equal(info.reduced.length, reduced.length, `reduced: ${info.reduced.join('; ')}`);
+      info.reduced.forEach((msg, k) => assert.match(msg, reduced[k]));
+    }
     assert.equal(info.primitives, primitives, `${primitives} baked primitives are SH-lit`);
     return info;
   }
 
   async function shot() {
-    return decodePng(await page.screenshot({ clip: { x: 0, y: 0, width: W, height: H }, type: 'png' }));
+    return decodePng(await state.page.screenshot({ clip: { x: 0, y: 0, width: W, height: H }, type: 'png' }));
   }
 
   /** `expectDifferent`: true (mean |Δ| must exceed 2× the limit) or the mean |Δ| it must exceed. */
   function check(t, name, browser, cpuFile, { expectDifferent = false } = {}) {
-    const cpu = decodePng(readFileSync(path.join(tmp, cpuFile)));
+    const cpu = decodePng(readFileSync(path.join(state.tmp, cpuFile)));
     const c = compareImages(browser, cpu);
-    writeFileSync(path.join(artifacts, `${name}.browser.png`), encodePng(browser));
-    writeFileSync(path.join(artifacts, `${name}.cpu.png`), encodePng(cpu));
-    writeFileSync(path.join(artifacts, `${name}.diff.png`), encodePng(c.diff));
+    writeFileSync(path.join(artifacts, `${prefix}${name}.browser.png`), encodePng(browser));
+    writeFileSync(path.join(artifacts, `${prefix}${name}.cpu.png`), encodePng(cpu));
+    writeFileSync(path.join(artifacts, `${prefix}${name}.diff.png`), encodePng(c.diff));
     const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} % (${(100 * c.maxBoth).toFixed(1)} % where both cover), ${c.over2} of ${c.maskPixels} object pixels off by > 2/255`;
     t.diagnostic(msg);
     if (!expectDifferent) results.push({ name, ...c });
@@ -447,6 +479,21 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     else assert.ok(c.mean < MEAN_LIMIT, msg);
     return c;
   }
+  return { open, shot, check };
+}
+
+describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
+  let tmp, url, page;
+  const results = [];
+  const state = {};
+  const { open, shot, check } = harness('three', state, results);
+
+  before(async () => {
+    Object.assign(state, await setup());
+    ({ tmp, url, page } = state);
+  });
+
+  after(() => printResults('three.js case', results));
 
   test('validator accepts the baked files', () => {
     for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb', 'scene_ir.glb', 'scene_s16.glb', 'scene_c8.glb']) validate(path.join(tmp, f));
@@ -565,6 +612,226 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     await page.waitForFunction(() => window.shbakeReady || window.shbakeError, null, { timeout: 60000 });
     await page.waitForTimeout(500);
     writeFileSync(path.join(pluginDir, 'example.png'), await page.screenshot({ type: 'png' }));
+    await page.setViewportSize({ width: W, height: H });
+  });
+});
+
+// ---------------------------------------------------------------------------------------------
+// Babylon.js loader extension (spec/EXT_sh_radiance_transfer/babylon) in headless Chromium
+
+const babylonDir = path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/babylon');
+const haveBabylon = existsSync(path.join(here, 'node_modules/@babylonjs/core')) && existsSync(path.join(here, 'node_modules/@babylonjs/loaders'));
+const babylonSkip = skipReason || (!haveBabylon && 'tests/browser/node_modules/@babylonjs missing (npm ci in tests/browser)');
+if (!skipReason && !haveBabylon && CI) test('Babylon.js packages (CI=true: required)', () => assert.fail(babylonSkip));
+
+/**
+ * A standalone WGSL module around the Babylon plugin's injected WGSL (shader.js `shaderCode`), with
+ * Babylon's declarations turned into plain WGSL the way Babylon's WGSL processor does it:
+ * `attribute x: T;` → a VertexInputs member, `varying` → a FragmentInputs member, uniforms →
+ * one uniform struct read as `uniforms.x`.
+ */
+function babylonWgslModule(shader, shaderCode) {
+  const vs = shaderCode(shader, 'vertex', 'WGSL'), fs = shaderCode(shader, 'fragment', 'WGSL');
+  const attrs = [...vs.CUSTOM_VERTEX_DEFINITIONS.matchAll(/^attribute (\w+): (\w+);$/gm)].map((m, k) => `@location(${k}) ${m[1]}: ${m[2]},`);
+  assert.equal(attrs.length, shader.attributes, 'one attribute declaration per coefficient attribute');
+  assert.match(vs.CUSTOM_VERTEX_DEFINITIONS, /^varying vSHRadiance: vec3f;$/m);
+  assert.equal(fs.CUSTOM_FRAGMENT_DEFINITIONS, 'varying vSHRadiance: vec3f;');
+  const n2 = shader.bands * shader.bands, K = shader.attributes;
+  const q = shader.quantized ? `shScale: array<vec4f, ${K}>,\n  shOffset: array<vec4f, ${K}>,` : '';
+  return `struct Uniforms {
+  shEnv: array<vec3f, ${n2}>,
+  ${q}
+};
+@group(0) @binding(0) var<uniform> uniforms: Uniforms;
+struct VertexInputs {
+  ${attrs.join('\n  ')}
+};
+struct FragmentInputs {
+  @builtin(position) position: vec4f,
+  @location(0) vSHRadiance: vec3f,
+};
+@vertex fn vs_main(vertexInputs: VertexInputs) -> FragmentInputs {
+  var vertexOutputs: FragmentInputs;
+  vertexOutputs.position = vec4f(0.0, 0.0, 0.0, 1.0);
+${vs.CUSTOM_VERTEX_MAIN_END}
+  return vertexOutputs;
+}
+@fragment fn fs_main(fragmentInputs: FragmentInputs) -> @location(0) vec4f {
+  var surfaceAlbedo: vec3f = vec3f(0.5);
+  ${fs.CUSTOM_FRAGMENT_BEFORE_LIGHTS}
+  surfaceAlbedo = vec3f(0.25);
+  let finalEmissive: vec3f = vec3f(0.0);
+  var finalColor: vec4f = vec4f(surfaceAlbedo, 1.0);
+  ${fs.CUSTOM_FRAGMENT_BEFORE_FOG}
+  return finalColor;
+}
+`;
+}
+
+describe('Babylon.js material plugin WGSL compiles with Chromium\'s WebGPU shader compiler', { skip: babylonSkip }, () => {
+  test('every packing, channel count and storage; a broken module is refused', async (t) => {
+    const { shaderCode } = await import('../../spec/EXT_sh_radiance_transfer/babylon/shader.js');
+    const variants = [
+      { bands: 3, components: 2, channels: 1, attributes: 5, quantized: false },
+      { bands: 3, components: 4, channels: 1, attributes: 3, quantized: true },
+      { bands: 3, components: 4, channels: 3, attributes: 7, quantized: false },
+      { bands: 3, components: 2, channels: 3, attributes: 14, quantized: true },
+      { bands: 4, components: 4, channels: 1, attributes: 4, quantized: false, clampNegative: false },
+      { bands: 2, components: 2, channels: 1, attributes: 2, quantized: true },
+    ];
+    const modules = variants.map((v) => babylonWgslModule(v, shaderCode));
+    // The control: a module that must not compile (a vec2f coefficient attribute read as a vec4f).
+    modules.push(modules[0].replace('shG0: vec2f', 'shG0: vec4f'));
+    const { url } = await setup();
+    const { chromium: pw } = await import('playwright-core');
+    // WebGPU needs the GPU process (no --disable-gpu); SwiftShader provides the adapter.
+    const browser = await pw.launch({
+      executablePath: chromium,
+      headless: true,
+      args: ['--headless', '--no-sandbox', '--enable-unsafe-webgpu', '--use-webgpu-adapter=swiftshader', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'],
+    });
+    try {
+      const page = await browser.newPage();
+      // Any page of the (secure, localhost) origin: WebGPU is only exposed to secure contexts.
+      await page.goto(`${url}/spec/EXT_sh_radiance_transfer/babylon/shader.js`);
+      const out = await page.evaluate(async (sources) => {
+        const adapter = await navigator.gpu?.requestAdapter();
+        if (!adapter) return { error: 'no WebGPU adapter' };
+        const device = await adapter.requestDevice();
+        const results = [];
+        for (const code of sources) {
+          device.pushErrorScope('validation');
+          const module = device.createShaderModule({ code });
+          const info = await module.getCompilationInfo();
+          const scope = await device.popErrorScope();
+          results.push(info.messages.filter((m) => m.type === 'error').map((m) => `${m.lineNum}:${m.linePos} ${m.message}`).concat(scope ? [scope.message] : []));
+        }
+        return { adapter: adapter.info?.description || adapter.info?.vendor || 'adapter', results };
+      }, modules);
+      assert.equal(out.error, undefined, out.error);
+      t.diagnostic(`WebGPU adapter: ${out.adapter}`);
+      variants.forEach((v, i) => assert.deepEqual(out.results[i], [], `${JSON.stringify(v)}:\n${out.results[i].join('\n')}\n${modules[i]}`));
+      assert.ok(out.results.at(-1).length > 0, 'the broken control module must not compile');
+    } finally {
+      await browser.close();
+    }
+  });
+});
+
+describe('Babylon.js loader extension in headless Chromium (WebGL 2, GLSL)', { skip: babylonSkip }, () => {
+  const results = [];
+  const state = {};
+  const { open, shot, check } = harness('babylon', state, results);
+
+  before(async () => Object.assign(state, await setup()));
+  after(() => printResults('Babylon.js case', results));
+
+  /** The glTF attribute names each SH-lit mesh's shTransferK buffers came from, and their storage. */
+  const names = (info) => info.bound.map((b) => b.map((x) => x.gltfName));
+
+  test('validator accepts the Babylon-only bakes', () => {
+    for (const f of ['scene_irt.glb', 'scene_s8.glb', 'scene_b6.glb']) validate(path.join(state.tmp, f));
+  });
+
+  test('unshadowed, texcoord packing (TEXCOORD_0..4 read as shTransfer0..4)', async (t) => {
+    const info = await open('scene_u.glb');
+    assert.equal(info.shaderLanguage, 'GLSL');
+    for (const b of info.bound) {
+      assert.deepEqual(b.map((x) => x.gltfName), ['TEXCOORD_0', 'TEXCOORD_1', 'TEXCOORD_2', 'TEXCOORD_3', 'TEXCOORD_4']);
+      for (const x of b) assert.deepEqual([x.size, x.type, x.normalized], [2, 5126, false]);
+    }
+    check(t, 'unshadowed', await shot(), 'cpu_u.png');
+  });
+
+  test('shadowed, texcoord packing', async (t) => {
+    await open('scene_s.glb');
+    check(t, 'shadowed', await shot(), 'cpu_s.png');
+  });
+
+  test('shadowed, custom packing (_SH_TRANSFER_0..2, which Babylon\'s loader drops)', async (t) => {
+    const info = await open('scene_c.glb');
+    for (const b of info.bound) {
+      assert.deepEqual(b.map((x) => x.gltfName), ['_SH_TRANSFER_0', '_SH_TRANSFER_1', '_SH_TRANSFER_2']);
+      for (const x of b) assert.equal(x.size, 4);
+    }
+    check(t, 'shadowed-custom', await shot(), 'cpu_c.png');
+  });
+
+  test('interreflected RGB ("channels": 3), custom packing and texcoord packing past TEXCOORD_5', async (t) => {
+    const info = await open('scene_ir.glb');
+    for (const n of names(info)) assert.deepEqual(n, Array.from({ length: 7 }, (_, k) => `_SH_TRANSFER_${k}`));
+    const img = await shot();
+    check(t, 'interreflected-rgb', img, 'cpu_ir.png');
+    // The bounced light shows: the shadowed view must not pass (README of three/: 2.2 %).
+    check(t, 'interreflected-vs-shadowed', img, 'cpu_c.png', { expectDifferent: MEAN_LIMIT });
+    // 27 values in 14 VEC2 sets: with POSITION and NORMAL exactly WebGL 2's 16 attributes.
+    const json = glbJson(path.join(state.tmp, 'scene_irt.glb'));
+    for (const p of json.meshes.flatMap((m) => m.primitives)) assert.equal(p.extensions.EXT_sh_radiance_transfer.channels, 3);
+    const infoT = await open('scene_irt.glb');
+    for (const n of names(infoT)) assert.deepEqual(n, Array.from({ length: 14 }, (_, k) => `TEXCOORD_${k}`));
+    check(t, 'interreflected-rgb-texcoord', await shot(), 'cpu_irt.png');
+  });
+
+  test('quantized u16 (texcoord), u8 (texcoord, byteStride 4) and u8 (custom): eq. 15 in the shader', async (t) => {
+    for (const [file, type, cpu, name] of [
+      ['scene_s16.glb', 5123, 'cpu_s16.png', 'shadowed-u16'],
+      ['scene_s8.glb', 5121, 'cpu_s8.png', 'shadowed-u8'],
+      ['scene_c8.glb', 5121, 'cpu_c8.png', 'shadowed-custom-u8'],
+    ]) {
+      const json = glbJson(path.join(state.tmp, file));
+      for (const p of json.meshes.flatMap((m) => m.primitives)) assert.equal(p.extensions.EXT_sh_radiance_transfer.quantization?.componentType, type, file);
+      const info = await open(file);
+      // The loader keeps the integers normalized (the shader sees q in [0, 1]).
+      for (const b of info.bound) for (const x of b) assert.deepEqual([x.type, x.normalized], [type, true], `${file}: ${JSON.stringify(x)}`);
+      check(t, name, await shot(), cpu);
+    }
+  });
+
+  test('6 bands in 18 VEC2 sets: warns at load time and shades the first 5 bands, which equal all 6 here', async (t) => {
+    // Unshadowed transfer has no band 5 (Â_5 = 0, README eq. 7), so the 5-band prefix is exact.
+    const info = await open('scene_b6.glb', '', {
+      reduced: Array(4).fill(/primitive 0: 18 coefficient attributes \("texcoord" packing.*shading the first 5 of 6 bands; bake with --pack custom \(9 attributes\)/),
+    });
+    assert.deepEqual(info.bands, [5, 5, 5, 5]);
+    check(t, '6-bands-prefix', await shot(), 'cpu_b6.png');
+  });
+
+  test('run-time rotation: setRotationY(90) matches `render --env … --rotate-y 90`', async (t) => {
+    await open('scene_hdr.glb');
+    const before = await shot();
+    check(t, 'hdr', before, 'cpu_hdr.png');
+    await state.page.evaluate(() => window.shbake.setRotationY(90));
+    check(t, 'rotated-90', await shot(), 'cpu_hdr_rot90.png');
+    await state.page.evaluate(() => window.shbake.setRotationY(-90));
+    check(t, 'rotated-minus-90-vs-rot90', await shot(), 'cpu_hdr_rot90.png', { expectDifferent: true });
+    await open('scene_hdr.glb', '&rotateY=90');
+    check(t, 'rotated-90-url', await shot(), 'cpu_hdr_rot90.png');
+  });
+
+  test('environment switching: setEnvironment(shbake env --json) matches `render --env …`', async (t) => {
+    await open('scene_u.glb');
+    const env = JSON.parse(readFileSync(path.join(state.tmp, 'env_m60.json'), 'utf8'));
+    await state.page.evaluate((e) => window.shbake.setEnvironment(e), env);
+    check(t, 'env-switch', await shot(), 'cpu_u_env_m60.png');
+    await state.page.evaluate(() => window.shbake.setEnvironment(0));
+    check(t, 'env-switch-back', await shot(), 'cpu_u.png');
+  });
+
+  test('a primitive whose extension names a missing attribute keeps its material, with a warning', async () => {
+    const gltf = JSON.parse(readFileSync(path.join(state.tmp, 'scene_g.gltf'), 'utf8'));
+    gltf.meshes[1].primitives[0].extensions.EXT_sh_radiance_transfer.attributes[4] = 'TEXCOORD_9';
+    writeFileSync(path.join(state.tmp, 'scene_bad.gltf'), JSON.stringify(gltf));
+    await open('scene_bad.gltf', '', { primitives: 3, skipped: [/mesh 1 \(sphere\) primitive 0: attribute TEXCOORD_9 is missing/] });
+  });
+
+  test('README image', { skip: process.env.UPDATE_SCREENSHOTS !== '1' && 'set UPDATE_SCREENSHOTS=1 to rewrite it' }, async () => {
+    const { page, url } = state;
+    await page.setViewportSize({ width: 2 * W, height: H });
+    await page.goto(`${url}/spec/EXT_sh_radiance_transfer/babylon/example.html?model=/data/scene_s.glb`);
+    await page.waitForFunction(() => window.shbakeReady || window.shbakeError, null, { timeout: 60000 });
+    assert.equal(await page.evaluate(() => window.shbakeError), undefined);
+    await page.waitForTimeout(500);
+    writeFileSync(path.join(babylonDir, 'example.png'), await page.screenshot({ type: 'png' }));
     await page.setViewportSize({ width: W, height: H });
   });
 });
