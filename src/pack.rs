@@ -626,8 +626,8 @@ pub fn limit_warnings(packing: Packing, names: &[String], existing: usize) -> Ve
             if !over.is_empty() {
                 warnings.push(format!(
                     "uses TEXCOORD sets up to TEXCOORD_{highest}, beyond what the stock glTF \
-                     loader{} of {} map{} (the three.js plugin in spec/ reads every set; \
-                     --pack custom needs fewer)",
+                     loader{} of {} map{} (the three.js and Babylon.js integrations in spec/ \
+                     read every set; --pack custom needs fewer)",
                     if over.len() == 1 { "" } else { "s" },
                     over.join(", "),
                     if over.len() == 1 { "s" } else { "" }

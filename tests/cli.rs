@@ -997,7 +997,7 @@ fn engine_limit_warning_is_said_once_per_bake() {
         texcoord[0]
     );
     assert!(
-        texcoord[0].contains("the three.js plugin in spec/ reads every set"),
+        texcoord[0].contains("the three.js and Babylon.js integrations in spec/ read every set"),
         "{}",
         texcoord[0]
     );
