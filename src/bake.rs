@@ -731,6 +731,8 @@ pub fn finish(
             transfer::TransferKind::Interreflected => Some(transfer::Importance::Cosine),
             transfer::TransferKind::Shadowed => Some(opts.transfer.importance),
         },
+        seed: (opts.transfer.kind != transfer::TransferKind::Unshadowed)
+            .then_some(opts.transfer.seed),
         environments: envs,
         default_environment: 0,
         packing: opts.packing,

@@ -107,6 +107,11 @@ pub struct Primitive {
     /// Informative.
     #[serde(default, skip_serializing_if = "Option::is_none", with = "by_name_opt")]
     pub importance: Option<Importance>,
+    /// Ray-traced transfers: the seed of the rays' random sequences (each vertex draws from the
+    /// seed and its own index). Informative: with the same input, options and seed a bake is
+    /// byte-identical.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
 }
 
 /// `quantization` of a primitive: its attributes are normalized unsigned integers q ∈ [0, 1] and

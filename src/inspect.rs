@@ -60,6 +60,8 @@ pub struct PrimitiveSummary {
     /// The informative and storage fields: point set, warp, bounces, quantized component type.
     pub sampler: Option<String>,
     pub importance: Option<String>,
+    /// Ray-traced transfers: the bake's seed.
+    pub seed: Option<u64>,
     pub bounces: Option<usize>,
     pub quantization: Option<u64>,
     /// Vertex count of the SH attributes (0 when they could not be read).
@@ -82,6 +84,8 @@ pub struct Summary {
     /// A hash of the asset's bytes ([`content_hash`]), so that a change the summary does not
     /// show (a material, a node, a texture) still changes the text.
     pub content: Option<u64>,
+    /// Coefficient sets that lost their extension object ([`crate::orphans`]).
+    pub orphans: Vec<crate::orphans::Orphan>,
 }
 
 /// FNV-1a (64-bit) of `parts` in order, each preceded by its length: a change detector for the
@@ -142,6 +146,7 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
                 samples: None,
                 sampler: None,
                 importance: None,
+                seed: None,
                 bounces: None,
                 quantization: None,
                 vertices: 0,
@@ -160,6 +165,7 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
                     s.samples = Some(ext.samples);
                     s.sampler = ext.sampler.map(|v| v.name().to_string());
                     s.importance = ext.importance.map(|v| v.name().to_string());
+                    s.seed = ext.seed;
                     s.bounces = ext.bounces;
                     s.quantization = ext.quantization.as_ref().map(|q| q.component_type);
                     match statistics(prim, &ext, &read_accessor) {
@@ -181,6 +187,7 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
         primitives,
         error,
         content: None,
+        orphans: crate::orphans::find(json, &read_accessor),
     }
 }
 
@@ -419,9 +426,10 @@ impl Summary {
             ));
             let text = |v: &Option<String>| v.clone().unwrap_or_else(|| "-".into());
             out.push_str(&format!(
-                "    sampler {}, importance {}, bounces {}, quantization {}\n",
+                "    sampler {}, importance {}, seed {}, bounces {}, quantization {}\n",
                 text(&p.sampler),
                 text(&p.importance),
+                p.seed.map_or_else(|| "-".to_string(), |s| s.to_string()),
                 p.bounces.map_or_else(|| "-".to_string(), |b| b.to_string()),
                 p.quantization
                     .map_or_else(|| "none".to_string(), |c| c.to_string()),
@@ -449,6 +457,15 @@ impl Summary {
                     fixed(st.max),
                     fixed(st.mean)
                 ));
+            }
+        }
+        if !self.orphans.is_empty() {
+            out.push_str(&format!(
+                "orphaned coefficient sets (no {ext} object): {}\n",
+                self.orphans.len()
+            ));
+            for o in &self.orphans {
+                out.push_str(&format!("  {}\n", o.describe()));
             }
         }
         if let Some(h) = self.content {
@@ -534,6 +551,7 @@ impl Summary {
                     "importance".into(),
                     p.importance.clone().map_or(Value::Null, Value::from),
                 );
+                o.insert("seed".into(), p.seed.map_or(Value::Null, Value::from));
                 o.insert("bounces".into(), p.bounces.map_or(Value::Null, Value::from));
                 o.insert(
                     "quantization".into(),
@@ -562,6 +580,23 @@ impl Summary {
             })
             .collect();
         root.insert("primitives".into(), Value::Array(prims));
+        if !self.orphans.is_empty() {
+            let orphans = self
+                .orphans
+                .iter()
+                .map(|o| {
+                    serde_json::json!({
+                        "mesh": o.mesh,
+                        "primitive": o.primitive,
+                        "packing": o.packing.name(),
+                        "attributes": o.attributes,
+                        "bands": o.layout.map(|l| l.0),
+                        "channels": o.layout.map(|l| l.1),
+                    })
+                })
+                .collect();
+            root.insert("orphans".into(), Value::Array(orphans));
+        }
         if let Some(h) = self.content {
             root.insert("content".into(), Value::from(format!("fnv1a-64 {h:016x}")));
         }

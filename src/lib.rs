@@ -40,6 +40,7 @@ pub(crate) mod fsutil;
 pub mod inspect;
 pub mod math;
 pub mod memory;
+pub mod orphans;
 pub mod pack;
 pub mod preview;
 pub mod render;

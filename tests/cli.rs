@@ -948,7 +948,12 @@ fn inspect_text_shows_every_change_and_no_rebake_noise() {
         a.contains("      L   8  2   2 "),
         "every coefficient is listed:\n{a}"
     );
-    assert!(a.contains("sampler fibonacci, importance cosine"), "{a}");
+    assert!(
+        a.contains("sampler fibonacci, importance cosine, seed 0,"),
+        "{a}"
+    );
+    let seeded = inspect(&bake("s.glb", &["--seed", "7"]));
+    assert!(seeded.contains(", seed 7,"), "{seeded}");
 
     let r = inspect(&bake("r.glb", &["--rotate-y", "30"]));
     let changed: Vec<&str> = r.lines().filter(|l| !a.lines().any(|x| x == *l)).collect();
@@ -973,6 +978,105 @@ fn inspect_text_shows_every_change_and_no_rebake_noise() {
     let diff: Vec<&str> = e.lines().filter(|l| !a.lines().any(|x| x == *l)).collect();
     assert_eq!(diff.len(), 1, "{diff:?}");
     assert!(diff[0].starts_with("content: fnv1a-64 "), "{diff:?}");
+}
+
+/// A baked asset whose extension a tool dropped keeps its coefficient sets as anonymous
+/// TEXCOORD (or `_SH_TRANSFER_`) attributes. `inspect` names them and exits 3; a bake replaces
+/// them (and says so) instead of stacking new sets beside them.
+#[test]
+fn orphaned_coefficient_sets_are_named_and_replaced() {
+    let dir = tempdir();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("samples/scene.gltf");
+    let bake = |input: &Path, name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut a = vec!["bake".to_string(), s(input), "-o".into(), s(&out)];
+        a.extend(
+            ["--samples", "16"]
+                .iter()
+                .chain(extra)
+                .map(|x| x.to_string()),
+        );
+        let run = shbake(&a);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        (out, run.stderr)
+    };
+    // What a tool that does not know the extension writes: the same file without it.
+    let strip = |baked: &Path, name: &str| {
+        let asset = shbake::scene::asset::read(baked).expect("read");
+        let mut json = asset.json.clone();
+        json["extensions"]
+            .as_object_mut()
+            .unwrap()
+            .remove(shbake::extension::NAME);
+        json.as_object_mut().unwrap().remove("extensionsUsed");
+        for mesh in json["meshes"].as_array_mut().unwrap() {
+            for prim in mesh["primitives"].as_array_mut().unwrap() {
+                prim.as_object_mut().unwrap().remove("extensions");
+            }
+        }
+        let p = dir.path().join(name);
+        std::fs::write(&p, glb(&json, &asset.buffers[0])).expect("write");
+        p
+    };
+    let attrs = |p: &Path| -> Vec<Vec<String>> {
+        let json = crate::common::json_of(p);
+        json["meshes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|m| m["primitives"].as_array().unwrap().iter())
+            .map(|p| {
+                p["attributes"]
+                    .as_object()
+                    .unwrap()
+                    .keys()
+                    .cloned()
+                    .collect()
+            })
+            .collect()
+    };
+    for (packing, set) in [("texcoord", "TEXCOORD_4"), ("custom", "_SH_TRANSFER_2")] {
+        let (baked, _) = bake(&scene, &format!("{packing}.glb"), &["--pack", packing]);
+        let stripped = strip(&baked, &format!("{packing}-stripped.glb"));
+        let run = shbake(&["inspect".to_string(), s(&stripped)]);
+        assert_eq!(run.code, 3, "{}{}", run.stdout, run.stderr);
+        assert!(
+            run.stdout
+                .contains("orphaned coefficient sets (no EXT_sh_radiance_transfer object): 4"),
+            "{}",
+            run.stdout
+        );
+        assert!(
+            run.stderr.contains(&format!("{packing}-stripped.glb"))
+                && run.stderr.contains("mesh 0 primitive 0: ")
+                && run.stderr.contains(set),
+            "{}",
+            run.stderr
+        );
+        // Re-baked with the same options: the same attribute names as the first bake.
+        let (again, stderr) = bake(
+            &stripped,
+            &format!("{packing}-again.glb"),
+            &["--pack", packing],
+        );
+        assert!(
+            stderr.contains("4 primitives (") && stderr.contains("replaced coefficient sets"),
+            "{stderr}"
+        );
+        assert_eq!(attrs(&again), attrs(&baked), "{packing}: sets stacked");
+        let run = shbake(&["inspect".to_string(), s(&again)]);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        crate::common::validate(&again);
+    }
+    // Custom sets re-baked with texcoord packing: the old sets go, the new ones start at 0.
+    let stripped = dir.path().join("custom-stripped.glb");
+    let (mixed, _) = bake(&stripped, "mixed.glb", &[]);
+    let texcoord = dir.path().join("texcoord.glb");
+    assert_eq!(attrs(&mixed), attrs(&texcoord));
+    // A plain asset has none.
+    let run = shbake(&["inspect".to_string(), s(&scene)]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert!(!run.stdout.contains("orphaned"), "{}", run.stdout);
 }
 
 /// An asset with nothing to bake (no scene; a scene whose only primitive is POINTS) is refused

@@ -268,6 +268,7 @@ fn baked<'a>(placements: &'a [Placement], transfer: &'a Transfer, packing: Packi
         samples: 0,
         sampler: None,
         importance: None,
+        seed: None,
         environments: environments(transfer.bands),
         default_environment: 0,
         packing,
@@ -531,6 +532,7 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
             quantization: None,
             sampler: None,
             importance: None,
+            seed: None,
         }
     );
     assert_eq!(

@@ -218,6 +218,7 @@ fn write_direct(
         samples: if kind == "unshadowed" { 0 } else { 64 },
         sampler: (kind != "unshadowed").then_some(PointSet::Fibonacci),
         importance: (kind != "unshadowed").then_some(Importance::Cosine),
+        seed: (kind != "unshadowed").then_some(1),
         environments: vec![env().project(3).unwrap()],
         default_environment: 0,
         packing: Packing::Texcoord,

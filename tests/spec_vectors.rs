@@ -526,6 +526,7 @@ fn sample_primitive() -> Primitive {
         quantization: None,
         sampler: None,
         importance: None,
+        seed: Some(9),
     }
 }
 
@@ -634,6 +635,7 @@ fn schemas_mirror_the_extension_types() {
         "quantization",
         "sampler",
         "importance",
+        "seed",
     ]
     .into();
     for (name, value) in &cases {
@@ -674,6 +676,7 @@ fn schemas_mirror_the_extension_types() {
                         "quantization",
                         "sampler",
                         "importance",
+                        "seed",
                     ]
                     .into(),
                 )

@@ -490,7 +490,19 @@ pub fn run() -> Result<()> {
             } else {
                 print!("{}", summary.to_text());
             }
-            Ok(())
+            if summary.orphans.is_empty() {
+                return Ok(());
+            }
+            // After the full report: coefficient sets nobody can interpret are an input fault.
+            let list: Vec<String> = summary.orphans.iter().map(|o| o.describe()).collect();
+            Err(Error::invalid(
+                &file,
+                format!(
+                    "coefficient sets without their {} object ({}): a tool dropped the extension; bake again to replace them",
+                    shbake::extension::NAME,
+                    list.join("; ")
+                ),
+            ))
         }
         Command::Render(args) => render::run_render(&args),
         Command::Accuracy(args) => accuracy::run_accuracy(&args),

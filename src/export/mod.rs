@@ -76,6 +76,9 @@ pub struct Baked<'a> {
     /// extension's `sampler` and `importance`.
     pub sampler: Option<PointSet>,
     pub importance: Option<Importance>,
+    /// Ray-traced transfers: the seed of the rays (`--seed`), recorded as the extension's
+    /// `seed`.
+    pub seed: Option<u64>,
     /// Projected environments (replace any environments of an earlier bake).
     pub environments: Vec<Environment>,
     /// Index into `environments` every baked primitive refers to.
@@ -260,6 +263,13 @@ impl Doc<'_> {
         // Accessors/bufferViews referenced more than once may not be overwritten in place.
         let refs = self.reference_counts();
         let mut pass = primitive::Pass::default();
+        let asset = self.asset;
+        pass.orphans = crate::orphans::find(&asset.json, |i| {
+            crate::scene::accessor::read_f32(asset, i).map(|d| d.data)
+        })
+        .into_iter()
+        .map(|o| ((o.mesh, o.primitive), o.attributes))
+        .collect();
         let mut baked_prims = BTreeSet::new();
         for (p, pl) in baked.placements.iter().enumerate() {
             if !sharing.writes[p] {

@@ -17,6 +17,9 @@ use serde_json::{Map, Value};
 pub(super) struct Pass<'m> {
     pub(super) cache: unweld::Cache<'m>,
     pub(super) limits: LimitWarnings,
+    /// (mesh, primitive) of the input → its coefficient sets that lost their extension object
+    /// ([`crate::orphans`]): replaced like an earlier bake's.
+    pub(super) orphans: std::collections::HashMap<(usize, usize), Vec<String>>,
 }
 
 /// The packing's engine-limit warnings ([`pack::limit_warnings`]), grouped by message so that a
@@ -83,7 +86,17 @@ impl Doc<'_> {
             .ok_or_else(|| {
                 Error::invalid_at(self.path(), format!("{pptr}/attributes"), "missing")
             })?;
-        let old = drop_previous(&prim, &mut attrs, mesh, pl.primitive, summary);
+        let orphaned = pass.orphans.get(&(pl.mesh, pl.primitive));
+        let old = drop_previous(&prim, &mut attrs, orphaned, mesh, pl.primitive, summary);
+        if let Some(sets) = orphaned {
+            pass.limits.add(
+                &format!(
+                    "replaced coefficient sets that had lost their {} object instead of adding new ones beside them",
+                    extension::NAME
+                ),
+                format!("mesh {mesh} primitive {} ({})", pl.primitive, sets.join(" ")),
+            );
+        }
         let mut new_prim = prim.as_object().cloned().unwrap_or_default();
         match &pl.unweld {
             None => self.check_vertex_count(p, &pptr, &attrs, pl.positions.len())?,
@@ -289,16 +302,23 @@ fn check_coefficients(p: usize, coeffs: &[f32], vertices: usize, baked: &Baked) 
 }
 
 /// Re-bake: removes from `attrs` the attributes an earlier bake listed in the primitive's
-/// extension object; returns their accessors, in list order.
+/// extension object, or the `orphaned` sets of an earlier bake whose object a tool dropped;
+/// returns their accessors, in list order.
 fn drop_previous(
     prim: &Value,
     attrs: &mut Map<String, Value>,
+    orphaned: Option<&Vec<String>>,
     mesh: usize,
     primitive: usize,
     summary: &mut WriteSummary,
 ) -> Vec<usize> {
     let mut old: Vec<usize> = Vec::new();
     let Some(ext) = prim.get("extensions").and_then(|e| e.get(extension::NAME)) else {
+        for name in orphaned.into_iter().flatten() {
+            if let Some(a) = attrs.shift_remove(name).and_then(|v| v.as_u64()) {
+                old.push(a as usize);
+            }
+        }
         return old;
     };
     match ext.get("attributes").and_then(Value::as_array) {
@@ -343,5 +363,6 @@ fn extension_object(baked: &Baked, packed: &Packed) -> extension::Primitive {
             }),
         sampler: baked.sampler,
         importance: baked.importance,
+        seed: baked.seed,
     }
 }

@@ -453,7 +453,7 @@ export function defineEXTSHRadianceTransfer(core) {
 
 /** The spec's property order, for readable output. */
 function orderDef(def) {
-  const order = ['transfer', 'bands', 'packing', 'attributes', 'environment', 'samples', 'channels', 'bounces', 'quantization', 'sampler', 'importance'];
+  const order = ['transfer', 'bands', 'packing', 'attributes', 'environment', 'samples', 'channels', 'bounces', 'quantization', 'sampler', 'importance', 'seed'];
   const out = {};
   for (const k of order) if (k in def) out[k] = def[k];
   for (const k of Object.keys(def)) if (!(k in out)) out[k] = def[k];
