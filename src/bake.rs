@@ -65,6 +65,30 @@ impl EnvInput {
         Ok(self.windowed(self.project_raw(bands)?))
     }
 
+    /// The map's dominant small sources ([`env::lights::extract`], at most `max`), rotated and
+    /// scaled as its projection is: directions in glTF axes, irradiance in the units of the
+    /// coefficients.
+    ///
+    /// # Errors
+    /// [`Error::Unsupported`] for a map that is not equirectangular.
+    pub fn lights(&self, max: usize) -> Result<Vec<env::lights::Light>> {
+        if self.map.layout != Layout::Equirect {
+            return Err(Error::unsupported(
+                &self.source,
+                format!(
+                    "finding lights needs an equirectangular map, this one is {}",
+                    self.map.layout.name()
+                ),
+            ));
+        }
+        let mut lights = env::lights::extract(&self.map.image, max).lights;
+        for l in &mut lights {
+            l.direction = self.rotation * l.direction;
+            l.irradiance = l.irradiance.map(|e| e * self.scale);
+        }
+        Ok(lights)
+    }
+
     /// The map projected onto `bands` bands, rotated and scaled, before windowing.
     fn project_raw(&self, bands: usize) -> Result<env::ShRgb> {
         let mut sh = self

@@ -628,3 +628,56 @@ fn corpus_orientation_latlong_is_tiled_mipmapped() {
     assert_eq!((env.width, env.height), (1024, 512));
     assert!(env.data.iter().any(|p| p.iter().any(|&c| c > 0.0)));
 }
+
+/// The default sky's sun is found where `env::default` puts it, with the disc's analytic
+/// energy SUN_RADIANCE·2π(1 − cos r) (its glow excepted: within 10%), and `shbake env --lights`
+/// lists it; of the corpus maps, the sunny `pedestrian_overpass_1k.hdr` has one light and the
+/// soft `royal_esplanade_1k.hdr` none.
+#[test]
+fn lights_of_the_default_sky_and_the_corpus_maps() {
+    use shbake::env::default::{SUN_DIR, SUN_RADIANCE, SUN_RADIUS_DEG};
+    let lights = shbake::bake::EnvInput::default_env(1024, 512)
+        .lights(4)
+        .unwrap();
+    assert_eq!(lights.len(), 1);
+    let l = &lights[0];
+    assert!(
+        l.direction.angle_between(SUN_DIR) < 0.1f64.to_radians(),
+        "{}",
+        l.direction
+    );
+    let disc = 2.0 * PI * (1.0 - SUN_RADIUS_DEG.to_radians().cos());
+    for ch in 0..3 {
+        let ratio = l.irradiance[ch] / (SUN_RADIANCE[ch] * disc);
+        assert!((1.0..1.1).contains(&ratio), "channel {ch}: {ratio}");
+    }
+    let run = common::shbake(&["env", "--lights", "auto"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert!(
+        run.stdout.contains("lights: 1\n  [0] direction 0.709")
+            && run.stdout.contains("(elevation 35.00°, azimuth 30.00°)"),
+        "{}",
+        run.stdout
+    );
+    let run = common::shbake(&["env", "--lights", "many"]);
+    assert_eq!(run.code, 2, "{}", run.stderr);
+    let Some(dir) = corpus_env() else { return };
+    for (map, count) in [
+        ("pedestrian_overpass_1k.hdr", 1),
+        ("royal_esplanade_1k.hdr", 0),
+    ] {
+        let p = dir.join("hdr_polyhaven_1k").join(map);
+        let run = common::shbake(&[
+            "env".to_string(),
+            p.display().to_string(),
+            "--lights".into(),
+            "auto".into(),
+        ]);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        assert!(
+            run.stdout.contains(&format!("lights: {count}\n")),
+            "{map}: {}",
+            run.stdout
+        );
+    }
+}

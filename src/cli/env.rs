@@ -7,16 +7,64 @@ pub(super) fn run_env(args: &EnvArgs) -> Result<()> {
     shbake::transfer::check_bands(args.bands)?;
     let input = args.source.input(args.file.as_deref())?;
     let env = input.project(args.bands)?;
+    let lights = input.lights(args.lights)?;
     if args.json {
-        println!("{}", env_json(&input, &env));
+        let mut json = env_json(&input, &env);
+        if args.lights > 0 {
+            json["lights"] = lights.iter().map(light_json).collect();
+        }
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json).unwrap_or_default()
+        );
     } else {
         print!("{}", env_table(&input, &env));
+        if args.lights > 0 {
+            print!("{}", lights_table(&lights));
+        }
     }
     Ok(())
 }
 
+fn light_json(l: &shbake::env::lights::Light) -> serde_json::Value {
+    serde_json::json!({
+        "direction": l.direction.to_array(),
+        "irradiance": l.irradiance,
+        "angularRadius": l.angular_radius,
+        "share": l.share,
+    })
+}
+
+/// One line per light: direction (glTF axes, elevation above the horizon, azimuth from +X
+/// toward +Z), angular radius, irradiance and share of the map's power.
+fn lights_table(lights: &[shbake::env::lights::Light]) -> String {
+    use std::fmt::Write;
+    let mut s = format!("lights: {}\n", lights.len());
+    for (i, l) in lights.iter().enumerate() {
+        let d = l.direction;
+        let _ = writeln!(
+            s,
+            "  [{i}] direction {:.6} {:.6} {:.6} (elevation {:.2}°, azimuth {:.2}°), angular radius {:.3}°, irradiance {:.6e} {:.6e} {:.6e}, {:.1}% of the power",
+            d.x,
+            d.y,
+            d.z,
+            d.y.clamp(-1.0, 1.0).asin().to_degrees(),
+            d.z.atan2(d.x).to_degrees(),
+            l.angular_radius.to_degrees(),
+            l.irradiance[0],
+            l.irradiance[1],
+            l.irradiance[2],
+            l.share * 100.0
+        );
+    }
+    s
+}
+
 /// Stable JSON: keys in fixed order, shortest round-trip numbers.
-fn env_json(input: &shbake::bake::EnvInput, env: &shbake::extension::Environment) -> String {
+fn env_json(
+    input: &shbake::bake::EnvInput,
+    env: &shbake::extension::Environment,
+) -> serde_json::Value {
     let coeffs: Vec<serde_json::Value> = env
         .coefficients
         .iter()
@@ -36,7 +84,7 @@ fn env_json(input: &shbake::bake::EnvInput, env: &shbake::extension::Environment
     obj.insert("basis".into(), shbake::extension::BASIS.into());
     obj.insert("bands".into(), env.bands.into());
     obj.insert("coefficients".into(), coeffs.into());
-    serde_json::to_string_pretty(&serde_json::Value::Object(obj)).unwrap_or_default()
+    serde_json::Value::Object(obj)
 }
 
 fn env_table(input: &shbake::bake::EnvInput, env: &shbake::extension::Environment) -> String {

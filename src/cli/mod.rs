@@ -207,8 +207,23 @@ struct EnvArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+    /// Also list the map's dominant small sources (a sun, lamps), which SH holds poorly:
+    /// `auto` (up to 4), a count N, or `off`.
+    #[arg(long, default_value = "off", value_parser = parse_lights)]
+    lights: usize,
     #[command(flatten)]
     source: EnvSource,
+}
+
+/// `--lights auto|off|N` as a light count.
+fn parse_lights(s: &str) -> std::result::Result<usize, String> {
+    match s {
+        "off" => Ok(0),
+        "auto" => Ok(shbake::env::lights::AUTO_MAX),
+        n => n
+            .parse()
+            .map_err(|_| format!("expected auto, off or a light count, got {n:?}")),
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

@@ -7,6 +7,7 @@
 pub mod default;
 pub mod ibl;
 pub mod layout;
+pub mod lights;
 pub mod load;
 pub mod project;
 
