@@ -9,7 +9,7 @@ use crate::export::{self, Baked, WriteSummary};
 use crate::extension::{self, Environment};
 use crate::math::window::{self, WindowKind};
 use crate::memory;
-use crate::pack::{self, Packing, QuantizeChoice, QuantizeReport};
+use crate::pack::{self, Engine, Packing, QuantizeChoice, QuantizeReport};
 use crate::scene::asset::SourceAsset;
 use crate::scene::{self, Scene, Skipped};
 use crate::transfer::adaptive::{self, AdaptiveOptions, SampleStats};
@@ -100,7 +100,13 @@ impl EnvInput {
 #[derive(Debug, Clone)]
 pub struct BakeOptions {
     pub transfer: TransferOptions,
+    /// `--pack`; [`Engine::packing`] of `engine` unless given. A packing the engine drops
+    /// is baked as asked, with a warning ([`pack::packing_warning`]).
     pub packing: Packing,
+    /// `--engine`: whose limits the bake warns about (default [`Engine::Any`]: the
+    /// `"texcoord"` packing and the stock-loader warnings of before the option existed).
+    /// Recorded in `--report` and the summary, not in the asset.
+    pub engine: Engine,
     /// `--quantize`: component type of the SH accessors (default f32).
     pub quantize: QuantizeChoice,
     /// `--tolerance`: relative RMS error of the shaded result Σ L_i g_i over the vertices, worst
@@ -238,7 +244,8 @@ impl Default for BakeOptions {
     fn default() -> Self {
         BakeOptions {
             transfer: TransferOptions::default(),
-            packing: Packing::Texcoord,
+            packing: Engine::Any.packing(),
+            engine: Engine::Any,
             quantize: QuantizeChoice::default(),
             tolerance: DEFAULT_TOLERANCE,
             scene: None,
@@ -734,6 +741,7 @@ pub fn finish(
         environments: envs,
         default_environment: 0,
         packing: opts.packing,
+        engine: opts.engine,
         storage: quantization.chosen,
         in_place: opts.in_place,
         tolerance: opts.tolerance,

@@ -13,6 +13,9 @@
 use crate::error::{Error, Result};
 use crate::shading::{radiance_error, ErrorSum};
 
+mod engine;
+pub use engine::{packing_warning, Engine, Overflow};
+
 /// How coefficients are stored on a primitive.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Packing {
@@ -143,8 +146,12 @@ pub struct Packed {
     /// `data[j]`: vertex-major c-component elements of `names[j]`: the coefficients for
     /// [`Storage::F32`], the normalized values q ∈ [0, 1] (as f32) when quantized.
     pub data: Vec<Vec<f32>>,
-    /// Engine-limit warnings (see [`limit_warnings`]).
+    /// Engine-limit warnings that read the same for every primitive they concern (see
+    /// [`limit_warnings`]).
     pub warnings: Vec<String>,
+    /// TEXCOORD sets past the target engine's limit; the primitives of a bake share one
+    /// warning ([`Overflow::warning`]).
+    pub overflow: Option<Overflow>,
     /// Component type of the accessors.
     pub storage: Storage,
     /// Offsets and scales (`None` for [`Storage::F32`]).
@@ -155,35 +162,50 @@ pub struct Packed {
     pub bytes: Vec<Vec<u8>>,
 }
 
-/// [`attribute_names`] + [`pack`] + [`limit_warnings`] for one primitive, stored as f32.
+/// How a bake lays out every primitive's coefficients, and for whom.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Bands n and channels (1, or 3 for RGB transfer): channels·n² coefficients per vertex.
+    pub bands: usize,
+    pub channels: usize,
+    pub packing: Packing,
+    /// Component type of the accessors.
+    pub storage: Storage,
+    /// The engine whose limits the warnings check.
+    pub engine: Engine,
+}
+
+impl Layout {
+    /// f32 coefficients of one-channel `bands`-band transfer, for no engine in particular.
+    #[must_use]
+    pub fn new(bands: usize, packing: Packing) -> Self {
+        Layout {
+            bands,
+            channels: 1,
+            packing,
+            storage: Storage::F32,
+            engine: Engine::Any,
+        }
+    }
+
+    /// Coefficients per vertex: channels·bands².
+    #[must_use]
+    pub fn coeffs(&self) -> usize {
+        self.channels * self.bands * self.bands
+    }
+}
+
+/// [`attribute_names`] + [`pack`] + [`limit_warnings`] for one primitive: `coeffs` holds
+/// `vertices` × [`Layout::coeffs`] values, stored as `layout.storage` (quantized per
+/// coefficient over this primitive's vertices, [`quantization`]).
 pub fn pack_primitive<S: AsRef<str>>(
     coeffs: &[f32],
     vertices: usize,
-    coeffs_per_vertex: usize,
-    packing: Packing,
+    layout: &Layout,
     existing: &[S],
 ) -> Result<Packed> {
-    pack_primitive_as(
-        coeffs,
-        vertices,
-        coeffs_per_vertex,
-        packing,
-        Storage::F32,
-        existing,
-    )
-}
-
-/// [`pack_primitive`] with the accessors stored as `storage` (quantized per coefficient over
-/// this primitive's vertices, [`quantization`]).
-pub fn pack_primitive_as<S: AsRef<str>>(
-    coeffs: &[f32],
-    vertices: usize,
-    coeffs_per_vertex: usize,
-    packing: Packing,
-    storage: Storage,
-    existing: &[S],
-) -> Result<Packed> {
-    let quant = quantization(coeffs, vertices, coeffs_per_vertex, storage)?;
+    let (packing, storage, n) = (layout.packing, layout.storage, layout.coeffs());
+    let quant = quantization(coeffs, vertices, n, storage)?;
     let stored: std::borrow::Cow<[f32]> = match &quant {
         None => coeffs.into(),
         Some(q) => q
@@ -193,18 +215,27 @@ pub fn pack_primitive_as<S: AsRef<str>>(
             .collect::<Vec<f32>>()
             .into(),
     };
-    let data = pack(&stored, vertices, coeffs_per_vertex, packing)?;
+    let data = pack(&stored, vertices, n, packing)?;
     let bytes = data
         .iter()
         .map(|d| encode(d, packing.components(), storage))
         .collect();
-    let names = attribute_names(packing, coeffs_per_vertex, existing);
-    let warnings = limit_warnings(packing, &names, existing.len());
+    let names = attribute_names(packing, n, existing);
+    let warnings = limit_warnings(layout.engine, packing, &names, existing.len());
+    let overflow = Overflow::of(
+        layout.engine,
+        packing,
+        layout.bands,
+        layout.channels,
+        &names,
+        existing,
+    );
     Ok(Packed {
         packing,
         names,
         data,
         warnings,
+        overflow,
         storage,
         quantization: quant,
         bytes,
@@ -598,27 +629,26 @@ pub fn choose(candidates: &[Candidate], tolerance: f64) -> Storage {
         .map_or(Storage::F32, |c| c.storage)
 }
 
-/// Highest TEXCOORD set index each engine reads (inclusive), for the warnings.
-const TEXCOORD_LIMITS: [(&str, usize); 5] = [
-    ("Bevy/Filament", 1),
-    ("three.js", 3),
-    ("Babylon.js", 5),
-    ("Godot", 7),
-    ("Unity glTFast", 7),
-];
-
 /// WebGL2 guarantees this many vertex attribute slots (MAX_VERTEX_ATTRIBS ≥ 16).
 pub const WEBGL2_ATTRIBUTES: usize = 16;
 
-/// Warnings for a packing that exceeds common engine limits: the highest new TEXCOORD set
-/// beyond what Bevy/Filament (0–1), three.js (0–3), Babylon.js (0–5), Godot (0–7) or Unity glTFast
-/// (8 sets) read, and a total attribute count (`existing` + new) above WebGL2's guaranteed 16.
+/// The warnings of one primitive that read the same for every primitive they concern:
+/// `packing` dropped entirely by `engine` ([`packing_warning`]); for [`Engine::Any`], the highest
+/// new TEXCOORD set beyond what Bevy/Filament (0–1), three.js (0–3), Babylon.js (0–5), Godot
+/// (0–7) or Unity glTFast (8 sets) read with their stock loaders; and a total attribute count
+/// (`existing` + new) above WebGL2's guaranteed 16. A chosen engine's own TEXCOORD limit is an
+/// [`Overflow`].
 #[must_use]
-pub fn limit_warnings(packing: Packing, names: &[String], existing: usize) -> Vec<String> {
-    let mut warnings = Vec::new();
-    if packing == Packing::Texcoord {
+pub fn limit_warnings(
+    engine: Engine,
+    packing: Packing,
+    names: &[String],
+    existing: usize,
+) -> Vec<String> {
+    let mut warnings: Vec<String> = packing_warning(engine, packing).into_iter().collect();
+    if packing == Packing::Texcoord && engine == Engine::Any {
         if let Some(highest) = names.iter().filter_map(|n| set_index(n, "TEXCOORD_")).max() {
-            let over: Vec<String> = TEXCOORD_LIMITS
+            let over: Vec<String> = engine::STOCK_TEXCOORD_LIMITS
                 .iter()
                 .filter(|&&(_, limit)| highest > limit)
                 .map(|&(engine, limit)| format!("{engine} (TEXCOORD_0..{limit})"))
@@ -627,7 +657,7 @@ pub fn limit_warnings(packing: Packing, names: &[String], existing: usize) -> Ve
                 warnings.push(format!(
                     "uses TEXCOORD sets up to TEXCOORD_{highest}, beyond what the stock glTF \
                      loader{} of {} map{} (the three.js and Babylon.js integrations in spec/ \
-                     read every set; --pack custom needs fewer)",
+                     read every set; --pack custom needs fewer; --engine E checks only E's limits)",
                     if over.len() == 1 { "" } else { "s" },
                     over.join(", "),
                     if over.len() == 1 { "s" } else { "" }
@@ -775,30 +805,23 @@ mod tests {
         assert_eq!(Storage::U8.bytes_per_vertex(Packing::Texcoord, 9), 20);
         assert_eq!(Storage::U8.bytes_per_vertex(Packing::Custom, 9), 12);
         // u8 VEC2 bytes carry 2 padding bytes per element.
-        let p = pack_primitive_as(
-            &[0.0, 1.0, 0.5],
-            3,
-            1,
-            Packing::Texcoord,
-            Storage::U8,
-            &["POSITION"],
-        )
-        .unwrap();
+        let layout = Layout {
+            storage: Storage::U8,
+            ..Layout::new(1, Packing::Texcoord)
+        };
+        let p = pack_primitive(&[0.0, 1.0, 0.5], 3, &layout, &["POSITION"]).unwrap();
         assert_eq!(p.bytes, vec![vec![0, 0, 0, 0, 255, 0, 0, 0, 128, 0, 0, 0]]);
-        let p = pack_primitive_as(
-            &[0.0, 1.0, 0.5],
-            3,
-            1,
-            Packing::Texcoord,
-            Storage::U16,
-            &["POSITION"],
-        )
-        .unwrap();
+        let layout = Layout {
+            storage: Storage::U16,
+            ..Layout::new(1, Packing::Texcoord)
+        };
+        let p = pack_primitive(&[0.0, 1.0, 0.5], 3, &layout, &["POSITION"]).unwrap();
         assert_eq!(p.bytes[0][4..6], 65535u16.to_le_bytes());
         assert_eq!(p.bytes[0][8..10], 32768u16.to_le_bytes());
         // f32 bytes are the coefficients' own.
-        let p = pack_primitive(&[0.25, -2.0], 1, 2, Packing::Texcoord, &["POSITION"]).unwrap();
-        let want: Vec<u8> = [0.25f32, -2.0]
+        let layout = Layout::new(1, Packing::Texcoord);
+        let p = pack_primitive(&[0.25, -2.0], 2, &layout, &["POSITION"]).unwrap();
+        let want: Vec<u8> = [0.25f32, 0.0, -2.0, 0.0]
             .iter()
             .flat_map(|x| x.to_le_bytes())
             .collect();
@@ -836,32 +859,34 @@ mod tests {
 
     #[test]
     fn warnings_follow_engine_limits() {
-        let w = |existing: &[&str], n2| {
-            let p = pack_primitive(&vec![0.0; n2], 1, n2, Packing::Texcoord, existing).unwrap();
+        let w = |existing: &[&str], n: usize| {
+            let layout = Layout::new(n, Packing::Texcoord);
+            let p = pack_primitive(&vec![0.0; n * n], 1, &layout, existing).unwrap();
             p.warnings
         };
         // 4 coefficients, no own sets: TEXCOORD_0..1 — fine everywhere.
-        assert!(w(&["POSITION"], 4).is_empty());
+        assert!(w(&["POSITION"], 2).is_empty());
         // 9 coefficients after TEXCOORD_0: sets 1..5 → beyond Bevy/Filament and three.js only.
-        let ws = w(&["POSITION", "NORMAL", "TEXCOORD_0"], 9);
+        let ws = w(&["POSITION", "NORMAL", "TEXCOORD_0"], 3);
         assert_eq!(ws.len(), 1, "{ws:?}");
         assert!(
             ws[0].contains("TEXCOORD_5") && ws[0].contains("three.js") && ws[0].contains("Bevy")
         );
         assert!(!ws[0].contains("Babylon"));
         // 16 coefficients: sets 0..7 → Babylon too, not Godot/glTFast.
-        let ws = w(&["POSITION"], 16);
+        let ws = w(&["POSITION"], 4);
         assert!(ws[0].contains("Babylon") && !ws[0].contains("Godot"));
         // 25 coefficients: sets 0..12 → all, and 1 + 13 = 14 attributes is still within WebGL2.
-        let ws = w(&["POSITION"], 25);
+        let ws = w(&["POSITION"], 5);
         assert_eq!(ws.len(), 1);
         assert!(ws[0].contains("Godot") && ws[0].contains("glTFast"));
         // 36 coefficients → 18 sets + POSITION = 19 > 16.
-        let ws = w(&["POSITION"], 36);
+        let ws = w(&["POSITION"], 6);
         assert_eq!(ws.len(), 2);
         assert!(ws[1].contains("19 vertex attributes"));
         // Custom packing: only the slot count matters.
-        let p = pack_primitive(&vec![0.0; 64], 1, 64, Packing::Custom, &["POSITION"]).unwrap();
+        let layout = Layout::new(8, Packing::Custom);
+        let p = pack_primitive(&vec![0.0; 64], 1, &layout, &["POSITION"]).unwrap();
         assert_eq!(p.names.len(), 16);
         assert_eq!(p.warnings.len(), 1);
         assert!(p.warnings[0].contains("17 vertex attributes"));

@@ -17,6 +17,10 @@ pub struct Report {
     pub input: String,
     /// "unshadowed", "shadowed" or "interreflected".
     pub transfer: String,
+    /// `--engine`: "three", "babylon", "bevy", "godot", "gltfast" or "any".
+    pub engine: String,
+    /// "texcoord" or "custom".
+    pub packing: String,
     /// `--tolerance`: relative RMS error of the shaded radiance.
     pub tolerance: f64,
     pub seed: u64,
@@ -166,6 +170,8 @@ impl Report {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default(),
             transfer: opts.transfer.kind.name().into(),
+            engine: opts.engine.name().into(),
+            packing: opts.packing.name().into(),
             tolerance: opts.tolerance,
             seed: opts.transfer.seed,
             placements: r.placements as u64,

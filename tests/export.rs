@@ -271,6 +271,7 @@ fn baked<'a>(placements: &'a [Placement], transfer: &'a Transfer, packing: Packi
         environments: environments(transfer.bands),
         default_environment: 0,
         packing,
+        engine: shbake::pack::Engine::Any,
         storage: shbake::pack::Storage::F32,
         in_place: false,
         tolerance: 0.0,

@@ -221,6 +221,7 @@ fn write_direct(
         environments: vec![env().project(3).unwrap()],
         default_environment: 0,
         packing: Packing::Texcoord,
+        engine: shbake::pack::Engine::Any,
         storage: Storage::F32,
         in_place: false,
         tolerance,

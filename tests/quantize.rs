@@ -57,6 +57,7 @@ fn options(
             ..TransferOptions::default()
         },
         packing,
+        engine: shbake::pack::Engine::Any,
         quantize,
         tolerance: tol,
         scene: None,

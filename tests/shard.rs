@@ -24,6 +24,7 @@ fn options(kind: TransferKind) -> BakeOptions {
             ..TransferOptions::default()
         },
         packing: Packing::Custom,
+        engine: shbake::pack::Engine::Any,
         quantize: Default::default(),
         tolerance: shbake::bake::DEFAULT_TOLERANCE,
         scene: None,

@@ -38,12 +38,15 @@ fn bake_options(args: &BakeArgs) -> Result<BakeOptions> {
         Auto::Auto => args.max_bands,
     };
     let auto = auto_options(args, bands)?;
+    let engine = args.engine.engine();
     let opts = BakeOptions {
         transfer: transfer_options(args, bands),
         packing: match args.pack {
-            PackArg::Texcoord => Packing::Texcoord,
-            PackArg::Custom => Packing::Custom,
+            Some(PackArg::Texcoord) => Packing::Texcoord,
+            Some(PackArg::Custom) => Packing::Custom,
+            None => engine.packing(),
         },
+        engine,
         quantize: match args.quantize {
             QuantizeArg::F32 => QuantizeChoice::Fixed(Storage::F32),
             QuantizeArg::U16 => QuantizeChoice::Fixed(Storage::U16),
@@ -155,7 +158,7 @@ fn merge(
     let report = shbake::shard::merge_bake(&args.input, parts, output, envs, opts)?;
     eprint!(
         "{}",
-        summary(&args.input, output, &report, started.elapsed())
+        summary(&args.input, output, opts, &report, started.elapsed())
     );
     Ok(())
 }
@@ -210,7 +213,7 @@ fn bake_whole(args: &BakeArgs, output: &Path, envs: &[EnvInput], opts: &BakeOpti
     let report = report?;
     eprint!(
         "{}",
-        summary(&args.input, output, &report, started.elapsed())
+        summary(&args.input, output, opts, &report, started.elapsed())
     );
     eprint!("{}", choices_summary(&report.choices));
     if let Some(path) = &args.report {

@@ -230,6 +230,36 @@ enum PackArg {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum EngineArg {
+    /// three.js with spec/…/three: texcoord, every set.
+    Three,
+    /// Babylon.js with spec/…/babylon: texcoord, every set.
+    Babylon,
+    /// Bevy's stock GltfPlugin: custom (register each _SH_TRANSFER_k).
+    Bevy,
+    /// Godot 4: texcoord within TEXCOORD_0..7, own sets included.
+    Godot,
+    /// Unity glTFast: texcoord within TEXCOORD_0..7, own sets included.
+    Gltfast,
+    /// No engine in particular: texcoord, warnings for every stock loader's limit.
+    Any,
+}
+
+impl EngineArg {
+    fn engine(self) -> shbake::pack::Engine {
+        use shbake::pack::Engine;
+        match self {
+            EngineArg::Three => Engine::Three,
+            EngineArg::Babylon => Engine::Babylon,
+            EngineArg::Bevy => Engine::Bevy,
+            EngineArg::Godot => Engine::Godot,
+            EngineArg::Gltfast => Engine::Gltfast,
+            EngineArg::Any => Engine::Any,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum QuantizeArg {
     /// FLOAT accessors (exact; the default).
     F32,
@@ -347,9 +377,13 @@ struct BakeArgs {
     /// glTF scene to bake (default: the asset's default scene).
     #[arg(long)]
     scene: Option<usize>,
-    /// How coefficients are stored.
-    #[arg(long, value_enum, default_value_t = PackArg::Texcoord)]
-    pack: PackArg,
+    /// The engine that will load the asset: picks the packing and the limits warned about.
+    #[arg(long, value_enum, default_value_t = EngineArg::Any)]
+    engine: EngineArg,
+    /// How coefficients are stored [default: the packing of --engine]. One the engine does not
+    /// load is baked as asked, with a warning.
+    #[arg(long, value_enum)]
+    pack: Option<PackArg>,
     /// Refuse a bake whose estimated peak memory is above this (e.g. 8G, 512M; "none": no
     /// limit). Default: 3/4 of the machine's RAM.
     #[arg(long = "max-memory")]

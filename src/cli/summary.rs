@@ -58,6 +58,7 @@ pub(super) fn choices_summary(c: &shbake::bake::Choices) -> String {
 pub(super) fn summary(
     input: &Path,
     output: &Path,
+    opts: &shbake::bake::BakeOptions,
     r: &shbake::bake::BakeReport,
     elapsed: std::time::Duration,
 ) -> String {
@@ -71,8 +72,8 @@ pub(super) fn summary(
     };
     let _ = writeln!(
         s,
-        "baked {} → {}: {} primitive placements, {} vertices, {} triangles; {} rays in {:.2} s ({:.1} Mrays/s); total {:.2} s (import {:.2}, transfer {:.2}, project {:.2}, write {:.2}).",
-        input.display(), output.display(), r.placements, r.vertices, r.triangles, r.rays, secs, mrays,
+        "baked {} → {} (engine {}, {} packing): {} primitive placements, {} vertices, {} triangles; {} rays in {:.2} s ({:.1} Mrays/s); total {:.2} s (import {:.2}, transfer {:.2}, project {:.2}, write {:.2}).",
+        input.display(), output.display(), opts.engine.name(), opts.packing.name(), r.placements, r.vertices, r.triangles, r.rays, secs, mrays,
         elapsed.as_secs_f64(), r.import_time.as_secs_f64(), secs, r.project_time.as_secs_f64(), r.write_time.as_secs_f64()
     );
     if let Some(ir) = &r.interreflection {

@@ -44,7 +44,7 @@ mod unweld;
 use crate::error::{Error, Result};
 use crate::extension::{self, Environment};
 use crate::math::sequence::PointSet;
-use crate::pack::{Packing, Storage};
+use crate::pack::{Engine, Packing, Storage};
 use crate::scene::asset::SourceAsset;
 use crate::scene::Placement;
 use crate::transfer::{Importance, Transfer, TransferKind};
@@ -81,6 +81,8 @@ pub struct Baked<'a> {
     /// Index into `environments` every baked primitive refers to.
     pub default_environment: usize,
     pub packing: Packing,
+    /// The engine whose limits the warnings check (`--engine`); not written to the asset.
+    pub engine: Engine,
     /// Component type of the SH accessors (f32, or quantized per coefficient: spec eq. 15).
     pub storage: Storage,
     /// Allow the output (and, for .gltf, its .bin) to replace the input's own files

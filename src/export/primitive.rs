@@ -20,22 +20,29 @@ pub(super) struct Pass<'m> {
 }
 
 /// The packing's engine-limit warnings ([`pack::limit_warnings`]), grouped by message so that a
-/// bake says each once, naming the primitives it concerns.
+/// bake says each once, naming the primitives it concerns, and the primitives past the target
+/// engine's TEXCOORD limit, which share one warning ([`pack::Overflow::warning`]).
 #[derive(Debug, Default)]
-pub(super) struct LimitWarnings(Vec<(String, Vec<String>)>);
+pub(super) struct LimitWarnings {
+    messages: Vec<(String, Vec<String>)>,
+    overflows: Vec<pack::Overflow>,
+    overflow_places: Vec<String>,
+}
 
 impl LimitWarnings {
     fn add(&mut self, message: &str, place: String) {
-        match self.0.iter_mut().find(|(m, _)| m == message) {
+        match self.messages.iter_mut().find(|(m, _)| m == message) {
             Some((_, places)) => places.push(place),
-            None => self.0.push((message.to_string(), vec![place])),
+            None => self.messages.push((message.to_string(), vec![place])),
         }
     }
 
-    /// One warning per message, in first-seen order: "mesh 0 primitive 0 (node 0): …" for one
-    /// primitive, "4 primitives (mesh 0 …, mesh 1 …, mesh 2 … and 1 more): …" for several.
+    /// One warning per message, in first-seen order, then the overflow warning:
+    /// "mesh 0 primitive 0 (node 0): …" for one primitive, "4 primitives (mesh 0 …, mesh 1 …,
+    /// mesh 2 … and 1 more): …" for several.
     pub(super) fn finish(self, summary: &mut WriteSummary) {
-        for (message, places) in self.0 {
+        let overflow = pack::Overflow::warning(&self.overflows).map(|m| (m, self.overflow_places));
+        for (message, places) in self.messages.into_iter().chain(overflow) {
             let which = match places.as_slice() {
                 [one] => one.clone(),
                 all => {
@@ -67,7 +74,6 @@ impl Doc<'_> {
         let pl = &placements[p];
         let coeffs = &baked.transfer.coeffs[p];
         let t = baked.transfer;
-        let n2 = t.bands * t.bands * t.channels;
         let pptr = format!("/meshes/{mesh}/primitives/{}", pl.primitive);
         check_coefficients(p, coeffs, pl.positions.len(), baked)?;
         let prim = self.json["meshes"][mesh]
@@ -106,19 +112,21 @@ impl Doc<'_> {
             }
         }
         let existing: Vec<&str> = attrs.keys().map(String::as_str).collect();
-        let packed = pack::pack_primitive_as(
-            coeffs,
-            pl.positions.len(),
-            n2,
-            baked.packing,
-            baked.storage,
-            &existing,
-        )?;
+        let layout = pack::Layout {
+            bands: t.bands,
+            channels: t.channels,
+            packing: baked.packing,
+            storage: baked.storage,
+            engine: baked.engine,
+        };
+        let packed = pack::pack_primitive(coeffs, pl.positions.len(), &layout, &existing)?;
+        let place = format!("mesh {mesh} primitive {} (node {})", pl.primitive, pl.node);
         for w in &packed.warnings {
-            pass.limits.add(
-                w,
-                format!("mesh {mesh} primitive {} (node {})", pl.primitive, pl.node),
-            );
+            pass.limits.add(w, place.clone());
+        }
+        if let Some(o) = packed.overflow {
+            pass.limits.overflows.push(o);
+            pass.limits.overflow_places.push(place);
         }
         let is_copy = mesh != pl.mesh;
         self.write_attributes(&packed, &old, is_copy, refs, &mut attrs, summary)?;
