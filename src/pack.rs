@@ -872,10 +872,10 @@ mod tests {
         assert!(
             ws[0].contains("TEXCOORD_5") && ws[0].contains("three.js") && ws[0].contains("Bevy")
         );
-        assert!(!ws[0].contains("Babylon"));
+        assert!(!ws[0].contains("Babylon.js (TEXCOORD_0..5)"));
         // 16 coefficients: sets 0..7 → Babylon too, not Godot/glTFast.
         let ws = w(&["POSITION"], 4);
-        assert!(ws[0].contains("Babylon") && !ws[0].contains("Godot"));
+        assert!(ws[0].contains("Babylon.js (TEXCOORD_0..5)") && !ws[0].contains("Godot"));
         // 25 coefficients: sets 0..12 → all, and 1 + 13 = 14 attributes is still within WebGL2.
         let ws = w(&["POSITION"], 5);
         assert_eq!(ws.len(), 1);
@@ -890,5 +890,23 @@ mod tests {
         assert_eq!(p.names.len(), 16);
         assert_eq!(p.warnings.len(), 1);
         assert!(p.warnings[0].contains("17 vertex attributes"));
+        // A chosen engine replaces the stock-loader warning with its own limit (an Overflow).
+        let at = |engine, n: usize, packing| {
+            let layout = Layout {
+                engine,
+                ..Layout::new(n, packing)
+            };
+            pack_primitive(&vec![0.0; n * n], 1, &layout, &["POSITION"]).unwrap()
+        };
+        for engine in [Engine::Three, Engine::Babylon] {
+            let p = at(engine, 5, Packing::Texcoord);
+            assert!(p.warnings.is_empty() && p.overflow.is_none(), "{p:?}");
+        }
+        let p = at(Engine::Godot, 5, Packing::Texcoord);
+        assert!(p.warnings.is_empty());
+        assert_eq!(p.overflow.map(|o| (o.own_sets, o.highest)), Some((0, 12)));
+        let p = at(Engine::Godot, 3, Packing::Custom);
+        assert_eq!(p.warnings.len(), 1);
+        assert!(p.warnings[0].contains("drops the custom packing's coefficients"));
     }
 }

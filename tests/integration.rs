@@ -14,6 +14,7 @@ mod adaptive;
 mod browser;
 mod cli;
 mod corpus;
+mod engine;
 mod env;
 mod env_layouts;
 mod export;

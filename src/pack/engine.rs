@@ -152,6 +152,11 @@ fn sets(bands: usize, channels: usize) -> usize {
     Packing::Texcoord.attribute_count(channels * bands * bands)
 }
 
+/// "1 set", "5 sets".
+fn count(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
+}
+
 /// The most bands (≤ `bands`) whose `channels`·n² coefficients fit in `room` TEXCOORD sets.
 fn bands_within(room: usize, bands: usize, channels: usize) -> Option<usize> {
     (1..=bands).rev().find(|&n| sets(n, channels) <= room)
@@ -205,21 +210,24 @@ impl Overflow {
         let room = (limit + 1).saturating_sub(own);
         let mut fits = Vec::new();
         if let Some(n) = bands_within(room, bands.saturating_sub(1), ch) {
-            fits.push(format!("--bands {n} ({} sets)", sets(n, ch)));
+            fits.push(format!("--bands {n} ({})", count(sets(n, ch), "set")));
         }
         if ch > 1 {
             if let Some(n) = bands_within(room, bands, 1) {
                 fits.push(format!(
-                    "one-channel transfer at {n} bands ({} sets; --transfer shadowed, or grey \
+                    "one-channel transfer at {n} bands ({}; --transfer shadowed, or grey \
                      materials)",
-                    sets(n, 1)
+                    count(sets(n, 1), "set")
                 ));
             }
         }
         if engine.loads(Packing::Custom).is_some() {
             fits.push(format!(
-                "--pack custom ({} attributes)",
-                Packing::Custom.attribute_count(ch * bands * bands)
+                "--pack custom ({})",
+                count(
+                    Packing::Custom.attribute_count(ch * bands * bands),
+                    "attribute"
+                )
             ));
         }
         let fits = if fits.is_empty() {
@@ -229,13 +237,12 @@ impl Overflow {
         };
         Some(format!(
             "--engine {}: {} loads TEXCOORD_0..{limit} only, the primitive's own sets included; \
-             {bands}-band{} transfer takes {} sets after {own} own set{}, up to \
-             TEXCOORD_{highest}; {fits}",
+             {bands}-band{} transfer takes {} after {}, up to TEXCOORD_{highest}; {fits}",
             engine.name(),
             engine.label(),
             if ch == 3 { " RGB" } else { "" },
-            sets(bands, ch),
-            if own == 1 { "" } else { "s" },
+            count(sets(bands, ch), "set"),
+            count(own, "own set"),
         ))
     }
 }
