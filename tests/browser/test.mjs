@@ -28,8 +28,9 @@ import os from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 
-import { serve, repoRoot } from './serve.mjs';
-import { decodePng, encodePng, compareImages } from './png.mjs';
+import { repoRoot } from './serve.mjs';
+import { decodePng, compareImages } from './png.mjs';
+import { CI, W, H, MEAN_LIMIT, CHROMIUM as chromium, missingPrerequisite, launch, harness, printResults } from './chromium.mjs';
 import {
   shEval,
   bandRotation,
@@ -45,11 +46,6 @@ import { framing } from '../../spec/EXT_sh_radiance_transfer/three/framing.js';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const pluginDir = path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/three');
-// The rule of tests/common/mod.rs `ci()`: CI set, not empty, not "false" or "0".
-const CI = !!process.env.CI && !['false', '0'].includes(process.env.CI);
-const W = 480, H = 360;
-/** Mean |Δ| over the object's pixels, fraction of 255 (the task's acceptance bound). */
-const MEAN_LIMIT = 0.02;
 /** Visibility rays per vertex for the shadowed bakes (tests/browser.rs lowers it for debug builds). */
 const SAMPLES = process.env.BROWSER_TEST_SAMPLES ?? '512';
 
@@ -310,12 +306,7 @@ describe('sh.js', () => {
 // ---------------------------------------------------------------------------------------------
 // Headless Chromium vs shbake's CPU preview
 
-const chromium = process.env.CHROMIUM ?? '/usr/bin/chromium';
-const haveChromium = existsSync(chromium);
-const havePlaywright = existsSync(path.join(here, 'node_modules/playwright-core')) && existsSync(path.join(here, 'node_modules/three'));
-let skipReason = false;
-if (!haveChromium) skipReason = `${chromium} not found (apt-get install chromium)`;
-else if (!havePlaywright) skipReason = 'tests/browser/node_modules missing (npm ci in tests/browser)';
+const skipReason = missingPrerequisite();
 if (skipReason) {
   if (CI) {
     test('browser prerequisites (CI=true: required)', () => assert.fail(skipReason));
@@ -400,93 +391,21 @@ async function prepare() {
   render('scene_u.glb', 'cpu_u_env_m60.png', '--env', 'samples/default_env.hdr', '--rotate-y', '-60');
   writeFileSync(path.join(tmp, 'env_m60.json'), shbake(['env', 'samples/default_env.hdr', '--rotate-y', '-60', '--json']));
 
-  const { server, url } = await serve({ mounts: { '/data/': tmp } });
-  const { chromium: pw } = await import('playwright-core');
-  const context = await pw.launchPersistentContext(path.join(tmp, 'profile'), {
-    executablePath: chromium,
-    headless: true,
-    viewport: { width: W, height: H },
-    deviceScaleFactor: 1,
-    args: [
-      '--headless', '--no-sandbox', '--disable-gpu', '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync', '--no-first-run',
-      '--force-color-profile=srgb',
-    ],
-  });
-  const page = context.pages()[0] ?? (await context.newPage());
-  page.on('pageerror', (e) => console.log(`page error: ${e.message}`));
-  page.on('console', (m) => m.type() !== 'debug' && console.log(`page ${m.type()}: ${m.text()}`));
-  return { tmp, server, url, context, page };
+  return launch(tmp);
 }
 
 after(async () => {
   const s = await shared?.catch(() => null);
   if (!s) return;
-  await s.context.close();
-  s.server.close();
+  await s.close();
   rmSync(s.tmp, { recursive: true, force: true });
 });
-
-function printResults(title, results) {
-  if (!results.length) return;
-  console.log(`\n  ${title.padEnd(22)} mean|Δ|    max|Δ|  max|Δ| where both cover  px off by >2/255 / object px`);
-  for (const r of results) {
-    const pct = (v, d) => `${(100 * v).toFixed(d)} %`;
-    console.log(`  ${r.name.padEnd(20)} ${pct(r.mean, 3).padStart(8)} ${pct(r.max, 1).padStart(8)} ${pct(r.maxBoth, 1).padStart(10)}  ${r.over2} / ${r.maskPixels}`);
-  }
-}
-
-/**
- * The page-driving helpers of one engine's example page (`spec/EXT_sh_radiance_transfer/<dir>/example.html`
- * in test mode); `results` collects the comparisons for the summary table.
- */
-function harness(dir, state, results) {
-  const prefix = dir === 'three' ? '' : `${dir}-`;
-  async function open(model, extra = '', { primitives = 4, skipped = [], reduced = [] } = {}) {
-    const { page, url } = state;
-    await page.goto(`${url}/spec/EXT_sh_radiance_transfer/${dir}/example.html?test=1&w=${W}&h=${H}&model=/data/${model}${extra}`);
-    await page.waitForFunction(() => window.shbakeReady || window.shbakeError, null, { timeout: 60000 });
-    const err = await page.evaluate(() => window.shbakeError);
-    assert.equal(err, undefined, `page failed: ${err}`);
-    const info = await page.evaluate(() => ({ ...window.shbake, setRotationY: undefined, setEnvironment: undefined, shown: undefined }));
-    assert.equal(info.skipped.length, skipped.length, `skipped: ${info.skipped.join('; ')}`);
-    info.skipped.forEach((msg, k) => assert.match(msg, skipped[k]));
-    if (info.reduced) {
-      assert.equal(info.reduced.length, reduced.length, `reduced: ${info.reduced.join('; ')}`);
-      info.reduced.forEach((msg, k) => assert.match(msg, reduced[k]));
-    }
-    assert.equal(info.primitives, primitives, `${primitives} baked primitives are SH-lit`);
-    return info;
-  }
-
-  async function shot() {
-    return decodePng(await state.page.screenshot({ clip: { x: 0, y: 0, width: W, height: H }, type: 'png' }));
-  }
-
-  /** `expectDifferent`: true (mean |Δ| must exceed 2× the limit) or the mean |Δ| it must exceed. */
-  function check(t, name, browser, cpuFile, { expectDifferent = false } = {}) {
-    const cpu = decodePng(readFileSync(path.join(state.tmp, cpuFile)));
-    const c = compareImages(browser, cpu);
-    writeFileSync(path.join(artifacts, `${prefix}${name}.browser.png`), encodePng(browser));
-    writeFileSync(path.join(artifacts, `${prefix}${name}.cpu.png`), encodePng(cpu));
-    writeFileSync(path.join(artifacts, `${prefix}${name}.diff.png`), encodePng(c.diff));
-    const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} % (${(100 * c.maxBoth).toFixed(1)} % where both cover), ${c.over2} of ${c.maskPixels} object pixels off by > 2/255`;
-    t.diagnostic(msg);
-    if (!expectDifferent) results.push({ name, ...c });
-    assert.ok(c.maskPixels > 0.2 * W * H, `${name}: only ${c.maskPixels} object pixels`);
-    const minMean = typeof expectDifferent === 'number' ? expectDifferent : 2 * MEAN_LIMIT;
-    if (expectDifferent) assert.ok(c.mean > minMean, `${msg}: a wrong lighting must not pass`);
-    else assert.ok(c.mean < MEAN_LIMIT, msg);
-    return c;
-  }
-  return { open, shot, check };
-}
 
 describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
   let tmp, url, page;
   const results = [];
   const state = {};
-  const { open, shot, check } = harness('three', state, results);
+  const { open, shot, check } = harness('three', state, results, artifacts);
 
   before(async () => {
     Object.assign(state, await setup());
@@ -721,7 +640,7 @@ describe('Babylon.js material plugin WGSL compiles with Chromium\'s WebGPU shade
 describe('Babylon.js loader extension in headless Chromium (WebGL 2, GLSL)', { skip: babylonSkip }, () => {
   const results = [];
   const state = {};
-  const { open, shot, check } = harness('babylon', state, results);
+  const { open, shot, check } = harness('babylon', state, results, artifacts);
 
   before(async () => Object.assign(state, await setup()));
   after(() => printResults('Babylon.js case', results));
