@@ -103,8 +103,11 @@ export function harness(dir, state, results, artifacts) {
     return decodePng(await state.page.screenshot({ clip: { x: 0, y: 0, width: W, height: H }, type: 'png' }));
   }
 
-  /** `expectDifferent`: true (mean |Δ| must exceed 2× the limit) or the mean |Δ| it must exceed. */
-  function check(t, name, browser, cpuFile, { expectDifferent = false } = {}) {
+  /**
+   * `expectDifferent`: true (mean |Δ| must exceed 2× the limit) or the mean |Δ| it must exceed;
+   * `coverage`: the least fraction of the image the object must cover.
+   */
+  function check(t, name, browser, cpuFile, { expectDifferent = false, coverage = 0.2 } = {}) {
     const cpu = decodePng(readFileSync(path.join(state.tmp, cpuFile)));
     const c = compareImages(browser, cpu);
     writeFileSync(path.join(artifacts, `${prefix}${name}.browser.png`), encodePng(browser));
@@ -113,7 +116,7 @@ export function harness(dir, state, results, artifacts) {
     const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} % (${(100 * c.maxBoth).toFixed(1)} % where both cover), ${c.over2} of ${c.maskPixels} object pixels off by > 2/255`;
     t.diagnostic(msg);
     if (!expectDifferent) results.push({ name, ...c });
-    assert.ok(c.maskPixels > 0.2 * W * H, `${name}: only ${c.maskPixels} object pixels`);
+    assert.ok(c.maskPixels > coverage * W * H, `${name}: only ${c.maskPixels} object pixels`);
     const minMean = typeof expectDifferent === 'number' ? expectDifferent : 2 * MEAN_LIMIT;
     if (expectDifferent) assert.ok(c.mean > minMean, `${msg}: a wrong lighting must not pass`);
     else assert.ok(c.mean < MEAN_LIMIT, msg);

@@ -19,7 +19,8 @@
 // (default /usr/bin/chromium), BROWSER_TEST_SAMPLES (shadowed rays per vertex, default 512),
 // CI=true (a missing browser or validator fails instead of skipping), UPDATE_SCREENSHOTS=1
 // (rewrites the README images in spec/EXT_sh_radiance_transfer/three/ and babylon/).
-// Images of each comparison go to target/browser-test/.
+// Images of each comparison go to target/browser-test/. The browser launch and the page comparison
+// are chromium.mjs, shared with tests/pipeline/test.mjs.
 import { test, describe, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFileSync } from 'node:child_process';

@@ -11,20 +11,26 @@
 //    private coefficient set is left, every vertex carries the coefficients of an input vertex at
 //    the same world position and normal (and, for steps that drop no vertex, every input vertex is
 //    still there), and `shbake inspect` reads it.
-// 3. gltfpack: before the bake it is fine (the output bakes); after the bake it drops the extension
+// 3. The pictures (helmet): `shbake render` of each step output that moves no vertex (copy, dedup,
+//    weld, reorder, prune, resample) is its input's render, pixel for pixel; and the three.js plugin
+//    in headless Chromium (tests/browser/chromium.mjs, one browser) draws the weld, dedup, optimize,
+//    simplify and quantize outputs as `shbake render` does (mean |Δ| over the object < 2 % of 255,
+//    with the textures taken off, which the CPU preview does not sample).
+// 4. gltfpack: before the bake it is fine (the output bakes); after the bake it drops the extension
 //    whatever the flags. glTF-Transform before the bake: decompressed Draco and meshopt assets, and
 //    an optimized (welded, simplified) one, bake.
-// 4. The extension from a script (io.registerExtensions): transforms by function, the warnings and
+// 5. The extension from a script (io.registerExtensions): transforms by function, the warnings and
 //    removals when a transfer cannot be kept, and malformed input.
 //
 // Environment: SHBAKE_BIN (the shbake binary; default `cargo run --release --`), PIPELINE_OUT (a
 // folder to keep the outputs in and a manifest.json listing them, which tests/pipeline.rs runs the
-// Khronos glTF-Validator on; default a temporary folder), CI=true (a missing corpus fails instead
-// of skipping).
-import { test, describe, before } from 'node:test';
+// Khronos glTF-Validator on; default a temporary folder), CHROMIUM (default /usr/bin/chromium),
+// CI=true (a missing corpus, browser or tests/browser/node_modules fails instead of skipping).
+// Images of each browser comparison go to target/pipeline-test/.
+import { test, describe, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile as execFileCb } from 'node:child_process';
-import { existsSync, mkdirSync, mkdtempSync, writeFileSync } from 'node:fs';
+import { existsSync, mkdirSync, mkdtempSync, readFileSync, writeFileSync } from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -38,6 +44,8 @@ import draco3d from 'draco3dgltf';
 
 import { readGltf, bakedVertices, matchVertices, accessor } from './gltf.mjs';
 import { EXTSHRadianceTransfer } from '../../spec/EXT_sh_radiance_transfer/gltf-transform/index.mjs';
+import { W, H, MEAN_LIMIT, missingPrerequisite, launch, harness, printResults } from '../browser/chromium.mjs';
+import { decodePng, compareImages } from '../browser/png.mjs';
 
 const execFile = promisify(execFileCb);
 const here = path.dirname(fileURLToPath(import.meta.url));
@@ -253,6 +261,21 @@ async function runScript(step, input, out) {
   return lines.join('\n');
 }
 
+/** `${asset}.${step}` → the step's { out, log }, run once (the renders below reuse the outputs). */
+const outputs = {};
+function runStep(asset, stepName) {
+  return (outputs[`${asset}.${stepName}`] ??= (async () => {
+    const input = await bake(asset);
+    const step = STEPS[stepName];
+    const out = path.join(OUT, `${asset}.${stepName}.glb`);
+    const log =
+      PLAN[asset][1] === 'cli' || !step.fn
+        ? Object.values(await run(process.execPath, [CLI, ...step.args, input, out, '--config', CONFIG])).join('\n')
+        : await runScript(step, input, out);
+    return { out, log };
+  })());
+}
+
 await Promise.all([MeshoptSimplifier.ready, MeshoptEncoder.ready, MeshoptDecoder.ready]);
 
 for (const [asset, [steps, how]] of Object.entries(PLAN)) {
@@ -265,11 +288,7 @@ for (const [asset, [steps, how]] of Object.entries(PLAN)) {
       const step = STEPS[stepName];
       test(stepName, async (t) => {
         if (!input) return t.skip('corpus not found');
-        const out = path.join(OUT, `${asset}.${stepName}.glb`);
-        const log =
-          how === 'cli' || !step.fn
-            ? Object.values(await run(process.execPath, [CLI, ...step.args, input, out, '--config', CONFIG])).join('\n')
-            : await runScript(step, input, out);
+        const { out, log } = await runStep(asset, stepName);
         const said = log.split('\n').filter((l) => l.includes(EXT));
         if (stepName === 'quantize-geometry') {
           assert.ok(readGltf(out).json.extensionsRequired?.includes('KHR_mesh_quantization'), 'quantize-geometry quantized nothing');
@@ -288,6 +307,133 @@ for (const [asset, [steps, how]] of Object.entries(PLAN)) {
         if (stepName === 'simplify' && asset === 'helmet') {
           const [a, b] = [input, out].map((f) => bakedVertices(readGltf(f)).vertices.length);
           assert.ok(b < 0.8 * a, `simplify removed too few vertices to test anything: ${a} → ${b}`);
+        }
+      });
+    }
+  });
+}
+
+// ---------------------------------------------------------------------------------------------
+// The pictures: `shbake render` and the three.js plugin on the helmet's step outputs
+
+/** Steps that move no vertex (their coefficients are bit for bit the input's, checked above). */
+const SAME_PICTURE = ['copy', 'dedup', 'weld', 'reorder', 'prune', 'resample'];
+/** Steps whose outputs the three.js plugin must draw as `shbake render` does. */
+const IN_THREE = ['weld', 'dedup', 'optimize', 'simplify', 'quantize'];
+/**
+ * `shbake render` of a step output against its input's: the largest mean |Δ| (fraction of 255)
+ * and share of object pixels off by more than 2/255. The same triangles and coefficients give the
+ * same pixels (measured: 0 everywhere, reorder included); the mean leaves room for a few pixels
+ * where equal-depth triangles in a new order (reorder) could swap by a step or two.
+ */
+const SAME_MEAN = 1e-5, SAME_OVER2 = 0;
+const RENDERS = path.join(OUT, 'renders');
+mkdirSync(RENDERS, { recursive: true });
+const ARTIFACTS = path.join(repoRoot, 'target/pipeline-test');
+
+/** `shbake render` of `file` at the browser comparison's size into RENDERS/`png`; the decoded image. */
+async function cpuRender(file, png, ...extra) {
+  await shbake('render', file, '-o', path.join(RENDERS, png), '--width', `${W}`, '--height', `${H}`, ...extra);
+  return decodePng(readFileSync(path.join(RENDERS, png)));
+}
+
+/**
+ * A copy of a .glb whose material both renderers draw alike: `shbake render` samples no texture
+ * and has no emissive term, so the base colour and emissive textures go and the base colour
+ * becomes a mid grey (off the tone curve's shoulder, where a wrong coefficient shows). The
+ * geometry and the coefficients keep their bytes.
+ */
+function plainMaterials(file, out) {
+  const b = readFileSync(file);
+  assert.equal(b.toString('latin1', 0, 4), 'glTF', `${file}: not a .glb`);
+  const jlen = b.readUInt32LE(12);
+  const json = JSON.parse(b.subarray(20, 20 + jlen).toString('utf8'));
+  for (const m of json.materials ?? []) {
+    m.pbrMetallicRoughness = { ...m.pbrMetallicRoughness, baseColorFactor: [0.5, 0.5, 0.5, 1] };
+    delete m.pbrMetallicRoughness.baseColorTexture;
+    delete m.emissiveTexture;
+    delete m.emissiveFactor;
+  }
+  let chunk = Buffer.from(JSON.stringify(json));
+  chunk = Buffer.concat([chunk, Buffer.alloc((4 - (chunk.length % 4)) % 4, 0x20)]);
+  const rest = b.subarray(20 + jlen);
+  const header = Buffer.alloc(20);
+  header.write('glTF', 0, 'latin1');
+  header.writeUInt32LE(2, 4);
+  header.writeUInt32LE(20 + chunk.length + rest.length, 8);
+  header.writeUInt32LE(chunk.length, 12);
+  header.writeUInt32LE(0x4e4f534a, 16);
+  writeFileSync(out, Buffer.concat([header, chunk, rest]));
+}
+
+const pct = (v, d = 3) => `${(100 * v).toFixed(d)} %`;
+
+describe('shbake render of step outputs that move no vertex: the input\'s pixels (helmet)', () => {
+  test('copy, dedup, weld, reorder, prune, resample; simplify does not pass', async (t) => {
+    const input = await bake('helmet');
+    if (!input) return t.skip('corpus not found');
+    const reference = await cpuRender(input, 'helmet.cpu.png');
+    const rows = [];
+    for (const stepName of [...SAME_PICTURE, 'simplify']) {
+      const { out } = await runStep('helmet', stepName);
+      const c = compareImages(await cpuRender(out, `helmet.${stepName}.cpu.png`), reference);
+      const share = c.over2 / c.maskPixels;
+      const msg = `${stepName}: mean |Δ| ${pct(c.mean, 4)}, max ${pct(c.max, 1)}, ${c.over2} of ${c.maskPixels} object pixels off by > 2/255`;
+      t.diagnostic(msg);
+      rows.push([stepName, c, share]);
+      assert.ok(c.maskPixels > 0.1 * W * H, `${msg}: too few object pixels`);
+      if (stepName === 'simplify') {
+        // The control: a step that does move vertices fails the bound.
+        assert.ok(c.mean > SAME_MEAN || share > SAME_OVER2, `${msg}: the bound cannot tell a changed mesh`);
+      } else {
+        assert.ok(c.mean <= SAME_MEAN && share <= SAME_OVER2, `${msg} (limits: mean ${pct(SAME_MEAN, 4)}, ${pct(SAME_OVER2, 1)} of the pixels)`);
+      }
+    }
+    console.log(`\n  shbake render, step output vs input (helmet)  mean|Δ|   max|Δ|  px off by >2/255 / object px`);
+    for (const [name, c] of rows) console.log(`  ${name.padEnd(44)} ${pct(c.mean, 4).padStart(9)} ${pct(c.max, 1).padStart(7)}  ${c.over2} / ${c.maskPixels}`);
+  });
+});
+
+const browserMissing = missingPrerequisite();
+if (browserMissing && CI) {
+  test('three.js renders of step outputs: prerequisites (CI=true: required)', () => assert.fail(browserMissing));
+} else if (browserMissing) {
+  console.log(`skipping the three.js renders of step outputs: ${browserMissing}`);
+} else {
+  describe('step outputs in the three.js plugin and shbake render: the same picture (helmet)', () => {
+    const results = [];
+    const state = {};
+    const { open, shot, check } = harness('three', state, results, ARTIFACTS);
+    before(async () => {
+      mkdirSync(ARTIFACTS, { recursive: true });
+      Object.assign(state, await launch(OUT));
+    });
+    after(async () => {
+      printResults('helmet, three.js', results);
+      await state.close?.();
+    });
+
+    /** Plain-material copy of `file`, its CPU render, and the three.js plugin's picture of it. */
+    async function both(file, name) {
+      const plain = `helmet.${name}.plain.glb`;
+      plainMaterials(file, path.join(RENDERS, plain));
+      await cpuRender(path.join(RENDERS, plain), `helmet.${name}.plain.cpu.png`);
+      await open(`renders/${plain}`, '', { primitives: 1 });
+      return { img: await shot(), cpu: `renders/helmet.${name}.plain.cpu.png` };
+    }
+
+    for (const stepName of ['baked', ...IN_THREE]) {
+      test(stepName === 'baked' ? 'the baked input' : stepName, async (t) => {
+        const input = await bake('helmet');
+        if (!input) return t.skip('corpus not found');
+        const file = stepName === 'baked' ? input : (await runStep('helmet', stepName)).out;
+        const { img, cpu } = await both(file, stepName);
+        check(t, stepName, img, cpu, { coverage: 0.1 });
+        if (stepName === 'quantize') {
+          // The control: the same file lit from another side must not pass.
+          const plain = path.join(RENDERS, 'helmet.quantize.plain.glb');
+          await cpuRender(plain, 'helmet.quantize.plain.rot90.cpu.png', '--env', path.join(repoRoot, 'samples/default_env.hdr'), '--rotate-y', '90');
+          check(t, 'quantize-vs-rotated-env', img, 'renders/helmet.quantize.plain.rot90.cpu.png', { coverage: 0.1, expectDifferent: true });
         }
       });
     }
