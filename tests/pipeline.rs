@@ -1,12 +1,15 @@
 //! The bake through the asset pipeline: runs `node --test tests/pipeline/test.mjs` with this
 //! build's `shbake` (it bakes corpus assets, runs every glTF-Transform step with the
 //! EXT_sh_radiance_transfer extension of spec/EXT_sh_radiance_transfer/gltf-transform, and
-//! gltfpack, and checks the coefficients vertex by vertex; see that file), then runs the Khronos
-//! glTF-Validator and `shbake inspect` on every file it lists in its manifest.
+//! gltfpack, and checks the coefficients vertex by vertex and the pictures `shbake render` and the
+//! three.js plugin draw of the outputs; see that file), then runs the Khronos glTF-Validator and
+//! `shbake inspect` on every file it lists in its manifest.
 //!
 //! Needs `node`, `npm ci` in tests/pipeline (@gltf-transform/cli, gltfpack) and tests/validator,
 //! and the corpus. Without them the test skips with a message, unless under CI
-//! ([`common::ci`]), where it fails; the Node test reads `CI` by the same rule.
+//! ([`common::ci`]), where it fails; the Node test reads `CI` by the same rule. The three.js
+//! renders also need `npm ci` in tests/browser and `/usr/bin/chromium`: without them the Node
+//! test leaves those renders out with a message, and fails under CI.
 
 use crate::common;
 use serde_json::Value;
