@@ -647,8 +647,8 @@ fn lights_of_the_default_sky_and_the_corpus_maps() {
         l.direction
     );
     let disc = 2.0 * PI * (1.0 - SUN_RADIUS_DEG.to_radians().cos());
-    for ch in 0..3 {
-        let ratio = l.irradiance[ch] / (SUN_RADIANCE[ch] * disc);
+    for (ch, (e, l_sun)) in l.irradiance.iter().zip(SUN_RADIANCE).enumerate() {
+        let ratio = e / (l_sun * disc);
         assert!((1.0..1.1).contains(&ratio), "channel {ch}: {ratio}");
     }
     let run = common::shbake(&["env", "--lights", "auto"]);
