@@ -1079,6 +1079,55 @@ fn orphaned_coefficient_sets_are_named_and_replaced() {
     assert!(!run.stdout.contains("orphaned"), "{}", run.stdout);
 }
 
+/// `render` options that shape the `--env` map are refused without `--env`: the stored lighting
+/// would be drawn as if the rotation had been applied. With `--env` they apply.
+#[test]
+fn render_refuses_map_options_without_a_map() {
+    let dir = tempdir();
+    let glb_in = dir.path().join("t.glb");
+    write_triangle_glb(&glb_in);
+    let baked = dir.path().join("b.glb");
+    let run = shbake(&args(&[
+        "bake",
+        &s(&glb_in),
+        "-o",
+        &s(&baked),
+        "--transfer",
+        "unshadowed",
+    ]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let png = dir.path().join("p.png");
+    for flag in [
+        &["--rotate-y", "90"][..],
+        &["--env-intensity", "2"],
+        &["--window", "hann"],
+    ] {
+        let mut a = args(&["render", &s(&baked), "-o", &s(&png)]);
+        a.extend(flag.iter().map(|x| x.to_string()));
+        let run = shbake(&a);
+        assert_eq!(run.code, 2, "{flag:?}: {}", run.stderr);
+        assert!(
+            run.stderr.contains(flag[0]) && run.stderr.contains("--env"),
+            "{}",
+            run.stderr
+        );
+        assert!(!png.exists());
+    }
+    let env = Path::new(env!("CARGO_MANIFEST_DIR")).join("samples/default_env.hdr");
+    let run = shbake(&args(&[
+        "render",
+        &s(&baked),
+        "-o",
+        &s(&png),
+        "--env",
+        &s(&env),
+        "--rotate-y",
+        "90",
+    ]));
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert!(png.is_file());
+}
+
 /// An asset with nothing to bake (no scene; a scene whose only primitive is POINTS) is refused
 /// with exit 3 at the scene's JSON pointer, and no output is written.
 #[test]

@@ -117,6 +117,22 @@ fn numbers<const N: usize>(flag: &str, text: &str) -> Result<[f64; N]> {
 }
 
 impl EnvSource {
+    /// The first option given that changes how a map is read or lit (`None`: all defaults).
+    fn first_given(&self) -> Option<&'static str> {
+        [
+            (self.rotate_y.is_some(), "--rotate-y"),
+            (self.env_rotate.is_some(), "--env-rotate"),
+            (self.env_rotate_quat.is_some(), "--env-rotate-quat"),
+            (self.env_layout != "auto", "--env-layout"),
+            (self.env_layer.is_some(), "--env-layer"),
+            (self.env_intensity != 1.0, "--env-intensity"),
+            (self.env_exposure != 0.0, "--env-exposure"),
+            (self.window != "none", "--window"),
+        ]
+        .into_iter()
+        .find_map(|(given, flag)| given.then_some(flag))
+    }
+
     /// The rotation the options ask for (identity when none).
     fn rotation(&self) -> Result<glam::DQuat> {
         if let Some(deg) = self.rotate_y {
