@@ -488,6 +488,27 @@ test('without the extension registered, glTF-Transform loses the bake', async (t
   assert.deepEqual(Object.keys(j.meshes[0].primitives[0].attributes).filter((a) => a.startsWith('TEXCOORD_')), ['TEXCOORD_0']);
 });
 
+test('without the extension registered, the sets left behind are named by inspect and replaced by a bake', async (t) => {
+  const input = await bake('helmet');
+  if (!input) return t.skip('corpus not found');
+  const dropped = path.join(OUT, 'helmet.copy-unregistered.glb');
+  await run(process.execPath, [CLI, 'copy', input, dropped]);
+  const sets = (file) => Object.keys(readGltf(file).json.meshes[0].primitives[0].attributes).filter((a) => a.startsWith('TEXCOORD_')).sort();
+  assert.ok(!readGltf(dropped).json.extensionsUsed?.includes(EXT), 'the extension survived: update README\'s Pipelines');
+  assert.deepEqual(sets(dropped), sets(input), 'copy kept the coefficient sets as anonymous TEXCOORD sets');
+  await assert.rejects(shbake('inspect', dropped), (e) => {
+    assert.match(e.message, /failed \(3\)/);
+    assert.match(e.message, /orphaned coefficient sets \(no EXT_sh_radiance_transfer object\): 1/);
+    assert.match(e.message, /mesh 0 primitive 0: TEXCOORD_1\.\.TEXCOORD_5 \(3 bands\)/);
+    return true;
+  });
+  const again = path.join(OUT, 'helmet.copy-unregistered.rebaked.glb');
+  const { stderr } = await shbake('bake', dropped, '--samples', SAMPLES, '-o', again);
+  assert.match(stderr, /replaced coefficient sets that had lost their EXT_sh_radiance_transfer object/);
+  assert.deepEqual(sets(again), sets(input), 'the re-bake stacked new sets beside the old ones');
+  await shbake('inspect', again);
+});
+
 // ---------------------------------------------------------------------------------------------
 // glTF-Transform before the bake
 
