@@ -40,6 +40,7 @@ mod shaders;
 mod shard;
 mod spec_vectors;
 mod stability;
+mod sun;
 mod transfer;
 
 /// Every tests/*.rs file besides this one is a module above (with `autotests = false` Cargo
