@@ -25,7 +25,7 @@ use std::f64::consts::{PI, TAU};
 
 /// Salt of the light's RNG streams, so that they differ from the SH transfer's of the same
 /// seed and vertex.
-const SALT: u64 = 0x5375_6e44_6973_63; // "SunDisc"
+const SALT: u64 = 0x0053_756e_4469_7363; // "SunDisc"
 
 /// The golden-ratio conjugate, φ − 1.
 const GOLDEN: f64 = 0.618_033_988_749_894_9;
