@@ -116,10 +116,12 @@ pub(super) fn summary(
             g.instances,
             g.groups,
             if g.groups == 1 { "" } else { "s" },
-            if g.nodes_added.is_empty() {
-                String::new()
-            } else {
-                format!(" (groups after the first are new child nodes {:?})", g.nodes_added)
+            match g.nodes_added.as_slice() {
+                [] => String::new(),
+                [one] => format!(" (the second group is the new child node {one})"),
+                [first, .., last] => format!(
+                    " (groups after the first are the new child nodes {first}..{last})"
+                ),
             }
         );
     }

@@ -86,10 +86,12 @@ pub(super) fn decide(json: &Value, baked: &Baked, n2: usize) -> Result<Sharing> 
         // The baked versions of this mesh: (output mesh, placer whose transfer it stores, that
         // placer's placements).
         let mut versions: Vec<(usize, Placer, &[usize])> = Vec::new();
+        // Per version, its shaded radiance's Σ r² per environment, once it is needed.
+        let mut references: Vec<Option<Vec<f64>>> = Vec::new();
         for (placer, ps) in placers {
             let mut best: Option<(usize, Placer, f64)> = None;
-            for &(m, owner, owner_ps) in &versions {
-                if let Some(e) = share_error(baked, owner_ps, ps, n2, channels)? {
+            for (&(m, owner, owner_ps), reference) in versions.iter().zip(&mut references) {
+                if let Some(e) = share_error(baked, owner_ps, ps, n2, channels, reference)? {
                     if best.is_none_or(|b| e < b.2) {
                         best = Some((m, owner, e));
                     }
@@ -112,6 +114,7 @@ pub(super) fn decide(json: &Value, baked: &Baked, n2: usize) -> Result<Sharing> 
                     };
                     s.target.insert((*placer, mesh), m);
                     versions.push((m, *placer, ps));
+                    references.push(None);
                 }
             }
         }
@@ -342,12 +345,18 @@ impl Doc<'_> {
 /// transfer is exact, so any difference is real and never shared; a ray-traced transfer
 /// already carries Monte Carlo error of the order of the tolerance, which two isolated copies
 /// differ by. `None`: duplicate.
+///
+/// Many instances (a forest) compare each against every version so far, so the sum stops as
+/// soon as its partial Σ (r_a − r_b)² alone exceeds the tolerance against `reference`, a's
+/// Σ r_a² per environment (computed here the first time): partial sums only grow, so the
+/// answer is the same.
 pub(super) fn share_error(
     baked: &Baked,
     a: &[usize],
     b: &[usize],
     n2: usize,
     channels: usize,
+    reference: &mut Option<Vec<f64>>,
 ) -> Result<Option<f64>> {
     if a.len() != b.len() {
         return Ok(None);
@@ -368,19 +377,25 @@ pub(super) fn share_error(
             || ca.len() != pla.positions.len() * n2
             || pla.positions.len() != plb.positions.len()
             || pla.unweld != plb.unweld
-            || !ca.iter().chain(cb).all(|g| g.is_finite())
         {
             return Ok(None);
         }
         pairs.push((ca, cb));
     }
+    // Checked only for an answer that shares (a non-finite value is never shared): a forest
+    // compares every instance with every version.
+    let finite = || {
+        pairs
+            .iter()
+            .all(|(x, y)| x.iter().chain(*y).all(|g| g.is_finite()))
+    };
     let identical = pairs.iter().all(|(x, y)| {
         x.iter()
             .zip(y.iter())
             .all(|(u, v)| u.to_bits() == v.to_bits())
     });
     if identical {
-        return Ok(Some(0.0));
+        return Ok(finite().then_some(0.0));
     }
     if baked.kind == TransferKind::Unshadowed || baked.tolerance.is_nan() || baked.tolerance <= 0.0
     {
@@ -389,19 +404,37 @@ pub(super) fn share_error(
     if baked.environments.is_empty() {
         return Ok(None);
     }
+    let error = |x: &[f32], y: &[f32], env: &[[f64; 3]]| {
+        crate::shading::radiance_error(x, y, n2, channels, env)
+    };
+    if reference.is_none() {
+        let mut r2 = Vec::with_capacity(baked.environments.len());
+        for env in &baked.environments {
+            let mut sum = crate::shading::ErrorSum::default();
+            for (x, _) in &pairs {
+                sum.add(error(x, x, &env.coefficients)?);
+            }
+            r2.push(sum.reference2);
+        }
+        *reference = Some(r2);
+    }
+    let r2 = reference.as_deref().unwrap_or_default();
+    // Vertices per partial sum between the early-exit checks.
+    const CHUNK: usize = 8;
+    // The exit compares against a's total summed in another order: a margin far above rounding.
+    let bound = baked.tolerance * baked.tolerance * (1.0 + 1e-6);
     let mut worst = 0.0f64;
-    for env in &baked.environments {
+    for (env, &total) in baked.environments.iter().zip(r2) {
         let mut sum = crate::shading::ErrorSum::default();
         for (x, y) in &pairs {
-            sum.add(crate::shading::radiance_error(
-                x,
-                y,
-                n2,
-                channels,
-                &env.coefficients,
-            )?);
+            for (xc, yc) in x.chunks(CHUNK * n2).zip(y.chunks(CHUNK * n2)) {
+                sum.add(error(xc, yc, &env.coefficients)?);
+                if sum.error2 > bound * total {
+                    return Ok(None);
+                }
+            }
         }
         worst = worst.max(sum.relative_rms());
     }
-    Ok((worst <= baked.tolerance).then_some(worst))
+    Ok((worst <= baked.tolerance && finite()).then_some(worst))
 }
