@@ -77,8 +77,13 @@ impl ErrorSum {
 
     /// Adds one vertex: its shaded RGB under the reference and under the other result.
     pub fn push(&mut self, reference: [f32; 3], other: [f32; 3]) {
+        self.push_f64(reference.map(f64::from), other.map(f64::from));
+    }
+
+    /// [`ErrorSum::push`] of values kept in f64 (a reference that is not a stored transfer,
+    /// such as the ground truth of [`crate::transfer::truth`]).
+    pub fn push_f64(&mut self, reference: [f64; 3], other: [f64; 3]) {
         for (r, o) in reference.iter().zip(&other) {
-            let (r, o) = (f64::from(*r), f64::from(*o));
             self.error2 += (r - o) * (r - o);
             self.reference2 += r * r;
         }

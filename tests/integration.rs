@@ -41,6 +41,7 @@ mod shard;
 mod spec_vectors;
 mod stability;
 mod transfer;
+mod truth;
 
 /// Every tests/*.rs file besides this one is a module above (with `autotests = false` Cargo
 /// would otherwise skip it without a word).

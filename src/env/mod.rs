@@ -10,6 +10,7 @@ pub mod layout;
 pub mod lights;
 pub mod load;
 pub mod project;
+pub mod sampling;
 
 pub use default::{default_env, default_radiance, write_default_samples};
 pub use layout::{project_layout, Layout, LayoutChoice};

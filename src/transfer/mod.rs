@@ -730,6 +730,7 @@ pub(crate) fn world_mesh(scene: &Scene) -> (Vec<Vec3>, Vec<[u32; 3]>) {
 
 pub mod adaptive;
 mod bounce;
+pub mod truth;
 use bounce::StoredHit;
 pub use bounce::{bake_interreflected, Surfaces};
 
