@@ -5,8 +5,9 @@
 //! * `error_samples`: the same against rays per vertex, with the Monte Carlo slope N^-1/2 and
 //!   the QMC slope N^-1 drawn for reference (Owen-scrambled nets reach N^-3/4 on smooth
 //!   integrands, visibility edges pull every method toward N^-1/2… N^-3/4);
-//! * `error_bands`: SH truncation error against band count n (vs the brute-force reference),
-//!   with the Monte Carlo noise floor of the SH side;
+//! * `error_bands`: SH truncation error against band count n (vs the brute-force reference,
+//!   and vs the ground truth when the report has it), with the Monte Carlo noise floors of the
+//!   SH side and of the truth;
 //! * `scaling` ([`write_scaling_chart`], from the benchmark's sweeps): whole-bake time against
 //!   vertices × samples, log-log, with a slope-1 line.
 //!
@@ -526,8 +527,9 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
     let (y0, y1) = log_bounds(
         b.records
             .iter()
-            .flat_map(|r| [r.radiance_rms, r.max_vertex])
-            .chain(std::iter::once(b.noise_radiance_rms)),
+            .flat_map(|r| [r.radiance_rms, r.max_vertex, r.truth_rms.unwrap_or(0.0)])
+            .chain(std::iter::once(b.noise_radiance_rms))
+            .chain(b.truth.map(|t| t.noise)),
     );
     let mut chart = ChartBuilder::on(root)
         .caption(
@@ -553,22 +555,23 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| draw_error(&e))?;
-    let series = [
-        ("RMS over vertices", PALETTE[0], false),
-        ("largest vertex error", PALETTE[3], true),
+    let series: [(&str, RGBColor, fn(&crate::accuracy::BandRecord) -> f64); 3] = [
+        ("RMS over vertices", PALETTE[0], |r| r.radiance_rms),
+        ("largest vertex error", PALETTE[3], |r| r.max_vertex),
+        ("RMS vs the ground truth (full map)", PALETTE[2], |r| {
+            r.truth_rms.unwrap_or(0.0)
+        }),
     ];
-    for (label, colour, max) in series {
+    for (label, colour, value) in series {
         let pts: Vec<(f64, f64)> = b
             .records
             .iter()
-            .map(|r| {
-                (
-                    r.bands as f64,
-                    if max { r.max_vertex } else { r.radiance_rms },
-                )
-            })
+            .map(|r| (r.bands as f64, value(r)))
             .filter(|p| p.1 > 0.0)
             .collect();
+        if pts.is_empty() {
+            continue;
+        }
         chart
             .draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
             .map_err(|e| draw_error(&e))?
@@ -596,6 +599,22 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
             .label(format!(
                 "Monte Carlo noise of the SH transfer ({} rays)",
                 b.transfer_samples
+            ))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
+    }
+    if let Some(t) = b.truth.filter(|t| t.noise > 0.0) {
+        let style = PALETTE[2].stroke_width(1);
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(0.5, t.noise), (nmax as f64 + 0.5, t.noise)],
+                2,
+                6,
+                style,
+            ))
+            .map_err(|e| draw_error(&e))?
+            .label(format!(
+                "noise of the ground truth ({} + {} rays)",
+                t.samples, t.samples
             ))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
     }

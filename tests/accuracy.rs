@@ -51,6 +51,7 @@ fn quick(samples: Vec<usize>, reference_samples: usize, max_bands: usize) -> Swe
         max_bands,
         band_vertices: 12,
         band_env_width: 64,
+        truth_samples: 2048,
         ..SweepOptions::default()
     }
 }
@@ -130,6 +131,17 @@ fn band_sweep_of_a_linear_sky_matches_the_closed_form() {
     for r in &b.records[1..] {
         assert!(r.radiance_rms < 2e-3, "{r:?}");
     }
+    // The ground truth (full map, its own MIS rays) sees the same closed form, to its noise.
+    let noise = b.truth.expect("truth").noise;
+    assert!(noise > 0.0 && noise < 0.02, "{noise}");
+    let slack = 4.0 * noise + 2e-3;
+    let truth: Vec<f64> = b
+        .records
+        .iter()
+        .map(|r| r.truth_rms.expect("truth"))
+        .collect();
+    assert!((truth[0] - 0.4).abs() < slack, "{truth:?} ± {slack}");
+    assert!(truth[1..].iter().all(|&t| t < slack), "{truth:?} ± {slack}");
 }
 
 #[test]

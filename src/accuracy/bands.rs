@@ -1,13 +1,17 @@
 //! The band sweep: truncated SH radiance for n = 1…max_bands against a brute-force,
-//! non-SH quadrature of the environment map (see the parent module's docs).
+//! non-SH quadrature of the environment map and against the ground truth (see the parent
+//! module's docs).
 
 use super::{compare, gather, radiance_truncated, rms, shadowed, vertex_errors};
-use super::{BandRecord, BandSweep, SweepOptions};
+use super::{BandRecord, BandSweep, SweepOptions, TruthInfo};
 use crate::accel::Accel;
-use crate::env::{self, EnvMap};
+use crate::env::{self, EnvMap, ShRgb};
 use crate::math::sh;
 use crate::scene::Scene;
-use crate::transfer;
+use crate::transfer::{
+    self,
+    truth::{self, Truth, TruthOptions},
+};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -71,6 +75,7 @@ pub(super) fn band_sweep(
     let exact: Vec<[f64; 3]> = brute.iter().map(|b| b.0).collect();
     let rays: u64 = brute.iter().map(|b| b.1).sum();
     let exact_rms = rms(&exact).max(f64::MIN_POSITIVE);
+    let (truth, truth_info, full_sh) = ground_truth(scene, env_map, opts, &picked, nb);
     let records = (1..=nb)
         .map(|n| {
             let k = n * n;
@@ -79,10 +84,18 @@ pub(super) fn band_sweep(
                 .map(|v| radiance_truncated(v, &env_sh, k))
                 .collect();
             let (sum, max) = vertex_errors(&approx, &exact);
+            let truth_rms = truth.as_ref().and_then(|t| {
+                let full: Vec<[f64; 3]> = g
+                    .chunks_exact(nc)
+                    .map(|v| radiance_truncated(v, &full_sh, k))
+                    .collect();
+                t.error_of(&full).ok().map(|e| e.relative_rms)
+            });
             BandRecord {
                 bands: n,
                 radiance_rms: (sum / approx.len().max(1) as f64).sqrt() / exact_rms,
                 max_vertex: max / exact_rms,
+                truth_rms,
             }
         })
         .collect();
@@ -96,7 +109,44 @@ pub(super) fn band_sweep(
         noise_radiance_rms: noise,
         seconds: started.elapsed().as_secs_f64(),
         records,
+        truth: truth_info,
     }
+}
+
+/// The ground truth of the `picked` vertices on the full map (`None` when
+/// `opts.truth_samples` is 0) and the map projected onto `bands` bands at full resolution.
+fn ground_truth(
+    scene: &Scene,
+    env_map: &EnvMap,
+    opts: &SweepOptions,
+    picked: &[usize],
+    bands: usize,
+) -> (Option<Truth>, Option<TruthInfo>, ShRgb) {
+    let full_sh = env::project(env_map, bands, 0.0);
+    if opts.truth_samples == 0 {
+        return (None, None, full_sh);
+    }
+    let started = Instant::now();
+    let o = TruthOptions {
+        samples: opts.truth_samples,
+        seed: opts.seed,
+        ..TruthOptions::default()
+    };
+    // `sweep` validated the map, and `picked` holds scene vertices: this cannot fail.
+    let Ok(truth) = truth::ground_truth(scene, env_map, picked, &o) else {
+        return (None, None, full_sh);
+    };
+    let zeros = vec![[0.0; 3]; picked.len()];
+    let noise = truth.error_of(&zeros).map_or(f64::NAN, |e| e.noise);
+    let info = TruthInfo {
+        samples: opts.truth_samples,
+        env_width: env_map.width,
+        env_height: env_map.height,
+        noise,
+        rays: truth.rays,
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    (Some(truth), Some(info), full_sh)
 }
 
 fn unit(n: Vec3) -> Option<DVec3> {

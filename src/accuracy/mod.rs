@@ -31,6 +31,13 @@
 //! shadow edge across it misjudges at most ~max(10⁻⁴·Σw, w_p/32) (a sun pixel of the default
 //! sky at 512×256 holds ~5% of Σw: ≤ 0.15% each). Both sides use the same piecewise-constant
 //! map, so the difference is the truncation error plus the (reported) Monte Carlo noise of g.
+//!
+//! **Against the ground truth.** On the same vertices, E_n with L_i projected from the
+//! full-resolution map is also compared with the ground truth S of
+//! [`crate::transfer::truth`] (the lighting itself: ∫ L·V·cos/π dω over the full map by
+//! multiple importance sampling, [`SweepOptions::truth_samples`] directions per technique), as
+//! [`crate::shading::ErrorSum::relative_rms`]: √(Σ_{v,c} (E_n − S)² / Σ_{v,c} S²). The truth's
+//! own noise, √(Σ σ² / Σ S²), is reported beside it ([`TruthInfo::noise`]).
 
 use crate::env::{EnvMap, ShRgb};
 use crate::error::{Error, Result};
@@ -118,6 +125,9 @@ pub struct SweepOptions {
     pub band_vertices: usize,
     /// Width the map is downsampled to (at most) for the band sweep's brute-force quadrature.
     pub band_env_width: usize,
+    /// Directions per technique and vertex of the band sweep's ground truth
+    /// ([`crate::transfer::truth`], on the full-resolution map); 0 skips it.
+    pub truth_samples: usize,
 }
 
 impl Default for SweepOptions {
@@ -138,6 +148,7 @@ impl Default for SweepOptions {
             max_bands: 8,
             band_vertices: 96,
             band_env_width: 512,
+            truth_samples: crate::transfer::truth::DEFAULT_TRUTH_SAMPLES,
         }
     }
 }
@@ -191,6 +202,25 @@ pub struct BandRecord {
     pub radiance_rms: f64,
     /// Largest vertex error, relative to the RMS of E_brute.
     pub max_vertex: f64,
+    /// [`crate::shading::ErrorSum::relative_rms`] of E_n (the environment projected from the
+    /// full-resolution map) against the ground truth S on the same vertices; `None` when the
+    /// truth was skipped (and in reports written before it existed).
+    #[serde(default)]
+    pub truth_rms: Option<f64>,
+}
+
+/// The band sweep's ground truth (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruthInfo {
+    /// Directions per technique and vertex (MIS of the map's distribution and the cosine).
+    pub samples: usize,
+    /// The full map it integrates.
+    pub env_width: usize,
+    pub env_height: usize,
+    /// The truth's own relative RMS noise, √(Σσ²/ΣS²): the floor of `truth_rms`.
+    pub noise: f64,
+    pub rays: u64,
+    pub seconds: f64,
 }
 
 /// Error against band count.
@@ -208,6 +238,9 @@ pub struct BandSweep {
     pub noise_radiance_rms: f64,
     pub seconds: f64,
     pub records: Vec<BandRecord>,
+    /// The ground truth the records' `truth_rms` compare with (`None` when skipped).
+    #[serde(default)]
+    pub truth: Option<TruthInfo>,
 }
 
 /// Everything [`sweep`] measured.

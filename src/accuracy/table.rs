@@ -145,10 +145,25 @@ pub fn table(report: &Report) -> String {
             "band count vs brute force ({} vertices, {}x{} map, {:.0} rays/vertex, SH noise floor {:.2e}):",
             b.vertices, b.env_width, b.env_height, b.brute_rays_per_vertex, b.noise_radiance_rms
         );
-        for r in &b.records {
+        if let Some(t) = &b.truth {
             let _ = writeln!(
                 s,
-                "  n = {:>2}: radiance RMS {:.3e}, max vertex {:.3e}",
+                "  and vs the ground truth (full {}x{} map, {} directions per technique, {:.0} rays/vertex, {:.2} s; its noise {:.2e}):",
+                t.env_width,
+                t.env_height,
+                t.samples,
+                t.rays as f64 / b.vertices.max(1) as f64,
+                t.seconds,
+                t.noise
+            );
+        }
+        for r in &b.records {
+            let truth = r
+                .truth_rms
+                .map_or(String::new(), |t| format!(", vs truth {t:.3e}"));
+            let _ = writeln!(
+                s,
+                "  n = {:>2}: radiance RMS {:.3e}, max vertex {:.3e}{truth}",
                 r.bands, r.radiance_rms, r.max_vertex
             );
         }

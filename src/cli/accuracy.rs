@@ -28,6 +28,11 @@ pub(super) fn run_accuracy(args: &AccuracyArgs) -> Result<()> {
             "--samples: every count must be between 1 and 16777216".into(),
         ));
     }
+    if args.truth_samples > 1 << 24 {
+        return Err(Error::Usage(
+            "--truth-samples: must be at most 16777216".into(),
+        ));
+    }
     if args.reference_samples > 1 << 26 {
         return Err(Error::Usage(
             "--reference-samples: must be at most 67108864".into(),
@@ -73,6 +78,7 @@ pub(super) fn run_accuracy(args: &AccuracyArgs) -> Result<()> {
         max_vertices: args.max_vertices,
         max_bands: args.max_bands,
         band_vertices: args.band_vertices,
+        truth_samples: args.truth_samples,
         ..SweepOptions::default()
     };
     let mut report = accuracy::sweep(&scene, &sh, &map, &opts)?;

@@ -505,6 +505,10 @@ struct AccuracyArgs {
     /// Vertices of the band sweep's brute-force reference.
     #[arg(long = "band-vertices", default_value_t = 96)]
     band_vertices: usize,
+    /// Directions per technique and vertex of the band sweep's ground truth (the lighting
+    /// itself over the full map, by multiple importance sampling; 0: skip it).
+    #[arg(long = "truth-samples", default_value_t = shbake::transfer::truth::DEFAULT_TRUTH_SAMPLES)]
+    truth_samples: usize,
     /// Measure at most this many vertices (every k-th; 0: all). The whole scene still occludes.
     #[arg(long = "vertices", default_value_t = 0)]
     max_vertices: usize,

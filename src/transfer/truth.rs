@@ -35,11 +35,12 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use std::f64::consts::FRAC_1_PI;
 
-/// Default directions per technique and vertex ([`TruthOptions::samples`]; 2× as many rays).
-/// On the sample scene (`samples/scene.gltf`, 96 vertices) it leaves the truth's own relative
-/// RMS noise at 0.3% under the default sky and 0.2% under `royal_esplanade_1k.hdr`
-/// (docs/accuracy.md), well below the SH errors it judges, for about 0.8 M rays.
-pub const DEFAULT_TRUTH_SAMPLES: usize = 4096;
+/// Default directions per technique and vertex ([`TruthOptions::samples`]; up to 2× as many
+/// rays). On the sample scene (`samples/scene.gltf`, the 96 vertices of `shbake accuracy`'s band
+/// sweep) the truth's own relative RMS noise is 0.43% under the default sky and 0.51% under
+/// `royal_esplanade_1k.hdr`, for 1.5–1.8 s on 2 cores (docs/accuracy.md); 4096 doubles the
+/// noise (0.85%), which would be a visible share of a soft map's 2% error at 8 bands.
+pub const DEFAULT_TRUTH_SAMPLES: usize = 16384;
 
 /// Mixed into the seed so that a truth and a transfer bake with the same seed draw unrelated
 /// streams (correlated noise would hide error).
