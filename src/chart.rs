@@ -555,7 +555,8 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| draw_error(&e))?;
-    let series: [(&str, RGBColor, fn(&crate::accuracy::BandRecord) -> f64); 3] = [
+    type Value = fn(&crate::accuracy::BandRecord) -> f64;
+    let series: [(&str, RGBColor, Value); 3] = [
         ("RMS over vertices", PALETTE[0], |r| r.radiance_rms),
         ("largest vertex error", PALETTE[3], |r| r.max_vertex),
         ("RMS vs the ground truth (full map)", PALETTE[2], |r| {

@@ -27,14 +27,10 @@ fn all_vertices(scene: &Scene) -> Vec<usize> {
 /// Every channel of every vertex within 4 standard errors (plus `slack`) of `want`.
 fn assert_near(truth: &Truth, want: [f64; 3], slack: f64, what: &str) {
     for (g, v) in truth.vertices.iter().zip(&truth.values) {
-        for c in 0..3 {
-            let d = (v.radiance[c] - want[c]).abs();
+        for (c, ((r, s), w)) in v.radiance.iter().zip(v.std_error).zip(want).enumerate() {
             assert!(
-                d <= 4.0 * v.std_error[c] + slack,
-                "{what}: vertex {g} channel {c}: {} vs {} (σ {:.2e})",
-                v.radiance[c],
-                want[c],
-                v.std_error[c]
+                (r - w).abs() <= 4.0 * s + slack,
+                "{what}: vertex {g} channel {c}: {r} vs {w} (σ {s:.2e})"
             );
         }
     }
@@ -53,11 +49,8 @@ fn white_furnace_gives_the_environment_radiance() {
         assert_near(&t, l, 1e-12, &format!("{h:?}"));
         let v = t.values[4];
         println!("furnace {h:?}: {:?} ± {:?}", v.radiance, v.std_error);
-        for c in 0..3 {
-            assert!(
-                v.std_error[c] > 0.0 && v.std_error[c] < 0.01 * l[c],
-                "{v:?}"
-            );
+        for (s, l) in v.std_error.iter().zip(l) {
+            assert!(*s > 0.0 && *s < 0.01 * l, "{v:?}");
         }
     }
 }

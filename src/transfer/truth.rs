@@ -316,8 +316,8 @@ fn vertex_truth(
     s.pairs.resize(m, [0.0; 3]);
     for (&(k, c), &blocked) in s.traced.iter().zip(&s.blocked) {
         if !blocked {
-            for ch in 0..3 {
-                s.pairs[k][ch] += c[ch];
+            for (p, v) in s.pairs[k].iter_mut().zip(c) {
+                *p += v;
             }
         }
     }
