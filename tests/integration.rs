@@ -42,6 +42,7 @@ mod spec_vectors;
 mod stability;
 mod sun;
 mod transfer;
+mod truth;
 
 /// Every tests/*.rs file besides this one is a module above (with `autotests = false` Cargo
 /// would otherwise skip it without a word).
