@@ -44,6 +44,7 @@ import {
   dequantizationUniforms,
 } from '../../spec/EXT_sh_radiance_transfer/three/sh.js';
 import { framing } from '../../spec/EXT_sh_radiance_transfer/three/framing.js';
+import { writeInstancedRow } from './instanced.mjs';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const pluginDir = path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/three');
@@ -377,7 +378,13 @@ async function prepare() {
   bake('scene_irt.glb', '--transfer', 'interreflected', '--samples', SAMPLES);
   bake('scene_s8.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--quantize', 'u8');
   bake('scene_b6.glb', '--transfer', 'unshadowed', '--bands', '6');
+  // EXT_mesh_gpu_instancing: instance groups (unshadowed: the turned box alone; shadowed: each box).
+  const row = writeInstancedRow(tmp);
+  shbake(['bake', row, '-o', path.join(tmp, 'row_u.glb'), '--transfer', 'unshadowed']);
+  shbake(['bake', row, '-o', path.join(tmp, 'row_s.glb'), '--samples', SAMPLES, '--tolerance', '0']);
   const render = (file, out, ...extra) => shbake(['render', path.join(tmp, file), '-o', path.join(tmp, out), '--width', `${W}`, '--height', `${H}`, ...extra]);
+  render('row_u.glb', 'cpu_row_u.png');
+  render('row_s.glb', 'cpu_row_s.png');
   render('scene_u.glb', 'cpu_u.png');
   render('scene_s.glb', 'cpu_s.png');
   render('scene_c.glb', 'cpu_c.png');
@@ -416,7 +423,7 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
   after(() => printResults('three.js case', results));
 
   test('validator accepts the baked files', () => {
-    for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb', 'scene_ir.glb', 'scene_s16.glb', 'scene_c8.glb']) validate(path.join(tmp, f));
+    for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb', 'scene_ir.glb', 'scene_s16.glb', 'scene_c8.glb', 'row_u.glb', 'row_s.glb']) validate(path.join(tmp, f));
   });
 
   test('interreflected, RGB transfer ("channels": 3), custom packing (_SH_TRANSFER_0..6)', async (t) => {
@@ -451,6 +458,16 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
   test('shadowed, texcoord packing', async (t) => {
     await open('scene_s.glb');
     check(t, 'shadowed', await shot(), 'cpu_s.png');
+  });
+
+  test('EXT_mesh_gpu_instancing: every instance group is SH-lit and renders like the CPU preview', async (t) => {
+    for (const [file, groups] of [['row_u.glb', 2], ['row_s.glb', 4]]) {
+      const nodes = glbJson(path.join(state.tmp, file)).nodes.filter((n) => n.extensions?.EXT_mesh_gpu_instancing);
+      assert.equal(nodes.length, groups, `${file}: instance groups`);
+      // The floor and one primitive per group.
+      await open(file, '', { primitives: 1 + groups });
+      check(t, `instanced-${file.slice(4, 5)}`, await shot(), `cpu_${file.replace('.glb', '.png')}`, { coverage: 0.1 });
+    }
   });
 
   test('shadowed, custom packing (_SH_TRANSFER_0..2)', async (t) => {
@@ -661,6 +678,16 @@ describe('Babylon.js loader extension in headless Chromium (WebGL 2, GLSL)', { s
       for (const x of b) assert.deepEqual([x.size, x.type, x.normalized], [2, 5126, false]);
     }
     check(t, 'unshadowed', await shot(), 'cpu_u.png');
+  });
+
+  test('EXT_mesh_gpu_instancing: every instance group is SH-lit and renders like the CPU preview', async (t) => {
+    for (const [file, groups] of [['row_u.glb', 2], ['row_s.glb', 4]]) {
+      const nodes = glbJson(path.join(state.tmp, file)).nodes.filter((n) => n.extensions?.EXT_mesh_gpu_instancing);
+      assert.equal(nodes.length, groups, `${file}: instance groups`);
+      // The floor and one primitive per group.
+      await open(file, '', { primitives: 1 + groups });
+      check(t, `instanced-${file.slice(4, 5)}`, await shot(), `cpu_${file.replace('.glb', '.png')}`, { coverage: 0.1 });
+    }
   });
 
   test('shadowed, texcoord packing', async (t) => {

@@ -246,9 +246,25 @@ export class SHRadianceTransferPlugin {
     gltf.userData.shRadianceTransfer = control;
     const meshes = [];
     for (const scene of gltf.scenes) scene.traverse((o) => o.isMesh && meshes.push(o));
+    // EXT_mesh_gpu_instancing: GLTFLoader replaces a node's primitives by InstancedMeshes that
+    // carry only the node's association (one primitive: the InstancedMesh is the node object;
+    // several: they are the first children of the node's Group, in primitive order).
+    const instanced = (mesh) => {
+      if (!mesh.isInstancedMesh) return undefined;
+      let node = parser.associations.get(mesh)?.nodes;
+      let primitive = 0;
+      if (node === undefined && mesh.parent?.isGroup) {
+        node = parser.associations.get(mesh.parent)?.nodes;
+        primitive = mesh.parent.children.indexOf(mesh);
+      }
+      const meshIndex = json.nodes?.[node]?.mesh;
+      const count = json.meshes?.[meshIndex]?.primitives?.length ?? 0;
+      return primitive >= 0 && primitive < count ? { meshes: meshIndex, primitives: primitive } : undefined;
+    };
     const materials = new Map(); // original material uuid + plan key → { material, uniform }
     for (const mesh of meshes) {
-      const assoc = parser.associations.get(mesh);
+      let assoc = parser.associations.get(mesh);
+      if (assoc?.meshes === undefined || assoc?.primitives === undefined) assoc = instanced(mesh);
       if (!assoc || assoc.meshes === undefined || assoc.primitives === undefined) continue;
       const primitive = json.meshes?.[assoc.meshes]?.primitives?.[assoc.primitives];
       const ext = primitive?.extensions?.[EXTENSION_NAME];
