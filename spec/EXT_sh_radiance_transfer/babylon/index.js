@@ -24,12 +24,10 @@ import { Vector3 } from '@babylonjs/core/Maths/math.vector.js';
 import { registerGLTFExtension, unregisterGLTFExtension } from '@babylonjs/loaders/glTF/2.0/glTFLoaderExtensionRegistry.js';
 import {
   EXTENSION_NAME,
-  checkEnvironment,
+  SHControl,
   dequantizationUniforms,
   planPrimitive,
   quaternionToMatrix,
-  rotateCoefficients,
-  rotationY,
 } from '../three/sh.js';
 import { attributeKind, attributesForBands, bandsThatFit, otherAttributes, packingThatFits, shaderCode } from './shader.js';
 
@@ -140,53 +138,20 @@ export class SHRadianceTransferMaterialPlugin extends MaterialPluginBase {
 
 /**
  * Run-time control of the SH lighting of one loaded asset (the same API as the three.js plugin's
- * `gltf.userData.shRadianceTransfer`); find it with {@link getSHRadianceTransfer}.
+ * `gltf.userData.shRadianceTransfer`, {@link SHControl}); find it with {@link getSHRadianceTransfer}.
+ * `entries`: SH-lit meshes, `{ mesh, primitive, plan, bands, material, original, plugin }` (`bands`
+ * as shaded); `reduced`: primitives lit with fewer bands than baked, `{ mesh, primitive, warning }`.
+ * Rotations may also be a Babylon Quaternion.
  */
-export class SHRadianceTransfer {
+export class SHRadianceTransfer extends SHControl {
   constructor(root) {
-    /** The asset's environments (`extensions.EXT_sh_radiance_transfer.environments`). */
-    this.environments = (root?.environments ?? []).map((e) => ({ ...e, ...checkEnvironment(e) }));
-    /** SH-lit meshes: `{ mesh, primitive, plan, bands, material, original, plugin }` (`bands` as shaded). */
-    this.entries = [];
-    /** Primitives the extension could not light, with the reason: `{ mesh, primitive, error }`. */
-    this.skipped = [];
-    /** Primitives lit with fewer bands than baked, with the reason: `{ mesh, primitive, warning }`. */
+    super(root);
     this.reduced = [];
-    this._override = null;
-    this._rotation = null;
-    this._enabled = true;
     this._scene = null;
   }
 
-  /**
-   * Lights every baked primitive with `env`: an index into `environments`, an environment object,
-   * or `{ bands, coefficients }` (e.g. the JSON printed by `shbake env FILE --json`); `null`
-   * returns each primitive to the environment it names.
-   */
-  setEnvironment(env) {
-    if (env === null || env === undefined) this._override = null;
-    else if (Number.isInteger(env)) {
-      const e = this.environments[env];
-      if (!e) throw new RangeError(`environment ${env} not in 0..${this.environments.length - 1}`);
-      this._override = e;
-    } else this._override = checkEnvironment(env);
-    this.update();
-  }
-
-  /**
-   * Rotates the lighting: the environment is shown as L'(ω) = L(R⁻¹ω), R in glTF axes (the
-   * convention of the extension's `rotation` and `shbake --rotate-y`). Accepts a Quaternion
-   * (x, y, z, w), a [x, y, z, w] array or a row-major 3×3 array; `null` resets. Every band is
-   * rotated exactly (`bandRotation` in ../three/sh.js).
-   */
-  setRotation(rotation) {
-    this._rotation = rotation == null ? null : toRowMajor3(rotation);
-    this.update();
-  }
-
-  /** Rotation about glTF +Y by `degrees` (counter-clockwise seen from above), like `--rotate-y`. */
-  setRotationY(degrees) {
-    this.setRotation(rotationY(degrees));
+  toRowMajor3(rotation) {
+    return toRowMajor3(rotation);
   }
 
   /** Switches between the SH materials (true) and the asset's original materials (false). */
@@ -198,17 +163,7 @@ export class SHRadianceTransfer {
 
   /** Uploads the coefficients of every SH material (called by the setters). */
   update() {
-    const cache = new Map();
-    for (const e of this.entries) {
-      const env = this._override ?? this.environments[e.plan.environment];
-      const key = this._override ? 'override' : e.plan.environment;
-      let c = cache.get(key);
-      if (!c) {
-        c = this._rotation ? rotateCoefficients(env.coefficients, env.bands, this._rotation) : env.coefficients;
-        cache.set(key, c);
-      }
-      e.plugin.setCoefficients(c);
-    }
+    for (const e of this.entries) e.plugin.setCoefficients(this.shownCoefficients(e.plan));
     // A scene re-binds a material's uniforms only when another material was bound in between.
     this._scene?.resetCachedMaterial();
   }

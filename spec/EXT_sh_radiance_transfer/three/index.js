@@ -16,15 +16,14 @@
 //     const gltf = await loader.loadAsync('scene.glb');
 //     scene.add(gltf.scene); // gltf.userData.shRadianceTransfer.setRotation(quaternion) etc.
 
-import { Box3, Matrix3, Quaternion, Vector2, Vector3, Vector4 } from 'three';
+import { Box3, Matrix3, Vector2, Vector3, Vector4 } from 'three';
 import {
   EXTENSION_NAME,
-  checkEnvironment,
+  SHControl,
   dequantizationUniforms,
   planPrimitive,
   quaternionToMatrix,
   radianceExpression,
-  rotateCoefficients,
 } from './sh.js';
 
 export * from './sh.js';
@@ -64,50 +63,14 @@ function toRowMajor3(r) {
 }
 
 /**
- * Run-time control of the SH lighting of one loaded asset: `gltf.userData.shRadianceTransfer`.
+ * Run-time control of the SH lighting of one loaded asset: `gltf.userData.shRadianceTransfer`
+ * (`setEnvironment`, `setRotation`, `setRotationY` from {@link SHControl}). `entries`: meshes lit
+ * by SH, `{ mesh, plan, material, original, uniform }`. Rotations may also be three.js
+ * Quaternion, Matrix3 or Matrix4 (its rotation part).
  */
-export class SHRadianceTransfer {
-  constructor(root) {
-    /** The asset's environments (`extensions.EXT_sh_radiance_transfer.environments`). */
-    this.environments = (root?.environments ?? []).map((e) => ({ ...e, ...checkEnvironment(e) }));
-    /** Meshes lit by SH: `{ mesh, plan, material, original, uniform }`. */
-    this.entries = [];
-    /** Primitives the plugin could not use, with the reason: `{ mesh, primitive, error }`. */
-    this.skipped = [];
-    this._override = null; // { bands, coefficients } shown instead of each primitive's own
-    this._rotation = null; // row-major 3×3, or null for none
-    this._enabled = true;
-  }
-
-  /**
-   * Lights every baked primitive with `env`: an index into `environments`, an environment object,
-   * or `{ bands, coefficients }` (e.g. the JSON printed by `shbake env FILE --json`); `null`
-   * returns each primitive to the environment it names.
-   */
-  setEnvironment(env) {
-    if (env === null || env === undefined) this._override = null;
-    else if (Number.isInteger(env)) {
-      const e = this.environments[env];
-      if (!e) throw new RangeError(`environment ${env} not in 0..${this.environments.length - 1}`);
-      this._override = e;
-    } else this._override = checkEnvironment(env);
-    this.update();
-  }
-
-  /**
-   * Rotates the lighting: the environment is shown as L'(ω) = L(R⁻¹ω) (same convention as the
-   * extension's `rotation` and `shbake --rotate-y`). Accepts a three.js Quaternion, Matrix3 or
-   * Matrix4 (its rotation part), a [x, y, z, w] quaternion or a row-major 3×3 array; `null` resets.
-   * All bands are rotated exactly (per-band rotation matrices, see sh.js `bandRotation`).
-   */
-  setRotation(rotation) {
-    this._rotation = rotation == null ? null : toRowMajor3(rotation);
-    this.update();
-  }
-
-  /** Rotation about +Y by `degrees` (counter-clockwise seen from above), like `--rotate-y`. */
-  setRotationY(degrees) {
-    this.setRotation(new Quaternion().setFromAxisAngle(new Vector3(0, 1, 0), (degrees * Math.PI) / 180));
+export class SHRadianceTransfer extends SHControl {
+  toRowMajor3(rotation) {
+    return toRowMajor3(rotation);
   }
 
   /** Switches between the SH materials (true) and the asset's original materials (false). */
@@ -116,24 +79,10 @@ export class SHRadianceTransfer {
     for (const e of this.entries) e.mesh.material = this._enabled ? e.material : e.original;
   }
 
-  /** The coefficients currently shown for a primitive plan (after override and rotation). */
-  coefficientsFor(plan) {
-    const env = this._override ?? this.environments[plan.environment];
-    const key = this._override ? 'override' : plan.environment;
-    this._cache ??= new Map();
-    let c = this._cache.get(key);
-    if (!c) {
-      c = this._rotation ? rotateCoefficients(env.coefficients, env.bands, this._rotation) : env.coefficients;
-      this._cache.set(key, c);
-    }
-    return c;
-  }
-
   /** Re-uploads the coefficients of every SH material (called by the setters). */
   update() {
-    this._cache = new Map();
     for (const e of this.entries) {
-      const c = this.coefficientsFor(e.plan);
+      const c = this.shownCoefficients(e.plan);
       e.uniform.value.forEach((v, i) => (c[i] ? v.set(c[i][0], c[i][1], c[i][2]) : v.set(0, 0, 0)));
     }
   }

@@ -303,3 +303,74 @@ export function radianceExpression(bands, components, channels = 1, prefix = 'sh
   }
   return terms.join(' + ');
 }
+
+/**
+ * The engine-neutral part of the run-time lighting control both integrations return (three.js
+ * `gltf.userData.shRadianceTransfer`, Babylon.js `getSHRadianceTransfer`): the asset's
+ * environments, an environment shown instead of each primitive's own, and a rotation. An engine's
+ * control extends it with `toRowMajor3(rotation)` (its rotation types → row-major 3×3),
+ * `update()` (uploads {@link SHControl#shownCoefficients} to its materials) and `setEnabled`.
+ */
+export class SHControl {
+  constructor(root) {
+    /** The asset's environments (`extensions.EXT_sh_radiance_transfer.environments`). */
+    this.environments = (root?.environments ?? []).map((e) => ({ ...e, ...checkEnvironment(e) }));
+    /** SH-lit meshes (engine-specific records, each with its primitive's `plan`). */
+    this.entries = [];
+    /** Primitives that could not be lit, with the reason: `{ mesh, primitive, error }`. */
+    this.skipped = [];
+    this._override = null; // { bands, coefficients } shown instead of each primitive's own
+    this._rotation = null; // row-major 3×3, or null for none
+    this._enabled = true;
+    this._shown = new Map();
+  }
+
+  /**
+   * Lights every baked primitive with `env`: an index into `environments`, an environment object,
+   * or `{ bands, coefficients }` (e.g. the JSON printed by `shbake env FILE --json`); `null`
+   * returns each primitive to the environment it names.
+   */
+  setEnvironment(env) {
+    if (env === null || env === undefined) this._override = null;
+    else if (Number.isInteger(env)) {
+      const e = this.environments[env];
+      if (!e) throw new RangeError(`environment ${env} not in 0..${this.environments.length - 1}`);
+      this._override = e;
+    } else this._override = checkEnvironment(env);
+    this._changed();
+  }
+
+  /**
+   * Rotates the lighting: the environment is shown as L'(ω) = L(R⁻¹ω), R in glTF axes (the
+   * convention of the extension's `rotation` and `shbake --rotate-y`). Accepts what the engine's
+   * `toRowMajor3` does, a [x, y, z, w] quaternion or a row-major 3×3 array; `null` resets. Every
+   * band is rotated exactly ({@link bandRotation}).
+   */
+  setRotation(rotation) {
+    this._rotation = rotation == null ? null : this.toRowMajor3(rotation);
+    this._changed();
+  }
+
+  /** Rotation about glTF +Y by `degrees` (counter-clockwise seen from above), like `--rotate-y`. */
+  setRotationY(degrees) {
+    this.setRotation(rotationY(degrees));
+  }
+
+  /** The coefficients shown for a primitive `plan` (after override and rotation). */
+  shownCoefficients(plan) {
+    const env = this._override ?? this.environments[plan.environment];
+    const key = this._override ? 'override' : plan.environment;
+    let c = this._shown.get(key);
+    if (!c) {
+      c = this._rotation ? rotateCoefficients(env.coefficients, env.bands, this._rotation) : env.coefficients;
+      this._shown.set(key, c);
+    }
+    return c;
+  }
+
+  _changed() {
+    this._shown = new Map();
+    this.update();
+  }
+}
+
