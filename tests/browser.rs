@@ -11,7 +11,6 @@
 
 use crate::common;
 use std::path::Path;
-use std::process::Command;
 
 /// [`common::skip_or_fail`] naming this test.
 fn skip(why: &str) {
@@ -34,36 +33,11 @@ fn three_and_babylon_plugins_match_cpu_preview_in_headless_chromium() {
     {
         return skip("run `npm ci` in tests/browser");
     }
-    let mut cmd = Command::new("node");
-    cmd.arg("--test")
-        .arg("--test-reporter=tap")
-        .arg(dir.join("test.mjs"))
-        .current_dir(root)
-        .env("SHBAKE_BIN", env!("CARGO_BIN_EXE_shbake"));
-    if cfg!(debug_assertions) {
-        // Unoptimised bakes are slow; the comparison does not need converged shadows.
-        cmd.env("BROWSER_TEST_SAMPLES", "64");
-    }
-    let out = match cmd.output() {
-        Ok(o) => o,
-        Err(e) => return skip(&format!("cannot run node ({e})")),
+    // Unoptimised bakes are slow; the comparison does not need converged shadows.
+    let samples: &[(&str, &std::ffi::OsStr)] = if cfg!(debug_assertions) {
+        &[("BROWSER_TEST_SAMPLES", std::ffi::OsStr::new("64"))]
+    } else {
+        &[]
     };
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    // Shown with --nocapture, and on failure: the per-case differences and any skip reason.
-    println!("{stdout}");
-    eprintln!("{stderr}");
-    assert!(
-        out.status.success(),
-        "node --test tests/browser/test.mjs failed ({}):\n{stdout}\n{stderr}",
-        out.status
-    );
-    // The Node runner's summary must show passing tests, none failed.
-    assert!(
-        stdout
-            .lines()
-            .any(|l| l.starts_with("# pass ") && l != "# pass 0"),
-        "no passing test in the Node run:\n{stdout}"
-    );
-    assert!(stdout.lines().any(|l| l == "# fail 0"), "{stdout}");
+    common::node_test("the browser test", &dir.join("test.mjs"), samples);
 }

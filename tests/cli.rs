@@ -5,7 +5,8 @@
 //! Run: `cargo test --release --test integration cli::`.
 
 use crate::common::{
-    assert_fails, glb, list, read_doc, shbake, shbake_env, shbake_in, tempdir, write_mesh_gltf,
+    assert_fails, glb, list, read_doc, shbake, shbake_env, shbake_in, tempdir, triangle_parts,
+    write_mesh_gltf,
 };
 use serde_json::{json, Value};
 use shbake::env::EnvMap;
@@ -36,44 +37,6 @@ fn args(a: &[&str]) -> Vec<String> {
 
 // ---------------------------------------------------------------------------------------------
 // Test assets
-
-/// One triangle (normal +Z) as (JSON, BIN) with the buffer left for the caller to reference.
-fn triangle_parts() -> (Value, Vec<u8>) {
-    let mut bin = Vec::new();
-    for p in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
-        for c in p {
-            bin.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    for _ in 0..3 {
-        for c in [0.0f32, 0.0, 1.0] {
-            bin.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    for i in [0u16, 1, 2, 0] {
-        bin.extend_from_slice(&i.to_le_bytes()); // 3 indices + 2 bytes padding
-    }
-    let json = json!({
-        "asset": {"version": "2.0"},
-        "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0}],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2}]}],
-        "buffers": [{"byteLength": bin.len()}],
-        "bufferViews": [
-            {"buffer": 0, "byteOffset": 0, "byteLength": 36, "target": 34962},
-            {"buffer": 0, "byteOffset": 36, "byteLength": 36, "target": 34962},
-            {"buffer": 0, "byteOffset": 72, "byteLength": 6, "target": 34963}
-        ],
-        "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
-             "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]},
-            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3"},
-            {"bufferView": 2, "componentType": 5123, "count": 3, "type": "SCALAR"}
-        ]
-    });
-    (json, bin)
-}
 
 /// Writes a valid triangle .glb at `path`.
 fn write_triangle_glb(path: &Path) {

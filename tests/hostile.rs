@@ -8,45 +8,9 @@
 //! Run: `cargo test --release --test integration hostile:: -- --nocapture` (prints the table of
 //! input and output error counts).
 
-use crate::common::{self, glb, shbake, tempdir};
+use crate::common::{self, glb, shbake, tempdir, triangle_parts};
 use serde_json::{json, Value};
 use std::path::Path;
-
-/// One triangle (mesh 0, placed by node 0) as (JSON, BIN): positions, normals, u16 indices.
-fn triangle() -> (Value, Vec<u8>) {
-    let mut bin = Vec::new();
-    for c in [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
-        bin.extend_from_slice(&c.to_le_bytes());
-    }
-    for _ in 0..3 {
-        for c in [0.0f32, 0.0, 1.0] {
-            bin.extend_from_slice(&c.to_le_bytes());
-        }
-    }
-    for i in [0u16, 1, 2, 0] {
-        bin.extend_from_slice(&i.to_le_bytes());
-    }
-    let json = json!({
-        "asset": {"version": "2.0"},
-        "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0}],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2}]}],
-        "buffers": [{"byteLength": bin.len()}],
-        "bufferViews": [
-            {"buffer": 0, "byteOffset": 0, "byteLength": 36, "target": 34962},
-            {"buffer": 0, "byteOffset": 36, "byteLength": 36, "target": 34962},
-            {"buffer": 0, "byteOffset": 72, "byteLength": 6, "target": 34963}
-        ],
-        "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
-             "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]},
-            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3"},
-            {"bufferView": 2, "componentType": 5123, "count": 3, "type": "SCALAR"}
-        ]
-    });
-    (json, bin)
-}
 
 /// A second mesh that no node places, with its own accessors (3 and 4) and views (3 and 4).
 fn with_unplaced_mesh(json: &mut Value) {
@@ -83,7 +47,7 @@ struct Case {
 }
 
 fn glb_case(name: &'static str, rule: Rule, edit: impl FnOnce(&mut Value, &mut Vec<u8>)) -> Case {
-    let (mut json, mut bin) = triangle();
+    let (mut json, mut bin) = triangle_parts();
     edit(&mut json, &mut bin);
     Case {
         name,
@@ -214,7 +178,7 @@ fn cases() -> Vec<Case> {
         ),
     ];
     // A UTF-8 BOM before the JSON (the glTF spec forbids it; some exporters write it).
-    let (json, bin) = triangle();
+    let (json, bin) = triangle_parts();
     let mut bytes = b"\xEF\xBB\xBF".to_vec();
     let mut json = json;
     use base64::Engine as _;

@@ -15,7 +15,6 @@ use crate::common;
 use serde_json::Value;
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::Command;
 
 /// [`common::skip_or_fail`] naming this test.
 fn skip(why: &str) {
@@ -44,35 +43,13 @@ fn the_bake_survives_gltf_transform_steps_and_gltfpack_before_the_bake() {
         return;
     }
     let out = common::tempdir();
-    let run = match Command::new("node")
-        .arg("--test")
-        .arg("--test-reporter=tap")
-        .arg(dir.join("test.mjs"))
-        .current_dir(root)
-        .env("SHBAKE_BIN", env!("CARGO_BIN_EXE_shbake"))
-        .env("PIPELINE_OUT", out.path())
-        .output()
-    {
-        Ok(o) => o,
-        Err(e) => return skip(&format!("cannot run node ({e})")),
+    let Some(stdout) = common::node_test(
+        "the pipeline test",
+        &dir.join("test.mjs"),
+        &[("PIPELINE_OUT", out.path().as_os_str())],
+    ) else {
+        return;
     };
-    let stdout = String::from_utf8_lossy(&run.stdout);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    // Shown with --nocapture, and on failure: each step's vertex counts and largest |Δg|.
-    println!("{stdout}");
-    eprintln!("{stderr}");
-    assert!(
-        run.status.success(),
-        "node --test tests/pipeline/test.mjs failed ({}):\n{stdout}\n{stderr}",
-        run.status
-    );
-    assert!(
-        stdout
-            .lines()
-            .any(|l| l.starts_with("# pass ") && l != "# pass 0"),
-        "no passing test in the Node run:\n{stdout}"
-    );
-    assert!(stdout.lines().any(|l| l == "# fail 0"), "{stdout}");
     assert!(
         stdout.lines().any(|l| l == "# skipped 0"),
         "the Node run skipped tests:\n{stdout}"

@@ -6,7 +6,7 @@
 //! or validator FAILS the test instead of skipping it, so CI can never pass by skipping.
 
 use base64::Engine as _;
-use serde_json::Value;
+use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -181,6 +181,91 @@ pub fn list(dir: &Path) -> Vec<String> {
     walk(dir, dir, &mut v);
     v.sort();
     v
+}
+
+// ---------------------------------------------------------------------------------------------
+// Test assets
+
+/// One triangle (normal +Z) as (JSON, BIN) with the buffer left for the caller to reference.
+pub fn triangle_parts() -> (Value, Vec<u8>) {
+    let mut bin = Vec::new();
+    for p in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for c in p {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for _ in 0..3 {
+        for c in [0.0f32, 0.0, 1.0] {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2, 0] {
+        bin.extend_from_slice(&i.to_le_bytes()); // 3 indices + 2 bytes padding
+    }
+    let json = json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2}]}],
+        "buffers": [{"byteLength": bin.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 36, "target": 34962},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 36, "target": 34962},
+            {"buffer": 0, "byteOffset": 72, "byteLength": 6, "target": 34963}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+             "min": [0.0, 0.0, 0.0], "max": [1.0, 1.0, 0.0]},
+            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3"},
+            {"bufferView": 2, "componentType": 5123, "count": 3, "type": "SCALAR"}
+        ]
+    });
+    (json, bin)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Node test files (tests/browser, tests/pipeline)
+
+/// Runs `node --test --test-reporter=tap FILE` from the repository root with this build's
+/// `shbake` as `SHBAKE_BIN` plus `env`, prints its output (shown with --nocapture, and on
+/// failure), and asserts that it passed: exit 0, at least one test passed, none failed.
+/// Returns its TAP output, or `None` after [`skip_or_fail`] naming `what` when node cannot run.
+pub fn node_test(what: &str, file: &Path, env: &[(&str, &std::ffi::OsStr)]) -> Option<String> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = match Command::new("node")
+        .arg("--test")
+        .arg("--test-reporter=tap")
+        .arg(file)
+        .current_dir(root)
+        .env("SHBAKE_BIN", env!("CARGO_BIN_EXE_shbake"))
+        .envs(env.iter().copied())
+        .output()
+    {
+        Ok(o) => o,
+        Err(e) => {
+            skip_or_fail(&format!("{what}: cannot run node ({e})"));
+            return None;
+        }
+    };
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    println!("{stdout}");
+    eprintln!("{stderr}");
+    assert!(
+        out.status.success(),
+        "node --test {} failed ({}):\n{stdout}\n{stderr}",
+        file.display(),
+        out.status
+    );
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.starts_with("# pass ") && l != "# pass 0"),
+        "no passing test in the Node run:\n{stdout}"
+    );
+    assert!(stdout.lines().any(|l| l == "# fail 0"), "{stdout}");
+    Some(stdout)
 }
 
 // ---------------------------------------------------------------------------------------------
