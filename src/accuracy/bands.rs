@@ -35,9 +35,12 @@ pub(super) fn band_sweep(
     let nc = sh::num_coeffs(nb);
     let map = downsample(env_map, opts.band_env_width.max(8));
     let env_sh = env::project(&map, nb, 0.0);
-    let (positions, triangles) = transfer::world_mesh(scene);
-    let normals = transfer::world_normals(scene);
-    let starts = transfer::ray_starts(&positions, &normals, &triangles);
+    let transfer::RayVertices {
+        positions,
+        triangles,
+        normals,
+        starts,
+    } = transfer::RayVertices::of(scene);
     let usable: Vec<usize> = (0..starts.len())
         .filter(|&g| starts[g].is_finite() && unit(normals[g]).is_some())
         .collect();

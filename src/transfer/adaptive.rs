@@ -31,8 +31,8 @@
 //! only on its own rays and that sum, so results are bit-identical at any thread count.
 
 use super::{
-    accumulate, ray_starts, split_by_placement, unit_normal, warp, world_mesh, world_normals,
-    write_unshadowed, Scratch, Transfer, TransferOptions, CHUNK,
+    accumulate, split_by_placement, unit_normal, warp, write_unshadowed, RayVertices, Scratch,
+    Transfer, TransferOptions, CHUNK,
 };
 use crate::accel::Accel;
 use crate::env::ShRgb;
@@ -313,9 +313,12 @@ pub fn bake_adaptive(
 ) -> AdaptiveBake {
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
-    let (positions, triangles) = world_mesh(scene);
-    let normals = world_normals(scene);
-    let starts = ray_starts(&positions, &normals, &triangles);
+    let RayVertices {
+        positions,
+        triangles,
+        normals,
+        starts,
+    } = RayVertices::of(scene);
     let accel = Accel::build(&positions, &triangles);
     // An even block count ≥ 2 (blocks merge pairwise when a round doubles the points).
     let r = a.replicas.max(2).div_ceil(2) * 2;

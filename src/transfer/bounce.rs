@@ -16,8 +16,8 @@
 //! vertex of offsets; the transfer arrays add (8 + 4 + 4)·channels·n² bytes per vertex.
 
 use super::{
-    ray_starts, sample_visibility, world_mesh, world_normals, BounceStats, Importance,
-    Interreflection, Scratch, StopReason, Transfer, TransferOptions, CHUNK, HIT_BYTES,
+    sample_visibility, BounceStats, Importance, Interreflection, RayVertices, Scratch, StopReason,
+    Transfer, TransferOptions, CHUNK, HIT_BYTES,
 };
 use crate::accel::Accel;
 use crate::math::sh::Basis;
@@ -175,9 +175,12 @@ pub fn bake_interreflected(
     };
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
-    let (positions, triangles) = world_mesh(scene);
-    let normals = world_normals(scene);
-    let origins = ray_starts(&positions, &normals, &triangles);
+    let RayVertices {
+        positions,
+        triangles,
+        normals,
+        starts: origins,
+    } = RayVertices::of(scene);
 
     let (albedo, tri_double_sided) = surface_arrays(scene, surfaces);
     let coloured = albedo.iter().any(|a| a[0] != a[1] || a[1] != a[2]);

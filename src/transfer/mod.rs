@@ -617,6 +617,31 @@ pub fn bake_vertices(
     }
 }
 
+/// Every vertex of a scene as the ray tracer sees it: the world mesh ([`world_mesh`] order), the
+/// vertex normals ([`world_normals`]) and where each vertex's rays start ([`ray_starts`]). What
+/// every ray-traced estimate (shadowed, adaptive, interreflected, disc light, ground truth, the
+/// accuracy sweep) starts from, so that they agree on each vertex's rays.
+pub(crate) struct RayVertices {
+    pub(crate) positions: Vec<Vec3>,
+    pub(crate) triangles: Vec<[u32; 3]>,
+    pub(crate) normals: Vec<Vec3>,
+    pub(crate) starts: Vec<Vec3>,
+}
+
+impl RayVertices {
+    pub(crate) fn of(scene: &Scene) -> Self {
+        let (positions, triangles) = world_mesh(scene);
+        let normals = world_normals(scene);
+        let starts = ray_starts(&positions, &normals, &triangles);
+        RayVertices {
+            positions,
+            triangles,
+            normals,
+            starts,
+        }
+    }
+}
+
 /// Fraction of the way from a vertex toward the mean centroid of its triangles by which its rays
 /// start (see [`ray_starts`]).
 const CREASE_NUDGE: f32 = 1e-3;

@@ -14,7 +14,7 @@
 //! threads. Rays start where the SH transfer's rays start ([`super::ray_starts`]) and are
 //! offset the same way ([`Accel::offset_origin`]).
 
-use super::{ray_starts, split_by_placement, unit_normal, world_mesh, world_normals, CHUNK};
+use super::{split_by_placement, unit_normal, RayVertices, CHUNK};
 use crate::accel::Accel;
 use crate::math::sampling::{frame, to_world};
 use crate::math::sequence::Rng;
@@ -35,9 +35,12 @@ const GOLDEN: f64 = 0.618_033_988_749_894_9;
 /// Vertices with no usable normal or a non-finite position get 0.
 #[must_use]
 pub fn bake(scene: &Scene, dir: DVec3, alpha: f64, samples: usize, seed: u64) -> Vec<Vec<f32>> {
-    let (positions, triangles) = world_mesh(scene);
-    let normals = world_normals(scene);
-    let starts = ray_starts(&positions, &normals, &triangles);
+    let RayVertices {
+        positions,
+        triangles,
+        normals,
+        starts,
+    } = RayVertices::of(scene);
     let rays = starts.len() as u64 * samples as u64;
     let accel = Accel::build_for(&positions, &triangles, rays);
     let (t, b, d) = frame(dir.normalize_or_zero());

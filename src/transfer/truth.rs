@@ -22,7 +22,7 @@
 //! Each vertex draws from its own stream (seeded by the truth's seed and the vertex's global
 //! index, never by thread): the result is bit-identical at any thread count.
 
-use super::{ray_starts, unit_normal, world_mesh, world_normals, Transfer};
+use super::{unit_normal, RayVertices, Transfer};
 use crate::accel::Accel;
 use crate::env::sampling::EnvSampler;
 use crate::env::{EnvMap, ShRgb};
@@ -236,8 +236,12 @@ pub fn ground_truth(
             map.data.len()
         )));
     }
-    let (positions, triangles) = world_mesh(scene);
-    let normals = world_normals(scene);
+    let RayVertices {
+        positions,
+        triangles,
+        normals,
+        starts,
+    } = RayVertices::of(scene);
     if let Some(&g) = vertices.iter().find(|&&g| g >= positions.len()) {
         return Err(Error::Usage(format!(
             "ground truth: vertex {g} beyond the scene's {} vertices",
@@ -245,7 +249,6 @@ pub fn ground_truth(
         )));
     }
     // The shadowed bake's ray starts and ray tracer (`bake_vertices`).
-    let starts = ray_starts(&positions, &normals, &triangles);
     let rays = vertices.len() as u64 * 2 * opts.samples as u64;
     let accel = Accel::build_for(&positions, &triangles, rays);
     let sampler = EnvSampler::new(map);
