@@ -22,6 +22,7 @@
 //! the SH projection of the map equals the residual's plus that of the lobes' excess.
 
 use super::project::{pixel_dir, row_solid_angle};
+use super::sampling::luminance;
 use super::EnvMap;
 use glam::DVec3;
 use std::f64::consts::{PI, TAU};
@@ -62,10 +63,6 @@ pub struct Extraction {
     pub lights: Vec<Light>,
     /// The map with each light's pixels replaced by its fill.
     pub residual: EnvMap,
-}
-
-fn luminance(c: [f32; 3]) -> f64 {
-    0.2126 * f64::from(c[0]) + 0.7152 * f64::from(c[1]) + 0.0722 * f64::from(c[2])
 }
 
 /// The lights of `env` by the rule of this module, at most `max` (0: none).
