@@ -281,7 +281,7 @@ impl Doc<'_> {
             baked_prims.insert((mesh, pl.primitive));
             self.bake_primitive(baked, p, mesh, &refs, &mut pass, summary)?;
         }
-        pass.limits.finish(summary);
+        pass.once.finish(summary);
         warn_untouched(&self.json, &baked_prims, summary);
         self.add_root_extension(baked)
     }

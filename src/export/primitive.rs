@@ -16,23 +16,24 @@ use serde_json::{Map, Value};
 #[derive(Debug, Default)]
 pub(super) struct Pass<'m> {
     pub(super) cache: unweld::Cache<'m>,
-    pub(super) limits: LimitWarnings,
+    pub(super) once: OncePerBake,
     /// (mesh, primitive) of the input → its coefficient sets that lost their extension object
     /// ([`crate::orphans`]): replaced like an earlier bake's.
     pub(super) orphans: std::collections::HashMap<(usize, usize), Vec<String>>,
 }
 
-/// The packing's engine-limit warnings ([`pack::limit_warnings`]), grouped by message so that a
-/// bake says each once, naming the primitives it concerns, and the primitives past the target
-/// engine's TEXCOORD limit, which share one warning ([`pack::Overflow::warning`]).
+/// The warnings a bake says once, each naming the primitives it concerns: the packing's
+/// engine-limit warnings ([`pack::limit_warnings`]) and the replacement of orphaned sets,
+/// grouped by message, and the primitives past the target engine's TEXCOORD limit, which share
+/// one warning ([`pack::Overflow::warning`]).
 #[derive(Debug, Default)]
-pub(super) struct LimitWarnings {
+pub(super) struct OncePerBake {
     messages: Vec<(String, Vec<String>)>,
     overflows: Vec<pack::Overflow>,
     overflow_places: Vec<String>,
 }
 
-impl LimitWarnings {
+impl OncePerBake {
     fn add(&mut self, message: &str, place: String) {
         match self.messages.iter_mut().find(|(m, _)| m == message) {
             Some((_, places)) => places.push(place),
@@ -95,7 +96,7 @@ impl Doc<'_> {
         let orphaned = pass.orphans.get(&(pl.mesh, pl.primitive));
         let old = drop_previous(&prim, &mut attrs, orphaned, mesh, pl.primitive, summary);
         if let Some(sets) = orphaned {
-            pass.limits.add(
+            pass.once.add(
                 &format!(
                     "replaced coefficient sets that had lost their {} object instead of adding new ones beside them",
                     extension::NAME
@@ -135,11 +136,11 @@ impl Doc<'_> {
         let packed = pack::pack_primitive(coeffs, pl.positions.len(), &layout, &existing)?;
         let place = format!("mesh {mesh} primitive {} (node {})", pl.primitive, pl.node);
         for w in &packed.warnings {
-            pass.limits.add(w, place.clone());
+            pass.once.add(w, place.clone());
         }
         if let Some(o) = packed.overflow {
-            pass.limits.overflows.push(o);
-            pass.limits.overflow_places.push(place);
+            pass.once.overflows.push(o);
+            pass.once.overflow_places.push(place);
         }
         let is_copy = mesh != pl.mesh;
         self.write_attributes(&packed, &old, is_copy, refs, &mut attrs, summary)?;
