@@ -34,6 +34,9 @@ pub struct EnvInput {
     /// Deringing window family; its parameter is chosen per environment and band count
     /// (Sloan 2017: the weakest window that makes the reconstruction non-negative).
     pub window: WindowKind,
+    /// Lights taken out of `map` ([`EnvInput::take_lights`]; map axes, unscaled): `map` then
+    /// holds the residual, and the lights plus the residual are the input map.
+    pub lights: Vec<env::lights::Light>,
 }
 
 impl EnvInput {
@@ -50,6 +53,7 @@ impl EnvInput {
             rotation: DQuat::IDENTITY,
             scale: 1.0,
             window: WindowKind::None,
+            lights: Vec::new(),
         }
     }
 
@@ -65,28 +69,43 @@ impl EnvInput {
         Ok(self.windowed(self.project_raw(bands)?))
     }
 
-    /// The map's dominant small sources ([`env::lights::extract`], at most `max`), rotated and
-    /// scaled as its projection is: directions in glTF axes, irradiance in the units of the
-    /// coefficients.
+    /// Takes the map's dominant small sources out of it ([`env::lights::extract`], at most
+    /// `max`; 0 takes none): they are kept in [`EnvInput::lights`] and the map becomes the
+    /// residual, which every projection then uses. Lights already taken stay taken.
     ///
     /// # Errors
-    /// [`Error::Unsupported`] for a map that is not equirectangular.
-    pub fn lights(&self, max: usize) -> Result<Vec<env::lights::Light>> {
+    /// [`Error::Unsupported`] for a map that is not equirectangular (when `max` > 0).
+    pub fn take_lights(&mut self, max: usize) -> Result<()> {
+        if max == 0 || !self.lights.is_empty() {
+            return Ok(());
+        }
         if self.map.layout != Layout::Equirect {
             return Err(Error::unsupported(
                 &self.source,
                 format!(
-                    "finding lights needs an equirectangular map, this one is {}",
+                    "finding lights needs an equirectangular map, this one is {} (use --lights off)",
                     self.map.layout.name()
                 ),
             ));
         }
-        let mut lights = env::lights::extract(&self.map.image, max).lights;
+        let x = env::lights::extract(&self.map.image, max);
+        if !x.lights.is_empty() {
+            self.map.image = x.residual;
+            self.lights = x.lights;
+        }
+        Ok(())
+    }
+
+    /// The lights taken out of the map, rotated and scaled as its projection is: directions
+    /// in glTF axes, irradiance in the units of the coefficients.
+    #[must_use]
+    pub fn lights(&self) -> Vec<env::lights::Light> {
+        let mut lights = self.lights.clone();
         for l in &mut lights {
             l.direction = self.rotation * l.direction;
             l.irradiance = l.irradiance.map(|e| e * self.scale);
         }
-        Ok(lights)
+        lights
     }
 
     /// The map projected onto `bands` bands, rotated and scaled, before windowing.
@@ -116,6 +135,7 @@ impl EnvInput {
                 kind: window.kind,
                 parameter: window.parameter,
             }),
+            lights: Vec::new(),
         }
     }
 }
@@ -152,6 +172,68 @@ pub struct BakeOptions {
     pub ibl: Option<env::ibl::IblOptions>,
     /// `--samples auto`, `--bands auto`.
     pub auto: AutoOptions,
+    /// `--lights`, `--lights-mode`, `--light-samples`: the small bright sources taken out of
+    /// each environment and how they are rendered.
+    pub lights: LightOptions,
+}
+
+/// `--lights auto|off|N`: which small bright sources are taken out of each environment
+/// ([`env::lights`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LightChoice {
+    /// Every environment keeps all its energy in SH.
+    Off,
+    /// Up to [`env::lights::AUTO_MAX`] by the rule of [`env::lights`]; none from a map that is
+    /// not equirectangular (the rule is written for that layout).
+    #[default]
+    Auto,
+    /// Up to N; a map that is not equirectangular is refused.
+    Count(usize),
+}
+
+/// The lights of a bake and how they reach the screen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LightOptions {
+    pub choice: LightChoice,
+    /// `--lights-mode light|baked` (default baked).
+    pub mode: extension::LightsMode,
+    /// `--light-samples`: rays per vertex and light of the baked disc transfer
+    /// ([`transfer::sun`]); unused in light mode.
+    pub samples: usize,
+}
+
+/// Default [`LightOptions::samples`]: a Fibonacci lattice over the disc, so the penumbra of a
+/// sharp edge is resolved in steps of 1/32 of the light.
+pub const DEFAULT_LIGHT_SAMPLES: usize = 32;
+
+impl Default for LightOptions {
+    fn default() -> Self {
+        LightOptions {
+            choice: LightChoice::Auto,
+            mode: extension::LightsMode::Baked,
+            samples: DEFAULT_LIGHT_SAMPLES,
+        }
+    }
+}
+
+/// `environments` with their lights taken out as `opts.choice` says ([`EnvInput::take_lights`]).
+///
+/// # Errors
+/// [`Error::Unsupported`] for `--lights N` on a map that is not equirectangular.
+pub fn take_lights(environments: &[EnvInput], opts: &LightOptions) -> Result<Vec<EnvInput>> {
+    environments
+        .iter()
+        .map(|e| {
+            let mut e = e.clone();
+            match opts.choice {
+                LightChoice::Off => {}
+                LightChoice::Auto if e.map.layout != Layout::Equirect => {}
+                LightChoice::Auto => e.take_lights(env::lights::AUTO_MAX)?,
+                LightChoice::Count(n) => e.take_lights(n)?,
+            }
+            Ok(e)
+        })
+        .collect()
 }
 
 impl BakeOptions {
@@ -203,6 +285,11 @@ impl BakeOptions {
                     ibl.size
                 )));
             }
+        }
+        if self.lights.mode == extension::LightsMode::Baked
+            && self.lights.choice != LightChoice::Off
+        {
+            check_samples("--light-samples", self.lights.samples)?;
         }
         TransferOptions {
             bands,
@@ -278,6 +365,7 @@ impl Default for BakeOptions {
             max_memory: None,
             ibl: None,
             auto: AutoOptions::default(),
+            lights: LightOptions::default(),
         }
     }
 }
@@ -438,8 +526,15 @@ pub struct BakeReport {
     pub import_time: Duration,
     pub transfer_time: Duration,
     pub project_time: Duration,
+    /// Time spent on the baked lights' transfer.
+    pub lights_time: Duration,
+    /// Rays traced for the baked lights (not in `rays`).
+    pub light_rays: u64,
     pub write_time: Duration,
     pub write: WriteSummary,
+    /// Per environment, the lights taken out of it, as written (`node` in
+    /// [`WriteSummary::light_nodes`]).
+    pub lights: Vec<Vec<extension::Light>>,
     /// The peak-memory estimate checked against [`BakeOptions::max_memory`].
     pub memory: memory::Estimate,
     /// The storage type written and the error of each candidate measured.
@@ -599,6 +694,7 @@ pub fn bake(
 ) -> Result<BakeReport> {
     opts.validate()?;
     let t0 = Instant::now();
+    let environments = &take_lights(environments, &opts.lights)?;
     let asset = scene::asset::read_within(input, opts.root.as_deref())?;
     let scene = scene::import::import(&asset, opts.scene)?;
     check_something_to_bake(&asset, &scene, opts.scene)?;
@@ -679,16 +775,19 @@ pub fn bake(
         triangles: scene.placements.iter().map(|p| p.triangles.len()).sum(),
         skipped: scene.skipped,
         rays: transfer.rays,
+        light_rays: finished.light_rays,
         interreflection: transfer.interreflection.clone(),
         channels: transfer.channels,
         import_time,
         transfer_time,
         project_time: finished.project_time,
+        lights_time: finished.lights_time,
         write_time: finished.write_time,
         write: finished.write,
         memory,
         quantization: finished.quantization,
         choices,
+        lights: finished.lights,
     })
 }
 
@@ -696,14 +795,87 @@ pub fn bake(
 #[derive(Debug, Clone)]
 pub struct Finished {
     pub project_time: Duration,
+    /// Time spent on the baked lights' transfer ([`transfer::sun`]).
+    pub lights_time: Duration,
     pub write_time: Duration,
     pub write: WriteSummary,
     pub quantization: QuantizeReport,
+    /// Rays traced for the baked lights.
+    pub light_rays: u64,
+    /// Per environment, the lights taken out of it.
+    pub lights: Vec<Vec<extension::Light>>,
 }
 
-/// The last stages of [`bake`]: projects `environments` to `opts.transfer.bands` bands and
-/// writes `asset` with `transfer` (computed for `scene`, imported from `asset`) to `output`.
-/// Shared with [`crate::shard::merge_bake`], which assembles `transfer` from shards.
+/// The stored values of every vertex: `transfer`'s channels·n² coefficients, then one transfer
+/// value per entry of `slots` ([`transfer::sun::bake`] of that light; spec eq. 24), computed
+/// for `scene`. Visibility follows the transfer kind: an unshadowed bake has unshadowed lights.
+fn with_light_values(
+    scene: &Scene,
+    transfer: &Transfer,
+    slots: &[(usize, usize)],
+    environments: &[Environment],
+    opts: &BakeOptions,
+) -> (Transfer, u64) {
+    if slots.is_empty() {
+        return (transfer.clone(), 0);
+    }
+    let shadowed = opts.transfer.kind != transfer::TransferKind::Unshadowed;
+    let values: Vec<Vec<Vec<f32>>> = slots
+        .iter()
+        .enumerate()
+        .map(|(k, &(e, j))| {
+            let l = &environments[e].lights[j];
+            let dir = glam::DVec3::from_array(l.direction);
+            // Each light its own lattice shifts: the seed and the light's place in the list.
+            let seed = opts.transfer.seed.wrapping_add(k as u64);
+            transfer::sun::bake(
+                scene,
+                dir,
+                l.angular_radius,
+                opts.lights.samples,
+                seed,
+                shadowed,
+            )
+        })
+        .collect();
+    let per = transfer.channels.max(1) * transfer.bands * transfer.bands;
+    let coeffs = transfer
+        .coeffs
+        .iter()
+        .enumerate()
+        .map(|(p, c)| {
+            let mut out = Vec::with_capacity(c.len() / per.max(1) * (per + slots.len()));
+            for (v, g) in c.chunks_exact(per).enumerate() {
+                out.extend_from_slice(g);
+                out.extend(values.iter().map(|t| t[p][v]));
+            }
+            out
+        })
+        .collect();
+    let vertices: u64 = scene
+        .placements
+        .iter()
+        .map(|p| p.positions.len() as u64)
+        .sum();
+    let rays = if shadowed {
+        vertices * slots.len() as u64 * opts.lights.samples as u64
+    } else {
+        0
+    };
+    (
+        Transfer {
+            coeffs,
+            ..transfer.clone()
+        },
+        rays,
+    )
+}
+
+/// The last stages of [`bake`]: projects `environments` (their lights already taken out,
+/// [`take_lights`]) to `opts.transfer.bands` bands, bakes the transfer of their lights in
+/// "baked" mode, and writes `asset` with `transfer` (computed for `scene`, imported from
+/// `asset`) to `output`. Shared with [`crate::shard::merge_bake`], which assembles `transfer`
+/// from shards.
 pub fn finish(
     asset: &SourceAsset,
     scene: &Scene,
@@ -713,10 +885,23 @@ pub fn finish(
     output: &Path,
 ) -> Result<Finished> {
     let t2 = Instant::now();
-    let envs: Vec<Environment> = environments
+    let mut envs: Vec<Environment> = environments
         .iter()
         .map(|e| e.project(opts.transfer.bands))
         .collect::<Result<_>>()?;
+    for (env, input) in envs.iter_mut().zip(environments) {
+        env.lights = input
+            .lights()
+            .iter()
+            .map(|l| extension::Light {
+                direction: l.direction.to_array(),
+                irradiance: l.irradiance,
+                angular_radius: l.angular_radius,
+                mode: opts.lights.mode,
+                node: None,
+            })
+            .collect();
+    }
     let ibl = match (&opts.ibl, environments.first(), envs.first()) {
         (Some(o), Some(input), Some(projected)) => {
             let sh = env::ShRgb {
@@ -732,23 +917,45 @@ pub fn finish(
     };
     let project_time = t2.elapsed();
 
+    // Baked lights: one stored value per light of every environment, in environment order.
+    let t_lights = Instant::now();
+    let slots: Vec<(usize, usize)> = match opts.lights.mode {
+        extension::LightsMode::Light => Vec::new(),
+        extension::LightsMode::Baked => envs
+            .iter()
+            .enumerate()
+            .flat_map(|(e, env)| (0..env.lights.len()).map(move |j| (e, j)))
+            .collect(),
+    };
+    let (stored, light_rays) = with_light_values(scene, transfer, &slots, &envs, opts);
+    let lights: Vec<Vec<extension::Light>> = envs.iter().map(|e| e.lights.clone()).collect();
+    let lights_time = t_lights.elapsed();
+
     // --quantize: the error each storage costs the shaded result under the baked environments.
-    let primitives: Vec<&[f32]> = transfer.coeffs.iter().map(Vec::as_slice).collect();
-    let env_coeffs: Vec<&[[f64; 3]]> = envs.iter().map(|e| e.coefficients.as_slice()).collect();
+    let primitives: Vec<&[f32]> = stored.coeffs.iter().map(Vec::as_slice).collect();
+    let irradiances = export::slot_irradiances(&envs, &slots);
+    let lighting: Vec<crate::shading::Lighting> = envs
+        .iter()
+        .zip(&irradiances)
+        .map(|(e, l)| crate::shading::Lighting {
+            sh: &e.coefficients,
+            lights: l,
+        })
+        .collect();
     let quantization = pack::decide(
         opts.quantize,
         Budget::of(opts).quantize,
         &primitives,
-        transfer.bands * transfer.bands * transfer.channels,
+        transfer.bands * transfer.bands * transfer.channels + slots.len(),
         transfer.channels,
         opts.packing,
-        &env_coeffs,
+        &lighting,
     )?;
 
     let t3 = Instant::now();
     let baked = Baked {
         placements: &scene.placements,
-        transfer,
+        transfer: &stored,
         kind: opts.transfer.kind,
         samples: match opts.transfer.kind {
             transfer::TransferKind::Unshadowed => 0,
@@ -766,18 +973,27 @@ pub fn finish(
             .then_some(opts.transfer.seed),
         environments: envs,
         default_environment: 0,
+        light_slots: slots,
         packing: opts.packing,
         engine: opts.engine,
         storage: quantization.chosen,
         in_place: opts.in_place,
         tolerance: opts.tolerance,
     };
-    let write =
-        export::write_with_ibl(asset, &baked, ibl.as_ref().map(|l| (l, opts.scene)), output)?;
+    let write = export::write_with_ibl(
+        asset,
+        &baked,
+        ibl.as_ref().map(|l| (l, opts.scene)),
+        opts.scene,
+        output,
+    )?;
     Ok(Finished {
         project_time,
+        lights_time,
         write_time: t3.elapsed(),
         write,
         quantization,
+        light_rays,
+        lights,
     })
 }

@@ -45,6 +45,51 @@ pub struct Environment {
     /// Deringing window already applied to `coefficients` (absent: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window: Option<Window>,
+    /// Small bright sources taken out of the map as directional lights (spec: "Lights");
+    /// `coefficients` then hold the residual sky. Absent: none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lights: Vec<Light>,
+}
+
+/// A directional light taken out of an environment: the disc of `angular_radius` around
+/// `direction` carrying irradiance E = ∫_disc L dω (spec eq. 23).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct Light {
+    /// Unit vector towards the light, glTF axes (the environment's rotation applied).
+    pub direction: [f64; 3],
+    /// Linear RGB irradiance, in the units of the coefficients times steradians.
+    pub irradiance: [f64; 3],
+    /// Radius of the light's disc, radians.
+    pub angular_radius: f64,
+    /// "light" (a `KHR_lights_punctual` light the engine shades and shadows) or "baked" (a
+    /// per-vertex transfer value on every primitive).
+    #[serde(with = "by_name")]
+    pub mode: LightsMode,
+    /// "light" mode, default environment: the node holding the `KHR_lights_punctual` light.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub node: Option<usize>,
+}
+
+/// How the lights taken out of an environment reach the screen (`--lights-mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LightsMode {
+    /// A `KHR_lights_punctual` directional light per light, shaded and shadowed by the engine
+    /// in real time (correct under run-time rotation of the environment).
+    Light,
+    /// Per vertex, the shadowed disc transfer t (spec eq. 24), one value per light.
+    #[default]
+    Baked,
+}
+
+impl Named for LightsMode {
+    const ALL: &'static [Self] = &[LightsMode::Light, LightsMode::Baked];
+    fn name(self) -> &'static str {
+        match self {
+            LightsMode::Light => "light",
+            LightsMode::Baked => "baked",
+        }
+    }
 }
 
 impl Environment {
@@ -112,6 +157,25 @@ pub struct Primitive {
     /// byte-identical.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
+    /// "baked" lights: where each light's transfer t is stored. Its values follow the
+    /// coefficients in the packing rule (value channels·n² + k for entry k), so `attributes`
+    /// lists their attributes too and `quantization` has their offsets and scales after the
+    /// coefficients'.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lights: Vec<LightSlot>,
+}
+
+/// Where a baked light's per-vertex transfer t is stored on a primitive.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct LightSlot {
+    /// Attribute name (one of the primitive's `attributes`).
+    pub attribute: String,
+    /// Component of that attribute (0-based).
+    pub component: usize,
+    /// The light: `environments[environment].lights[light]` of the root object.
+    pub environment: usize,
+    pub light: usize,
 }
 
 /// `quantization` of a primitive: its attributes are normalized unsigned integers q ∈ [0, 1] and

@@ -210,15 +210,31 @@ pub fn read_coefficients(
     if !(channels == 1 || channels == 3) {
         return Err(format!("channels must be 1 or 3, not {channels}"));
     }
-    let n2 = sh::num_coeffs(bands) * channels;
-    if n2 == 0 || packing.attribute_count(n2) != attributes.len() {
+    let coeffs_per_vertex = sh::num_coeffs(bands) * channels;
+    let n2 = coeffs_per_vertex + ext.lights.len();
+    if coeffs_per_vertex == 0 || packing.attribute_count(n2) != attributes.len() {
         let rgb = if channels == 3 { " × 3 channels" } else { "" };
+        let lights = match ext.lights.len() {
+            0 => String::new(),
+            k => format!(" and {k} baked light(s)"),
+        };
         return Err(format!(
-            "{bands} bands{rgb} need {} {} attributes, the extension lists {}",
+            "{bands} bands{rgb}{lights} need {} {} attributes, the extension lists {}",
             packing.attribute_count(n2),
             packing.name(),
             attributes.len()
         ));
+    }
+    // A baked light's value follows the coefficients in the packing rule (spec eq. 24).
+    for (k, slot) in ext.lights.iter().enumerate() {
+        let value = coeffs_per_vertex + k;
+        let (name, component) = (&attributes[value / c], value % c);
+        if slot.attribute != *name || slot.component != component {
+            return Err(format!(
+                "lights[{k}] names {} component {}, but value {value} of the packing rule is {name} component {component}",
+                slot.attribute, slot.component
+            ));
+        }
     }
     let mut data = Vec::with_capacity(attributes.len());
     let mut vertices = None;
@@ -304,6 +320,7 @@ fn statistics(
 ) -> std::result::Result<(usize, Vec<CoefficientStats>), String> {
     let (vertices, coeffs) = read_coefficients(prim, ext, read_accessor)?;
     let n2 = sh::num_coeffs(ext.bands) * ext.channels.unwrap_or(1);
+    let stride = n2 + ext.lights.len();
     let stats = (0..n2)
         .map(|i| {
             let mut st = CoefficientStats {
@@ -312,7 +329,7 @@ fn statistics(
                 mean: 0.0,
             };
             for v in 0..vertices {
-                let x = f64::from(coeffs[v * n2 + i]);
+                let x = f64::from(coeffs[v * stride + i]);
                 st.min = st.min.min(x);
                 st.max = st.max.max(x);
                 st.mean += x;

@@ -11,7 +11,7 @@
 //! that costs in the shaded result Σ_i L_i g_i (spec eq. 9).
 
 use crate::error::{Error, Result};
-use crate::shading::{radiance_error, ErrorSum};
+use crate::shading::{radiance_error, ErrorSum, Lighting};
 
 mod engine;
 pub use engine::{packing_warning, Engine, Overflow};
@@ -168,6 +168,9 @@ pub struct Layout {
     /// Bands n and channels (1, or 3 for RGB transfer): channels·n² coefficients per vertex.
     pub bands: usize,
     pub channels: usize,
+    /// Baked-light values per vertex after the coefficients (spec eq. 24), packed by the same
+    /// rule as further coefficients.
+    pub lights: usize,
     pub packing: Packing,
     /// Component type of the accessors.
     pub storage: Storage,
@@ -182,16 +185,17 @@ impl Layout {
         Layout {
             bands,
             channels: 1,
+            lights: 0,
             packing,
             storage: Storage::F32,
             engine: Engine::Any,
         }
     }
 
-    /// Coefficients per vertex: channels·bands².
+    /// Values per vertex: channels·bands² coefficients and the baked lights' values.
     #[must_use]
     pub fn coeffs(&self) -> usize {
-        self.channels * self.bands * self.bands
+        self.channels * self.bands * self.bands + self.lights
     }
 }
 
@@ -530,17 +534,17 @@ impl QuantizeReport {
     }
 }
 
-/// Measures `storage` on every primitive's vertex-major coefficients (`coeffs_per_vertex`
-/// each; quantized per primitive as the export does) under each environment (≥ n² RGB
-/// coefficients): the relative RMS error of the shaded result, worst over the environments
-/// (0 for f32 and when there are no environments).
+/// Measures `storage` on every primitive's vertex-major values (`coeffs_per_vertex`
+/// coefficients and baked-light values each; quantized per primitive as the export does) under
+/// each environment's lighting (≥ n² RGB coefficients): the relative RMS error of the shaded
+/// result, worst over the environments (0 for f32 and when there are no environments).
 pub fn measure(
     primitives: &[&[f32]],
     coeffs_per_vertex: usize,
     channels: usize,
     packing: Packing,
     storage: Storage,
-    environments: &[&[[f64; 3]]],
+    environments: &[Lighting],
 ) -> Result<Candidate> {
     let mut sums = vec![ErrorSum::default(); environments.len()];
     if storage != Storage::F32 {
@@ -556,7 +560,7 @@ pub fn measure(
                     &back,
                     coeffs_per_vertex,
                     channels,
-                    env,
+                    *env,
                 )?);
             }
         }
@@ -576,7 +580,7 @@ pub fn decide(
     coeffs_per_vertex: usize,
     channels: usize,
     packing: Packing,
-    environments: &[&[[f64; 3]]],
+    environments: &[Lighting],
 ) -> Result<QuantizeReport> {
     let candidates = choice
         .candidates()

@@ -44,8 +44,9 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
     let scene = import::import(&asset, None)?;
     let root = extension::read_root(&asset.json)
         .map_err(|e| Error::invalid_at(path, extension::root_pointer(), e))?;
+    let punctual = punctual_terms(&scene, root.as_ref());
     let mut out = Vec::new();
-    for p in &scene.placements {
+    for (index, p) in scene.placements.iter().enumerate() {
         let pointer = format!("/meshes/{}/primitives/{}", p.mesh, p.primitive);
         let prim = asset.json.pointer(&pointer).unwrap_or(&Value::Null);
         let Some(ext) =
@@ -82,14 +83,44 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
             }
         };
         let base = base_colour(&asset.json, p.material);
-        let per_vertex = ext.bands * ext.bands * channels;
-        let radiance = coeffs
-            .chunks_exact(per_vertex)
-            .map(|g| {
-                let l = crate::transfer::radiance_channels(g, channels, &sh);
-                [l[0] * base[0], l[1] * base[1], l[2] * base[2]]
+        let sh_values = ext.bands * ext.bands * channels;
+        let per_vertex = sh_values + ext.lights.len();
+        // Baked lights shine only in their own environment, and not under `--env`.
+        let irradiance: Vec<[f64; 3]> = ext
+            .lights
+            .iter()
+            .map(|slot| {
+                root.as_ref()
+                    .filter(|_| env.is_none() && slot.environment == ext.environment)
+                    .and_then(|r| r.environments.get(slot.environment))
+                    .and_then(|e| e.lights.get(slot.light))
+                    .map_or([0.0; 3], |l| l.irradiance)
             })
             .collect();
+        let mut radiance: Vec<[f32; 3]> = coeffs
+            .chunks_exact(per_vertex)
+            .map(|g| {
+                crate::shading::shade_lit(g, channels, sh_values, &sh.coeffs, &irradiance)
+                    .map(|x| x as f32)
+            })
+            .collect();
+        if env.is_none() {
+            for (e, l, t) in &punctual {
+                if *e != ext.environment {
+                    continue;
+                }
+                for (r, &t) in radiance.iter_mut().zip(&t[index]) {
+                    for (c, x) in r.iter_mut().zip(l.irradiance) {
+                        *c += (x * f64::from(t)) as f32;
+                    }
+                }
+            }
+        }
+        for r in &mut radiance {
+            for (c, b) in r.iter_mut().zip(base) {
+                *c *= b;
+            }
+        }
         out.push(Shaded {
             positions: p.positions.clone(),
             triangles: p.triangles.clone(),
@@ -97,6 +128,36 @@ pub fn shade_file(path: &Path, env: Option<&EnvInput>) -> Result<Vec<Shaded>> {
         });
     }
     Ok(out)
+}
+
+/// "light" mode lights, as an engine shades them: per light (environment, light, and per
+/// placement and vertex the shadowed disc transfer t of [`crate::transfer::sun`], which a
+/// shadow-mapped directional light approximates), so that a vertex shows E·t.
+fn punctual_terms(
+    scene: &crate::scene::Scene,
+    root: Option<&extension::Root>,
+) -> Vec<(usize, extension::Light, Vec<Vec<f32>>)> {
+    let Some(root) = root else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (e, env) in root.environments.iter().enumerate() {
+        for l in &env.lights {
+            if l.mode != extension::LightsMode::Light {
+                continue;
+            }
+            let t = crate::transfer::sun::bake(
+                scene,
+                glam::DVec3::from_array(l.direction),
+                l.angular_radius,
+                crate::bake::DEFAULT_LIGHT_SAMPLES,
+                0,
+                true,
+            );
+            out.push((e, l.clone(), t));
+        }
+    }
+    out
 }
 
 /// The material's linear baseColorFactor RGB (white when absent).

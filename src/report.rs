@@ -50,6 +50,9 @@ pub struct Report {
     /// `EXT_mesh_gpu_instancing` nodes and their instance groups (absent without any).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub instance_groups: Vec<InstanceGroupsReport>,
+    /// Lights taken out of the environments (absent without any).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lights: Option<LightsReport>,
     /// Warnings of the writer, each naming its mesh/primitive.
     pub warnings: Vec<String>,
     /// Wall times in seconds (`--report-timing` only; absent otherwise).
@@ -57,7 +60,18 @@ pub struct Report {
     pub timing: Option<Timing>,
 }
 
-/// `--quantize`: what was stored and what each candidate storage would have cost.
+/// `--lights`: what was taken out of each environment and how it is rendered.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LightsReport {
+    /// "light" or "baked".
+    pub mode: String,
+    /// Baked mode: rays per vertex and light, and rays traced for the lights.
+    pub samples: usize,
+    pub rays: u64,
+    /// Per environment, its lights as written in the extension.
+    pub environments: Vec<Vec<crate::extension::Light>>,
+}
+
 /// One `EXT_mesh_gpu_instancing` node of the report ([`crate::export::InstanceGroups`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct InstanceGroupsReport {
@@ -152,6 +166,8 @@ pub struct Timing {
     pub import: f64,
     pub transfer: f64,
     pub project: f64,
+    /// Baked lights' transfer.
+    pub lights: f64,
     pub write: f64,
 }
 
@@ -255,11 +271,27 @@ impl Report {
                     nodes_added: g.nodes_added.iter().map(|&n| n as u64).collect(),
                 })
                 .collect(),
+            lights: r.lights.iter().any(|l| !l.is_empty()).then(|| {
+                let mut environments = r.lights.clone();
+                let mut nodes = r.write.light_nodes.iter();
+                for l in environments.first_mut().into_iter().flatten() {
+                    if l.mode == crate::extension::LightsMode::Light {
+                        l.node = nodes.next().copied();
+                    }
+                }
+                LightsReport {
+                    mode: crate::extension::Named::name(opts.lights.mode).into(),
+                    samples: opts.lights.samples,
+                    rays: r.light_rays,
+                    environments,
+                }
+            }),
             warnings: r.write.warnings.clone(),
             timing: timing.then_some(Timing {
                 import: r.import_time.as_secs_f64(),
                 transfer: r.transfer_time.as_secs_f64(),
                 project: r.project_time.as_secs_f64(),
+                lights: r.lights_time.as_secs_f64(),
                 write: r.write_time.as_secs_f64(),
             }),
         }

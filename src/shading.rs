@@ -58,6 +58,29 @@ pub fn shade<T: Coefficient>(g: &[T], channels: usize, env: &[[f64; 3]]) -> [f64
     acc
 }
 
+/// Shaded radiance of a vertex whose stored values are `coeffs` transfer coefficients followed
+/// by one transfer value t_j per baked light (spec eq. 25): r_c = [`shade`] of the coefficients
+/// under `env`, plus Σ_j E_j,c·t_j with `lights` the lights' irradiances E_j. Without lights it
+/// has the bits of [`shade`].
+#[must_use]
+pub fn shade_lit<T: Coefficient>(
+    g: &[T],
+    channels: usize,
+    coeffs: usize,
+    env: &[[f64; 3]],
+    lights: &[[f64; 3]],
+) -> [f64; 3] {
+    let (sh, tail) = g.split_at(coeffs.min(g.len()));
+    let mut acc = shade(sh, channels, env);
+    for (t, e) in tail.iter().zip(lights) {
+        let t = t.value();
+        for c in 0..3 {
+            acc[c] += t * e[c];
+        }
+    }
+    acc
+}
+
 /// Squared error and squared reference of the shaded radiance, summed over vertices and colour
 /// channels; sums over primitives add. [`ErrorSum::relative_rms`] is the `--tolerance` measure.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -117,36 +140,58 @@ impl ErrorSum {
     }
 }
 
+/// What a stored vertex vector is shaded with: the SH coefficients L_i of an environment, and
+/// for each stored light value t_j the irradiance E_j it is lit with (zero for a light of
+/// another environment, which does not shine in this one).
+#[derive(Debug, Clone, Copy)]
+pub struct Lighting<'a> {
+    pub sh: &'a [[f64; 3]],
+    pub lights: &'a [[f64; 3]],
+}
+
+impl<'a> Lighting<'a> {
+    /// SH coefficients alone, no baked light.
+    #[must_use]
+    pub fn sh(sh: &'a [[f64; 3]]) -> Self {
+        Lighting { sh, lights: &[] }
+    }
+}
+
 /// The shaded radiance of every vertex, r_c(v) = Σ_i L_i,c g_i(v) (spec eq. 9; eq. 13 for an RGB
-/// transfer, g_{3i+c}), of `reference` and `other` (vertex-major, `coeffs_per_vertex` =
-/// channels·n² each) under `env` (≥ n² RGB coefficients), compared.
+/// transfer, g_{3i+c}) plus Σ_j E_j,c·t_j(v) of the baked lights ([`shade_lit`]), of
+/// `reference` and `other` (vertex-major, `values_per_vertex` = channels·n² coefficients and
+/// one value per light each) under `lighting` (≥ n² RGB coefficients), compared.
 pub fn radiance_error(
     reference: &[f32],
     other: &[f32],
-    coeffs_per_vertex: usize,
+    values_per_vertex: usize,
     channels: usize,
-    env: &[[f64; 3]],
+    lighting: Lighting,
 ) -> Result<ErrorSum> {
+    let Lighting { sh: env, lights } = lighting;
+    let coeffs_per_vertex = values_per_vertex.saturating_sub(lights.len());
     if !(channels == 1 || channels == 3)
         || coeffs_per_vertex == 0
         || coeffs_per_vertex % channels != 0
         || reference.len() != other.len()
-        || reference.len() % coeffs_per_vertex != 0
+        || reference.len() % values_per_vertex != 0
         || env.len() < coeffs_per_vertex / channels
     {
         return Err(Error::Internal(format!(
-            "radiance_error: {} and {} values, {coeffs_per_vertex} per vertex, {channels} channels, {} environment coefficients",
+            "radiance_error: {} and {} values, {values_per_vertex} per vertex, {channels} channels, {} environment coefficients, {} lights",
             reference.len(),
             other.len(),
-            env.len()
+            env.len(),
+            lights.len()
         )));
     }
     let mut sum = ErrorSum::default();
+    let shade = |g: &[f32]| shade_lit(g, channels, coeffs_per_vertex, env, lights);
     for (a, b) in reference
-        .chunks_exact(coeffs_per_vertex)
-        .zip(other.chunks_exact(coeffs_per_vertex))
+        .chunks_exact(values_per_vertex)
+        .zip(other.chunks_exact(values_per_vertex))
     {
-        let (ra, rb) = (shade(a, channels, env), shade(b, channels, env));
+        let (ra, rb) = (shade(a), shade(b));
         for c in 0..3 {
             sum.error2 += (ra[c] - rb[c]).powi(2);
             sum.reference2 += ra[c].powi(2);

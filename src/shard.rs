@@ -377,6 +377,7 @@ pub fn merge_bake(
 ) -> Result<BakeReport> {
     refuse_automatic(opts)?;
     let t0 = Instant::now();
+    let environments = &bake::take_lights(environments, &opts.lights)?;
     let asset = scene::asset::read_within(input, opts.root.as_deref())?;
     let scene = scene::import::import(&asset, opts.scene)?;
     bake::check_something_to_bake(&asset, &scene, opts.scene)?;
@@ -403,16 +404,19 @@ pub fn merge_bake(
         triangles: scene.placements.iter().map(|p| p.triangles.len()).sum(),
         skipped: scene.skipped,
         rays: transfer.rays,
+        light_rays: finished.light_rays,
         interreflection: None,
         channels: transfer.channels,
         import_time,
         transfer_time,
         project_time: finished.project_time,
+        lights_time: finished.lights_time,
         write_time: finished.write_time,
         write: finished.write,
         memory,
         quantization: finished.quantization,
         choices,
+        lights: finished.lights,
     })
 }
 

@@ -636,9 +636,9 @@ fn corpus_orientation_latlong_is_tiled_mipmapped() {
 #[test]
 fn lights_of_the_default_sky_and_the_corpus_maps() {
     use shbake::env::default::{SUN_DIR, SUN_RADIANCE, SUN_RADIUS_DEG};
-    let lights = shbake::bake::EnvInput::default_env(1024, 512)
-        .lights(4)
-        .unwrap();
+    let mut input = shbake::bake::EnvInput::default_env(1024, 512);
+    input.take_lights(4).unwrap();
+    let lights = input.lights();
     assert_eq!(lights.len(), 1);
     let l = &lights[0];
     assert!(

@@ -257,6 +257,7 @@ fn environments(bands: usize) -> Vec<Environment> {
             .collect(),
         rotation: [0.0, 0.0, 0.0, 1.0],
         window: None,
+        lights: Vec::new(),
     }]
 }
 
@@ -271,6 +272,7 @@ fn baked<'a>(placements: &'a [Placement], transfer: &'a Transfer, packing: Packi
         seed: None,
         environments: environments(transfer.bands),
         default_environment: 0,
+        light_slots: Vec::new(),
         packing,
         engine: shbake::pack::Engine::Any,
         storage: shbake::pack::Storage::F32,
@@ -534,6 +536,7 @@ fn bake_triangle(input: Input, out_name: &str) -> (tempfile::TempDir, PathBuf, W
             sampler: None,
             importance: None,
             seed: None,
+            lights: Vec::new(),
         }
     );
     assert_eq!(

@@ -221,6 +221,7 @@ fn write_direct(
         seed: (kind != "unshadowed").then_some(1),
         environments: vec![env().project(3).unwrap()],
         default_environment: 0,
+        light_slots: Vec::new(),
         packing: Packing::Texcoord,
         engine: shbake::pack::Engine::Any,
         storage: Storage::F32,

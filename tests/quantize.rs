@@ -66,6 +66,7 @@ fn options(
         max_memory: None,
         ibl: None,
         auto: Default::default(),
+        lights: Default::default(),
     }
 }
 
@@ -320,10 +321,11 @@ fn u16_costs_less_error_than_u8_and_auto_follows_the_tolerance() {
 /// environment: only L_0 lit, so r(v) = L_0 g_0(v).
 #[test]
 fn radiance_error_matches_a_closed_form() {
+    use shbake::shading::Lighting;
     let env = [[2.0, 1.0, 0.5], [0.0; 3], [0.0; 3], [0.0; 3]];
     let a = [1.0f32, 5.0, 5.0, 5.0, 3.0, -7.0, 0.0, 0.0];
     let b = [1.5f32, -5.0, 5.0, 5.0, 2.0, -7.0, 9.0, 0.0];
-    let s = shbake::shading::radiance_error(&a, &b, 4, 1, &env).unwrap();
+    let s = shbake::shading::radiance_error(&a, &b, 4, 1, Lighting::sh(&env)).unwrap();
     let l2 = 4.0 + 1.0 + 0.25;
     assert!((s.error2 - l2 * (0.25 + 1.0)).abs() < 1e-12);
     assert!((s.reference2 - l2 * (1.0 + 9.0)).abs() < 1e-12);
@@ -331,10 +333,10 @@ fn radiance_error_matches_a_closed_form() {
     // RGB transfer (eq. 13): value 3i + c of channel c.
     let rgb_a = [1.0f32, 2.0, 3.0, 0.0, 0.0, 0.0];
     let rgb_b = [1.0f32, 2.0, 4.0, 9.0, 9.0, 9.0];
-    let s = shbake::shading::radiance_error(&rgb_a, &rgb_b, 6, 3, &env).unwrap();
+    let s = shbake::shading::radiance_error(&rgb_a, &rgb_b, 6, 3, Lighting::sh(&env)).unwrap();
     assert!((s.error2 - 0.25).abs() < 1e-12, "{s:?}");
     assert!((s.reference2 - (4.0 + 4.0 + 2.25)).abs() < 1e-12, "{s:?}");
-    assert!(shbake::shading::radiance_error(&a, &b[..4], 4, 1, &env).is_err());
+    assert!(shbake::shading::radiance_error(&a, &b[..4], 4, 1, Lighting::sh(&env)).is_err());
 }
 
 #[test]

@@ -33,6 +33,7 @@ fn options(kind: TransferKind) -> BakeOptions {
         max_memory: None,
         ibl: None,
         auto: Default::default(),
+        lights: Default::default(),
     }
 }
 

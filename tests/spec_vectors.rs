@@ -510,6 +510,7 @@ fn sample_environment() -> Environment {
         ],
         rotation: [0.0, 0.0, 0.0, 1.0],
         window: None,
+        lights: Vec::new(),
     }
 }
 
@@ -527,6 +528,7 @@ fn sample_primitive() -> Primitive {
         sampler: None,
         importance: None,
         seed: Some(9),
+        lights: Vec::new(),
     }
 }
 

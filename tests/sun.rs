@@ -38,7 +38,7 @@ fn sun_at(elevation_deg: f64) -> DVec3 {
 fn open_plane_matches_the_closed_form() {
     let scene = scene_of(vec![shbake::samples::plane(2.0, 8)]);
     let alpha = ALPHA_DEG.to_radians();
-    let t = sun::bake(&scene, sun_at(45.0), alpha, 64, 1);
+    let t = sun::bake(&scene, sun_at(45.0), alpha, 64, 1, true);
     let exact = sun::unoccluded(DVec3::Y, sun_at(45.0), alpha);
     assert!((exact * std::f64::consts::PI / 45f64.to_radians().cos() - 1.0).abs() < 2e-5);
     for &v in &t[0] {
@@ -58,7 +58,7 @@ fn a_box_shadow_ends_where_its_top_edge_projects() {
         cuboid(Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 1.0, 0.5)),
     ]);
     let alpha = ALPHA_DEG.to_radians();
-    let t = sun::bake(&scene, sun_at(45.0), alpha, 256, 3);
+    let t = sun::bake(&scene, sun_at(45.0), alpha, 256, 3, true);
     let open = sun::unoccluded(DVec3::Y, sun_at(45.0), alpha) as f32;
     let at = |x: f32| {
         let k = xs.iter().position(|&v| (v - x).abs() < 0.0026).unwrap();
@@ -94,7 +94,7 @@ fn the_light_transfer_does_not_depend_on_threads() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| sun::bake(&scene, sun_at(30.0), 0.01, 64, 5))
+            .install(|| sun::bake(&scene, sun_at(30.0), 0.01, 64, 5, true))
     };
     assert_eq!(run(1), run(2));
 }

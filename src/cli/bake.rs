@@ -3,7 +3,8 @@
 
 use super::summary::{choices_summary, summary};
 use super::{
-    create_parent, proc_kib, set_threads, Auto, BakeArgs, ImportanceArg, PackArg, QuantizeArg,
+    create_parent, proc_kib, set_threads, Auto, BakeArgs, ImportanceArg, LightsModeArg, PackArg,
+    QuantizeArg,
 };
 use super::{SamplerArg, TransferArg};
 use shbake::bake::{AutoOptions, BakeOptions, EnvInput};
@@ -62,6 +63,14 @@ fn bake_options(args: &BakeArgs) -> Result<BakeOptions> {
             size: args.ibl_size,
         }),
         auto,
+        lights: shbake::bake::LightOptions {
+            choice: args.lights,
+            mode: match args.lights_mode {
+                LightsModeArg::Light => shbake::extension::LightsMode::Light,
+                LightsModeArg::Baked => shbake::extension::LightsMode::Baked,
+            },
+            samples: args.light_samples,
+        },
     };
     opts.validate()?;
     Ok(opts)

@@ -5,12 +5,21 @@ use shbake::Result;
 
 pub(super) fn run_env(args: &EnvArgs) -> Result<()> {
     shbake::transfer::check_bands(args.bands)?;
-    let input = args.source.input(args.file.as_deref())?;
+    let inputs = [args.source.input(args.file.as_deref())?];
+    let input = shbake::bake::take_lights(
+        &inputs,
+        &shbake::bake::LightOptions {
+            choice: args.lights,
+            ..Default::default()
+        },
+    )?
+    .remove(0);
     let env = input.project(args.bands)?;
-    let lights = input.lights(args.lights)?;
+    let lights = input.lights();
+    let listed = args.lights != shbake::bake::LightChoice::Off;
     if args.json {
         let mut json = env_json(&input, &env);
-        if args.lights > 0 {
+        if listed {
             json["lights"] = lights.iter().map(light_json).collect();
         }
         println!(
@@ -19,7 +28,7 @@ pub(super) fn run_env(args: &EnvArgs) -> Result<()> {
         );
     } else {
         print!("{}", env_table(&input, &env));
-        if args.lights > 0 {
+        if listed {
             print!("{}", lights_table(&lights));
         }
     }

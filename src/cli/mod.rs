@@ -203,6 +203,7 @@ impl EnvSource {
                     rotation: glam::DQuat::IDENTITY,
                     scale: 1.0,
                     window: shbake::math::window::WindowKind::None,
+                    lights: Vec::new(),
                 }
             }
         };
@@ -225,21 +226,34 @@ struct EnvArgs {
     json: bool,
     /// Also list the map's dominant small sources (a sun, lamps), which SH holds poorly:
     /// `auto` (up to 4), a count N, or `off`.
+    /// The coefficients printed are then those of the residual sky.
     #[arg(long, default_value = "off", value_parser = parse_lights)]
-    lights: usize,
+    lights: shbake::bake::LightChoice,
     #[command(flatten)]
     source: EnvSource,
 }
 
-/// `--lights auto|off|N` as a light count.
-fn parse_lights(s: &str) -> std::result::Result<usize, String> {
+/// `--lights auto|off|N`.
+fn parse_lights(s: &str) -> std::result::Result<shbake::bake::LightChoice, String> {
+    use shbake::bake::LightChoice;
     match s {
-        "off" => Ok(0),
-        "auto" => Ok(shbake::env::lights::AUTO_MAX),
+        "off" | "0" => Ok(LightChoice::Off),
+        "auto" => Ok(LightChoice::Auto),
         n => n
             .parse()
+            .map(LightChoice::Count)
             .map_err(|_| format!("expected auto, off or a light count, got {n:?}")),
     }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LightsModeArg {
+    /// A KHR_lights_punctual directional light per light: the engine shades and shadows it
+    /// (correct when the environment is rotated at run time).
+    Light,
+    /// One shadowed transfer value per vertex and light, with soft penumbrae (a static sun,
+    /// engines without shadow maps).
+    Baked,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -434,6 +448,17 @@ struct BakeArgs {
     /// Largest specular cube face size of --ibl-compat (a power of two, 16–1024).
     #[arg(long = "ibl-size", default_value_t = 128, requires = "ibl_compat")]
     ibl_size: usize,
+    /// Take each environment's dominant small sources (a sun, lamps), which SH holds poorly,
+    /// out of it as directional lights: `auto` (up to 4, by the rule of docs/lights.md), a
+    /// count N, or `off` (everything stays in SH).
+    #[arg(long, default_value = "auto", value_parser = parse_lights)]
+    lights: shbake::bake::LightChoice,
+    /// How the lights are rendered.
+    #[arg(long = "lights-mode", value_enum, default_value_t = LightsModeArg::Baked)]
+    lights_mode: LightsModeArg,
+    /// Baked lights: rays per vertex and light over the light's disc.
+    #[arg(long = "light-samples", default_value_t = shbake::bake::DEFAULT_LIGHT_SAMPLES)]
+    light_samples: usize,
     #[command(flatten)]
     source: EnvSource,
 }

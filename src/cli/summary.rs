@@ -97,6 +97,30 @@ pub(super) fn summary(
         .map(|kib| format!("peak {}, ", shbake::memory::format_size(kib * 1024)))
         .unwrap_or_default();
     let _ = writeln!(s, "memory: {peak}estimated {}.", r.memory.describe());
+    for (e, lights) in r.lights.iter().enumerate() {
+        for (j, l) in lights.iter().enumerate() {
+            let d = glam::DVec3::from_array(l.direction);
+            let _ = writeln!(
+                s,
+                "light {j} of environment {e}: elevation {:.2}°, azimuth {:.2}°, radius {:.2}°, irradiance [{:.4}, {:.4}, {:.4}], {}.",
+                d.y.clamp(-1.0, 1.0).asin().to_degrees(),
+                d.z.atan2(d.x).to_degrees(),
+                l.angular_radius.to_degrees(),
+                l.irradiance[0], l.irradiance[1], l.irradiance[2],
+                match shbake::extension::Named::name(l.mode) {
+                    "light" => "a KHR_lights_punctual light".to_string(),
+                    _ => format!("baked ({} rays per vertex, {:.2} s)", opts.lights.samples, r.lights_time.as_secs_f64()),
+                }
+            );
+        }
+    }
+    if r.write.lights_removed > 0 {
+        let _ = writeln!(
+            s,
+            "re-bake: removed {} KHR_lights_punctual light(s) of the earlier bake.",
+            r.write.lights_removed
+        );
+    }
     if r.write.duplicated_meshes > 0 {
         let _ = writeln!(s, "{} meshes placed by several nodes were duplicated, one per placement (world-space transfer differs).", r.write.duplicated_meshes);
     }

@@ -404,15 +404,20 @@ pub(super) fn share_error(
     if baked.environments.is_empty() {
         return Ok(None);
     }
-    let error = |x: &[f32], y: &[f32], env: &[[f64; 3]]| {
-        crate::shading::radiance_error(x, y, n2, channels, env)
+    let irradiances = super::slot_irradiances(&baked.environments, &baked.light_slots);
+    let lighting = |e: usize| crate::shading::Lighting {
+        sh: &baked.environments[e].coefficients,
+        lights: &irradiances[e],
+    };
+    let error = |x: &[f32], y: &[f32], e: usize| {
+        crate::shading::radiance_error(x, y, n2, channels, lighting(e))
     };
     if reference.is_none() {
         let mut r2 = Vec::with_capacity(baked.environments.len());
-        for env in &baked.environments {
+        for e in 0..baked.environments.len() {
             let mut sum = crate::shading::ErrorSum::default();
             for (x, _) in &pairs {
-                sum.add(error(x, x, &env.coefficients)?);
+                sum.add(error(x, x, e)?);
             }
             r2.push(sum.reference2);
         }
@@ -424,11 +429,11 @@ pub(super) fn share_error(
     // The exit compares against a's total summed in another order: a margin far above rounding.
     let bound = baked.tolerance * baked.tolerance * (1.0 + 1e-6);
     let mut worst = 0.0f64;
-    for (env, &total) in baked.environments.iter().zip(r2) {
+    for (e, &total) in r2.iter().enumerate() {
         let mut sum = crate::shading::ErrorSum::default();
         for (x, y) in &pairs {
             for (xc, yc) in x.chunks(CHUNK * n2).zip(y.chunks(CHUNK * n2)) {
-                sum.add(error(xc, yc, &env.coefficients)?);
+                sum.add(error(xc, yc, e)?);
                 if sum.error2 > bound * total {
                     return Ok(None);
                 }

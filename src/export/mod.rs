@@ -39,6 +39,7 @@ mod ibl;
 mod instancing;
 mod output;
 mod primitive;
+mod punctual;
 mod unweld;
 
 use crate::error::{Error, Result};
@@ -83,6 +84,10 @@ pub struct Baked<'a> {
     pub environments: Vec<Environment>,
     /// Index into `environments` every baked primitive refers to.
     pub default_environment: usize,
+    /// "baked" lights: (environment, light) of each value stored after the coefficients, in
+    /// value order; `transfer.coeffs` holds channels·n² + `light_slots.len()` values per vertex.
+    /// Empty otherwise.
+    pub light_slots: Vec<(usize, usize)>,
     pub packing: Packing,
     /// The engine whose limits the warnings check (`--engine`); not written to the asset.
     pub engine: Engine,
@@ -154,6 +159,12 @@ pub struct WriteSummary {
     /// Re-bake: (lights, images, bufferViews) of an earlier bake's `EXT_lights_image_based`
     /// output that were removed ([`IBL_MARKER`]); a new light, if any, replaces them.
     pub ibl_removed: (usize, usize, usize),
+    /// Re-bake: `KHR_lights_punctual` lights of an earlier "light" mode bake that were
+    /// removed (a new light, if any, replaces each on the same node).
+    pub lights_removed: usize,
+    /// "light" mode: the nodes holding the default environment's `KHR_lights_punctual`
+    /// lights, in light order.
+    pub light_nodes: Vec<usize>,
     /// Primitives de-indexed because they were unwelded.
     pub deindexed_primitives: usize,
     /// Accessors appended (SH coefficients and de-indexed attributes).
@@ -170,21 +181,33 @@ pub struct WriteSummary {
 
 /// Writes `asset` with the baked transfer to `out` (`.gltf` or `.glb`).
 pub fn write(asset: &SourceAsset, baked: &Baked, out: &Path) -> Result<WriteSummary> {
-    write_with_ibl(asset, baked, None, out)
+    write_with_ibl(asset, baked, None, None, out)
 }
 
 /// [`write`], also writing `ibl` as an `EXT_lights_image_based` light referenced by glTF scene
-/// `ibl.1` (the asset's default scene when `None`); see [`Doc::add_ibl`].
+/// `ibl.1` (the asset's default scene when `None`); see [`Doc::add_ibl`]. "light" mode lights
+/// of the default environment become `KHR_lights_punctual` lights on new root nodes of glTF
+/// scene `scene` (the default scene when `None`; [`Doc::add_punctual`]).
 pub fn write_with_ibl(
     asset: &SourceAsset,
     baked: &Baked,
     ibl: Option<(&crate::env::ibl::Ibl, Option<usize>)>,
+    scene: Option<usize>,
     out: &Path,
 ) -> Result<WriteSummary> {
     let plan = output::Plan::new(asset, baked.in_place, out)?;
     let mut doc = Doc::new(asset)?;
     let mut summary = WriteSummary::default();
     doc.strip_ibl(&mut summary)?;
+    let reusable = doc.strip_punctual(&mut summary)?;
+    let mut baked = baked.clone();
+    doc.add_punctual(&mut baked, reusable, scene)?;
+    summary.light_nodes = baked
+        .environments
+        .get(baked.default_environment)
+        .map(|e| e.lights.iter().filter_map(|l| l.node).collect())
+        .unwrap_or_default();
+    let baked = &baked;
     doc.bake(baked, &mut summary)?;
     if let Some((light, scene)) = ibl {
         doc.add_ibl(light, scene, &mut summary)?;
@@ -229,8 +252,35 @@ pub fn glb(mut json: Vec<u8>, bin: &[u8]) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// Per environment, the irradiance that lights each stored light value (spec eq. 25): its own
+/// lights' E, zero for the lights of other environments.
+#[must_use]
+pub fn slot_irradiances(
+    environments: &[Environment],
+    slots: &[(usize, usize)],
+) -> Vec<Vec<[f64; 3]>> {
+    (0..environments.len())
+        .map(|e| {
+            slots
+                .iter()
+                .map(|&(se, j)| {
+                    if se == e {
+                        environments[se]
+                            .lights
+                            .get(j)
+                            .map_or([0.0; 3], |l| l.irradiance)
+                    } else {
+                        [0.0; 3]
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// Values per vertex of the transfer (n² coefficients, times 3 for an RGB transfer: spec
-/// eq. 13), after checking that the transfer fits the placements and environments.
+/// eq. 13; then one per baked light), after checking that the transfer fits the placements and
+/// environments.
 fn coefficients_per_vertex(baked: &Baked) -> Result<usize> {
     let n = baked.transfer.bands;
     let channels = baked.transfer.channels;
@@ -253,7 +303,7 @@ fn coefficients_per_vertex(baked: &Baked) -> Result<usize> {
             baked.environments.len()
         )));
     }
-    Ok(n * n * channels)
+    Ok(n * n * channels + baked.light_slots.len())
 }
 
 impl Doc<'_> {

@@ -129,6 +129,7 @@ impl Doc<'_> {
         let layout = pack::Layout {
             bands: t.bands,
             channels: t.channels,
+            lights: baked.light_slots.len(),
             packing: baked.packing,
             storage: baked.storage,
             engine: baked.engine,
@@ -292,10 +293,10 @@ impl Doc<'_> {
     }
 }
 
-/// Placement `p`'s coefficients: `vertices` × n² finite values.
+/// Placement `p`'s values: `vertices` × (channels·n² + lights) finite values.
 fn check_coefficients(p: usize, coeffs: &[f32], vertices: usize, baked: &Baked) -> Result<()> {
     let t = baked.transfer;
-    let n2 = t.bands * t.bands * t.channels;
+    let n2 = t.bands * t.bands * t.channels + baked.light_slots.len();
     if coeffs.len() != vertices * n2 {
         return Err(Error::Internal(format!(
             "placement {p}: {} coefficients for {vertices} vertices × {n2}",
@@ -373,5 +374,27 @@ fn extension_object(baked: &Baked, packed: &Packed) -> extension::Primitive {
         sampler: baked.sampler,
         importance: baked.importance,
         seed: baked.seed,
+        lights: light_slots(baked, packed),
     }
+}
+
+/// Where each baked light's value sits: value channels·n² + k of the packing rule.
+fn light_slots(baked: &Baked, packed: &Packed) -> Vec<extension::LightSlot> {
+    let t = baked.transfer;
+    let first = t.channels * t.bands * t.bands;
+    let c = packed.packing.components();
+    baked
+        .light_slots
+        .iter()
+        .enumerate()
+        .filter_map(|(k, &(environment, light))| {
+            let value = first + k;
+            Some(extension::LightSlot {
+                attribute: packed.names.get(value / c)?.clone(),
+                component: value % c,
+                environment,
+                light,
+            })
+        })
+        .collect()
 }

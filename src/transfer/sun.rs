@@ -31,10 +31,18 @@ const SALT: u64 = 0x0053_756e_4469_7363; // "SunDisc"
 const GOLDEN: f64 = 0.618_033_988_749_894_9;
 
 /// t of every vertex of `scene` (per placement, one value per vertex) for a disc of angular
-/// radius `alpha` around the unit direction `dir`, with `samples` rays per vertex and `seed`.
+/// radius `alpha` around the unit direction `dir`, with `samples` rays per vertex and `seed`;
+/// without `shadowed`, V = 1 (the same lattice, no rays: an unshadowed bake's light).
 /// Vertices with no usable normal or a non-finite position get 0.
 #[must_use]
-pub fn bake(scene: &Scene, dir: DVec3, alpha: f64, samples: usize, seed: u64) -> Vec<Vec<f32>> {
+pub fn bake(
+    scene: &Scene,
+    dir: DVec3,
+    alpha: f64,
+    samples: usize,
+    seed: u64,
+    shadowed: bool,
+) -> Vec<Vec<f32>> {
     let RayVertices {
         positions,
         triangles,
@@ -42,7 +50,7 @@ pub fn bake(scene: &Scene, dir: DVec3, alpha: f64, samples: usize, seed: u64) ->
         starts,
     } = RayVertices::of(scene);
     let rays = starts.len() as u64 * samples as u64;
-    let accel = Accel::build_for(&positions, &triangles, rays);
+    let accel = shadowed.then(|| Accel::build_for(&positions, &triangles, rays));
     let (t, b, d) = frame(dir.normalize_or_zero());
     let one_minus_cos = 1.0 - alpha.clamp(0.0, PI).cos();
     let mut all = vec![0.0_f32; starts.len()];
@@ -57,7 +65,7 @@ pub fn bake(scene: &Scene, dir: DVec3, alpha: f64, samples: usize, seed: u64) ->
                 if !p.is_finite() || samples == 0 || d == DVec3::ZERO {
                     continue;
                 }
-                let origin = accel.offset_origin(p, n.as_vec3());
+                let origin = accel.as_ref().map(|a| (a, a.offset_origin(p, n.as_vec3())));
                 let shift = Rng::for_element(seed ^ SALT, g as u64).next_f64();
                 let mut sum = 0.0;
                 for i in 0..samples {
@@ -71,7 +79,9 @@ pub fn bake(scene: &Scene, dir: DVec3, alpha: f64, samples: usize, seed: u64) ->
                         d,
                     );
                     let cos_n = n.dot(w);
-                    if cos_n > 0.0 && !accel.occluded(origin, w.as_vec3(), f32::INFINITY) {
+                    let visible =
+                        || origin.is_none_or(|(a, o)| !a.occluded(o, w.as_vec3(), f32::INFINITY));
+                    if cos_n > 0.0 && visible() {
                         sum += cos_n;
                     }
                 }
