@@ -96,6 +96,18 @@ impl EnvInput {
         Ok(())
     }
 
+    /// The map as it was given: the residual with the lights' pixels restored.
+    #[must_use]
+    pub fn full_map(&self) -> LayoutMap {
+        if self.lights.is_empty() {
+            return self.map.clone();
+        }
+        LayoutMap {
+            layout: self.map.layout,
+            image: env::lights::restore(&self.map.image, &self.lights),
+        }
+    }
+
     /// The lights taken out of the map, rotated and scaled as its projection is: directions
     /// in glTF axes, irradiance in the units of the coefficients.
     #[must_use]
@@ -596,6 +608,7 @@ pub fn check_memory(
 pub fn choose_bands(
     transfer: &Transfer,
     environments: &[EnvInput],
+    lights: &BakedLights,
     tolerance: f64,
 ) -> Result<BandChoice> {
     let max = transfer.bands;
@@ -621,25 +634,48 @@ pub fn choose_bands(
         .map(|(e, r)| at(e, r, max))
         .collect();
     let vertices = || transfer.coeffs.iter().flat_map(|c| c.chunks_exact(stride));
+    // Baked lights add the same E·t at every band count (spec eq. 25).
+    let light_terms: Vec<Option<Vec<[f64; 3]>>> = (0..environments.len())
+        .map(|e| {
+            lights.radiance(|k| {
+                let (se, j) = lights.slots[k];
+                if se == e {
+                    environments[e].lights()[j].irradiance
+                } else {
+                    [0.0; 3]
+                }
+            })
+        })
+        .collect();
+    let lit = |r: [f32; 3], e: usize, v: usize| match &light_terms[e] {
+        Some(t) => [0, 1, 2].map(|c| (f64::from(r[c]) + t[v][c]) as f32),
+        None => r,
+    };
     // The max-band radiance of every vertex, once per environment (not once per candidate).
     let shaded: Vec<Vec<[f32; 3]>> = reference
         .iter()
-        .map(|full| {
+        .enumerate()
+        .map(|(e, full)| {
             vertices()
-                .map(|g| transfer::radiance_channels(g, ch, full))
+                .enumerate()
+                .map(|(v, g)| lit(transfer::radiance_channels(g, ch, full), e, v))
                 .collect()
         })
         .collect();
     let mut candidates = Vec::with_capacity(max);
     for n in 1..=max {
         let mut worst = 0.0_f64;
-        for ((e, full), r) in environments.iter().zip(&shaded).zip(&raw) {
+        for (k, ((e, full), r)) in environments.iter().zip(&shaded).zip(&raw).enumerate() {
             let trunc = at(e, r, n);
             let mut sum = crate::shading::ErrorSum::default();
-            for (g, a) in vertices().zip(full) {
+            for (v, (g, a)) in vertices().zip(full).enumerate() {
                 sum.push(
                     *a,
-                    transfer::radiance_channels(&g[..ch * n * n], ch, &trunc),
+                    lit(
+                        transfer::radiance_channels(&g[..ch * n * n], ch, &trunc),
+                        k,
+                        v,
+                    ),
                 );
             }
             worst = worst.max(sum.relative_rms());
@@ -760,15 +796,24 @@ pub fn bake(
         // The extension's `samples`: the most rays behind any vertex's value.
         opts.transfer.samples = choices.samples.max as usize;
     }
+    let lights = bake_lights(&scene, environments, &opts);
     let transfer = if opts.auto.max_bands.is_some() {
-        choices.bands = choose_bands(&transfer, environments, budget.bands)?;
+        choices.bands = choose_bands(&transfer, environments, &lights, budget.bands)?;
         opts.transfer.bands = choices.bands.bands;
         truncate(&transfer, choices.bands.bands)
     } else {
         transfer
     };
 
-    let finished = finish(&asset, &scene, &transfer, environments, &opts, output)?;
+    let finished = finish(
+        &asset,
+        &scene,
+        &transfer,
+        &lights,
+        environments,
+        &opts,
+        output,
+    )?;
     Ok(BakeReport {
         placements: scene.placements.len(),
         vertices: total,
@@ -806,31 +851,69 @@ pub struct Finished {
     pub lights: Vec<Vec<extension::Light>>,
 }
 
-/// The stored values of every vertex: `transfer`'s channels·n² coefficients, then one transfer
-/// value per entry of `slots` ([`transfer::sun::bake`] of that light; spec eq. 24), computed
-/// for `scene`. Visibility follows the transfer kind: an unshadowed bake has unshadowed lights.
-fn with_light_values(
-    scene: &Scene,
-    transfer: &Transfer,
-    slots: &[(usize, usize)],
-    environments: &[Environment],
-    opts: &BakeOptions,
-) -> (Transfer, u64) {
-    if slots.is_empty() {
-        return (transfer.clone(), 0);
+/// The lights of a bake in "baked" mode: which (environment, light) each value stored after
+/// the coefficients is, and its transfer t per placement and vertex ([`transfer::sun::bake`];
+/// spec eq. 24). Empty in "light" mode or without lights.
+#[derive(Debug, Clone, Default)]
+pub struct BakedLights {
+    /// (environment, light) of each stored value, environments in order.
+    pub slots: Vec<(usize, usize)>,
+    /// `values[k][p][v]`: t of slot k at vertex v of placement p.
+    pub values: Vec<Vec<Vec<f32>>>,
+    /// Rays traced for them, and the time it took.
+    pub rays: u64,
+    pub time: Duration,
+}
+
+impl BakedLights {
+    /// Per vertex (placements in order, flattened), the light term Σ_k E_k·t_k of `env`'s own
+    /// lights (spec eq. 25), E_k from `irradiance(k)`, or `None` without baked lights.
+    fn radiance(&self, irradiance: impl Fn(usize) -> [f64; 3]) -> Option<Vec<[f64; 3]>> {
+        let first = self.values.first()?;
+        let total: usize = first.iter().map(Vec::len).sum();
+        let mut out = vec![[0.0; 3]; total];
+        for (k, per_placement) in self.values.iter().enumerate() {
+            let e = irradiance(k);
+            for (o, &t) in out.iter_mut().zip(per_placement.iter().flatten()) {
+                for c in 0..3 {
+                    o[c] += e[c] * f64::from(t);
+                }
+            }
+        }
+        Some(out)
     }
-    let shadowed = opts.transfer.kind != transfer::TransferKind::Unshadowed;
-    let values: Vec<Vec<Vec<f32>>> = slots
+}
+
+/// Bakes the transfer of every light taken out of `environments` when `opts.lights.mode` is
+/// "baked", for `scene`. Visibility follows the transfer kind: an unshadowed bake has
+/// unshadowed lights.
+#[must_use]
+pub fn bake_lights(scene: &Scene, environments: &[EnvInput], opts: &BakeOptions) -> BakedLights {
+    let t0 = Instant::now();
+    if opts.lights.mode != extension::LightsMode::Baked {
+        return BakedLights::default();
+    }
+    let lights: Vec<(usize, usize, env::lights::Light)> = environments
         .iter()
         .enumerate()
-        .map(|(k, &(e, j))| {
-            let l = &environments[e].lights[j];
-            let dir = glam::DVec3::from_array(l.direction);
+        .flat_map(|(e, input)| {
+            input
+                .lights()
+                .into_iter()
+                .enumerate()
+                .map(move |(j, l)| (e, j, l))
+        })
+        .collect();
+    let shadowed = opts.transfer.kind != transfer::TransferKind::Unshadowed;
+    let values = lights
+        .iter()
+        .enumerate()
+        .map(|(k, (_, _, l))| {
             // Each light its own lattice shifts: the seed and the light's place in the list.
             let seed = opts.transfer.seed.wrapping_add(k as u64);
             transfer::sun::bake(
                 scene,
-                dir,
+                l.direction,
                 l.angular_radius,
                 opts.lights.samples,
                 seed,
@@ -838,48 +921,58 @@ fn with_light_values(
             )
         })
         .collect();
+    let vertices: u64 = scene
+        .placements
+        .iter()
+        .map(|p| p.positions.len() as u64)
+        .sum();
+    BakedLights {
+        slots: lights.iter().map(|&(e, j, _)| (e, j)).collect(),
+        values,
+        rays: if shadowed {
+            vertices * lights.len() as u64 * opts.lights.samples as u64
+        } else {
+            0
+        },
+        time: t0.elapsed(),
+    }
+}
+
+/// The stored values of every vertex: `transfer`'s channels·n² coefficients, then one value
+/// per slot of `lights`.
+fn with_light_values(transfer: &Transfer, lights: &BakedLights) -> Transfer {
+    if lights.slots.is_empty() {
+        return transfer.clone();
+    }
     let per = transfer.channels.max(1) * transfer.bands * transfer.bands;
     let coeffs = transfer
         .coeffs
         .iter()
         .enumerate()
         .map(|(p, c)| {
-            let mut out = Vec::with_capacity(c.len() / per.max(1) * (per + slots.len()));
+            let mut out = Vec::with_capacity(c.len() / per.max(1) * (per + lights.slots.len()));
             for (v, g) in c.chunks_exact(per).enumerate() {
                 out.extend_from_slice(g);
-                out.extend(values.iter().map(|t| t[p][v]));
+                out.extend(lights.values.iter().map(|t| t[p][v]));
             }
             out
         })
         .collect();
-    let vertices: u64 = scene
-        .placements
-        .iter()
-        .map(|p| p.positions.len() as u64)
-        .sum();
-    let rays = if shadowed {
-        vertices * slots.len() as u64 * opts.lights.samples as u64
-    } else {
-        0
-    };
-    (
-        Transfer {
-            coeffs,
-            ..transfer.clone()
-        },
-        rays,
-    )
+    Transfer {
+        coeffs,
+        ..transfer.clone()
+    }
 }
 
 /// The last stages of [`bake`]: projects `environments` (their lights already taken out,
-/// [`take_lights`]) to `opts.transfer.bands` bands, bakes the transfer of their lights in
-/// "baked" mode, and writes `asset` with `transfer` (computed for `scene`, imported from
-/// `asset`) to `output`. Shared with [`crate::shard::merge_bake`], which assembles `transfer`
-/// from shards.
+/// [`take_lights`]) to `opts.transfer.bands` bands and writes `asset` with `transfer` and the
+/// baked `lights` (computed for `scene`, imported from `asset`) to `output`. Shared with
+/// [`crate::shard::merge_bake`], which assembles `transfer` from shards.
 pub fn finish(
     asset: &SourceAsset,
     scene: &Scene,
     transfer: &Transfer,
+    lights: &BakedLights,
     environments: &[EnvInput],
     opts: &BakeOptions,
     output: &Path,
@@ -902,15 +995,18 @@ pub fn finish(
             })
             .collect();
     }
-    let ibl = match (&opts.ibl, environments.first(), envs.first()) {
-        (Some(o), Some(input), Some(projected)) => {
-            let sh = env::ShRgb {
-                bands: projected.bands,
-                coeffs: projected.coefficients.clone(),
+    // EXT_lights_image_based has no lights of this kind: its light is the whole map.
+    let ibl = match (&opts.ibl, environments.first()) {
+        (Some(o), Some(input)) => {
+            let full = EnvInput {
+                map: input.full_map(),
+                lights: Vec::new(),
+                ..input.clone()
             };
+            let sh = full.project(opts.transfer.bands)?.sh();
             Some(
-                env::ibl::build(&input.name, &input.map, input.scale, &sh, input.rotation, o)
-                    .map_err(|m| Error::invalid(&input.source, m))?,
+                env::ibl::build(&full.name, &full.map, full.scale, &sh, full.rotation, o)
+                    .map_err(|m| Error::invalid(&full.source, m))?,
             )
         }
         _ => None,
@@ -918,18 +1014,10 @@ pub fn finish(
     let project_time = t2.elapsed();
 
     // Baked lights: one stored value per light of every environment, in environment order.
-    let t_lights = Instant::now();
-    let slots: Vec<(usize, usize)> = match opts.lights.mode {
-        extension::LightsMode::Light => Vec::new(),
-        extension::LightsMode::Baked => envs
-            .iter()
-            .enumerate()
-            .flat_map(|(e, env)| (0..env.lights.len()).map(move |j| (e, j)))
-            .collect(),
-    };
-    let (stored, light_rays) = with_light_values(scene, transfer, &slots, &envs, opts);
+    let slots = lights.slots.clone();
+    let stored = with_light_values(transfer, lights);
+    let (lights_time, light_rays) = (lights.time, lights.rays);
     let lights: Vec<Vec<extension::Light>> = envs.iter().map(|e| e.lights.clone()).collect();
-    let lights_time = t_lights.elapsed();
 
     // --quantize: the error each storage costs the shaded result under the baked environments.
     let primitives: Vec<&[f32]> = stored.coeffs.iter().map(Vec::as_slice).collect();

@@ -395,7 +395,16 @@ pub fn merge_bake(
     let t1 = Instant::now();
     let transfer = merge_for(&scene, &opts.transfer, &partials)?;
     let transfer_time = t1.elapsed();
-    let finished = bake::finish(&asset, &scene, &transfer, environments, opts, output)?;
+    let lights = bake::bake_lights(&scene, environments, opts);
+    let finished = bake::finish(
+        &asset,
+        &scene,
+        &transfer,
+        &lights,
+        environments,
+        opts,
+        output,
+    )?;
     let vertices: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
     let choices = bake::Choices::fixed(opts, vertices as u64, &transfer);
     Ok(BakeReport {

@@ -359,14 +359,22 @@ fn bands_auto_picks_few_bands_for_a_diffuse_sky_and_more_for_a_sun() {
     let overcast = env_of("overcast", |d| (1.0 + 2.0 * d.y.max(0.0)) / 3.0);
     for kind in [TransferKind::Unshadowed, TransferKind::Shadowed] {
         let t = transfer::bake(&s, &opts(kind, 6, 64, PointSet::Sobol), &|_| {});
-        let pick = |e: &EnvInput| bake::choose_bands(&t, std::slice::from_ref(e), 0.01).unwrap();
+        let pick = |e: &EnvInput| {
+            bake::choose_bands(&t, std::slice::from_ref(e), &Default::default(), 0.01).unwrap()
+        };
         let (u, g, o, sun) = (
             pick(&uniform),
             pick(&gradient),
             pick(&overcast),
             pick(&default_env()),
         );
-        let both = bake::choose_bands(&t, &[gradient.clone(), default_env()], 0.01).unwrap();
+        let both = bake::choose_bands(
+            &t,
+            &[gradient.clone(), default_env()],
+            &Default::default(),
+            0.01,
+        )
+        .unwrap();
         for (name, c) in [
             ("uniform", &u),
             ("gradient", &g),
@@ -845,7 +853,7 @@ fn a_vanishing_odd_band_does_not_count_as_convergence() {
         &opts(TransferKind::Unshadowed, 6, 0, PointSet::Sobol),
         &|_| {},
     );
-    let c = bake::choose_bands(&t, std::slice::from_ref(&lobe), 0.01).unwrap();
+    let c = bake::choose_bands(&t, std::slice::from_ref(&lobe), &Default::default(), 0.01).unwrap();
     let e = |n: usize| c.candidates[n - 1].1;
     assert!(e(5) < 1e-6, "{:?}", c.candidates);
     assert!(e(4) > 0.01, "{:?}", c.candidates);
@@ -858,7 +866,8 @@ fn a_vanishing_odd_band_does_not_count_as_convergence() {
         &opts(TransferKind::Unshadowed, 8, 0, PointSet::Sobol),
         &|_| {},
     );
-    let c8 = bake::choose_bands(&t8, std::slice::from_ref(&lobe), 0.01).unwrap();
+    let c8 =
+        bake::choose_bands(&t8, std::slice::from_ref(&lobe), &Default::default(), 0.01).unwrap();
     assert!(c8.candidates[4].1 > 1e-4, "{:?}", c8.candidates);
     assert!(c8.bands == 7 || c8.converged(), "{c8:?}");
     // Every odd l > 1 vanishes: n = 3, 5, 7 bands equal n + 1 to rounding. Measured against 8,

@@ -416,6 +416,12 @@ fn bake_writes_a_valid_ext_lights_image_based_light() {
             ..TransferOptions::default()
         },
         ibl: Some(IblOptions { size: 32 }),
+        // The stored coefficients are the whole map, as the light's (tests/env_lights.rs: a light
+        // taken out of the SH stays in the EXT_lights_image_based light).
+        lights: shbake::bake::LightOptions {
+            choice: shbake::bake::LightChoice::Off,
+            ..Default::default()
+        },
         ..BakeOptions::default()
     };
     let report =

@@ -55,6 +55,12 @@ fn opts(kind: TransferKind, samples: usize) -> BakeOptions {
             samples,
             ..TransferOptions::default()
         },
+        // The recorded errors are compared with the SH transfer's own (tests/env_lights.rs shares
+        // with baked lights).
+        lights: shbake::bake::LightOptions {
+            choice: shbake::bake::LightChoice::Off,
+            ..Default::default()
+        },
         ..BakeOptions::default()
     }
 }

@@ -17,6 +17,7 @@ mod corpus;
 mod engine;
 mod env;
 mod env_layouts;
+mod env_lights;
 mod export;
 mod fuzz_regressions;
 mod gltf_crates;

@@ -66,7 +66,12 @@ fn options(
         max_memory: None,
         ibl: None,
         auto: Default::default(),
-        lights: Default::default(),
+        // The coefficients' storage is what these tests measure; tests/env_lights.rs quantizes a
+        // baked light.
+        lights: shbake::bake::LightOptions {
+            choice: shbake::bake::LightChoice::Off,
+            ..Default::default()
+        },
     }
 }
 

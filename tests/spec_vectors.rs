@@ -679,12 +679,16 @@ fn schemas_mirror_the_extension_types() {
                         "sampler",
                         "importance",
                         "seed",
+                        "lights",
                     ]
                     .into(),
                 )
                 .copied()
                 .collect(),
-            ENV_SCHEMA => fields.union(&["window"].into()).copied().collect(),
+            ENV_SCHEMA => fields
+                .union(&["window", "lights"].into())
+                .copied()
+                .collect(),
             _ => fields.clone(),
         };
         assert_eq!(props, all, "{name}: properties vs extension.rs fields");

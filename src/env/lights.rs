@@ -51,9 +51,26 @@ pub struct Light {
     pub solid_angle: f64,
     /// Share of the map's power ∫ Y dω the light carries.
     pub share: f64,
-    /// The lobe's pixels (row-major indices), and the fill that replaces them.
+    /// The lobe's pixels (row-major indices), their radiance in the map, and the fill that
+    /// replaces them in the residual.
     pub pixels: Vec<usize>,
+    pub values: Vec<[f32; 3]>,
     pub fill: [f32; 3],
+}
+
+/// `residual` with the pixels of `lights` given back their radiance: the map they were
+/// taken from.
+#[must_use]
+pub fn restore(residual: &EnvMap, lights: &[Light]) -> EnvMap {
+    let mut map = residual.clone();
+    for l in lights {
+        for (&p, &v) in l.pixels.iter().zip(&l.values) {
+            if let Some(px) = map.data.get_mut(p) {
+                *px = v;
+            }
+        }
+    }
+    map
 }
 
 /// The lights of a map and what remains of it.
@@ -201,6 +218,7 @@ fn light_of(
         angular_radius: (1.0 - solid_angle / TAU).clamp(-1.0, 1.0).acos(),
         solid_angle,
         share: excess_power / power,
+        values: pixels.iter().map(|&p| env.data[p]).collect(),
         pixels,
         fill: fill32,
     })

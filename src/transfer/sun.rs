@@ -53,6 +53,7 @@ pub fn bake(
     let accel = shadowed.then(|| Accel::build_for(&positions, &triangles, rays));
     let (t, b, d) = frame(dir.normalize_or_zero());
     let one_minus_cos = 1.0 - alpha.clamp(0.0, PI).cos();
+    let sin_a = alpha.clamp(0.0, PI / 2.0).sin();
     let mut all = vec![0.0_f32; starts.len()];
     all.par_chunks_mut(CHUNK)
         .enumerate()
@@ -65,8 +66,18 @@ pub fn bake(
                 if !p.is_finite() || samples == 0 || d == DVec3::ZERO {
                     continue;
                 }
+                // Unshadowed, t depends on the normal alone (so copies that differ by a
+                // translation store the same bits): the closed form when the disc is above the
+                // horizon, else the lattice with one shift for every vertex.
+                if accel.is_none() && n.dot(d) >= sin_a {
+                    *out = unoccluded(n, d, alpha.clamp(0.0, PI)) as f32;
+                    continue;
+                }
                 let origin = accel.as_ref().map(|a| (a, a.offset_origin(p, n.as_vec3())));
-                let shift = Rng::for_element(seed ^ SALT, g as u64).next_f64();
+                let shift = match origin {
+                    Some(_) => Rng::for_element(seed ^ SALT, g as u64).next_f64(),
+                    None => 0.5,
+                };
                 let mut sum = 0.0;
                 for i in 0..samples {
                     let cos_t = 1.0 - (i as f64 + 0.5) / samples as f64 * one_minus_cos;

@@ -460,6 +460,8 @@ impl Doc {
         // RGB transfers store 3 values per coefficient (coefficient-major triples).
         let channels = ext["channels"].as_u64().unwrap_or(1) as usize;
         let n2 = bands * bands * channels;
+        // Baked lights' values follow the coefficients (spec eq. 24); padding comes after them.
+        let lights = ext["lights"].as_array().map_or(0, Vec::len);
         let attrs: Vec<(usize, Vec<f32>)> = ext["attributes"]
             .as_array()
             .expect("attributes")
@@ -476,7 +478,7 @@ impl Doc {
             for i in 0..n2 {
                 out.push(attrs[i / c].1[v * c + i % c]);
             }
-            for i in n2..attrs.len() * c {
+            for i in n2 + lights..attrs.len() * c {
                 assert_eq!(attrs[i / c].1[v * c + i % c], 0.0, "padding component {i}");
             }
         }
