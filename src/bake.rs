@@ -466,6 +466,9 @@ pub struct BandChoice {
     pub candidates: Vec<(usize, f64)>,
     /// The error the choice was held to (its [`Budget`] share; 0 for fixed bands).
     pub tolerance: f64,
+    /// Automatic choices: (bands n, error against the lighting itself) for n = 1..=`max_bands`
+    /// ([`truth_check`]); `None` when not measured.
+    pub truth: Option<Vec<(usize, transfer::truth::TruthError)>>,
 }
 
 impl BandChoice {
@@ -511,6 +514,7 @@ impl Choices {
                 max_bands: opts.transfer.bands,
                 candidates: Vec::new(),
                 tolerance: 0.0,
+                truth: None,
             },
             samples: SampleStats::fixed(vertices, traced, samples),
             samples_auto: false,
@@ -692,7 +696,91 @@ pub fn choose_bands(
         max_bands: max,
         candidates,
         tolerance,
+        truth: None,
     })
+}
+
+/// Vertices and directions of [`truth_check`]: every k-th vertex up to this many, and the
+/// directions per technique and vertex of the ground truth ([`transfer::truth`]).
+pub const TRUTH_VERTICES: usize = 256;
+pub const TRUTH_SAMPLES: usize = 4096;
+
+/// Against the lighting itself: for n = 1..=`transfer.bands`, the relative RMS error of the
+/// stored result (the first environment's residual at n bands, Σ_{i<n²} L_i g_i, plus its baked
+/// lights' E·t: spec eq. 25) against the ground truth ∫ L·V·max(n·ω, 0)/π dω over its whole map
+/// ([`transfer::truth`]), on every k-th vertex up to [`TRUTH_VERTICES`], the truth's own noise
+/// taken out in quadrature ([`transfer::truth::TruthError::corrected`]). `None` when the first
+/// environment is rotated or not equirectangular (the truth reads the map as given), or
+/// without environments.
+///
+/// # Errors
+/// Projection errors of the environment.
+pub fn truth_check(
+    scene: &Scene,
+    transfer: &Transfer,
+    environments: &[EnvInput],
+    lights: &BakedLights,
+    seed: u64,
+) -> Result<Option<Vec<(usize, transfer::truth::TruthError)>>> {
+    let Some(env) = environments.first() else {
+        return Ok(None);
+    };
+    if env.map.layout != Layout::Equirect || env.rotation.angle_between(DQuat::IDENTITY) > 1e-12 {
+        return Ok(None);
+    }
+    let mut map = env.full_map().image;
+    if env.scale != 1.0 {
+        for px in &mut map.data {
+            *px = px.map(|c| (f64::from(c) * env.scale) as f32);
+        }
+    }
+    let total: usize = scene.placements.iter().map(|p| p.positions.len()).sum();
+    let step = total.div_ceil(TRUTH_VERTICES).max(1);
+    let vertices: Vec<usize> = (0..total).step_by(step).collect();
+    let truth = transfer::truth::ground_truth(
+        scene,
+        &map,
+        &vertices,
+        &transfer::truth::TruthOptions {
+            samples: TRUTH_SAMPLES,
+            seed,
+            ..Default::default()
+        },
+    )?;
+    let ch = transfer.channels.max(1);
+    let per = ch * transfer.bands * transfer.bands;
+    let flat: Vec<&[f32]> = transfer
+        .coeffs
+        .iter()
+        .flat_map(|c| c.chunks_exact(per))
+        .collect();
+    let own: Vec<[f64; 3]> = env.lights().iter().map(|l| l.irradiance).collect();
+    let light_term = lights.radiance(|k| {
+        let (e, j) = lights.slots[k];
+        if e == 0 {
+            own[j]
+        } else {
+            [0.0; 3]
+        }
+    });
+    let mut out = Vec::with_capacity(transfer.bands);
+    for n in 1..=transfer.bands {
+        let sh = env.project(n)?.sh();
+        let shaded: Vec<[f64; 3]> = vertices
+            .iter()
+            .map(|&v| {
+                let mut r = crate::shading::shade(&flat[v][..ch * n * n], ch, &sh.coeffs);
+                if let Some(t) = &light_term {
+                    for c in 0..3 {
+                        r[c] += t[v][c];
+                    }
+                }
+                r
+            })
+            .collect();
+        out.push((n, truth.error_of(&shaded)?));
+    }
+    Ok(Some(out))
 }
 
 /// `transfer` cut to its first `bands` bands (per vertex, the first channels·bands² values).
@@ -797,8 +885,16 @@ pub fn bake(
         opts.transfer.samples = choices.samples.max as usize;
     }
     let lights = bake_lights(&scene, environments, &opts);
+    // What the automatic choices cost against the lighting itself, beside what they measure.
+    let truth = if opts.auto.max_bands.is_some() || opts.auto.samples.is_some() {
+        truth_check(&scene, &transfer, environments, &lights, opts.transfer.seed)?
+    } else {
+        None
+    };
+    choices.bands.truth.clone_from(&truth);
     let transfer = if opts.auto.max_bands.is_some() {
         choices.bands = choose_bands(&transfer, environments, &lights, budget.bands)?;
+        choices.bands.truth = truth;
         opts.transfer.bands = choices.bands.bands;
         truncate(&transfer, choices.bands.bands)
     } else {

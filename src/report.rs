@@ -119,6 +119,19 @@ pub struct Bands {
     /// False when no band count below `max_bands` met `tolerance`: the stored bands are the
     /// most allowed, not a result measured to be within the tolerance of more bands.
     pub converged: bool,
+    /// Automatic choices: the error of each band count against the lighting itself (absent
+    /// when not measured; [`crate::bake::truth_check`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth: Option<TruthReport>,
+}
+
+/// The error against the ground truth of [`crate::bake::truth_check`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TruthReport {
+    /// Vertices measured and the truth's own relative noise (taken out of each error).
+    pub vertices: usize,
+    pub noise: f64,
+    pub candidates: Vec<BandCandidate>,
 }
 
 /// One candidate band count of `--bands auto`.
@@ -211,6 +224,17 @@ impl Report {
                     .collect(),
                 tolerance: c.bands.tolerance,
                 converged: c.bands.converged(),
+                truth: c.bands.truth.as_ref().map(|t| TruthReport {
+                    vertices: t.first().map_or(0, |(_, e)| e.vertices),
+                    noise: t.first().map_or(0.0, |(_, e)| e.noise),
+                    candidates: t
+                        .iter()
+                        .map(|(bands, e)| BandCandidate {
+                            bands: *bands,
+                            error: e.corrected(),
+                        })
+                        .collect(),
+                }),
             },
             samples: Samples {
                 mode: if unshadowed {

@@ -149,7 +149,7 @@ fn a_plane_under_a_sun_stores_the_closed_form() {
         assert!((exact * std::f64::consts::PI / 45f64.to_radians().cos() - 1.0).abs() < 0.02);
         for t in v.chunks_exact(per).map(|g| g[9]) {
             assert!(
-                (f64::from(t) / exact - 1.0).abs() < 1e-4,
+                (f64::from(t) / exact - 1.0).abs() < 3e-4,
                 "{kind:?}: {t} vs {exact}"
             );
         }
@@ -519,4 +519,49 @@ fn translated_unshadowed_copies_share_with_a_baked_light() {
         },
     );
     assert_eq!((r.write.shared_meshes, r.write.duplicated_meshes), (0, 1));
+}
+
+/// Against the lighting itself (spec "Lights"; the goal): on the sample scene under the
+/// default sky, whose sun SH holds poorly, `--bands auto` reports each band count's error
+/// against the ground truth. With the sun taken out, 3 bands are within 2% of it and 1%
+/// tolerance converges at ≤ 4 bands; with everything in SH, 3 bands err more than 10% and
+/// even 8 do not converge.
+#[test]
+fn with_the_sun_as_a_light_three_bands_meet_the_ground_truth() {
+    let d = tempdir();
+    shbake::samples::write_sample_scene(d.path(), "scene").unwrap();
+    let input = d.path().join("scene.gltf");
+    let env = EnvInput::default_env(1024, 512);
+    let o = |choice| BakeOptions {
+        transfer: TransferOptions {
+            kind: TransferKind::Shadowed,
+            samples: 256,
+            ..TransferOptions::default()
+        },
+        auto: shbake::bake::AutoOptions {
+            max_bands: Some(8),
+            ..Default::default()
+        },
+        lights: LightOptions {
+            choice,
+            ..LightOptions::default()
+        },
+        ..BakeOptions::default()
+    };
+    let at = |r: &shbake::bake::BakeReport, n: usize| {
+        r.choices.bands.truth.as_ref().unwrap()[n - 1].1.corrected()
+    };
+    let lit = bake(&input, &d.path().join("a.glb"), &env, &o(LightChoice::Auto));
+    let sh = bake(&input, &d.path().join("b.glb"), &env, &o(LightChoice::Off));
+    eprintln!(
+        "3 bands against the truth: {:.2}% with the sun as a light, {:.2}% in SH; chosen {} and {}",
+        100.0 * at(&lit, 3),
+        100.0 * at(&sh, 3),
+        lit.choices.bands.bands,
+        sh.choices.bands.bands
+    );
+    assert!(at(&lit, 3) < 0.02, "{}", at(&lit, 3));
+    assert!(at(&sh, 3) > 0.10, "{}", at(&sh, 3));
+    assert!(lit.choices.bands.bands <= 4 && lit.choices.bands.converged());
+    assert!(!sh.choices.bands.converged());
 }

@@ -34,6 +34,20 @@ pub(super) fn choices_summary(c: &shbake::bake::Choices) -> String {
             );
         }
     }
+    if let Some(truth) = &c.bands.truth {
+        let errs: Vec<String> = truth
+            .iter()
+            .map(|(n, e)| format!("{n}: {:.2}%", 100.0 * e.corrected()))
+            .collect();
+        let noise = truth.first().map_or(0.0, |(_, e)| e.noise);
+        let _ = writeln!(
+            s,
+            "against the lighting itself (ground truth of the first environment's whole map on {} vertices, its noise {:.2}% taken out): {}.",
+            truth.first().map_or(0, |(_, e)| e.vertices),
+            100.0 * noise,
+            errs.join(", ")
+        );
+    }
     let st = &c.samples;
     if c.samples_auto || c.clear_vertices > 0 {
         let hist: Vec<String> = st
