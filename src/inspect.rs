@@ -6,7 +6,7 @@
 //! with a fixed precision ([`DIGITS`] decimals) so that re-bakes give small, readable diffs.
 
 use crate::error::Result;
-use crate::extension;
+use crate::extension::{self, Named};
 use crate::math::sh;
 use serde_json::{Map, Number, Value};
 
@@ -25,6 +25,8 @@ pub struct EnvironmentSummary {
     pub window: Option<(String, f64)>,
     /// Every RGB coefficient, in index order.
     pub coefficients: Vec<[f64; 3]>,
+    /// Lights taken out of the map (spec "Lights").
+    pub lights: Vec<extension::Light>,
 }
 
 impl EnvironmentSummary {
@@ -122,6 +124,7 @@ pub fn summarize(json: &Value, read_accessor: impl Fn(usize) -> Result<Vec<f32>>
                     rotation: e.rotation,
                     window: e.window.map(|w| (w.kind.name().to_string(), w.parameter)),
                     coefficients: e.coefficients,
+                    lights: e.lights,
                 })
                 .collect(),
             None,
@@ -410,6 +413,21 @@ impl Summary {
                 fixed(q[2]),
                 fixed(q[3])
             ));
+            for (j, l) in e.lights.iter().enumerate() {
+                let d = l.direction;
+                let node = l.node.map_or_else(String::new, |n| format!(", node {n}"));
+                out.push_str(&format!(
+                    "      light {j}: {}{node}, direction {} {} {}, radius {}, irradiance {} {} {}\n",
+                    l.mode.name(),
+                    fixed(d[0]),
+                    fixed(d[1]),
+                    fixed(d[2]),
+                    fixed(l.angular_radius),
+                    fixed(l.irradiance[0]),
+                    fixed(l.irradiance[1]),
+                    fixed(l.irradiance[2])
+                ));
+            }
             for (k, c) in e.coefficients.iter().enumerate() {
                 let (l, m) = sh::band_order(k);
                 out.push_str(&format!(
@@ -529,6 +547,33 @@ impl Summary {
                             .collect(),
                     ),
                 );
+                if !e.lights.is_empty() {
+                    o.insert(
+                        "lights".into(),
+                        Value::Array(
+                            e.lights
+                                .iter()
+                                .map(|l| {
+                                    let v = |x: &[f64]| {
+                                        Value::Array(x.iter().map(|&x| fixed_number(x)).collect())
+                                    };
+                                    let mut j = Map::new();
+                                    j.insert("mode".into(), Value::from(l.mode.name()));
+                                    j.insert("direction".into(), v(&l.direction));
+                                    j.insert("irradiance".into(), v(&l.irradiance));
+                                    j.insert(
+                                        "angularRadius".into(),
+                                        fixed_number(l.angular_radius),
+                                    );
+                                    if let Some(n) = l.node {
+                                        j.insert("node".into(), Value::from(n));
+                                    }
+                                    Value::Object(j)
+                                })
+                                .collect(),
+                        ),
+                    );
+                }
                 o.insert(
                     "band0".into(),
                     e.band0().map_or(Value::Null, |c| {
@@ -667,6 +712,7 @@ mod tests {
                 bands: 2,
                 rotation: [0.0, 0.0, 0.0, 1.0],
                 window: None,
+                lights: Vec::new(),
                 coefficients: vec![
                     [1.5, 0.25, -0.125],
                     [0.0, 0.0, 0.0],
