@@ -565,3 +565,25 @@ fn with_the_sun_as_a_light_three_bands_meet_the_ground_truth() {
     assert!(lit.choices.bands.bands <= 4 && lit.choices.bands.converged());
     assert!(!sh.choices.bands.converged());
 }
+
+/// Ringing (Sloan 2017): the default sky's sun makes its SH reconstruction negative somewhere at
+/// every band count 2…8, so a `--window` must blur it; in its residual, the sun taken out, the
+/// most negative radiance is at least 20 times smaller (what remains rings off the horizon).
+#[test]
+fn the_residual_sky_does_not_ring() {
+    let full = EnvInput::default_env(512, 256);
+    let mut residual = full.clone();
+    residual.take_lights(4).unwrap();
+    assert_eq!(residual.lights.len(), 1);
+    for n in 2..=8 {
+        let (with_sun, _) =
+            shbake::math::window::min_reconstruction(&full.project(n).unwrap().coefficients);
+        let (rest, _) =
+            shbake::math::window::min_reconstruction(&residual.project(n).unwrap().coefficients);
+        eprintln!(
+            "{n} bands: minimum radiance {with_sun:.4} with the sun in SH, {rest:.4} without"
+        );
+        assert!(with_sun < 0.0, "{n} bands: {with_sun}");
+        assert!(rest >= with_sun / 20.0, "{n} bands: {rest} against {with_sun}");
+    }
+}
