@@ -2,12 +2,14 @@
 //! naga, compute exactly Σ L_i g_i (spec eq. 9) and unpack coefficients by the packing rule
 //! (spec eq. 10): coefficient i is component i mod c of attributes[i / c]. The RGB variants
 //! ("channels": 3, spec eq. 13) compute Σ L_i ⊙ (g_3i, g_3i+1, g_3i+2), value k = 3i + c being
-//! component k mod c of attributes[k / c].
+//! component k mod c of attributes[k / c]. Baked lights (spec eq. 25) add E_j·t_j, t_j value
+//! channels·n² + j of the same rule, for every light value the 3-band attributes hold.
 //!
 //! The coefficient → (attribute, component) mapping is read from naga's IR of each function (the
-//! returned expression must be a sum of products `env[i] * attribute_k.component`), so a swapped
-//! component or index in a snippet fails here. The Rust mirror then evaluates exactly those terms
-//! on attributes packed by the spec rule and is compared with the direct sum.
+//! returned expression must be a sum of products `env[i] * attribute_k.component` and
+//! `lights[j] * attribute_k.component`), so a swapped component or index in a snippet fails here.
+//! The Rust mirror then evaluates exactly those terms on values packed by the spec rule and is
+//! compared with the library's shading ([`shbake::shading::shade_lit`], eq. 25).
 
 use crate::common;
 
@@ -64,8 +66,8 @@ fn es300_to_vulkan_glsl(src: &str) -> String {
         }
     }
     assert_eq!(
-        binding, 6,
-        "expected six uniforms (matrix, uSHEnv, and the SH_QUANTIZED scale/offset pairs)"
+        binding, 7,
+        "expected seven uniforms (matrix, uSHEnv, uSHLights, and the SH_QUANTIZED scale/offset pairs)"
     );
     out
 }
@@ -115,11 +117,13 @@ fn function<'m>(module: &'m Module, name: &str) -> (Handle<Function>, &'m Functi
         .unwrap_or_else(|| panic!("function {name} not found"))
 }
 
-/// One product `env[coeff] * argument_{attr + 1}[component]` of a snippet's sum; `channel` is
-/// `None` when the scalar multiplies all of env[coeff] (mono transfer), `Some(c)` when it is
-/// component c of a `vec3(…)` multiplied component-wise with env[coeff] (RGB transfer).
+/// One product `env[coeff] * argument_{attr + 2}[component]` of a snippet's sum, or with `light`
+/// `lights[coeff] * argument_{attr + 2}[component]` (baked light `coeff`, eq. 25); `channel` is
+/// `None` when the scalar multiplies all of env[coeff] (mono transfer, and every light), `Some(c)`
+/// when it is component c of a `vec3(…)` multiplied component-wise with env[coeff] (RGB transfer).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 struct Term {
+    light: bool,
     coeff: usize,
     channel: Option<usize>,
     attr: usize,
@@ -152,8 +156,8 @@ fn argument_index(f: &Function, h: Handle<Expression>) -> Option<usize> {
     }
 }
 
-/// Decomposes `h` as a sum of products; argument 0 is the environment array, arguments 1.. the
-/// packed attributes.
+/// Decomposes `h` as a sum of products; argument 0 is the environment array, argument 1 the
+/// lights' irradiances, arguments 2.. the packed attributes.
 fn collect_terms(f: &Function, h: Handle<Expression>, out: &mut Vec<Term>) {
     match f.expressions[h] {
         Expression::Binary {
@@ -173,28 +177,35 @@ fn collect_terms(f: &Function, h: Handle<Expression>, out: &mut Vec<Term>) {
                 Expression::Splat { value, .. } => value,
                 _ => h,
             };
-            let (env, coeff) = constant_access(f, left).unwrap_or_else(|| {
-                panic!("left factor is not env[const]: {:?}", f.expressions[left])
+            let (array, coeff) = constant_access(f, left).unwrap_or_else(|| {
+                panic!(
+                    "left factor is not env[const] or lights[const]: {:?}",
+                    f.expressions[left]
+                )
             });
-            assert_eq!(
-                argument_index(f, env),
-                Some(0),
-                "left factor must index argument 0 (env)"
-            );
+            let light = match argument_index(f, array) {
+                Some(0) => false,
+                Some(1) => true,
+                other => {
+                    panic!("left factor must index argument 0 (env) or 1 (lights), not {other:?}")
+                }
+            };
             let right = unsplat(right);
             let attr_component = |h: Handle<Expression>| {
                 let (attr, component) = constant_access(f, h)
                     .unwrap_or_else(|| panic!("factor is not t.c: {:?}", f.expressions[h]));
                 let attr = argument_index(f, attr)
-                    .and_then(|a| a.checked_sub(1))
+                    .and_then(|a| a.checked_sub(2))
                     .expect("factor must be a component of an attribute argument");
                 (attr, component)
             };
             if let Expression::Compose { ref components, .. } = f.expressions[right] {
                 assert_eq!(components.len(), 3, "vec3(…) of one value per channel");
+                assert!(!light, "a light's transfer is one value");
                 for (c, &h) in components.iter().enumerate() {
                     let (attr, component) = attr_component(h);
                     out.push(Term {
+                        light,
                         coeff,
                         channel: Some(c),
                         attr,
@@ -204,6 +215,7 @@ fn collect_terms(f: &Function, h: Handle<Expression>, out: &mut Vec<Term>) {
             } else {
                 let (attr, component) = attr_component(right);
                 out.push(Term {
+                    light,
                     coeff,
                     channel: None,
                     attr,
@@ -232,19 +244,43 @@ fn terms_of(module: &Module, name: &str) -> Vec<Term> {
     terms
 }
 
-/// Asserts the terms are exactly {env[i] · attributes[i / c][i mod c]} for i < n², each once.
+/// The light values the attributes of `values` coefficient values hold after them: the spare
+/// components of the last attribute (eq. 10 continued, spec "Packing").
+fn light_slots(values: usize, packing: Packing) -> usize {
+    let c = packing.components();
+    values.div_ceil(c) * c - values
+}
+
+/// The terms of baked lights j = 0 … (spare components), lights[j] · attributes[k / c][k mod c]
+/// with k = `values` + j (eq. 25 with eq. 10).
+fn light_terms(values: usize, packing: Packing) -> impl Iterator<Item = Term> {
+    let c = packing.components();
+    (0..light_slots(values, packing)).map(move |j| Term {
+        light: true,
+        coeff: j,
+        channel: None,
+        attr: (values + j) / c,
+        component: (values + j) % c,
+    })
+}
+
+/// Asserts the terms are exactly {env[i] · attributes[i / c][i mod c]} for i < n² and the light
+/// terms after them ([`light_terms`]), each once.
 fn assert_spec_mapping(terms: &[Term], packing: Packing, what: &str) {
     let c = packing.components();
     let mut got = terms.to_vec();
     got.sort();
-    let want: Vec<Term> = (0..N)
+    let mut want: Vec<Term> = (0..N)
         .map(|i| Term {
+            light: false,
             coeff: i,
             channel: None,
             attr: i / c,
             component: i % c,
         })
+        .chain(light_terms(N, packing))
         .collect();
+    want.sort();
     assert_eq!(
         got, want,
         "{what}: coefficient → attribute mapping differs from the spec"
@@ -252,21 +288,25 @@ fn assert_spec_mapping(terms: &[Term], packing: Packing, what: &str) {
 }
 
 /// Asserts the terms are exactly {env[i]_c · attributes[k / c][k mod c]}, k = 3i + ch, for i < n²
-/// and ch < 3, each once (spec eq. 13 with eq. 10 applied to k).
+/// and ch < 3, each once (spec eq. 13 with eq. 10 applied to k), and the light terms after the
+/// 3n² values.
 fn assert_spec_mapping_rgb(terms: &[Term], packing: Packing, what: &str) {
     let c = packing.components();
     let mut got = terms.to_vec();
     got.sort();
-    let want: Vec<Term> = (0..N)
+    let mut want: Vec<Term> = (0..N)
         .flat_map(|i| {
             (0..3).map(move |ch| Term {
+                light: false,
                 coeff: i,
                 channel: Some(ch),
                 attr: (3 * i + ch) / c,
                 component: (3 * i + ch) % c,
             })
         })
+        .chain(light_terms(3 * N, packing))
         .collect();
+    want.sort();
     assert_eq!(
         got, want,
         "{what}: RGB coefficient → attribute mapping differs from the spec"
@@ -388,18 +428,42 @@ fn pack(g: &[f64], packing: Packing) -> Vec<Vec<f32>> {
     attrs
 }
 
-/// The snippet's arithmetic in Rust: Σ over the extracted terms of env[i] · attrs[k][c], in f32.
-fn mirror(terms: &[Term], env: &[[f32; 3]], attrs: &[Vec<f32>]) -> [f32; 3] {
+/// The snippet's arithmetic in Rust: Σ over the extracted terms of env[i] · attrs[k][c] and
+/// lights[j] · attrs[k][c], in f32.
+fn mirror(terms: &[Term], env: &[[f32; 3]], lights: &[[f32; 3]], attrs: &[Vec<f32>]) -> [f32; 3] {
     let mut r = [0.0_f32; 3];
     for t in terms {
         let g = attrs[t.attr][t.component];
+        let factor = if t.light {
+            &lights[t.coeff]
+        } else {
+            &env[t.coeff]
+        };
         for ch in 0..3 {
             if t.channel.is_none_or(|c| c == ch) {
-                r[ch] += env[t.coeff][ch] * g;
+                r[ch] += factor[ch] * g;
             }
         }
     }
     r
+}
+
+/// Irradiances of three baked lights (every light and channel distinct).
+fn test_lights() -> Vec<[f64; 3]> {
+    vec![[4.3, 3.9, 3.2], [0.7, 1.9, 0.2], [2.5, 0.4, 1.1]]
+}
+
+/// A vertex's light transfer values t_j (eq. 24) for the test lights, distinct per vertex `k`.
+fn test_light_values(k: usize, count: usize) -> Vec<f64> {
+    (0..count)
+        .map(|j| 0.31 - 0.07 * j as f64 + 0.043 * k as f64)
+        .collect()
+}
+
+fn to_f32(v: &[[f64; 3]]) -> Vec<[f32; 3]> {
+    v.iter()
+        .map(|c| [c[0] as f32, c[1] as f32, c[2] as f32])
+        .collect()
 }
 
 /// A deliberately asymmetric environment (every coefficient and channel distinct).
@@ -429,22 +493,25 @@ fn test_normals() -> Vec<DVec3> {
     .collect()
 }
 
-/// Runs the mirror of `terms` on every test normal and compares with the direct Σ L_i g_i.
+/// Runs the mirror of `terms` on every test normal, with a light value in every spare component,
+/// and compares with the library's Σ L_i g_i + Σ_j E_j t_j (eq. 9 and 25).
 fn check_numerics(terms: &[Term], packing: Packing, what: &str) -> f64 {
     let basis = Basis::new(BANDS);
     let env = test_env();
-    let env32: Vec<[f32; 3]> = env
-        .iter()
-        .map(|c| [c[0] as f32, c[1] as f32, c[2] as f32])
-        .collect();
+    let env32 = to_f32(&env);
+    let slots = light_slots(N, packing);
+    let lights = &test_lights()[..slots];
     let mut g = vec![0.0; N];
     let mut max_err = 0.0_f64;
-    for n in test_normals() {
+    for (k, n) in test_normals().into_iter().enumerate() {
         unshadowed_transfer(&basis, n, &mut g);
-        let direct: Vec<f64> = (0..3)
-            .map(|ch| (0..N).map(|i| env[i][ch] * g[i]).sum())
+        let values: Vec<f64> = g
+            .iter()
+            .copied()
+            .chain(test_light_values(k, slots))
             .collect();
-        let shaded = mirror(terms, &env32, &pack(&g, packing));
+        let direct = shbake::shading::shade_lit(&values, 1, N, &env, lights);
+        let shaded = mirror(terms, &env32, &to_f32(lights), &pack(&values, packing));
         for ch in 0..3 {
             let err = (f64::from(shaded[ch]) - direct[ch]).abs();
             max_err = max_err.max(err);
@@ -461,14 +528,14 @@ fn check_numerics(terms: &[Term], packing: Packing, what: &str) -> f64 {
 
 /// RGB version of [`check_numerics`]: channel c of each test vertex gets its own transfer (the
 /// unshadowed transfer of a different normal, scaled by 1 − 0.3c), packed coefficient-major
-/// (value 3i + c), and the mirror is compared with Σ_i L_i,c g_i,c (spec eq. 13).
+/// (value 3i + c) with the light values after them, and the mirror is compared with
+/// Σ_i L_i,c g_i,c + Σ_j E_j,c t_j (spec eq. 13 and 25).
 fn check_numerics_rgb(terms: &[Term], packing: Packing, what: &str) -> f64 {
     let basis = Basis::new(BANDS);
     let env = test_env();
-    let env32: Vec<[f32; 3]> = env
-        .iter()
-        .map(|c| [c[0] as f32, c[1] as f32, c[2] as f32])
-        .collect();
+    let env32 = to_f32(&env);
+    let slots = light_slots(3 * N, packing);
+    let lights = &test_lights()[..slots];
     let normals = test_normals();
     let mut per_channel = vec![vec![0.0; N]; 3];
     let mut max_err = 0.0_f64;
@@ -477,10 +544,22 @@ fn check_numerics_rgb(terms: &[Term], packing: Packing, what: &str) -> f64 {
             unshadowed_transfer(&basis, normals[(k + ch) % normals.len()], g);
             g.iter_mut().for_each(|v| *v *= 1.0 - 0.3 * ch as f64);
         }
-        let interleaved: Vec<f64> = (0..3 * N).map(|v| per_channel[v % 3][v / 3]).collect();
-        let shaded = mirror(terms, &env32, &pack(&interleaved, packing));
+        let values: Vec<f64> = (0..3 * N)
+            .map(|v| per_channel[v % 3][v / 3])
+            .chain(test_light_values(k, slots))
+            .collect();
+        let shaded = mirror(terms, &env32, &to_f32(lights), &pack(&values, packing));
+        let lit = shbake::shading::shade_lit(&values, 3, 3 * N, &env, lights);
         for ch in 0..3 {
-            let direct: f64 = (0..N).map(|i| env[i][ch] * per_channel[ch][i]).sum();
+            let direct: f64 = (0..N).map(|i| env[i][ch] * per_channel[ch][i]).sum::<f64>()
+                + (0..slots)
+                    .map(|j| lights[j][ch] * values[3 * N + j])
+                    .sum::<f64>();
+            assert!(
+                (direct - lit[ch]).abs() < 1e-12,
+                "eq. 13 + 25 by hand {direct} vs shade_lit {}",
+                lit[ch]
+            );
             let err = (f64::from(shaded[ch]) - direct).abs();
             max_err = max_err.max(err);
             assert!(
@@ -502,8 +581,16 @@ fn glsl_texcoord_variant_validates_and_unpacks_by_the_spec_rule() {
     assert_spec_mapping(&terms, Packing::Texcoord, "GLSL texcoord");
     assert_eq!(
         call_argument_names(&m, "shRadianceTexcoord3"),
-        vec![vec!["uSHEnv", "aSH0", "aSH1", "aSH2", "aSH3", "aSH4"]],
-        "main must pass the environment and attributes[0..5] in order"
+        vec![vec![
+            "uSHEnv",
+            "uSHLights",
+            "aSH0",
+            "aSH1",
+            "aSH2",
+            "aSH3",
+            "aSH4"
+        ]],
+        "main must pass the environment, the lights and attributes[0..5] in order"
     );
     let err = check_numerics(&terms, Packing::Texcoord, "GLSL texcoord");
     eprintln!("GLSL texcoord: max |shader − direct| = {err:.3e}");
@@ -516,8 +603,8 @@ fn glsl_custom_variant_validates_and_unpacks_by_the_spec_rule() {
     assert_spec_mapping(&terms, Packing::Custom, "GLSL custom");
     assert_eq!(
         call_argument_names(&m, "shRadianceCustom3"),
-        vec![vec!["uSHEnv", "aSHc0", "aSHc1", "aSHc2"]],
-        "main must pass the environment and attributes[0..3] in order"
+        vec![vec!["uSHEnv", "uSHLights", "aSHc0", "aSHc1", "aSHc2"]],
+        "main must pass the environment, the lights and attributes[0..3] in order"
     );
     let err = check_numerics(&terms, Packing::Custom, "GLSL custom");
     eprintln!("GLSL custom: max |shader − direct| = {err:.3e}");
@@ -543,9 +630,17 @@ fn glsl_rgb_variant_validates_and_unpacks_by_the_spec_rule() {
     assert_eq!(
         call_argument_names(&m, "shRadianceCustom3RGB"),
         vec![vec![
-            "uSHEnv", "aSHc0", "aSHc1", "aSHc2", "aSHc3", "aSHc4", "aSHc5", "aSHc6"
+            "uSHEnv",
+            "uSHLights",
+            "aSHc0",
+            "aSHc1",
+            "aSHc2",
+            "aSHc3",
+            "aSHc4",
+            "aSHc5",
+            "aSHc6"
         ]],
-        "main must pass the environment and attributes[0..7] in order"
+        "main must pass the environment, the lights and attributes[0..7] in order"
     );
     let err = check_numerics_rgb(&terms, Packing::Custom, "GLSL custom RGB");
     eprintln!("GLSL custom RGB: max |shader − direct| = {err:.3e}");
@@ -598,11 +693,19 @@ fn wgsl_validates_and_unpacks_by_the_spec_rule() {
     assert_eq!(
         call_argument_names(&m, "sh_radiance_custom3_rgb"),
         vec![
-            vec!["env", "shc0", "shc1", "shc2", "shc3", "shc4", "shc5", "shc6"]
+            vec!["env", "lights", "shc0", "shc1", "shc2", "shc3", "shc4", "shc5", "shc6"]
                 .into_iter()
                 .map(String::from)
                 .collect::<Vec<_>>(),
-            quantized_args("env", "sh_dequantize4", "shc", "scale", "offset", "", 7),
+            quantized_args(
+                ["env", "lights"],
+                "sh_dequantize4",
+                "shc",
+                "scale",
+                "offset",
+                "",
+                7
+            ),
         ],
         "sh_radiance_custom3_rgb call arguments (plain and quantized entry points)"
     );
@@ -612,14 +715,30 @@ fn wgsl_validates_and_unpacks_by_the_spec_rule() {
         (
             "sh_radiance_texcoord3",
             Packing::Texcoord,
-            vec!["env", "sh0", "sh1", "sh2", "sh3", "sh4"],
-            quantized_args("env", "sh_dequantize2", "sh", "scale", "offset", ".xy", 5),
+            vec!["env", "lights", "sh0", "sh1", "sh2", "sh3", "sh4"],
+            quantized_args(
+                ["env", "lights"],
+                "sh_dequantize2",
+                "sh",
+                "scale",
+                "offset",
+                ".xy",
+                5,
+            ),
         ),
         (
             "sh_radiance_custom3",
             Packing::Custom,
-            vec!["env", "shc0", "shc1", "shc2"],
-            quantized_args("env", "sh_dequantize4", "shc", "scale", "offset", "", 3),
+            vec!["env", "lights", "shc0", "shc1", "shc2"],
+            quantized_args(
+                ["env", "lights"],
+                "sh_dequantize4",
+                "shc",
+                "scale",
+                "offset",
+                "",
+                3,
+            ),
         ),
     ] {
         let terms = terms_of(&m, func);
@@ -635,10 +754,10 @@ fn wgsl_validates_and_unpacks_by_the_spec_rule() {
     }
 }
 
-/// The expected arguments of a quantized call: the environment, then attribute k dequantized
-/// with element k of the scale and offset arrays (spec eq. 15).
+/// The expected arguments of a quantized call: the environment and the lights, then attribute k
+/// dequantized with element k of the scale and offset arrays (spec eq. 15).
 fn quantized_args(
-    env: &str,
+    uniforms: [&str; 2],
     dequantize: &str,
     attr: &str,
     scale: &str,
@@ -646,7 +765,9 @@ fn quantized_args(
     swizzle: &str,
     count: usize,
 ) -> Vec<String> {
-    std::iter::once(env.to_string())
+    uniforms
+        .iter()
+        .map(|u| u.to_string())
         .chain((0..count).map(|k| {
             format!("{dequantize}({attr}{k}, {scale}[{k}]{swizzle}, {offset}[{k}]{swizzle})")
         }))
@@ -681,36 +802,43 @@ fn assert_dequantize(module: &Module, name: &str) {
     assert!(ok, "{name} must return offset + scale * q (eq. 15)");
 }
 
-/// Σ L_i g_i through the snippet's terms on attributes dequantized as offset + scale·q (what the
-/// SH_QUANTIZED path computes), against the direct sum on the unquantized g: within the u16
-/// rounding bound Σ_i |L_i| scale_i / (2·65535).
+/// Σ L_i g_i + Σ_j E_j t_j through the snippet's terms on attributes dequantized as
+/// offset + scale·q (what the SH_QUANTIZED path computes; the light values are quantized with
+/// the coefficients, eq. 15), against the library's sum on the unquantized values: within the
+/// u16 rounding bound Σ_k |factor_k| scale_k / (2·65535).
 fn check_quantized_numerics(terms: &[Term], packing: Packing, what: &str) {
     let basis = Basis::new(BANDS);
     let env = test_env();
-    let env32: Vec<[f32; 3]> = env
-        .iter()
-        .map(|c| [c[0] as f32, c[1] as f32, c[2] as f32])
-        .collect();
+    let env32 = to_f32(&env);
+    let slots = light_slots(N, packing);
+    let lights = &test_lights()[..slots];
+    let per = N + slots;
     let normals = test_normals();
     let mut all = Vec::new();
-    for &n in &normals {
+    for (k, &n) in normals.iter().enumerate() {
         let mut g = vec![0.0; N];
         unshadowed_transfer(&basis, n, &mut g);
-        all.extend(g.iter().map(|&x| x as f32));
+        all.extend(
+            g.iter()
+                .chain(&test_light_values(k, slots))
+                .map(|&x| x as f32),
+        );
     }
-    let q = shbake::pack::quantization(&all, normals.len(), N, shbake::pack::Storage::U16)
+    let q = shbake::pack::quantization(&all, normals.len(), per, shbake::pack::Storage::U16)
         .unwrap()
         .unwrap();
     let stored = q.quantize(&all);
-    for (v, g) in all.chunks_exact(N).enumerate() {
-        let deq: Vec<f64> = (0..N)
-            .map(|i| q.offset[i] + q.scale[i] * f64::from(stored[v * N + i]) / 65535.0)
+    for (v, g) in all.chunks_exact(per).enumerate() {
+        let deq: Vec<f64> = (0..per)
+            .map(|i| q.offset[i] + q.scale[i] * f64::from(stored[v * per + i]) / 65535.0)
             .collect();
-        let shaded = mirror(terms, &env32, &pack(&deq, packing));
+        let shaded = mirror(terms, &env32, &to_f32(lights), &pack(&deq, packing));
+        let lit = shbake::shading::shade_lit(g, 1, N, &env, lights);
         for ch in 0..3 {
-            let direct: f64 = (0..N).map(|i| env[i][ch] * f64::from(g[i])).sum();
-            let bound: f64 = (0..N)
-                .map(|i| env[i][ch].abs() * q.scale[i] / (2.0 * 65535.0))
+            let direct = lit[ch];
+            let factor = |i: usize| if i < N { env[i][ch] } else { lights[i - N][ch] };
+            let bound: f64 = (0..per)
+                .map(|i| factor(i).abs() * q.scale[i] / (2.0 * 65535.0))
                 .sum::<f64>()
                 + 1e-5;
             let err = (f64::from(shaded[ch]) - direct).abs();
@@ -730,7 +858,7 @@ fn glsl_quantized_variants_dequantize_by_eq_15() {
             "shRadianceTexcoord3",
             Packing::Texcoord,
             quantized_args(
-                "uSHEnv",
+                ["uSHEnv", "uSHLights"],
                 "shDequantize2",
                 "aSH",
                 "uSHScale2",
@@ -744,7 +872,7 @@ fn glsl_quantized_variants_dequantize_by_eq_15() {
             "shRadianceCustom3",
             Packing::Custom,
             quantized_args(
-                "uSHEnv",
+                ["uSHEnv", "uSHLights"],
                 "shDequantize4",
                 "aSHc",
                 "uSHScale4",
@@ -758,7 +886,7 @@ fn glsl_quantized_variants_dequantize_by_eq_15() {
             "shRadianceCustom3RGB",
             Packing::Custom,
             quantized_args(
-                "uSHEnv",
+                ["uSHEnv", "uSHLights"],
                 "shDequantize4",
                 "aSHc",
                 "uSHScale4",
@@ -814,7 +942,7 @@ fn glsl_quantized_variants_dequantize_by_eq_15() {
     assert_ne!(
         call_argument_names(&m, "shRadianceTexcoord3"),
         vec![quantized_args(
-            "uSHEnv",
+            ["uSHEnv", "uSHLights"],
             "shDequantize2",
             "aSH",
             "uSHScale2",
@@ -845,6 +973,42 @@ fn a_swapped_component_is_detected() {
     );
 }
 
+/// Eq. 25 is checked too: a light value read from the wrong component, two lights swapped, or a
+/// light left out fails the mapping and the numeric checks.
+#[test]
+fn baked_light_mutations_are_detected() {
+    let src = read_shader("sh_transfer.wgsl");
+    for (from, to, func, packing) in [
+        (
+            "+ lights[0] * t4.y;",
+            "+ lights[0] * t4.x;",
+            "sh_radiance_texcoord3",
+            Packing::Texcoord,
+        ),
+        (
+            "lights[1] * s2.z + lights[2] * s2.w",
+            "lights[1] * s2.w + lights[2] * s2.z",
+            "sh_radiance_custom3",
+            Packing::Custom,
+        ),
+        (
+            "\n         + lights[0] * s2.y + lights[1] * s2.z + lights[2] * s2.w;",
+            " + lights[1] * s2.z + lights[2] * s2.w;",
+            "sh_radiance_custom3",
+            Packing::Custom,
+        ),
+    ] {
+        let mutant = src.replacen(from, to, 1);
+        assert_ne!(mutant, src, "{from}");
+        let m = naga::front::wgsl::parse_str(&mutant).expect("mutated WGSL parses");
+        let terms = terms_of(&m, func);
+        let r = std::panic::catch_unwind(|| assert_spec_mapping(&terms, packing, "mutant"));
+        assert!(r.is_err(), "{to}: must fail the mapping check");
+        let r = std::panic::catch_unwind(|| check_numerics(&terms, packing, "mutant"));
+        assert!(r.is_err(), "{to}: must fail the numeric check");
+    }
+}
+
 /// Same for the GLSL path (naga's GLSL front end and the argument-order check).
 #[test]
 fn glsl_mutations_are_detected() {
@@ -864,7 +1028,11 @@ fn glsl_mutations_are_detected() {
     let r = std::panic::catch_unwind(|| assert_spec_mapping(&terms, Packing::Texcoord, "mutant"));
     assert!(r.is_err(), "swapped components must fail the mapping check");
 
-    let reordered = src.replacen("uSHEnv, aSH0, aSH1,", "uSHEnv, aSH1, aSH0,", 1);
+    let reordered = src.replacen(
+        "uSHEnv, uSHLights, aSH0, aSH1,",
+        "uSHEnv, uSHLights, aSH1, aSH0,",
+        1,
+    );
     assert_ne!(reordered, src);
     let glsl = es300_to_vulkan_glsl(&reordered);
     let m = naga::front::glsl::Frontend::default()
@@ -872,7 +1040,15 @@ fn glsl_mutations_are_detected() {
         .expect("mutated GLSL parses");
     assert_ne!(
         call_argument_names(&m, "shRadianceTexcoord3"),
-        vec![vec!["uSHEnv", "aSH0", "aSH1", "aSH2", "aSH3", "aSH4"]]
+        vec![vec![
+            "uSHEnv",
+            "uSHLights",
+            "aSH0",
+            "aSH1",
+            "aSH2",
+            "aSH3",
+            "aSH4"
+        ]]
     );
 }
 
