@@ -1,5 +1,6 @@
 //! The shadowed transfer of a disc light (`transfer::sun`): closed forms on an open plane, the
-//! position of a box's shadow edge, and thread independence.
+//! position of a box's shadow edge, thread independence, and the unshadowed light as a function
+//! of the normal.
 //!
 //! Run: `cargo test --release --test integration sun:: -- --nocapture`
 
@@ -97,4 +98,62 @@ fn the_light_transfer_does_not_depend_on_threads() {
             .install(|| sun::bake(&scene, sun_at(30.0), 0.01, 64, 5, true))
     };
     assert_eq!(run(1), run(2));
+}
+
+/// Unshadowed, t depends on the normal alone: vertices with equal normals anywhere get the same
+/// bits (so translated instances can share a baked mesh), the closed form where the disc is
+/// above the horizon, 0 below it, and between them a value within the lattice's error of the
+/// integral, which falls from the closed form towards 0 across the horizon band.
+#[test]
+fn unshadowed_light_values_are_a_function_of_the_normal() {
+    let alpha = 0.2_f64;
+    let dir = sun_at(30.0);
+    let mut m = MeshData::default();
+    // Normals at angles θ from the sun across the horizon band, each at two far-apart positions.
+    let angles: Vec<f64> = (0..=40)
+        .map(|k| (60.0 + k as f64 * 1.5_f64).to_radians())
+        .collect();
+    let normal = |th: f64| {
+        let (s, c) = (th + 30f64.to_radians()).sin_cos();
+        Vec3::new(c as f32, s as f32, 0.0)
+    };
+    for (k, &th) in angles.iter().enumerate() {
+        let n = normal(th);
+        for x in [-10.0 - k as f32, 7.0 + 3.0 * k as f32] {
+            let p = Vec3::new(x, 0.0, 0.0);
+            m.positions
+                .extend([p, p + Vec3::Z * 0.01, p + Vec3::X * 0.01]);
+            m.normals.extend([n, n, n]);
+            let b = m.positions.len() as u32 - 3;
+            m.indices.extend([b, b + 1, b + 2]);
+        }
+    }
+    let scene = scene_of(vec![m]);
+    let t = &sun::bake(&scene, dir, alpha, 64, 9, false)[0];
+    let mut previous = f32::INFINITY;
+    for (k, &th) in angles.iter().enumerate() {
+        let v = &t[6 * k..6 * k + 6];
+        assert!(
+            v.iter().all(|&x| x.to_bits() == v[0].to_bits()),
+            "θ = {th}: {v:?}"
+        );
+        let cos = th.cos();
+        if cos >= alpha.sin() {
+            let exact = sun::unoccluded(normal(th).as_dvec3().normalize(), dir, alpha);
+            assert!(
+                (f64::from(v[0]) - exact).abs() < 1e-7,
+                "θ = {th}: {} vs {exact}",
+                v[0]
+            );
+        } else if cos <= -alpha.sin() {
+            assert_eq!(v[0], 0.0);
+        } else {
+            assert!(
+                v[0] >= 0.0 && v[0] <= previous + 1e-4,
+                "θ = {th}: {} after {previous}",
+                v[0]
+            );
+        }
+        previous = v[0];
+    }
 }

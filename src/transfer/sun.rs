@@ -13,6 +13,12 @@
 //! rotated by a shift s drawn from the vertex's own RNG stream, so results do not depend on
 //! threads. Rays start where the SH transfer's rays start ([`super::ray_starts`]) and are
 //! offset the same way ([`Accel::offset_origin`]).
+//!
+//! Unshadowed (V = 1), t is a function of the normal alone, as the unshadowed SH transfer is
+//! (spec eq. 6): the closed form where the disc lies wholly above the horizon, 0 where wholly
+//! below, and between them the lattice with a shift drawn from the seed alone. So vertices
+//! whose normals agree get the same bits, and instances under pure translations still share a
+//! baked mesh (spec "World space and instancing").
 
 use super::{split_by_placement, unit_normal, RayVertices, CHUNK};
 use crate::accel::Accel;
@@ -21,7 +27,7 @@ use crate::math::sequence::Rng;
 use crate::scene::Scene;
 use glam::DVec3;
 use rayon::prelude::*;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 /// Salt of the light's RNG streams, so that they differ from the SH transfer's of the same
 /// seed and vertex.
@@ -32,8 +38,8 @@ const GOLDEN: f64 = 0.618_033_988_749_894_9;
 
 /// t of every vertex of `scene` (per placement, one value per vertex) for a disc of angular
 /// radius `alpha` around the unit direction `dir`, with `samples` rays per vertex and `seed`;
-/// without `shadowed`, V = 1 (the same lattice, no rays: an unshadowed bake's light).
-/// Vertices with no usable normal or a non-finite position get 0.
+/// without `shadowed`, V = 1 (no rays: an unshadowed bake's light, a function of the normal,
+/// see the module documentation). Vertices with no usable normal or a non-finite position get 0.
 #[must_use]
 pub fn bake(
     scene: &Scene,
@@ -53,6 +59,8 @@ pub fn bake(
     let accel = shadowed.then(|| Accel::build_for(&positions, &triangles, rays));
     let (t, b, d) = frame(dir.normalize_or_zero());
     let one_minus_cos = 1.0 - alpha.clamp(0.0, PI).cos();
+    // The disc lies wholly on one side of a horizon when |n·d| ≥ sin α (α ≤ π/2).
+    let horizon = (alpha <= FRAC_PI_2).then(|| alpha.max(0.0).sin());
     let mut all = vec![0.0_f32; starts.len()];
     all.par_chunks_mut(CHUNK)
         .enumerate()
@@ -66,7 +74,19 @@ pub fn bake(
                     continue;
                 }
                 let origin = accel.as_ref().map(|a| (a, a.offset_origin(p, n.as_vec3())));
-                let shift = Rng::for_element(seed ^ SALT, g as u64).next_f64();
+                let cos_d = n.dot(d);
+                if let (None, Some(sin_a)) = (&origin, horizon) {
+                    if cos_d >= sin_a {
+                        *out = unoccluded(n, d, alpha) as f32;
+                        continue;
+                    }
+                    if cos_d <= -sin_a {
+                        continue;
+                    }
+                }
+                // Unshadowed, the shift may not depend on the vertex (see the module docs).
+                let element = if origin.is_some() { g as u64 } else { 0 };
+                let shift = Rng::for_element(seed ^ SALT, element).next_f64();
                 let mut sum = 0.0;
                 for i in 0..samples {
                     let cos_t = 1.0 - (i as f64 + 0.5) / samples as f64 * one_minus_cos;
