@@ -4,6 +4,9 @@
 //   model=URL    baked .glb/.gltf (default /out/scene.glb, i.e. `shbake bake samples/scene.gltf -o out/scene.glb`)
 //   hdr=URL      equirectangular .hdr for the comparison view (default /samples/default_env.hdr)
 //   rotateY=DEG  initial lighting rotation about +Y
+//   foldLights=0 drop environment lights that cannot be shown as baked or punctual lights instead
+//                of adding them to the SH coefficients (SHControl)
+//   shadows=0    no shadow maps for the asset's KHR_lights_punctual lights ("light" mode)
 //   test=1       one view only, w×h pixels (w, h parameters), no antialiasing, shbake's preview
 //                camera (src/render/camera.rs) and no controls; exposes window.shbake for a test.
 import * as THREE from 'three';
@@ -21,6 +24,8 @@ const status = document.getElementById('status');
 function makeRenderer(antialias) {
   const renderer = new THREE.WebGLRenderer({ antialias, preserveDrawingBuffer: test });
   renderer.setClearColor(0x000000, 1);
+  renderer.shadowMap.enabled = true;
+  renderer.shadowMap.type = THREE.PCFShadowMap;
   // The output stage shbake's CPU preview reproduces (src/render/tone.rs).
   renderer.toneMapping = THREE.ACESFilmicToneMapping;
   renderer.toneMappingExposure = 1;
@@ -42,7 +47,8 @@ function applyFraming(camera, box, aspect) {
 }
 
 async function main() {
-  const loader = new GLTFLoader().register((parser) => new SHRadianceTransferPlugin(parser));
+  const options = { foldLights: params.get('foldLights') !== '0' };
+  const loader = new GLTFLoader().register((parser) => new SHRadianceTransferPlugin(parser, options));
   const gltf = await loader.loadAsync(modelUrl);
   const sh = gltf.userData.shRadianceTransfer;
   if (!sh) throw new Error(`${modelUrl} has no EXT_sh_radiance_transfer`);
@@ -50,6 +56,9 @@ async function main() {
   scene.add(gltf.scene);
   scene.updateMatrixWorld(true);
   const box = sh.bounds();
+  // "light" mode: the sun is a KHR_lights_punctual DirectionalLight, shadowed by a shadow map.
+  const shadows = params.get('shadows') !== '0' && sh.listLights().length > 0;
+  if (shadows) sh.enableShadows();
   if (params.has('rotateY')) sh.setRotationY(Number(params.get('rotateY')));
 
   if (test) {
@@ -67,6 +76,8 @@ async function main() {
     window.shbake = {
       camera: f,
       primitives: sh.entries.length,
+      lights: sh.listLights().length,
+      shadows,
       skipped: sh.skipped.map((s) => `${s.primitive}: ${s.error}`),
       environments: sh.environments.map((e) => e.name),
       setRotationY: (deg) => (sh.setRotationY(deg), render()),
@@ -82,6 +93,10 @@ async function main() {
         })),
       ),
       shown: () => sh.entries.map((e) => e.uniform.value.map((v) => v.toArray())),
+      // Per SH-lit mesh, the irradiance each baked-light slot is shaded with; per punctual light,
+      // whether it is visible and its world direction towards the light (+Z of its node).
+      shownLights: () => sh.entries.map((e) => e.lightUniform?.value.map((v) => v.toArray()) ?? []),
+      punctual: () => sh.punctual.map((p) => ({ visible: p.object.visible, direction: new THREE.Vector3(0, 0, 1).transformDirection(p.node.matrixWorld).toArray() })),
     };
     window.shbakeReady = true;
     return;
@@ -92,6 +107,8 @@ async function main() {
   renderer.setPixelRatio(window.devicePixelRatio);
   document.body.appendChild(renderer.domElement);
   const plain = await new GLTFLoader().loadAsync(modelUrl);
+  // The .hdr holds the sun already: the asset's own KHR_lights_punctual sun would count it twice.
+  plain.scene.traverse((o) => o.isLight && (o.visible = false));
   const scene2 = new THREE.Scene();
   scene2.add(plain.scene);
   const hdr = await new HDRLoader().loadAsync(hdrUrl);

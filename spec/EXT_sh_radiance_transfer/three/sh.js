@@ -196,10 +196,15 @@ export function planPrimitive(ext, root, primitive, accessors) {
   const channels = ext.channels ?? 1;
   if (channels !== 1 && channels !== 3) return { error: `channels ${JSON.stringify(ext.channels)} must be 1 or 3` };
   const n2 = bands * bands;
-  const need = Math.ceil((channels * n2) / packing.components);
+  // Baked lights (README "Lights"): slot k is value channels·n² + k of the packing rule (eq. 10).
+  const slots = ext.lights ?? [];
+  if (!Array.isArray(slots)) return { error: 'lights must be an array' };
+  const values = channels * n2 + slots.length;
+  const need = Math.ceil(values / packing.components);
   if (!Array.isArray(ext.attributes) || ext.attributes.length !== need) {
     const what = channels === 3 ? ` and 3 channels` : '';
-    return { error: `${bands} bands${what} with "${ext.packing}" packing need ${need} attributes, got ${ext.attributes?.length}` };
+    const lit = slots.length ? ` and ${slots.length} baked light${slots.length > 1 ? 's' : ''}` : '';
+    return { error: `${bands} bands${what}${lit} with "${ext.packing}" packing need ${need} attributes, got ${ext.attributes?.length}` };
   }
   const envs = root?.environments;
   if (!Array.isArray(envs) || envs.length === 0) return { error: 'root extension has no environments' };
@@ -210,7 +215,6 @@ export function planPrimitive(ext, root, primitive, accessors) {
   let quantization = null;
   if (ext.quantization !== undefined) {
     const q = ext.quantization;
-    const values = channels * n2;
     const numbers = (a, min) => Array.isArray(a) && a.length === values && a.every((x) => Number.isFinite(x) && x >= min);
     if (!q || (q.componentType !== 5123 && q.componentType !== 5121)) {
       return { error: `quantization.componentType ${JSON.stringify(q?.componentType)} must be 5123 or 5121` };
@@ -235,6 +239,19 @@ export function planPrimitive(ext, root, primitive, accessors) {
     }
     accessorIndices.push(index);
   }
+  const lights = [];
+  for (let k = 0; k < slots.length; k++) {
+    const s = slots[k];
+    const value = channels * n2 + k;
+    const attribute = ext.attributes.indexOf(s?.attribute);
+    if (attribute * packing.components + s?.component !== value) {
+      return { error: `lights[${k}] must name value ${value}: component ${value % packing.components} of ${ext.attributes[Math.floor(value / packing.components)]} (eq. 10), not ${JSON.stringify(s?.attribute)} component ${s?.component}` };
+    }
+    const light = envs[s.environment]?.lights?.[s.light];
+    if (!light) return { error: `lights[${k}]: environment ${s.environment} has no light ${s.light}` };
+    if (light.mode !== 'baked') return { error: `lights[${k}]: light ${s.light} of environment ${s.environment} has mode ${JSON.stringify(light.mode)}, not "baked"` };
+    lights.push({ attribute, component: s.component, environment: s.environment, light: s.light });
+  }
   const counts = new Set(accessorIndices.map((i) => accessors[i].count));
   if (counts.size !== 1) return { error: 'coefficient attributes have different counts' };
   return {
@@ -248,6 +265,7 @@ export function planPrimitive(ext, root, primitive, accessors) {
       environment: ext.environment,
       transfer: ext.transfer,
       quantization,
+      lights,
     },
   };
 }
@@ -283,7 +301,100 @@ export function checkEnvironment(env) {
     }
     return [rgb[0], rgb[1], rgb[2]];
   });
-  return { bands, coefficients };
+  if (env.lights === undefined) return { bands, coefficients, lights: [] };
+  if (!Array.isArray(env.lights)) throw new Error('lights must be an array');
+  const triple = (a) => Array.isArray(a) && a.length === 3 && a.every(Number.isFinite);
+  const lights = env.lights.map((l, j) => {
+    if (!triple(l?.direction) || !triple(l?.irradiance)) throw new Error(`light ${j} needs a finite direction and irradiance`);
+    const len = Math.hypot(...l.direction);
+    if (!(len > 0)) throw new Error(`light ${j}: direction is zero`);
+    const angularRadius = l.angularRadius ?? 0;
+    if (!(Number.isFinite(angularRadius) && angularRadius >= 0)) throw new Error(`light ${j}: angularRadius ${l.angularRadius} is not ≥ 0`);
+    return {
+      direction: l.direction.map((x) => x / len),
+      irradiance: l.irradiance.slice(),
+      angularRadius,
+      mode: l.mode,
+      ...(l.node !== undefined ? { node: l.node } : {}),
+    };
+  });
+  return { bands, coefficients, lights };
+}
+
+/**
+ * Zonal factor f_l of a uniform disc of angular radius α, normalised to its irradiance E: a disc
+ * of radiance E/Ω (Ω = 2π(1 − cos α)) about d has coefficients c_lm = E · f_l · y_lm(d) (README
+ * eq. 16 with L = E/Ω), f_l = I_l/(1 − cos α), I_l = ∫_{cos α}^1 P_l(t) dt =
+ * (P_{l−1}(cos α) − P_{l+1}(cos α))/(2l + 1), so f_0 = 1 and f_l → 1 as α → 0 (eq. 15).
+ */
+export function discFactor(l, alpha) {
+  const oneMinusCos = 2 * Math.sin(alpha / 2) ** 2;
+  if (l === 0 || !(oneMinusCos > 1e-12)) return 1;
+  const x = Math.cos(alpha);
+  // Legendre P_0 … P_{l+1} at x by the three-term recurrence.
+  let p0 = 1, p1 = x;
+  const p = [p0, p1];
+  for (let k = 1; k <= l; k++) {
+    const next = ((2 * k + 1) * x * p1 - k * p0) / (k + 1);
+    p0 = p1;
+    p1 = next;
+    p.push(next);
+  }
+  return (p[l - 1] - p[l + 1]) / (2 * l + 1) / oneMinusCos;
+}
+
+/**
+ * Adds a light of the environment (`{ direction, irradiance, angularRadius }`) to RGB
+ * coefficients `coeffs` of `bands` bands, in place: a dynamic light (README "Dynamic lights",
+ * eq. 15–16) that an engine shows instead of a baked or punctual light it cannot show, e.g. with
+ * the environment rotated. The lights plus the residual `coefficients` are the source map, so
+ * the sum is the projection of the whole map, the light band-limited like the rest of the sky.
+ */
+export function addLightToCoefficients(coeffs, bands, light) {
+  const [X, Y, Z] = light.direction;
+  const y = shEval(bands, X, Y, Z);
+  for (let l = 0; l < bands; l++) {
+    const f = discFactor(l, light.angularRadius ?? 0);
+    for (let m = -l; m <= l; m++) {
+      const i = l * (l + 1) + m;
+      for (let c = 0; c < 3; c++) coeffs[i][c] += light.irradiance[c] * f * y[i];
+    }
+  }
+  return coeffs;
+}
+
+/** The unit quaternion [x, y, z, w] of a row-major 3×3 rotation (Shepperd's method). */
+export function matrixToQuaternion(R) {
+  const [m00, m01, m02, m10, m11, m12, m20, m21, m22] = R;
+  const tr = m00 + m11 + m22;
+  let x, y, z, w;
+  if (tr > 0) {
+    const s = 0.5 / Math.sqrt(tr + 1);
+    w = 0.25 / s;
+    x = (m21 - m12) * s;
+    y = (m02 - m20) * s;
+    z = (m10 - m01) * s;
+  } else if (m00 > m11 && m00 > m22) {
+    const s = 2 * Math.sqrt(1 + m00 - m11 - m22);
+    w = (m21 - m12) / s;
+    x = 0.25 * s;
+    y = (m01 + m10) / s;
+    z = (m02 + m20) / s;
+  } else if (m11 > m22) {
+    const s = 2 * Math.sqrt(1 + m11 - m00 - m22);
+    w = (m02 - m20) / s;
+    x = (m01 + m10) / s;
+    y = 0.25 * s;
+    z = (m12 + m21) / s;
+  } else {
+    const s = 2 * Math.sqrt(1 + m22 - m00 - m11);
+    w = (m10 - m01) / s;
+    x = (m02 + m20) / s;
+    y = (m12 + m21) / s;
+    z = 0.25 * s;
+  }
+  const n = Math.hypot(x, y, z, w);
+  return [x / n, y / n, z / n, w / n];
 }
 
 /**
@@ -291,9 +402,11 @@ export function checkEnvironment(env) {
  * transfer read as component k mod c of shTransfer{⌊k/c⌋} (eq. 10, c = `components`):
  * - `channels` 1: Σ_{i<n²} shEnv[i] * g_i (eq. 9), g_i = value i;
  * - `channels` 3: Σ_{i<n²} shEnv[i] * vec3(g_{3i}, g_{3i+1}, g_{3i+2}) (eq. 13: channel c of
- *   coefficient i is value 3i + c, multiplied component-wise with L_i).
+ *   coefficient i is value 3i + c, multiplied component-wise with L_i);
+ * - plus, for each baked-light slot j of `lights` (a plan's `{ attribute, component }`),
+ *   shLights[j] * t_j (eq. 25), t_j that component of shTransfer{attribute}.
  */
-export function radianceExpression(bands, components, channels = 1, prefix = 'shTransfer') {
+export function radianceExpression(bands, components, channels = 1, prefix = 'shTransfer', lights = []) {
   const sw = 'xyzw';
   const value = (k) => `${prefix}${Math.floor(k / components)}.${sw[k % components]}`;
   const terms = [];
@@ -301,25 +414,49 @@ export function radianceExpression(bands, components, channels = 1, prefix = 'sh
     if (channels === 3) terms.push(`shEnv[${i}] * vec3( ${value(3 * i)}, ${value(3 * i + 1)}, ${value(3 * i + 2)} )`);
     else terms.push(`shEnv[${i}] * ${value(i)}`);
   }
+  // Baked lights, eq. (25): + E_j t_j, t_j the value the slot names (the plan's attribute index
+  // and component), E_j the uniform shLights[j] (zero while the light is not shown).
+  lights.forEach((s, j) => terms.push(`shLights[${j}] * ${prefix}${s.attribute}.${sw[s.component]}`));
   return terms.join(' + ');
+}
+
+/** Whether a row-major 3×3 matrix is the identity (no rotation). */
+function isIdentity(R) {
+  return R.every((v, i) => Math.abs(v - (i % 4 === 0 ? 1 : 0)) < 1e-12);
 }
 
 /**
  * The engine-neutral part of the run-time lighting control both integrations return (three.js
  * `gltf.userData.shRadianceTransfer`, Babylon.js `getSHRadianceTransfer`): the asset's
- * environments, an environment shown instead of each primitive's own, and a rotation. An engine's
- * control extends it with `toRowMajor3(rotation)` (its rotation types → row-major 3×3),
- * `update()` (uploads {@link SHControl#shownCoefficients} to its materials) and `setEnabled`.
+ * environments, an environment shown instead of each primitive's own, a rotation, and the
+ * environments' lights (README "Lights"). An engine's control extends it with
+ * `toRowMajor3(rotation)` (its rotation types → row-major 3×3), `update()` (uploads
+ * {@link SHControl#shownLighting} to its materials and applies {@link SHControl#punctualState}
+ * to its lights) and `setEnabled`.
+ *
+ * Lights: a `"baked"` light shines through its stored transfer (eq. 25) only while its own
+ * environment is shown unrotated (the spec's MUST); a `"light"` light is the engine's
+ * KHR_lights_punctual light, which an engine registers in {@link SHControl#punctual}: shown with
+ * its environment, turned with the rotation, hidden otherwise. A light that cannot be shown that
+ * way (a baked light with the environment rotated, a light of an environment the primitive has no
+ * slot for, a `"light"` light without an engine light, a light of an environment given as an
+ * object) is added to the shown coefficients instead (`foldLights`, default true;
+ * {@link addLightToCoefficients}), band-limited like the rest of the sky; with `foldLights: false`
+ * it is dropped.
  */
 export class SHControl {
-  constructor(root) {
-    /** The asset's environments (`extensions.EXT_sh_radiance_transfer.environments`). */
+  constructor(root, { foldLights = true } = {}) {
+    /** The asset's environments (`extensions.EXT_sh_radiance_transfer.environments`), lights checked. */
     this.environments = (root?.environments ?? []).map((e) => ({ ...e, ...checkEnvironment(e) }));
     /** SH-lit meshes (engine-specific records, each with its primitive's `plan`). */
     this.entries = [];
     /** Primitives that could not be lit, with the reason: `{ mesh, primitive, error }`. */
     this.skipped = [];
-    this._override = null; // { bands, coefficients } shown instead of each primitive's own
+    /** The engine's KHR_lights_punctual lights of `"light"` lights: `{ environment, light, … }`. */
+    this.punctual = [];
+    this.foldLights = foldLights;
+    this._override = null; // { bands, coefficients, lights } shown instead of each primitive's own
+    this._overrideIndex = null; // its index in `environments`, or null for an object
     this._rotation = null; // row-major 3×3, or null for none
     this._enabled = true;
     this._shown = new Map();
@@ -327,16 +464,22 @@ export class SHControl {
 
   /**
    * Lights every baked primitive with `env`: an index into `environments`, an environment object,
-   * or `{ bands, coefficients }` (e.g. the JSON printed by `shbake env FILE --json`); `null`
-   * returns each primitive to the environment it names.
+   * or `{ bands, coefficients[, lights] }` (e.g. the JSON printed by `shbake env FILE --json
+   * [--lights auto]`); `null` returns each primitive to the environment it names.
    */
   setEnvironment(env) {
-    if (env === null || env === undefined) this._override = null;
-    else if (Number.isInteger(env)) {
+    if (env === null || env === undefined) {
+      this._override = null;
+      this._overrideIndex = null;
+    } else if (Number.isInteger(env)) {
       const e = this.environments[env];
       if (!e) throw new RangeError(`environment ${env} not in 0..${this.environments.length - 1}`);
       this._override = e;
-    } else this._override = checkEnvironment(env);
+      this._overrideIndex = env;
+    } else {
+      this._override = checkEnvironment(env);
+      this._overrideIndex = null;
+    }
     this._changed();
   }
 
@@ -344,10 +487,11 @@ export class SHControl {
    * Rotates the lighting: the environment is shown as L'(ω) = L(R⁻¹ω), R in glTF axes (the
    * convention of the extension's `rotation` and `shbake --rotate-y`). Accepts what the engine's
    * `toRowMajor3` does, a [x, y, z, w] quaternion or a row-major 3×3 array; `null` resets. Every
-   * band is rotated exactly ({@link bandRotation}).
+   * band is rotated exactly ({@link bandRotation}); `"light"` lights turn with it.
    */
   setRotation(rotation) {
-    this._rotation = rotation == null ? null : this.toRowMajor3(rotation);
+    const R = rotation == null ? null : this.toRowMajor3(rotation);
+    this._rotation = R && !isIdentity(R) ? R : null;
     this._changed();
   }
 
@@ -356,16 +500,67 @@ export class SHControl {
     this.setRotation(rotationY(degrees));
   }
 
-  /** The coefficients shown for a primitive `plan` (after override and rotation). */
-  shownCoefficients(plan) {
+  /** The current rotation, row-major 3×3 (identity when none). */
+  rotation() {
+    return this._rotation ? this._rotation.slice() : [1, 0, 0, 0, 1, 0, 0, 0, 1];
+  }
+
+  /** Index of the environment a primitive `plan` shows (null for an environment object). */
+  shownIndex(plan) {
+    return this._override ? this._overrideIndex : plan.environment;
+  }
+
+  /** Whether a registered `"light"` light (`{ environment, light }`) is shown: its environment is. */
+  punctualShown(p) {
+    if (!this._override) return true; // each primitive's own environment: the default, which has the node
+    return this._overrideIndex === p.environment;
+  }
+
+  /**
+   * What a primitive `plan` is lit with now: `coefficients`, the n² RGB coefficients (after
+   * override, folded lights and rotation), and `lights`, per baked-light slot of the plan the
+   * irradiance E_j to multiply its stored t_j with (eq. 25; [0, 0, 0] while it must not shine).
+   */
+  shownLighting(plan) {
+    const index = this.shownIndex(plan);
     const env = this._override ?? this.environments[plan.environment];
-    const key = this._override ? 'override' : plan.environment;
+    const slots = plan.lights ?? [];
+    const bakedShine = (s) => !this._rotation && index !== null && s.environment === index;
+    const lights = slots.map((s) => (bakedShine(s) ? this.environments[s.environment].lights[s.light].irradiance.slice() : [0, 0, 0]));
+    // Lights of the shown environment that neither a slot nor an engine light shows.
+    const folded = [];
+    (env.lights ?? []).forEach((l, j) => {
+      if (!this.foldLights) return;
+      if (index !== null && slots.some((s) => s.environment === index && s.light === j && bakedShine(s))) return;
+      if (index !== null && l.mode === 'light' && this.punctual.some((p) => p.environment === index && p.light === j)) return;
+      folded.push(j);
+    });
+    const key = `${index ?? 'override'}|${folded.join(',')}`;
     let c = this._shown.get(key);
     if (!c) {
-      c = this._rotation ? rotateCoefficients(env.coefficients, env.bands, this._rotation) : env.coefficients;
+      c = env.coefficients;
+      if (folded.length) {
+        c = c.map((rgb) => rgb.slice());
+        for (const j of folded) addLightToCoefficients(c, env.bands, env.lights[j]);
+      }
+      if (this._rotation) c = rotateCoefficients(c, env.bands, this._rotation);
       this._shown.set(key, c);
     }
-    return c;
+    return { coefficients: c, lights };
+  }
+
+  /** The coefficients shown for a primitive `plan` ({@link SHControl#shownLighting}). */
+  shownCoefficients(plan) {
+    return this.shownLighting(plan).coefficients;
+  }
+
+  /**
+   * For a registered `"light"` light `p`: `{ visible, rotation }`, the rotation (row-major 3×3,
+   * glTF axes) to apply to its node on top of the node's own, turning the light with the
+   * environment.
+   */
+  punctualState(p) {
+    return { visible: this.punctualShown(p), rotation: this.rotation() };
   }
 
   _changed() {
@@ -373,4 +568,3 @@ export class SHControl {
     this.update();
   }
 }
-
