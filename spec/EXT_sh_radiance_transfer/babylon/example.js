@@ -4,6 +4,9 @@
 //   model=URL    baked .glb/.gltf (default /out/scene.glb, i.e. `shbake bake samples/scene.gltf -o out/scene.glb`)
 //   hdr=URL      equirectangular .hdr for the comparison view (default /samples/default_env.hdr)
 //   rotateY=DEG  initial lighting rotation about +Y
+//   foldLights=0 drop environment lights that cannot be shown as baked or punctual lights instead
+//                of adding them to the SH coefficients (SHControl)
+//   shadows=0    no shadow maps for the asset's KHR_lights_punctual lights ("light" mode)
 //   webgpu=1     render with Babylon's WebGPU engine (the plugin's WGSL) instead of WebGL 2 (GLSL)
 //   test=1       one view only, w×h pixels (w, h parameters), no antialiasing, shbake's preview
 //                camera (src/render/camera.rs) and no controls; exposes window.shbake for a test.
@@ -16,8 +19,10 @@ import { Vector3 } from '@babylonjs/core/Maths/math.vector.js';
 import { Viewport } from '@babylonjs/core/Maths/math.viewport.js';
 import { ImageProcessingConfiguration } from '@babylonjs/core/Materials/imageProcessingConfiguration.js';
 import { ImportMeshAsync } from '@babylonjs/core/Loading/sceneLoader.js';
+import { ShadowGenerator } from '@babylonjs/core/Lights/Shadows/shadowGenerator.js';
+import '@babylonjs/core/Lights/Shadows/shadowGeneratorSceneComponent.js';
 import { registerBuiltInLoaders } from '@babylonjs/loaders/dynamic.js';
-import { framing, getSHRadianceTransfer, attributeKind, EXTENSION_NAME } from './index.js';
+import { framing, getSHRadianceTransfer, attributeKind, attributesForBands, EXTENSION_NAME } from './index.js';
 
 const params = new URLSearchParams(location.search);
 const test = params.has('test');
@@ -85,10 +90,14 @@ async function main() {
   }
   const engine = await makeEngine(canvas, !test);
   const scene = makeScene(engine);
-  const result = await ImportMeshAsync(modelUrl, scene);
+  const extensionOptions = { [EXTENSION_NAME]: { foldLights: params.get('foldLights') !== '0' } };
+  const result = await ImportMeshAsync(modelUrl, scene, { pluginOptions: { gltf: { extensionOptions } } });
   const sh = getSHRadianceTransfer(result);
   if (!sh) throw new Error(`${modelUrl} has no ${EXTENSION_NAME}`);
   const bounds = sh.bounds();
+  // "light" mode: the sun is a KHR_lights_punctual DirectionalLight, shadowed by a shadow map.
+  const shadows = params.get('shadows') !== '0' && sh.listLights().length > 0;
+  if (shadows) sh.enableShadows(ShadowGenerator);
   if (params.has('rotateY')) sh.setRotationY(Number(params.get('rotateY')));
 
   if (test) {
@@ -103,6 +112,8 @@ async function main() {
       engine: webgpu ? 'WebGPU' : 'WebGL2',
       shaderLanguage: sh.entries[0]?.material.shaderLanguage === 1 ? 'WGSL' : 'GLSL',
       primitives: sh.entries.length,
+      lights: sh.listLights().length,
+      shadows,
       skipped: sh.skipped.map((s) => `${s.primitive}: ${s.error}`),
       reduced: sh.reduced.map((s) => `${s.primitive}: ${s.warning}`),
       environments: sh.environments.map((e) => e.name),
@@ -111,12 +122,16 @@ async function main() {
       // For each SH-lit mesh: the glTF attribute each shTransferK buffer was loaded from, its
       // element size and whether Babylon kept it normalized integer storage.
       bound: sh.entries.map(({ mesh, plan, bands }) =>
-        Array.from({ length: Math.ceil((plan.channels * bands * bands) / plan.components) }, (_, k) => {
+        Array.from({ length: attributesForBands(plan, bands) }, (_, k) => {
           const vb = mesh.getVertexBuffer(attributeKind(k));
           return { gltfName: plan.attributes[k], size: vb?.getSize(), type: vb?.type, normalized: vb?.normalized };
         }),
       ),
       bands: sh.entries.map((e) => e.bands),
+      // Per SH-lit mesh, the irradiance each baked-light slot is shaded with; per punctual light,
+      // whether it is enabled and its world direction towards the light (+Z of its node).
+      shownLights: () => sh.entries.map((e) => Array.from({ length: e.plugin.lightIrradiance.length / 3 }, (_, j) => Array.from(e.plugin.lightIrradiance.subarray(3 * j, 3 * j + 3)))),
+      punctual: () => sh.punctual.map((p) => ({ visible: p.object.isEnabled(), direction: Vector3.TransformNormal(new Vector3(0, 0, 1), p.node.getWorldMatrix()).normalize().asArray() })),
     };
     window.shbakeReady = true;
     return;
@@ -126,7 +141,9 @@ async function main() {
   const { HDRCubeTexture } = await import('@babylonjs/core/Materials/Textures/hdrCubeTexture.js');
   const scene2 = makeScene(engine);
   scene2.autoClear = false;
-  await ImportMeshAsync(modelUrl, scene2);
+  const plain = await ImportMeshAsync(modelUrl, scene2);
+  // The .hdr holds the sun already: the asset's own KHR_lights_punctual sun would count it twice.
+  for (const l of plain.lights ?? []) l.setEnabled(false);
   scene2.environmentTexture = new HDRCubeTexture(hdrUrl, scene2, 256, false, true, false, true);
   const cameras = [scene, scene2].map((s, i) => {
     const c = new ArcRotateCamera(`view ${i}`, 0, 0, 1, Vector3.Zero(), s);

@@ -13,6 +13,13 @@
 // vertex and replaces Babylon's lighting by baseColor × that sum per fragment, before fog and
 // image processing.
 //
+// Environment lights (README "Lights", eq. 25): a "baked" light adds E·t in the vertex stage while
+// its environment is shown unrotated. A "light" light is the DirectionalLight Babylon's
+// KHR_lights_punctual loader makes (colour and intensity as stored; a directional light's
+// intensity is illuminance, photometric scale 1, so colour × intensity = E); the SH material keeps
+// Babylon's direct diffuse sum with the Lambert model, so it adds baseColor · E · max(n·d, 0)/π
+// with Babylon's shadows, and the control turns the light's node with setRotation.
+//
 //     import '@babylonjs/loaders/glTF/2.0/index.js';
 //     import { registerSHRadianceTransfer, getSHRadianceTransfer } from './index.js';
 //     registerSHRadianceTransfer();
@@ -20,12 +27,13 @@
 //     getSHRadianceTransfer(result).setRotationY(45); // .setEnvironment(…), .setEnabled(false)
 
 import { MaterialPluginBase } from '@babylonjs/core/Materials/materialPluginBase.js';
-import { Vector3 } from '@babylonjs/core/Maths/math.vector.js';
+import { Quaternion, Vector3 } from '@babylonjs/core/Maths/math.vector.js';
 import { registerGLTFExtension, unregisterGLTFExtension } from '@babylonjs/loaders/glTF/2.0/glTFLoaderExtensionRegistry.js';
 import {
   EXTENSION_NAME,
   SHControl,
   dequantizationUniforms,
+  matrixToQuaternion,
   planPrimitive,
   quaternionToMatrix,
 } from '../three/sh.js';
@@ -40,6 +48,8 @@ export const PLUGIN_NAME = 'SHRadianceTransfer';
 
 /** Babylon's ShaderLanguage enum values (Materials/shaderLanguage.js). */
 const WGSL = 1;
+/** PBRBRDFConfiguration.baseDiffuseModel: Lambert, 1/π (Shaders/ShadersInclude/pbrBRDFFunctions). */
+const BRDF_DIFFUSE_MODEL_LAMBERT = 2;
 
 /**
  * Converts a [x, y, z, w] quaternion, a Babylon Quaternion (its x, y, z, w) or a row-major 3×3
@@ -61,7 +71,7 @@ function toRowMajor3(r) {
 export class SHRadianceTransferMaterialPlugin extends MaterialPluginBase {
   /**
    * @param {import('@babylonjs/core').Material} material a PBRMaterial
-   * @param {object} shader `{ bands, components, channels, attributes, quantized, clampNegative }`
+   * @param {object} shader `{ bands, components, channels, attributes, quantized, clampNegative, lights, directLights }`
    * @param {{scale: number[][], offset: number[][]}|null} dequantization per-attribute uniforms
    */
   constructor(material, shader, dequantization) {
@@ -74,11 +84,15 @@ export class SHRadianceTransferMaterialPlugin extends MaterialPluginBase {
       SH_ATTRIBUTES: shader.attributes,
       SH_QUANTIZED: !!shader.quantized,
       SH_CLAMP: shader.clampNegative !== false,
+      SH_LIGHTS: (shader.lights ?? []).map((l) => `${l.attribute}.${l.component}`).join('_') || 0,
+      SH_DIRECT_LIGHTS: !!shader.directLights,
     }, false);
     this.shader = shader;
     this.doNotSerialize = true;
     /** RGB coefficients, 3 floats per coefficient (uploaded as vec3 array). */
     this.coefficients = new Float32Array(3 * shader.bands * shader.bands);
+    /** Irradiance of each baked-light slot, 3 floats per slot (0 while the light must not shine). */
+    this.lightIrradiance = new Float32Array(3 * (shader.lights ?? []).length);
     const flat = (rows) => Float32Array.from(rows.flatMap((v) => [v[0] ?? 0, v[1] ?? 0, v[2] ?? 0, v[3] ?? 0]));
     this._scale = dequantization ? flat(dequantization.scale.slice(0, shader.attributes)) : null;
     this._offset = dequantization ? flat(dequantization.offset.slice(0, shader.attributes)) : null;
@@ -101,6 +115,11 @@ export class SHRadianceTransferMaterialPlugin extends MaterialPluginBase {
     for (let i = 0; i < n2; i++) for (let c = 0; c < 3; c++) this.coefficients[3 * i + c] = coeffs[i]?.[c] ?? 0;
   }
 
+  /** Sets the irradiance E_j of each baked-light slot (array of [r, g, b]). */
+  setLights(lights) {
+    lights.forEach((e, j) => this.lightIrradiance.set([e[0], e[1], e[2]], 3 * j));
+  }
+
   prepareDefines(defines) {
     defines.SH_RADIANCE_TRANSFER = true;
   }
@@ -114,6 +133,11 @@ export class SHRadianceTransferMaterialPlugin extends MaterialPluginBase {
     const K = this.shader.attributes;
     const ubo = [{ name: 'shEnv', size: 3, type: 'vec3', arraySize: n2 }];
     let decl = `uniform vec3 shEnv[${n2}];\n`;
+    const L = this.lightIrradiance.length / 3;
+    if (L) {
+      ubo.push({ name: 'shLights', size: 3, type: 'vec3', arraySize: L });
+      decl += `uniform vec3 shLights[${L}];\n`;
+    }
     if (this._scale) {
       ubo.push({ name: 'shScale', size: 4, type: 'vec4', arraySize: K }, { name: 'shOffset', size: 4, type: 'vec4', arraySize: K });
       decl += `uniform vec4 shScale[${K}];\nuniform vec4 shOffset[${K}];\n`;
@@ -124,6 +148,7 @@ export class SHRadianceTransferMaterialPlugin extends MaterialPluginBase {
 
   bindForSubMesh(uniformBuffer) {
     uniformBuffer.updateFloatArray('shEnv', this.coefficients);
+    if (this.lightIrradiance.length) uniformBuffer.updateFloatArray('shLights', this.lightIrradiance);
     if (this._scale) {
       uniformBuffer.updateFloatArray('shScale', this._scale);
       uniformBuffer.updateFloatArray('shOffset', this._offset);
@@ -144,8 +169,8 @@ export class SHRadianceTransferMaterialPlugin extends MaterialPluginBase {
  * Rotations may also be a Babylon Quaternion.
  */
 export class SHRadianceTransfer extends SHControl {
-  constructor(root) {
-    super(root);
+  constructor(root, options) {
+    super(root, options);
     this.reduced = [];
     this._scene = null;
   }
@@ -161,11 +186,57 @@ export class SHRadianceTransfer extends SHControl {
     for (const e of this.entries) if (!e.mesh.sourceMesh) e.mesh.material = this._enabled ? e.material : e.original;
   }
 
-  /** Uploads the coefficients of every SH material (called by the setters). */
+  /**
+   * Uploads the coefficients and baked-light irradiances of every SH material, and shows, hides
+   * and turns the KHR_lights_punctual lights (called by the setters).
+   */
   update() {
-    for (const e of this.entries) e.plugin.setCoefficients(this.shownCoefficients(e.plan));
+    for (const e of this.entries) {
+      const { coefficients, lights } = this.shownLighting(e.plan);
+      e.plugin.setCoefficients(coefficients);
+      e.plugin.setLights(lights);
+    }
+    for (const p of this.punctual) {
+      const { visible, rotation } = this.punctualState(p);
+      p.object.setEnabled(visible);
+      // The node's rotation relative to the asset's root is R · W0 (W0 as loaded): locally
+      // P⁻¹ · R · P · q0, P the rotation of the node's parent below the asset's root (glTF axes).
+      const R = Quaternion.FromArray(matrixToQuaternion(rotation));
+      p.node.rotationQuaternion = Quaternion.Inverse(p.parentRotation).multiply(R).multiply(p.parentRotation).multiply(p.rotation0);
+      p.node.computeWorldMatrix(true);
+    }
     // A scene re-binds a material's uniforms only when another material was bound in between.
     this._scene?.resetCachedMaterial();
+  }
+
+  /** The DirectionalLights of the asset's `"light"` lights (KHR_lights_punctual). */
+  listLights() {
+    return this.punctual.map((p) => p.object);
+  }
+
+  /**
+   * Lets the asset's `"light"` lights cast shadows onto the SH-lit meshes (which cast and receive
+   * them): a ShadowGenerator per light (percentage-closer filtering, `mapSize` texels per side),
+   * its frustum fitted to the casters by Babylon. `ShadowGenerator` is passed in (from
+   * `@babylonjs/core/Lights/Shadows/shadowGenerator.js`, with its scene component imported), so
+   * the extension imports no shadow code an application does not use. Returns the generators.
+   */
+  enableShadows(ShadowGenerator, { mapSize = 2048, bias = 0.0005, normalBias = 0.01 } = {}) {
+    const meshes = [...new Set(this.entries.map((e) => e.mesh))];
+    return this.listLights().map((light) => {
+      light.autoUpdateExtends = true;
+      light.autoCalcShadowZBounds = true;
+      const g = new ShadowGenerator(mapSize, light);
+      g.usePercentageCloserFiltering = true;
+      g.filteringQuality = ShadowGenerator.QUALITY_HIGH;
+      g.bias = bias;
+      g.normalBias = normalBias;
+      for (const m of meshes) {
+        g.addShadowCaster(m, false);
+        m.receiveShadows = true;
+      }
+      return g;
+    });
   }
 
   /** World-space bounds `{ min, max }` (Vector3) of the SH-lit meshes' vertices. */
@@ -201,7 +272,10 @@ export function getSHRadianceTransfer(loaded) {
  * The loader extension (created by Babylon's glTF loader for every asset that lists
  * EXT_sh_radiance_transfer in `extensionsUsed`). Options, through the loader's
  * `extensionOptions.EXT_sh_radiance_transfer`: `enabled` (false: load the asset without SH),
- * `clampNegative` (default true: max(Σ L_i g_i, 0), README "Shading"), `onLoaded(control)`.
+ * `clampNegative` (default true: max(Σ L_i g_i, 0), README "Shading"), `directLights` (default:
+ * whether the asset has `"light"` lights: the SH materials add the diffuse part of Babylon's
+ * punctual lights), `foldLights` (default true: lights that cannot be shown as baked or punctual
+ * lights are added to the SH coefficients, {@link SHControl}), `onLoaded(control)`.
  */
 export class EXT_sh_radiance_transfer {
   constructor(loader) {
@@ -222,8 +296,10 @@ export class EXT_sh_radiance_transfer {
   onLoading() {
     const root = this._loader.gltf.extensions?.[EXTENSION_NAME];
     try {
-      this._control = new SHRadianceTransfer(root);
+      this._control = new SHRadianceTransfer(root, { foldLights: this._options.foldLights !== false });
       if (this._control.environments.length === 0) throw new Error('the root extension has no environments');
+      const environments = this._control.environments;
+      this._directLights = this._options.directLights ?? environments.some((e) => e.lights.some((l) => l.mode === 'light' && l.node !== undefined));
     } catch (e) {
       console.warn(`${EXTENSION_NAME}: ignoring the extension: ${e.message}`);
       this._control = null;
@@ -234,6 +310,27 @@ export class EXT_sh_radiance_transfer {
     const control = this._control;
     if (!control) return;
     control._scene = this._loader.babylonScene;
+    // "light" lights: the DirectionalLight Babylon's KHR_lights_punctual loader parented to the
+    // light's node.
+    const gltf = this._loader.gltf;
+    control.environments.forEach((env, e) => {
+      env.lights.forEach((l, j) => {
+        if (l.mode !== 'light' || l.node === undefined) return;
+        const node = gltf.nodes?.[l.node]?._babylonTransformNode;
+        const light = node && control._scene.lights.find((x) => x.parent === node && x.getClassName() === 'DirectionalLight');
+        if (!light) {
+          console.warn(`${EXTENSION_NAME}: light ${j} of environment ${e}: node ${l.node} has no directional light; the light is shown in the SH coefficients`);
+          return;
+        }
+        // The parent's rotation below the asset's root (__root__, which converts handedness).
+        const parentRotation = Quaternion.Identity();
+        for (let o = node.parent; o && o !== this._loader.rootBabylonMesh; o = o.parent) {
+          parentRotation.copyFrom((o.rotationQuaternion ?? Quaternion.FromEulerVector(o.rotation)).multiply(parentRotation));
+        }
+        const rotation0 = (node.rotationQuaternion ?? Quaternion.FromEulerVector(node.rotation)).clone();
+        control.punctual.push({ environment: e, light: j, node, object: light, rotation0, parentRotation });
+      });
+    });
     control.update();
     const root = this._loader.rootBabylonMesh;
     if (root) root.metadata = { ...(root.metadata ?? {}), shRadianceTransfer: control };
@@ -292,6 +389,9 @@ export class EXT_sh_radiance_transfer {
       console.warn(`${EXTENSION_NAME}: ${where}: ${warning}`);
     }
     const attributes = attributesForBands(plan, bands);
+    // Baked lights whose values lie past a reduced prefix are not bound: the control then
+    // shows them in the coefficients (or drops them, foldLights: false).
+    const shaded = { ...plan, lights: plan.lights.filter((l) => l.attribute < attributes) };
     try {
       for (let k = 0; k < attributes; k++) {
         const index = plan.accessors[k];
@@ -304,10 +404,12 @@ export class EXT_sh_radiance_transfer {
     }
     // Quantization scales and offsets are per primitive, so a quantized plan gets its own material.
     const quantized = plan.quantization ? `:q${plan.accessors.join(',')}` : '';
-    const key = `${original.uniqueId}:${bands}:${plan.channels}:${plan.packing}:${plan.environment}${quantized}`;
+    const lit = shaded.lights.map((l) => `${l.environment}.${l.light}@${l.attribute}.${l.component}`).join(',');
+    const key = `${original.uniqueId}:${bands}:${plan.channels}:${plan.packing}:${plan.environment}${quantized}:${lit}`;
     let made = this._materials.get(key);
     if (!made) {
       const clone = original.clone(`${original.name || 'material'} (SH)`);
+      if (this._directLights) clone.brdf.baseDiffuseModel = BRDF_DIFFUSE_MODEL_LAMBERT;
       const shader = {
         bands,
         components: plan.components,
@@ -315,6 +417,8 @@ export class EXT_sh_radiance_transfer {
         attributes,
         quantized: !!plan.quantization,
         clampNegative: this._options.clampNegative !== false,
+        lights: shaded.lights,
+        directLights: this._directLights,
       };
       const plugin = new SHRadianceTransferMaterialPlugin(clone, shader, dequantizationUniforms(plan));
       made = { material: clone, plugin };
@@ -322,7 +426,7 @@ export class EXT_sh_radiance_transfer {
     }
     this._bound.add(source);
     source.material = made.material;
-    control.entries.push({ mesh: babylonMesh, primitive: where, plan, bands, material: made.material, original, plugin: made.plugin });
+    control.entries.push({ mesh: babylonMesh, primitive: where, plan: shaded, bands, material: made.material, original, plugin: made.plugin });
   }
 }
 

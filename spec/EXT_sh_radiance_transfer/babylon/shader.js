@@ -9,9 +9,11 @@ export const attributeKind = (k) => `shTransfer${k}`;
 
 /**
  * Coefficient attributes eqs. (10) and (13) need for the first `bands` bands of a plan:
- * ⌈channels·bands²/components⌉.
+ * ⌈channels·bands²/components⌉, or all of the plan's (the baked lights' values too) for all its
+ * bands.
  */
 export function attributesForBands(plan, bands) {
+  if (bands >= plan.bands) return plan.attributes?.length ?? Math.ceil((plan.channels * bands * bands + (plan.lights?.length ?? 0)) / plan.components);
   return Math.ceil((plan.channels * bands * bands) / plan.components);
 }
 
@@ -59,26 +61,29 @@ export function bandsThatFit(plan, available) {
  * "custom" (VEC4) needs half the attributes of "texcoord" (VEC2).
  */
 export function packingThatFits(plan, available) {
-  const custom = Math.ceil((plan.channels * plan.bands * plan.bands) / 4);
+  const custom = Math.ceil((plan.channels * plan.bands * plan.bands + (plan.lights?.length ?? 0)) / 4);
   return custom <= available ? { packing: 'custom', attributes: custom } : null;
 }
 
 /**
  * The code the material plugin injects into Babylon's PBR shaders, by injection point, for one
  * stage (`"vertex"` or `"fragment"`) and language (`"GLSL"` or `"WGSL"`). `shader` describes what
- * the plugin binds: `{ bands, components, channels, attributes, quantized, clampNegative }`, where
- * `bands` may be a prefix of the plan's bands and `attributes` the count actually bound.
+ * the plugin binds: `{ bands, components, channels, attributes, quantized, clampNegative, lights,
+ * directLights }`, where `bands` may be a prefix of the plan's bands, `attributes` the count
+ * actually bound, `lights` the baked-light slots read from them (`{ attribute, component }`, the
+ * plan's), and `directLights` whether Babylon's punctual lights are added.
  *
  * Vertex stage: S = Σ L_i g_i (eq. 9, or eq. 13 per channel for RGB transfers) from the bound
  * attributes, with g = offset + scale·q per attribute for quantized storage (eq. 15; Babylon hands
  * normalized UNSIGNED_SHORT/BYTE attributes to the GPU as normalized, so q ∈ [0, 1]); S goes to
- * the fragment stage as the varying vSHRadiance (Gouraud). Fragment stage: the base colour (PBR
+ * the fragment stage as the varying vSHRadiance (Gouraud), with E_j·t_j of each baked light
+ * added (eq. 25; E_j the uniform shLights[j]). Fragment stage: the base colour (PBR
  * `surfaceAlbedo` before the reflectivity block scales it: baseColorFactor × baseColorTexture ×
  * COLOR_0, linear) is kept, and after Babylon's lighting the final colour is replaced by
  * baseColor × max(S, 0) + emissive, before fog and image processing (tone mapping, sRGB).
  */
 export function shaderCode(shader, stage, language) {
-  const { bands, components, channels, attributes, quantized, clampNegative = true } = shader;
+  const { bands, components, channels, attributes, quantized, clampNegative = true, lights = [], directLights = false } = shader;
   const wgsl = language === 'WGSL';
   const vecType = wgsl ? (components === 2 ? 'vec2f' : 'vec4f') : components === 2 ? 'vec2' : 'vec4';
   const sw = components === 2 ? '.xy' : '';
@@ -93,8 +98,8 @@ export function shaderCode(shader, stage, language) {
       const g = quantized ? `${u('shOffset')} + ${u('shScale')} * ${q}` : q;
       body.push(wgsl ? `let shG${k}: ${vecType} = ${g};` : `${vecType} shG${k} = ${g};`);
     }
-    let expr = radianceExpression(bands, components, channels, 'shG');
-    if (wgsl) expr = expr.replaceAll('shEnv[', 'uniforms.shEnv[');
+    let expr = radianceExpression(bands, components, channels, 'shG', lights);
+    if (wgsl) expr = expr.replaceAll('shEnv[', 'uniforms.shEnv[').replaceAll('shLights[', 'uniforms.shLights[');
     body.push(wgsl ? `vertexOutputs.vSHRadiance = ${expr};` : `vSHRadiance = ${expr};`);
     return {
       CUSTOM_VERTEX_DEFINITIONS: defs.join('\n'),
@@ -102,7 +107,11 @@ export function shaderCode(shader, stage, language) {
     };
   }
   const radiance = wgsl ? 'fragmentInputs.vSHRadiance' : 'vSHRadiance';
-  const clamped = clampNegative ? (wgsl ? `max(${radiance}, vec3f(0.0))` : `max(${radiance}, vec3(0.0))`) : radiance;
+  let clamped = clampNegative ? (wgsl ? `max(${radiance}, vec3f(0.0))` : `max(${radiance}, vec3(0.0))`) : radiance;
+  // "light" lights (eq. 25): Babylon's direct light loop has summed each punctual light's
+  // diffuse term, Lambert 1/π × NdotL × colour × intensity × shadow (the extension sets the
+  // Lambert diffuse model), into diffuseBase; the base colour multiplies it here.
+  if (directLights) clamped = `(${clamped} + diffuseBase)`;
   return wgsl
     ? {
         CUSTOM_FRAGMENT_DEFINITIONS: 'varying vSHRadiance: vec3f;',
