@@ -67,10 +67,10 @@ export async function launch(dataDir) {
 /** Prints the comparisons a {@link harness} collected as a table. */
 export function printResults(title, results) {
   if (!results.length) return;
-  console.log(`\n  ${title.padEnd(22)} mean|Δ|    max|Δ|  max|Δ| where both cover  px off by >2/255 / object px`);
+  console.log(`\n  ${title.padEnd(22)} mean|Δ|    max|Δ|  max|Δ| where both cover  px off by >2/255, >64/255 / object px`);
   for (const r of results) {
     const pct = (v, d) => `${(100 * v).toFixed(d)} %`;
-    console.log(`  ${r.name.padEnd(20)} ${pct(r.mean, 3).padStart(8)} ${pct(r.max, 1).padStart(8)} ${pct(r.maxBoth, 1).padStart(10)}  ${r.over2} / ${r.maskPixels}`);
+    console.log(`  ${r.name.padEnd(20)} ${pct(r.mean, 3).padStart(8)} ${pct(r.max, 1).padStart(8)} ${pct(r.maxBoth, 1).padStart(10)}  ${r.over2}, ${r.over64} / ${r.maskPixels}`);
   }
 }
 
@@ -88,7 +88,8 @@ export function harness(dir, state, results, artifacts) {
     await page.waitForFunction(() => window.shbakeReady || window.shbakeError, null, { timeout: 60000 });
     const err = await page.evaluate(() => window.shbakeError);
     assert.equal(err, undefined, `page failed: ${err}`);
-    const info = await page.evaluate(() => ({ ...window.shbake, setRotationY: undefined, setEnvironment: undefined, shown: undefined }));
+    // The page's state, without its functions (setRotationY, setEnvironment, shown, …).
+    const info = await page.evaluate(() => Object.fromEntries(Object.entries(window.shbake).filter(([, v]) => typeof v !== 'function')));
     assert.equal(info.skipped.length, skipped.length, `skipped: ${info.skipped.join('; ')}`);
     info.skipped.forEach((msg, k) => assert.match(msg, skipped[k]));
     if (info.reduced) {
@@ -105,21 +106,26 @@ export function harness(dir, state, results, artifacts) {
 
   /**
    * `expectDifferent`: true (mean |Δ| must exceed 2× the limit) or the mean |Δ| it must exceed;
-   * `coverage`: the least fraction of the image the object must cover.
+   * `coverage`: the least fraction of the image the object must cover; `limit`: the bound on the
+   * mean |Δ| (default {@link MEAN_LIMIT}); `over64`: the bound on the share of object pixels off
+   * by more than 64/255 (default none).
    */
-  function check(t, name, browser, cpuFile, { expectDifferent = false, coverage = 0.2 } = {}) {
+  function check(t, name, browser, cpuFile, { expectDifferent = false, coverage = 0.2, limit = MEAN_LIMIT, over64 = 1 } = {}) {
     const cpu = decodePng(readFileSync(path.join(state.tmp, cpuFile)));
     const c = compareImages(browser, cpu);
     writeFileSync(path.join(artifacts, `${prefix}${name}.browser.png`), encodePng(browser));
     writeFileSync(path.join(artifacts, `${prefix}${name}.cpu.png`), encodePng(cpu));
     writeFileSync(path.join(artifacts, `${prefix}${name}.diff.png`), encodePng(c.diff));
-    const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} % (${(100 * c.maxBoth).toFixed(1)} % where both cover), ${c.over2} of ${c.maskPixels} object pixels off by > 2/255`;
+    const msg = `${name}: mean |Δ| ${(100 * c.mean).toFixed(3)} % of 255, max ${(100 * c.max).toFixed(1)} % (${(100 * c.maxBoth).toFixed(1)} % where both cover), ${c.over2} of ${c.maskPixels} object pixels off by > 2/255, ${c.over64} by > 64/255`;
     t.diagnostic(msg);
     if (!expectDifferent) results.push({ name, ...c });
     assert.ok(c.maskPixels > coverage * W * H, `${name}: only ${c.maskPixels} object pixels`);
-    const minMean = typeof expectDifferent === 'number' ? expectDifferent : 2 * MEAN_LIMIT;
+    const minMean = typeof expectDifferent === 'number' ? expectDifferent : 2 * limit;
     if (expectDifferent) assert.ok(c.mean > minMean, `${msg}: a wrong lighting must not pass`);
-    else assert.ok(c.mean < MEAN_LIMIT, msg);
+    else {
+      assert.ok(c.mean < limit, `${msg} (limit ${(100 * limit).toFixed(1)} %)`);
+      assert.ok(c.over64 <= over64 * c.maskPixels, `${msg} (limit ${(100 * over64).toFixed(1)} % of the pixels off by > 64/255)`);
+    }
     return c;
   }
   return { open, shot, check };

@@ -93,11 +93,12 @@ export function encodePng({ width, height, rgb }) {
  * Compares two images over the object's pixels: mask = pixels where either image is not the
  * background (any channel > `threshold`). Returns { mean, max, maskPixels, over2 } with mean and max
  * the absolute channel difference as a fraction of 255 (maxBoth: over pixels both images cover), over2 the number of object pixels with a
- * channel differing by more than 2/255, and a diff image (|a − b| × 4).
+ * channel differing by more than 2/255, over64 those differing by more than 64/255 (a quarter of
+ * full scale: a shadow where the other image has light), and a diff image (|a − b| × 4).
  */
 export function compareImages(a, b, threshold = 0) {
   if (a.width !== b.width || a.height !== b.height) throw new Error(`size ${a.width}x${a.height} vs ${b.width}x${b.height}`);
-  let sum = 0, max = 0, mask = 0, over = 0, maxBoth = 0;
+  let sum = 0, max = 0, mask = 0, over = 0, over64 = 0, maxBoth = 0;
   const diff = Buffer.alloc(a.rgb.length);
   for (let i = 0; i < a.width * a.height; i++) {
     let fg = false;
@@ -118,7 +119,8 @@ export function compareImages(a, b, threshold = 0) {
       diff[3 * i + k] = Math.min(255, 4 * d);
     }
     if (worst > 2) over++;
+    if (worst > 64) over64++;
     if (fa && fb) maxBoth = Math.max(maxBoth, worst);
   }
-  return { mean: mask ? sum / (3 * mask) / 255 : 0, max: max / 255, maxBoth: maxBoth / 255, maskPixels: mask, over2: over, diff: { width: a.width, height: a.height, rgb: diff } };
+  return { mean: mask ? sum / (3 * mask) / 255 : 0, max: max / 255, maxBoth: maxBoth / 255, maskPixels: mask, over2: over, over64, diff: { width: a.width, height: a.height, rgb: diff } };
 }

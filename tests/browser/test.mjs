@@ -11,7 +11,11 @@
 //    each in headless Chromium (/usr/bin/chromium, SwiftShader WebGL) on each engine's example page
 //    (test mode: shbake's preview camera), and compares the pixels: mean |Δ| over the object's
 //    pixels (either image non-black) < 2 % of 255. Also checks run-time rotation and environment
-//    switching against CPU renders of rotated environments. The Babylon.js cases add RGB transfer
+//    switching against CPU renders of rotated environments. Every bake under the default sky has
+//    its sun as a "baked" light (E·t in the vertex stage, README "Lights"); the "light" mode cases
+//    (the sun a KHR_lights_punctual light, shadow-mapped by the engine) have a looser bound, as the
+//    engine shadows per pixel where shbake render interpolates a ray-traced value per vertex
+//    (LIGHT_MODE below). The Babylon.js cases add RGB transfer
 //    in TEXCOORD_0..13, u8 VEC2 storage and a 6-band bake over WebGL 2's attribute limit; the
 //    Babylon.js plugin's WGSL is compiled by Chromium's WebGPU (SwiftShader) shader compiler.
 //
@@ -42,6 +46,10 @@ import {
   radianceExpression,
   checkEnvironment,
   dequantizationUniforms,
+  discFactor,
+  addLightToCoefficients,
+  matrixToQuaternion,
+  SHControl,
 } from '../../spec/EXT_sh_radiance_transfer/three/sh.js';
 import { framing } from '../../spec/EXT_sh_radiance_transfer/three/framing.js';
 import { writeInstancedRow } from './instanced.mjs';
@@ -274,6 +282,149 @@ describe('sh.js', () => {
     assert.match(radianceExpression(2, 2, 1, 'shG'), /^shEnv\[0\] \* shG0\.x \+ shEnv\[1\] \* shG0\.y/);
   });
 
+  test('planPrimitive: baked lights (README "Lights") are values channels·n² + k, counted in the attributes and quantization', () => {
+    const light = { direction: [0, 1, 0], irradiance: [1, 2, 3], angularRadius: 0.01, mode: 'baked' };
+    const root = { environments: [{ bands: 2, coefficients: Array(4).fill([0, 0, 0]), lights: [light, { ...light, mode: 'light', node: 3 }] }] };
+    const f2 = { componentType: 5126, type: 'VEC2', count: 10 };
+    const accessors = [{ componentType: 5126, type: 'VEC3', count: 10 }, f2, f2, f2];
+    const prim = { attributes: { POSITION: 0, TEXCOORD_0: 1, TEXCOORD_1: 2, TEXCOORD_2: 3 } };
+    // 2 bands: 4 values + 1 light = 5 values in 3 VEC2 sets; the light is value 4: TEXCOORD_2.x.
+    const slot = { attribute: 'TEXCOORD_2', component: 0, environment: 0, light: 0 };
+    const ext = { transfer: 'shadowed', bands: 2, packing: 'texcoord', attributes: ['TEXCOORD_0', 'TEXCOORD_1', 'TEXCOORD_2'], environment: 0, samples: 64, lights: [slot] };
+    const ok = planPrimitive(ext, root, prim, accessors);
+    assert.equal(ok.error, undefined);
+    assert.deepEqual(ok.plan.lights, [{ attribute: 2, component: 0, environment: 0, light: 0 }]);
+    assert.match(planPrimitive({ ...ext, lights: [] }, root, prim, accessors).error, /need 2 attributes, got 3/);
+    assert.match(planPrimitive({ ...ext, attributes: ['TEXCOORD_0', 'TEXCOORD_1'] }, root, prim, accessors).error, /and 1 baked light with "texcoord" packing need 3 attributes, got 2/);
+    assert.match(planPrimitive({ ...ext, lights: [{ ...slot, component: 1 }] }, root, prim, accessors).error, /lights\[0\] must name value 4: component 0 of TEXCOORD_2/);
+    assert.match(planPrimitive({ ...ext, lights: [{ ...slot, light: 5 }] }, root, prim, accessors).error, /environment 0 has no light 5/);
+    assert.match(planPrimitive({ ...ext, lights: [{ ...slot, light: 1 }] }, root, prim, accessors).error, /mode "light", not "baked"/);
+    // Quantization holds one offset and scale per value, the light's included.
+    const u = { componentType: 5123, normalized: true, type: 'VEC2', count: 10 };
+    const q = { componentType: 5123, offset: [0, 0, 0, 0, 0.5], scale: [1, 1, 1, 1, 0.25] };
+    const qok = planPrimitive({ ...ext, quantization: q }, root, prim, [accessors[0], u, u, u]);
+    assert.equal(qok.error, undefined);
+    assert.deepEqual(dequantizationUniforms(qok.plan).scale[2], [0.25, 0]);
+    assert.match(planPrimitive({ ...ext, quantization: { ...q, offset: q.offset.slice(0, 4), scale: q.scale.slice(0, 4) } }, root, prim, [accessors[0], u, u, u]).error, /needs 5 finite offsets/);
+    assert.throws(() => checkEnvironment({ ...root.environments[0], lights: [{ direction: [0, 0, 0], irradiance: [1, 1, 1] }] }), /direction is zero/);
+  });
+
+  test('radianceExpression adds E_j t_j (eq. 25) where the spec GLSL snippet reads the light values', () => {
+    const glsl = readFileSync(path.join(repoRoot, 'spec/EXT_sh_radiance_transfer/shaders/sh_transfer.glsl'), 'utf8');
+    const lightTerms = (fn) => {
+      const body = glsl.slice(glsl.indexOf(fn), glsl.indexOf('}', glsl.indexOf(fn)));
+      return [...body.matchAll(/lights\[(\d+)\] \* \w(\d)\.([xyzw])/g)].map((m) => `${m[1]}:${m[2]}.${m[3]}`);
+    };
+    const ours = (bands, c, channels, n) => {
+      const values = channels * bands * bands;
+      const slots = Array.from({ length: n }, (_, k) => ({ attribute: Math.floor((values + k) / c), component: (values + k) % c }));
+      return [...radianceExpression(bands, c, channels, 'shTransfer', slots).matchAll(/shLights\[(\d+)\] \* shTransfer(\d+)\.([xyzw])/g)].map((m) => `${m[1]}:${m[2]}.${m[3]}`);
+    };
+    assert.deepEqual(ours(3, 2, 1, 1), lightTerms('vec3 shRadianceTexcoord3('));
+    assert.deepEqual(ours(3, 4, 1, 3), lightTerms('vec3 shRadianceCustom3('));
+    assert.deepEqual(ours(3, 4, 3, 1), lightTerms('vec3 shRadianceCustom3RGB('));
+    assert.deepEqual(ours(3, 2, 1, 1), ['0:4.y']);
+  });
+
+  test('discFactor and addLightToCoefficients: a uniform disc of irradiance E projects to E·f_l·y_lm(d) (eq. 16)', () => {
+    // f_l against a midpoint rule for ∫_{cos α}^1 P_l(t) dt / (1 − cos α).
+    const P = [(t) => 1, (t) => t, (t) => (3 * t * t - 1) / 2, (t) => (5 * t ** 3 - 3 * t) / 2, (t) => (35 * t ** 4 - 30 * t * t + 3) / 8];
+    for (const alpha of [0.03, 0.3, 1.2]) {
+      const c = Math.cos(alpha), K = 20000;
+      for (let l = 0; l < 5; l++) {
+        let sum = 0;
+        for (let k = 0; k < K; k++) sum += P[l](c + ((k + 0.5) * (1 - c)) / K);
+        const want = sum / K;
+        assert.ok(Math.abs(discFactor(l, alpha) - want) < 1e-7, `l ${l} α ${alpha}: ${discFactor(l, alpha)} vs ${want}`);
+      }
+    }
+    assert.equal(discFactor(2, 0), 1);
+    // Projection of a disc of radiance E/Ω about d, by quadrature over the disc, equals the light added.
+    const r = rng(7);
+    const d = randomDir(r), alpha = 0.4, E = [2, 1, 0.5];
+    const [t1, t2] = (() => {
+      const a = Math.abs(d[0]) < 0.9 ? [1, 0, 0] : [0, 1, 0];
+      const cross = (u, v) => [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+      const n = (v) => v.map((x) => x / Math.hypot(...v));
+      const b1 = n(cross(d, a));
+      return [b1, cross(d, b1)];
+    })();
+    const want = Array.from({ length: 9 }, () => [0, 0, 0]);
+    const Omega = 2 * Math.PI * (1 - Math.cos(alpha));
+    const NT = 400, NP = 400;
+    for (let i = 0; i < NT; i++) {
+      const ct = 1 - ((i + 0.5) / NT) * (1 - Math.cos(alpha)), st = Math.sqrt(1 - ct * ct);
+      for (let j = 0; j < NP; j++) {
+        const ph = (2 * Math.PI * (j + 0.5)) / NP;
+        const w = [0, 1, 2].map((k) => ct * d[k] + st * (Math.cos(ph) * t1[k] + Math.sin(ph) * t2[k]));
+        const y = shEval(3, ...w);
+        const dw = Omega / (NT * NP);
+        for (let q = 0; q < 9; q++) for (let ch = 0; ch < 3; ch++) want[q][ch] += (E[ch] / Omega) * y[q] * dw;
+      }
+    }
+    const got = addLightToCoefficients(Array.from({ length: 9 }, () => [0, 0, 0]), 3, { direction: d, irradiance: E, angularRadius: alpha });
+    for (let q = 0; q < 9; q++) for (let ch = 0; ch < 3; ch++) assert.ok(Math.abs(got[q][ch] - want[q][ch]) < 1e-5, `i ${q}: ${got[q][ch]} vs ${want[q][ch]}`);
+  });
+
+  test('matrixToQuaternion inverts quaternionToMatrix', () => {
+    const r = rng(8);
+    for (let k = 0; k < 200; k++) {
+      const R = randomRotation(r);
+      const back = quaternionToMatrix(matrixToQuaternion(R));
+      for (let i = 0; i < 9; i++) assert.ok(Math.abs(back[i] - R[i]) < 1e-12, `${R} vs ${back}`);
+    }
+  });
+
+  test('SHControl: baked lights shine only in their own environment, unrotated; the others are folded into L_i or dropped', () => {
+    const light = (x, E, mode = 'baked') => ({ direction: [x, Math.sqrt(1 - x * x), 0], irradiance: [E, E, E], angularRadius: 0.02, mode });
+    const coeffs = (v) => Array.from({ length: 9 }, (_, i) => [v + i, v - i, v * i]);
+    const root = { environments: [
+      { bands: 3, coefficients: coeffs(1), lights: [light(0.6, 4)] },
+      { bands: 3, coefficients: coeffs(2), lights: [light(-0.3, 7)] },
+      { bands: 3, coefficients: coeffs(3), lights: [light(0.1, 5, 'light')] },
+    ] };
+    // A primitive with a slot for the lights of environments 0 and 1 (shbake bakes one per light).
+    const plan = { environment: 0, lights: [{ environment: 0, light: 0 }, { environment: 1, light: 0 }] };
+    const c = new (class extends SHControl { toRowMajor3(r) { return r.length === 4 ? quaternionToMatrix(r) : r; } update() {} })(root);
+    const folded = (e, lights) => lights.reduce((a, l) => addLightToCoefficients(a, 3, l), root.environments[e].coefficients.map((x) => x.slice()));
+    const close = (a, b) => a.every((x, i) => x.every((v, ch) => Math.abs(v - b[i][ch]) < 1e-9));
+    let s = c.shownLighting(plan);
+    assert.deepEqual(s.lights, [[4, 4, 4], [0, 0, 0]]);
+    assert.deepEqual(s.coefficients, root.environments[0].coefficients);
+    c.setEnvironment(1);
+    s = c.shownLighting(plan);
+    assert.deepEqual(s.lights, [[0, 0, 0], [7, 7, 7]]);
+    assert.deepEqual(s.coefficients, root.environments[1].coefficients);
+    // Rotated: no baked light shines; the shown environment's light is in the rotated L_i.
+    c.setRotationY(40);
+    s = c.shownLighting(plan);
+    assert.deepEqual(s.lights, [[0, 0, 0], [0, 0, 0]]);
+    assert.ok(close(s.coefficients, rotateCoefficients(folded(1, root.environments[1].lights), 3, rotationY(40))));
+    c.setRotationY(0);
+    assert.deepEqual(c.shownLighting(plan).lights, [[0, 0, 0], [7, 7, 7]]);
+    // A "light" light without an engine light, and an environment object's lights, are folded.
+    c.setEnvironment(2);
+    s = c.shownLighting(plan);
+    assert.deepEqual(s.lights, [[0, 0, 0], [0, 0, 0]]);
+    assert.ok(close(s.coefficients, folded(2, root.environments[2].lights)));
+    c.punctual.push({ environment: 2, light: 0 });
+    assert.deepEqual(c.shownLighting(plan).coefficients, root.environments[2].coefficients);
+    assert.equal(c.punctualShown(c.punctual[0]), true);
+    c.setEnvironment(0);
+    assert.equal(c.punctualShown(c.punctual[0]), false);
+    c.setEnvironment({ bands: 3, coefficients: coeffs(5), lights: [light(0.2, 3)] });
+    s = c.shownLighting(plan);
+    assert.deepEqual(s.lights, [[0, 0, 0], [0, 0, 0]]);
+    assert.ok(close(s.coefficients, addLightToCoefficients(coeffs(5), 3, checkEnvironment({ bands: 3, coefficients: coeffs(5), lights: [light(0.2, 3)] }).lights[0])));
+    assert.equal(c.punctualShown(c.punctual[0]), false);
+    // foldLights: false drops what cannot shine.
+    const d = new (class extends SHControl { toRowMajor3(r) { return r; } update() {} })(root, { foldLights: false });
+    d.setRotationY(40);
+    s = d.shownLighting(plan);
+    assert.deepEqual(s.lights, [[0, 0, 0], [0, 0, 0]]);
+    assert.ok(close(s.coefficients, rotateCoefficients(root.environments[0].coefficients, 3, rotationY(40))));
+  });
+
   test('framing: every box corner inside the 1/1.05 margin, one on it (camera.rs closed form)', () => {
     const r = rng(3);
     for (let k = 0; k < 20; k++) {
@@ -351,6 +502,93 @@ function validate(file) {
   return report.issues;
 }
 
+/**
+ * The bound of a "light" mode comparison: the engine shades the sun per pixel with its shadow
+ * map, `shbake render` per vertex with the ray-traced disc transfer (src/transfer/sun.rs) and
+ * Gouraud interpolation, so the two differ along shadow edges and terminators (measured at
+ * 480×360: mean |Δ| 0.37–0.63 %, 0.7–1.1 % of the object pixels off by > 64/255). A sun without
+ * shadows fails both bounds (1.49 %, 3.3 %), so the bound sees the shadows.
+ */
+const LIGHT_MODE = { limit: 0.01, over64: 0.015 };
+
+/** What the interreflected view must differ from the shadowed one by: 10× an engine–CPU difference. */
+const BOUNCE_MIN = 0.003;
+
+/** The JSON of a .glb or .gltf in the shared folder. */
+const assetJson = (tmp, file) => (file.endsWith('.glb') ? glbJson(path.join(tmp, file)) : JSON.parse(readFileSync(path.join(tmp, file), 'utf8')));
+
+/**
+ * The environment-light cases of one engine's page (README "Lights"): `"light"` mode against
+ * `shbake render` with {@link LIGHT_MODE}'s bound, turned with the sky and hidden under another
+ * environment; `"baked"` lights dropped while they must not shine.
+ */
+function lightCases(state, { open, shot, check }) {
+  const evaluate = (fn, arg) => state.page.evaluate(fn, arg);
+  const sunOf = (file) => assetJson(state.tmp, file).extensions.EXT_sh_radiance_transfer.environments[0].lights[0];
+
+  test('"light" mode: the sun is a KHR_lights_punctual light with a shadow map, within the light-mode bound', async (t) => {
+    const json = assetJson(state.tmp, 'scene_l.glb');
+    const sun = sunOf('scene_l.glb');
+    assert.equal(sun.mode, 'light');
+    assert.deepEqual(json.nodes[sun.node].extensions.KHR_lights_punctual, { light: 0 });
+    assert.equal(json.extensions.KHR_lights_punctual.lights[0].type, 'directional');
+    for (const p of json.meshes.flatMap((m) => m.primitives)) assert.equal(p.extensions.EXT_sh_radiance_transfer.lights, undefined);
+    const info = await open('scene_l.glb');
+    assert.deepEqual([info.lights, info.shadows], [1, true]);
+    check(t, 'light-mode', await shot(), 'cpu_l.png', LIGHT_MODE);
+    // The control: the sun without its shadows fails the bound.
+    await open('scene_l.glb', '&shadows=0');
+    const c = compareImages(await shot(), decodePng(readFileSync(path.join(state.tmp, 'cpu_l.png'))));
+    t.diagnostic(`without shadows: mean |Δ| ${(100 * c.mean).toFixed(3)} %, ${c.over64} of ${c.maskPixels} px off by > 64/255`);
+    assert.ok(c.mean > LIGHT_MODE.limit && c.over64 > LIGHT_MODE.over64 * c.maskPixels, 'a sun without shadows must fail the light-mode bound');
+  });
+
+  test('"light" mode: setRotationY(90) turns the sun with the sky, as a bake under the turned sky', async (t) => {
+    await open('scene_l.glb');
+    await evaluate(() => window.shbake.setRotationY(90));
+    const [p] = await evaluate(() => window.shbake.punctual());
+    const want = sunOf('scene_l90.glb').direction;
+    assert.ok(p.visible && p.direction.every((x, i) => Math.abs(x - want[i]) < 1e-6), `sun towards ${p.direction}, want ${want}`);
+    check(t, 'light-mode-rot90', await shot(), 'cpu_l90.png', LIGHT_MODE);
+    await evaluate(() => window.shbake.setRotationY(-90));
+    check(t, 'light-mode-rot-90-vs-rot90', await shot(), 'cpu_l90.png', { ...LIGHT_MODE, expectDifferent: true });
+  });
+
+  test('"light" mode: showing another environment hides the sun (`render --env …`)', async (t) => {
+    await open('scene_l.glb');
+    const env = JSON.parse(readFileSync(path.join(state.tmp, 'env_m60.json'), 'utf8'));
+    await evaluate((e) => window.shbake.setEnvironment(e), env);
+    assert.equal((await evaluate(() => window.shbake.punctual()))[0].visible, false);
+    check(t, 'light-mode-env-switch', await shot(), 'cpu_l_env_m60.png');
+    await evaluate(() => window.shbake.setEnvironment(null));
+    assert.equal((await evaluate(() => window.shbake.punctual()))[0].visible, true);
+    check(t, 'light-mode-env-back', await shot(), 'cpu_l.png', LIGHT_MODE);
+  });
+
+  test('"baked" lights: E·t only while their environment is shown unrotated (foldLights: false drops them)', async (t) => {
+    const sun = sunOf('scene_hdr.glb');
+    assert.equal(sun.mode, 'baked');
+    await open('scene_hdr.glb', '&foldLights=0');
+    // three.js keeps the uniforms in doubles, Babylon.js in a Float32Array.
+    const shown = await evaluate(() => window.shbake.shownLights());
+    assert.equal(shown.length, 4);
+    for (const [e] of shown) assert.ok(e.every((x, c) => Math.abs(x - sun.irradiance[c]) <= 1e-6 * sun.irradiance[c]), `${e} vs ${sun.irradiance}`);
+    check(t, 'baked-unfolded', await shot(), 'cpu_hdr.png');
+    await evaluate(() => window.shbake.setRotationY(90));
+    assert.deepEqual(await evaluate(() => window.shbake.shownLights()), Array(4).fill([[0, 0, 0]]));
+    // Without the sun the rotated view is far from the whole map's (which the default folds in).
+    check(t, 'baked-dropped-rot90', await shot(), 'cpu_hdr_rot90.png', { expectDifferent: true });
+    await evaluate(() => window.shbake.setRotationY(0));
+    check(t, 'baked-unrotated-again', await shot(), 'cpu_hdr.png');
+    // Another environment (the unshadowed transfer is scene_u's): the sun is dropped, and the
+    // environment given (the whole map, no lights of its own) is shown.
+    const env = JSON.parse(readFileSync(path.join(state.tmp, 'env_m60.json'), 'utf8'));
+    await evaluate((e) => window.shbake.setEnvironment(e), env);
+    assert.deepEqual(await evaluate(() => window.shbake.shownLights()), Array(4).fill([[0, 0, 0]]));
+    check(t, 'baked-env-switch', await shot(), 'cpu_u_env_m60.png');
+  });
+}
+
 // Shared by the three.js and the Babylon.js cases: one set of bakes and CPU renders, one server
 // and one browser.
 let shared = null;
@@ -378,6 +616,10 @@ async function prepare() {
   bake('scene_irt.glb', '--transfer', 'interreflected', '--samples', SAMPLES);
   bake('scene_s8.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--quantize', 'u8');
   bake('scene_b6.glb', '--transfer', 'unshadowed', '--bands', '6');
+  // "light" mode: the default sky's sun as a KHR_lights_punctual light; and the same bake with
+  // the sky turned by 90°, the reference for turning the first at run time.
+  bake('scene_l.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--lights-mode', 'light');
+  bake('scene_l90.glb', '--transfer', 'shadowed', '--samples', SAMPLES, '--lights-mode', 'light', '--rotate-y', '90');
   // EXT_mesh_gpu_instancing: instance groups (unshadowed: the turned box alone; shadowed: each box).
   const row = writeInstancedRow(tmp);
   shbake(['bake', row, '-o', path.join(tmp, 'row_u.glb'), '--transfer', 'unshadowed']);
@@ -395,6 +637,9 @@ async function prepare() {
   render('scene_irt.glb', 'cpu_irt.png');
   render('scene_s8.glb', 'cpu_s8.png');
   render('scene_b6.glb', 'cpu_b6.png');
+  render('scene_l.glb', 'cpu_l.png');
+  render('scene_l90.glb', 'cpu_l90.png');
+  render('scene_l.glb', 'cpu_l_env_m60.png', '--env', 'samples/default_env.hdr', '--rotate-y', '-60');
   render('scene_hdr.glb', 'cpu_hdr_rot90.png', '--env', 'samples/default_env.hdr', '--rotate-y', '90');
   render('scene_u.glb', 'cpu_u_env_m60.png', '--env', 'samples/default_env.hdr', '--rotate-y', '-60');
   writeFileSync(path.join(tmp, 'env_m60.json'), shbake(['env', 'samples/default_env.hdr', '--rotate-y', '-60', '--json']));
@@ -423,8 +668,21 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
   after(() => printResults('three.js case', results));
 
   test('validator accepts the baked files', () => {
-    for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb', 'scene_ir.glb', 'scene_s16.glb', 'scene_c8.glb', 'row_u.glb', 'row_s.glb']) validate(path.join(tmp, f));
+    for (const f of ['scene_u.glb', 'scene_s.glb', 'scene_c.glb', 'scene_hdr.glb', 'scene_ir.glb', 'scene_s16.glb', 'scene_c8.glb', 'row_u.glb', 'row_s.glb', 'scene_l.glb']) validate(path.join(tmp, f));
   });
+
+  test('every bake under a sky with a sun stores it as a baked light after the coefficients (eq. 10)', () => {
+    // value channels·n² + 0: TEXCOORD_4.y (9 values in VEC2), _SH_TRANSFER_2.y (VEC4), _SH_TRANSFER_6.w (RGB, 27 values).
+    for (const [file, attribute, component] of [['scene_s.glb', 'TEXCOORD_4', 1], ['scene_c8.glb', '_SH_TRANSFER_2', 1], ['scene_ir.glb', '_SH_TRANSFER_6', 3], ['scene_hdr.glb', 'TEXCOORD_4', 1]]) {
+      const json = glbJson(path.join(tmp, file));
+      assert.equal(json.extensions.EXT_sh_radiance_transfer.environments[0].lights[0].mode, 'baked', file);
+      for (const p of json.meshes.flatMap((m) => m.primitives)) {
+        assert.deepEqual(p.extensions.EXT_sh_radiance_transfer.lights, [{ attribute, component, environment: 0, light: 0 }], file);
+      }
+    }
+  });
+
+  lightCases(state, { open, shot, check });
 
   test('interreflected, RGB transfer ("channels": 3), custom packing (_SH_TRANSFER_0..6)', async (t) => {
     const json = glbJson(path.join(tmp, 'scene_ir.glb'));
@@ -441,8 +699,9 @@ describe('three.js plugin in headless Chromium', { skip: skipReason }, () => {
     const img = await shot();
     check(t, 'interreflected-rgb', img, 'cpu_ir.png');
     // The bounced light shows: the same view without interreflection must not pass (the bounces
-    // add 2.2 % of full scale on average over the object, 100× the plugin–CPU difference).
-    check(t, 'interreflected-vs-shadowed', img, 'cpu_c.png', { expectDifferent: MEAN_LIMIT });
+    // add 0.65 % of full scale on average over the object, 20× the plugin–CPU difference; the
+    // sun, a baked light, is direct only, README "Lights").
+    check(t, 'interreflected-vs-shadowed', img, 'cpu_c.png', { expectDifferent: BOUNCE_MIN });
   });
 
   test('unshadowed, texcoord packing (TEXCOORD_0..4 = uv, uv1, uv2, uv3, texcoord_4)', async (t) => {
@@ -573,10 +832,12 @@ function babylonWgslModule(shader, shaderCode) {
   assert.equal(attrs.length, shader.attributes, 'one attribute declaration per coefficient attribute');
   assert.match(vs.CUSTOM_VERTEX_DEFINITIONS, /^varying vSHRadiance: vec3f;$/m);
   assert.equal(fs.CUSTOM_FRAGMENT_DEFINITIONS, 'varying vSHRadiance: vec3f;');
-  const n2 = shader.bands * shader.bands, K = shader.attributes;
+  const n2 = shader.bands * shader.bands, K = shader.attributes, L = shader.lights?.length ?? 0;
   const q = shader.quantized ? `shScale: array<vec4f, ${K}>,\n  shOffset: array<vec4f, ${K}>,` : '';
+  const lights = L ? `shLights: array<vec3f, ${L}>,` : '';
   return `struct Uniforms {
   shEnv: array<vec3f, ${n2}>,
+  ${lights}
   ${q}
 };
 @group(0) @binding(0) var<uniform> uniforms: Uniforms;
@@ -598,6 +859,7 @@ ${vs.CUSTOM_VERTEX_MAIN_END}
   ${fs.CUSTOM_FRAGMENT_BEFORE_LIGHTS}
   surfaceAlbedo = vec3f(0.25);
   let finalEmissive: vec3f = vec3f(0.0);
+  var diffuseBase: vec3f = vec3f(0.125);
   var finalColor: vec4f = vec4f(surfaceAlbedo, 1.0);
   ${fs.CUSTOM_FRAGMENT_BEFORE_FOG}
   return finalColor;
@@ -615,6 +877,9 @@ describe('Babylon.js material plugin WGSL compiles with Chromium\'s WebGPU shade
       { bands: 3, components: 2, channels: 3, attributes: 14, quantized: true },
       { bands: 4, components: 4, channels: 1, attributes: 4, quantized: false, clampNegative: false },
       { bands: 2, components: 2, channels: 1, attributes: 2, quantized: true },
+      // Baked lights (the 3-band spare components) and "light" mode's direct diffuse.
+      { bands: 3, components: 2, channels: 1, attributes: 5, quantized: true, lights: [{ attribute: 4, component: 1 }] },
+      { bands: 3, components: 4, channels: 1, attributes: 3, quantized: false, lights: [{ attribute: 2, component: 1 }, { attribute: 2, component: 2 }], directLights: true },
     ];
     const modules = variants.map((v) => babylonWgslModule(v, shaderCode));
     // The control: a module that must not compile (a vec2f coefficient attribute read as a vec4f).
@@ -670,6 +935,8 @@ describe('Babylon.js loader extension in headless Chromium (WebGL 2, GLSL)', { s
     for (const f of ['scene_irt.glb', 'scene_s8.glb', 'scene_b6.glb']) validate(path.join(state.tmp, f));
   });
 
+  lightCases(state, { open, shot, check });
+
   test('unshadowed, texcoord packing (TEXCOORD_0..4 read as shTransfer0..4)', async (t) => {
     const info = await open('scene_u.glb');
     assert.equal(info.shaderLanguage, 'GLSL');
@@ -709,8 +976,8 @@ describe('Babylon.js loader extension in headless Chromium (WebGL 2, GLSL)', { s
     for (const n of names(info)) assert.deepEqual(n, Array.from({ length: 7 }, (_, k) => `_SH_TRANSFER_${k}`));
     const img = await shot();
     check(t, 'interreflected-rgb', img, 'cpu_ir.png');
-    // The bounced light shows: the shadowed view must not pass (README of three/: 2.2 %).
-    check(t, 'interreflected-vs-shadowed', img, 'cpu_c.png', { expectDifferent: MEAN_LIMIT });
+    // The bounced light shows: the shadowed view must not pass (README of three/: 0.65 %).
+    check(t, 'interreflected-vs-shadowed', img, 'cpu_c.png', { expectDifferent: BOUNCE_MIN });
     // 27 values in 14 VEC2 sets: with POSITION and NORMAL exactly WebGL 2's 16 attributes.
     const json = glbJson(path.join(state.tmp, 'scene_irt.glb'));
     for (const p of json.meshes.flatMap((m) => m.primitives)) assert.equal(p.extensions.EXT_sh_radiance_transfer.channels, 3);
@@ -734,12 +1001,15 @@ describe('Babylon.js loader extension in headless Chromium (WebGL 2, GLSL)', { s
     }
   });
 
-  test('6 bands in 18 VEC2 sets: warns at load time and shades the first 5 bands, which equal all 6 here', async (t) => {
-    // Unshadowed transfer has no band 5 (Â_5 = 0, README eq. 7), so the 5-band prefix is exact.
+  test('6 bands and the sun in 19 VEC2 sets: warns at load time and shades the first 5 bands, the sun in their L_i', async (t) => {
+    // Unshadowed transfer has no band 5 (Â_5 = 0, README eq. 7), so the 5-band prefix is exact;
+    // the sun's value (the 19th set) is not bound, so the sun is shown band-limited in the
+    // coefficients instead of as E·t (measured 0.24 % from the CPU preview's E·t).
     const info = await open('scene_b6.glb', '', {
-      reduced: Array(4).fill(/primitive 0: 18 coefficient attributes \("texcoord" packing.*shading the first 5 of 6 bands; bake with --pack custom \(9 attributes\)/),
+      reduced: Array(4).fill(/primitive 0: 19 coefficient attributes \("texcoord" packing.*shading the first 5 of 6 bands; bake with --pack custom \(10 attributes\)/),
     });
     assert.deepEqual(info.bands, [5, 5, 5, 5]);
+    assert.deepEqual(await state.page.evaluate(() => window.shbake.shownLights()), [[], [], [], []]);
     check(t, '6-bands-prefix', await shot(), 'cpu_b6.png');
   });
 
