@@ -87,6 +87,19 @@ function localMatrix(node) {
   ];
 }
 
+/** Node index → world matrix (column-major) for every node of the default scene (or scene 0). */
+export function nodeWorlds(doc) {
+  const out = new Map();
+  const scene = doc.json.scenes?.[doc.json.scene ?? 0];
+  const visit = (ni, parent) => {
+    const world = mul(parent, localMatrix(doc.json.nodes[ni]));
+    out.set(ni, world);
+    for (const c of doc.json.nodes[ni].children || []) visit(c, world);
+  };
+  for (const ni of scene?.nodes || []) visit(ni, [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]);
+  return out;
+}
+
 /** [{ node, mesh, world }] for every mesh node of the default scene (or scene 0). */
 export function meshPlacements(doc) {
   const out = [];
@@ -101,20 +114,24 @@ export function meshPlacements(doc) {
   return out;
 }
 
-/** Coefficients of one primitive, vertex-major (channels·n² numbers per vertex), per the spec. */
+/**
+ * Coefficients of one primitive, vertex-major, per the spec: channels·n² numbers per vertex, then
+ * one per baked light (README "Lights"), read where its `lights` entry names it (attribute and
+ * component), not where the packing rule would put it.
+ */
 export function coefficients(doc, prim) {
   const ext = prim.extensions?.[EXT];
   const channels = ext.channels ?? 1;
   const values = channels * ext.bands * ext.bands;
   const c = ext.packing === 'texcoord' ? 2 : 4;
   const sets = ext.attributes.map((name) => accessor(doc, prim.attributes[name]));
+  const lights = (ext.lights ?? []).map((l) => ({ set: accessor(doc, prim.attributes[l.attribute]), component: l.component }));
   const q = ext.quantization;
+  const decode = (k, x) => (q ? q.offset[k] + q.scale[k] * x : x);
   return sets[0].map((_, v) => {
-    const out = new Array(values);
-    for (let k = 0; k < values; k++) {
-      const x = sets[Math.floor(k / c)][v][k % c];
-      out[k] = q ? q.offset[k] + q.scale[k] * x : x;
-    }
+    const out = new Array(values + lights.length);
+    for (let k = 0; k < values; k++) out[k] = decode(k, sets[Math.floor(k / c)][v][k % c]);
+    lights.forEach((l, j) => (out[values + j] = decode(values + j, l.set[v][l.component])));
     return out;
   });
 }

@@ -42,7 +42,7 @@ import { weld, unweld, join, prune, flatten, dedup, resample, simplify, reorder,
 import { MeshoptDecoder, MeshoptEncoder, MeshoptSimplifier } from 'meshoptimizer';
 import draco3d from 'draco3dgltf';
 
-import { readGltf, bakedVertices, matchVertices, accessor } from './gltf.mjs';
+import { readGltf, bakedVertices, matchVertices, accessor, nodeWorlds } from './gltf.mjs';
 import { EXTSHRadianceTransfer } from '../../spec/EXT_sh_radiance_transfer/gltf-transform/index.mjs';
 import { W, H, MEAN_LIMIT, missingPrerequisite, launch, harness, printResults } from '../browser/chromium.mjs';
 import { decodePng, compareImages } from '../browser/png.mjs';
@@ -95,6 +95,8 @@ const ASSETS = {
   'helmet-custom-u16': { src: 'DamagedHelmet/glTF-Binary/DamagedHelmet.glb', args: ['--pack', 'custom', '--quantize', 'u16'] },
   shapes: { src: 'gltf-transform/ShapeCollection.glb', args: [] },
   truck: { src: 'CesiumMilkTruck/glTF/CesiumMilkTruck.gltf', args: [] },
+  // The sun as a KHR_lights_punctual light on a new root node, which join and optimize renumber.
+  'shapes-light': { src: 'gltf-transform/ShapeCollection.glb', args: ['--lights-mode', 'light'] },
 };
 
 /** name → baked file (null when the corpus is absent). */
@@ -165,14 +167,43 @@ const PLAN = {
   'helmet-custom-u16': [['copy', 'weld', 'prune', 'quantize', 'optimize'], 'script'],
   // Nested and animated nodes, and instanced wheels that shbake gave a mesh each.
   truck: [['resample', 'optimize', 'quantize'], 'script'],
+  // A light's node, renumbered when the seven shape nodes become one.
+  'shapes-light': [['copy', 'join', 'prune', 'optimize'], 'script'],
 };
 
-/** Output primitive objects compared with the input's, besides `attributes` and `quantization`. */
+/**
+ * Output primitive objects compared with the input's, besides `attributes`, `quantization` and
+ * the baked lights' `attribute` (checked against the packing rule instead).
+ */
 function stripDef(def) {
   const d = structuredClone(def);
   delete d.attributes;
   delete d.quantization;
+  for (const l of d.lights ?? []) delete l.attribute;
   return d;
+}
+
+/**
+ * The root object with each light's `node` replaced by the KHR_lights_punctual light it holds,
+ * and the directions (world +Z) of those nodes by light, `"environment/light"` → [x, y, z].
+ */
+function rootWithLights(doc) {
+  const root = structuredClone(doc.json.extensions[EXT]);
+  const worlds = nodeWorlds(doc);
+  const towards = {};
+  root.environments.forEach((e, ei) => {
+    (e.lights ?? []).forEach((l, j) => {
+      if (l.node === undefined) return;
+      const m = worlds.get(l.node);
+      if (m) {
+        const len = Math.hypot(m[8], m[9], m[10]);
+        towards[`${ei}/${j}`] = [m[8] / len, m[9] / len, m[10] / len];
+      }
+      const index = doc.json.nodes[l.node]?.extensions?.KHR_lights_punctual?.light;
+      l.node = doc.json.extensions?.KHR_lights_punctual?.lights?.[index] ?? `node ${l.node} holds no KHR_lights_punctual light`;
+    });
+  });
+  return { root, towards };
 }
 
 /**
@@ -185,7 +216,16 @@ async function checkOutput(inputFile, outputFile, stepName, step) {
   const oj = output.json;
   assert.ok(oj.extensionsUsed?.includes(EXT), `${stepName}: ${EXT} missing from extensionsUsed`);
   assert.ok(!oj.extensionsRequired?.includes(EXT), `${stepName}: ${EXT} must not be required`);
-  assert.deepEqual(oj.extensions?.[EXT], ij.extensions[EXT], `${stepName}: the root object changed`);
+  // The root object is the input's, but for the lights' node indices: each must still point at
+  // the node with the input's KHR_lights_punctual light, turned towards the light.
+  const [ri, ro] = [rootWithLights(input), rootWithLights(output)];
+  assert.deepEqual(ro.root, ri.root, `${stepName}: the root object changed`);
+  assert.deepEqual(Object.keys(ro.towards), Object.keys(ri.towards), `${stepName}: light nodes`);
+  for (const [key, z] of Object.entries(ro.towards)) {
+    const [e, j] = key.split('/').map(Number);
+    const d = ij.extensions[EXT].environments[e].lights[j].direction;
+    assert.ok(z.every((x, i) => Math.abs(x - d[i]) < 1e-6), `${stepName}: light ${key}'s node points to ${z}, the light is towards ${d}`);
+  }
 
   const inputPrims = ij.meshes.flatMap((m) => m.primitives);
   const template = stripDef(inputPrims.find((p) => p.extensions?.[EXT]).extensions[EXT]);
@@ -205,6 +245,12 @@ async function checkOutput(inputFile, outputFile, stepName, step) {
       }
       primitives++;
       assert.deepEqual(stripDef(def), template, `${where}: the primitive object changed`);
+      // Each baked light names value channels·n² + k of the packing rule (spec eq. 10).
+      const c = def.packing === 'texcoord' ? 2 : 4;
+      (def.lights ?? []).forEach((l, k) => {
+        const v = (def.channels ?? 1) * def.bands * def.bands + k;
+        assert.deepEqual([l.attribute, l.component], [def.attributes[Math.floor(v / c)], v % c], `${where}: lights[${k}]`);
+      });
       if (def.quantization) assert.ok(inputQuantized || (step.lossy && !step.float), `${where}: quantized by a step that keeps coefficients as they are`);
       const extra = names.filter((n) => !def.attributes.includes(n) && !own.has(n));
       assert.deepEqual(extra, [], `${where}: attributes that are neither the input's own nor listed coefficient sets`);
@@ -599,6 +645,44 @@ describe('from a script', () => {
     assert.equal(written.extensions?.[EXT], undefined);
     assert.deepEqual(Object.keys(written.attributes).sort(), ['NORMAL', 'POSITION', 'TEXCOORD_0']);
     assert.equal(countPrimitives(j), countPrimitives(readGltf(input).json) - 1);
+  });
+
+  test('a baked light follows its set when prune renumbers the TEXCOORD sets', async (t) => {
+    const input = await bake('helmet');
+    if (!input) return t.skip('corpus not found');
+    const io = scriptIO([]);
+    const doc = await io.read(input);
+    // Without textures the helmet's TEXCOORD_0 is unused: prune drops it, the sets move down.
+    for (const m of doc.getRoot().listMaterials()) {
+      m.setBaseColorTexture(null).setNormalTexture(null).setOcclusionTexture(null).setEmissiveTexture(null).setMetallicRoughnessTexture(null);
+    }
+    await doc.transform(prune());
+    const out = path.join(OUT, 'helmet.untextured-prune.glb');
+    await io.write(out, doc);
+    const [before, after] = [input, out].map((f) => readGltf(f).json.meshes[0].primitives[0]);
+    assert.deepEqual(before.extensions[EXT].lights, [{ attribute: 'TEXCOORD_5', component: 1, environment: 0, light: 0 }]);
+    assert.deepEqual(after.extensions[EXT].lights, [{ attribute: 'TEXCOORD_4', component: 1, environment: 0, light: 0 }]);
+    assert.ok(!('TEXCOORD_5' in after.attributes), 'the sets did not move down');
+    // Every vertex keeps its light value too (read where each output's `lights` names it).
+    t.diagnostic(await checkOutput(input, out, 'untextured prune', { vertices: 'same' }));
+  });
+
+  test('a light whose node a script removed is written without node, with a warning', async (t) => {
+    const input = await bake('shapes-light');
+    if (!input) return t.skip('corpus not found');
+    const lines = [];
+    const io = scriptIO(lines);
+    const doc = await io.read(input);
+    const env = doc.getRoot().getExtension(EXT);
+    const node = env.getLightNode(0, 0);
+    assert.ok(node?.getExtension('KHR_lights_punctual'), 'the light node is not a reference to the node with the light');
+    node.dispose();
+    const out = path.join(OUT, 'shapes-light.node-removed.glb');
+    await io.write(out, doc);
+    assert.ok(lines.some((l) => l.includes('the nodes of lights 0/0 (environment/light) are not written')), lines.join('\n'));
+    const light = readGltf(out).json.extensions[EXT].environments[0].lights[0];
+    assert.equal(light.mode, 'light');
+    assert.equal(light.node, undefined);
   });
 
   test('malformed input is refused naming the primitive and the problem', async (t) => {

@@ -2,7 +2,9 @@
 // of @gltf-transform/core (see index.mjs for the usual import and config.mjs for the CLI).
 //
 // How the bake is kept through transforms (README.md, "How it works"):
-// * The root object (environments) is an `SHEnvironments` property on the Root.
+// * The root object (environments) is an `SHEnvironments` property on the Root. A light's `node`
+//   (the KHR_lights_punctual light of a "light" mode light) is a reference to that Node, so it
+//   follows the node through steps that renumber nodes, and is written with its new index.
 // * Each primitive object is an `SHTransfer` property on the Primitive. Primitives whose objects
 //   are equal share one property.
 // * While the asset is in memory, the coefficient sets are primitive attributes under private
@@ -13,7 +15,8 @@
 //   objects, are equal; and a primitive that a transform rebuilt without its extension property
 //   gets it back from the key.
 // * On write the sets get their spec names back (`TEXCOORD_k` after the primitive's own sets, or
-//   the original custom names), each primitive object lists them, and a primitive whose sets are
+//   the original custom names), each primitive object lists them (a baked light's `attribute`
+//   too: it names value channels·n² + k of the packing rule), and a primitive whose sets are
 //   no longer in a form eq. (15) describes (e.g. after `quantize`) is re-expressed as normalized
 //   UNSIGNED_SHORT with a fresh offset/scale per value. A primitive that lost some of its sets
 //   loses the rest and its object, with a warning: nothing anonymous is written.
@@ -59,19 +62,30 @@ function hashKey(text) {
   return h1.toString(36) + h2.toString(36);
 }
 
-/** Values per vertex, and attributes, of a primitive object (spec eq. 10, 13). */
+/**
+ * Values per vertex, and attributes, of a primitive object (spec eq. 10, 13): `coefficients`
+ * channels·n² coefficient values, then one value per baked light (`lights`, README "Lights").
+ */
 export function layoutOf(def) {
   const channels = def.channels ?? 1;
-  const values = channels * def.bands * def.bands;
+  const coefficients = channels * def.bands * def.bands;
+  const values = coefficients + (Array.isArray(def.lights) ? def.lights.length : 0);
   const c = componentsOf(def.packing);
-  return { channels, values, components: c, attributes: Math.ceil(values / c) };
+  return { channels, coefficients, values, components: c, attributes: Math.ceil(values / c) };
+}
+
+/** Where baked light k of a primitive object is stored: value channels·n² + k (eq. 10). */
+function lightSlot(layout, k) {
+  const value = layout.coefficients + k;
+  return { attribute: Math.floor(value / layout.components), component: value % layout.components };
 }
 
 /**
  * Checks one primitive object against the spec (README "Extending Primitives") and the
  * primitive's JSON; throws an Error naming the JSON pointer and the problem.
  */
-function checkPrimitiveDef(def, primDef, json, ptr, environmentCount) {
+function checkPrimitiveDef(def, primDef, json, ptr, environments) {
+  const environmentCount = environments.length;
   const fail = (what) => {
     throw new Error(`${EXT_SH_RADIANCE_TRANSFER}: ${ptr}/extensions/${EXT_SH_RADIANCE_TRANSFER}: ${what}`);
   };
@@ -88,6 +102,16 @@ function checkPrimitiveDef(def, primDef, json, ptr, environmentCount) {
     fail(`attributes must list ${layout.attributes} names for ${layout.values} values in ${def.packing} packing`);
   }
   if (new Set(names).size !== names.length) fail('attributes repeats a name');
+  if (def.lights !== undefined && !Array.isArray(def.lights)) fail('lights is not an array');
+  (def.lights ?? []).forEach((l, k) => {
+    const at = lightSlot(layout, k);
+    if (l?.attribute !== names[at.attribute] || l?.component !== at.component) {
+      fail(`lights[${k}] names ${JSON.stringify(l?.attribute)} component ${l?.component}, but value ${layout.coefficients + k} is component ${at.component} of ${names[at.attribute]} (eq. 10)`);
+    }
+    if (environments[l.environment]?.lights?.[l.light]?.mode !== 'baked') {
+      fail(`lights[${k}]: light ${l.light} of environment ${l.environment} is not a baked light`);
+    }
+  });
   const q = def.quantization;
   if (q !== undefined) {
     if (q.componentType !== UNSIGNED_SHORT && q.componentType !== UNSIGNED_BYTE) fail(`quantization.componentType ${q.componentType} is not 5123 or 5121`);
@@ -121,9 +145,12 @@ function checkPrimitiveDef(def, primDef, json, ptr, environmentCount) {
  * them, so the factory takes it instead of importing one.
  */
 export function defineEXTSHRadianceTransfer(core) {
-  const { Extension, ExtensionProperty, PropertyType } = core;
+  const { Extension, ExtensionProperty, PropertyType, RefMap } = core;
 
-  /** The root object: `environments` and any further fields, as read. */
+  /**
+   * The root object: `environments` and any further fields, as read, without the lights' `node`
+   * indices, which are references to the Nodes ({@link SHEnvironments#getLightNode}).
+   */
   class SHEnvironments extends ExtensionProperty {
     static EXTENSION_NAME = EXT_SH_RADIANCE_TRANSFER;
     init() {
@@ -132,18 +159,31 @@ export function defineEXTSHRadianceTransfer(core) {
       this.parentTypes = [PropertyType.ROOT];
     }
     getDefaults() {
-      return Object.assign(super.getDefaults(), { def: { environments: [] } });
+      // lightKeys: the lights that were given a node, so that one whose node is gone is said.
+      return Object.assign(super.getDefaults(), { def: { environments: [] }, lightNodes: new RefMap(), lightKeys: [] });
     }
-    /** The root object as JSON (a copy). */
+    /** The root object as JSON (a copy), the lights without `node`. */
     getDef() {
       return structuredClone(this.get('def'));
     }
+    /** Sets the root object; a light's `node` must be set with {@link SHEnvironments#setLightNode}. */
     setDef(def) {
-      return this.set('def', structuredClone(def));
+      const copy = structuredClone(def);
+      for (const e of copy.environments ?? []) for (const l of e.lights ?? []) delete l.node;
+      return this.set('def', copy);
     }
-    /** The environments: name, source, basis, bands, coefficients ([r, g, b] × n²), rotation, window. */
+    /** The environments: name, source, basis, bands, coefficients ([r, g, b] × n²), rotation, window, lights. */
     listEnvironments() {
       return this.getDef().environments ?? [];
+    }
+    /** The Node holding the KHR_lights_punctual light of light `light` of environment `environment` ("light" mode), or null. */
+    getLightNode(environment, light) {
+      return this.getRefMap('lightNodes', `${environment}/${light}`);
+    }
+    setLightNode(environment, light, node) {
+      const key = `${environment}/${light}`;
+      const keys = this.get('lightKeys').filter((k) => k !== key);
+      return this.set('lightKeys', node ? [...keys, key] : keys).setRefMap('lightNodes', key, node);
     }
   }
 
@@ -161,7 +201,10 @@ export function defineEXTSHRadianceTransfer(core) {
     getDefaults() {
       return Object.assign(super.getDefaults(), { def: {}, key: '' });
     }
-    /** The primitive object (transfer, bands, packing, environment, samples, …) without `attributes`. */
+    /**
+     * The primitive object (transfer, bands, packing, environment, samples, lights, …) without
+     * `attributes` and without each baked light's `attribute`, which are derived on write.
+     */
     getDef() {
       const def = structuredClone(this.get('def'));
       delete def.names;
@@ -224,6 +267,7 @@ export function defineEXTSHRadianceTransfer(core) {
       const record = structuredClone(def);
       delete record.attributes;
       if (record.packing !== 'custom') delete record.names;
+      for (const l of record.lights ?? []) delete l.attribute;
       const key = hashKey(canonicalJson(record));
       const found = this._findTransfer(key);
       return found ?? new SHTransfer(this.document.getGraph())._setRecord(record);
@@ -236,8 +280,8 @@ export function defineEXTSHRadianceTransfer(core) {
 
     /**
      * Coefficients of a primitive as read (spec eq. 15 applied): `{ bands, channels, values,
-     * data }` with `values` = channels·n² numbers per vertex, vertex-major in `data`; null when
-     * the primitive has no transfer.
+     * data }` with `values` numbers per vertex, channels·n² coefficients and then one per baked
+     * light, vertex-major in `data`; null when the primitive has no transfer.
      */
     readCoefficients(prim) {
       const sets = coefficientSets(prim);
@@ -258,18 +302,29 @@ export function defineEXTSHRadianceTransfer(core) {
         if (!Array.isArray(rootDef.environments) || rootDef.environments.length === 0) {
           throw new Error(`${EXT_SH_RADIANCE_TRANSFER}: /extensions/${EXT_SH_RADIANCE_TRANSFER}: environments must be a non-empty array`);
         }
-        this.document.getRoot().setExtension(EXT_SH_RADIANCE_TRANSFER, this.createEnvironments(rootDef));
+        const environments = this.createEnvironments(rootDef);
+        rootDef.environments.forEach((e, ei) => {
+          (e?.lights ?? []).forEach((l, j) => {
+            if (l?.node === undefined) return;
+            const node = context.nodes[l.node];
+            if (!node) {
+              throw new Error(`${EXT_SH_RADIANCE_TRANSFER}: /extensions/${EXT_SH_RADIANCE_TRANSFER}/environments/${ei}/lights/${j}: node ${l.node} does not exist`);
+            }
+            environments.setLightNode(ei, j, node);
+          });
+        });
+        this.document.getRoot().setExtension(EXT_SH_RADIANCE_TRANSFER, environments);
       }
-      const environmentCount = rootDef?.environments?.length ?? 0;
       (json.meshes || []).forEach((meshDef, mi) => {
         (meshDef.primitives || []).forEach((primDef, pi) => {
           const def = primDef.extensions?.[EXT_SH_RADIANCE_TRANSFER];
           if (!def) return;
           const ptr = `/meshes/${mi}/primitives/${pi}`;
-          checkPrimitiveDef(def, primDef, json, ptr, environmentCount);
+          checkPrimitiveDef(def, primDef, json, ptr, rootDef?.environments ?? []);
           const record = structuredClone(def);
           delete record.attributes;
           if (def.packing === 'custom') record.names = def.attributes.slice();
+          for (const l of record.lights ?? []) delete l.attribute;
           const transfer = this.createTransfer(record);
           const prim = context.meshes[mi].listPrimitives()[pi];
           def.attributes.forEach((name, k) => {
@@ -433,14 +488,34 @@ export function defineEXTSHRadianceTransfer(core) {
           const def = structuredClone(record);
           delete def.names;
           def.attributes = names;
+          if (def.lights) {
+            def.lights = def.lights.map((l, k) => {
+              const at = lightSlot(layout, k);
+              return { attribute: names[at.attribute], component: at.component, environment: l.environment, light: l.light };
+            });
+          }
           primDef.extensions = primDef.extensions || {};
           primDef.extensions[EXT_SH_RADIANCE_TRANSFER] = orderDef(def);
           primitives++;
         });
       }
       if (environments) {
+        const def = environments.getDef();
+        const lost = [];
+        for (const key of environments.get('lightKeys')) {
+          const [ei, j] = key.split('/').map(Number);
+          const light = def.environments?.[ei]?.lights?.[j];
+          const node = environments.getLightNode(ei, j);
+          const index = node ? context.nodeIndexMap.get(node) : undefined;
+          if (!light) continue;
+          if (index === undefined) lost.push(key);
+          else light.node = index;
+        }
+        if (lost.length) {
+          this.document.getLogger().warn(`${EXT_SH_RADIANCE_TRANSFER}: the nodes of lights ${lost.join(', ')} (environment/light) are not written; the lights are written without node.`);
+        }
         json.extensions = json.extensions || {};
-        json.extensions[EXT_SH_RADIANCE_TRANSFER] = environments.getDef();
+        json.extensions[EXT_SH_RADIANCE_TRANSFER] = def;
       } else if (primitives > 0) {
         throw new Error(`${EXT_SH_RADIANCE_TRANSFER}: ${primitives} primitives carry a transfer but the root object with the environments is missing`);
       }
@@ -453,7 +528,7 @@ export function defineEXTSHRadianceTransfer(core) {
 
 /** The spec's property order, for readable output. */
 function orderDef(def) {
-  const order = ['transfer', 'bands', 'packing', 'attributes', 'environment', 'samples', 'channels', 'bounces', 'quantization', 'sampler', 'importance', 'seed'];
+  const order = ['transfer', 'bands', 'packing', 'attributes', 'environment', 'samples', 'channels', 'bounces', 'quantization', 'sampler', 'importance', 'seed', 'lights'];
   const out = {};
   for (const k of order) if (k in def) out[k] = def[k];
   for (const k of Object.keys(def)) if (!(k in out)) out[k] = def[k];
