@@ -12,8 +12,13 @@
 //!    [`RING`] pixels of it that are not bright. Its light takes what lies above that fill:
 //!    irradiance E = Σ (L − fill)·ΔΩ over the lobe (per channel, spec: "irradiance … in the
 //!    units of the coefficients"), direction the unit mean of the pixel directions weighted by
-//!    their excess luminance, angular radius that of a disc of the lobe's solid angle,
-//!    α = acos(1 − Ω/2π).
+//!    their excess luminance, angular radius that of the uniform disc with the excess's angular
+//!    spread: on a disc of radius α around d, cos θ is uniform on [cos α, 1], so
+//!    α = acos(1 − 2·m) with m the excess-weighted mean of 1 − d·ω over the lobe (each
+//!    pixel's own extent included). A lobe is a bright core in a fainter glow; the spread
+//!    follows the energy, which casts the penumbrae, where a disc of the lobe's whole solid
+//!    angle would blur the shadow of `pedestrian_overpass_1k.hdr`'s sun over 2.9° instead of
+//!    0.69° (docs/lights.md).
 //! 4. A lobe is a light when its excess carries at least [`MIN_SHARE`] of the map's power
 //!    ∫ Y dω within at most [`MAX_SOLID_ANGLE`]; the strongest `max` such lobes are taken.
 //!
@@ -45,7 +50,7 @@ pub struct Light {
     pub direction: DVec3,
     /// E = ∫ (L − fill) dω over the lobe, linear RGB.
     pub irradiance: [f64; 3],
-    /// Radius of a disc of the lobe's solid angle, radians.
+    /// Radius of the uniform disc with the excess's angular spread (module docs), radians.
     pub angular_radius: f64,
     /// The lobe's solid angle, steradians.
     pub solid_angle: f64,
@@ -195,10 +200,29 @@ fn light_of(
         solid_angle += dw;
     }
     let direction = dir.try_normalize()?;
+    // The disc with the excess's spread: on a uniform cap of radius α, cos θ is uniform on
+    // [cos α, 1], so mean(1 − cos θ) = (1 − cos α)/2. A pixel of angular size a × b spreads
+    // its own light too: 1 − cos θ ≈ θ²/2, and θ² over the pixel averages that of its
+    // centre plus (a² + b²)/12, so a source of one pixel is not a point.
+    let mut spread = 0.0;
+    for &p in &pixels {
+        let (col, row) = (p % w, p / w);
+        let excess = (luminance(env.data[p]) - luminance(fill32)).max(0.0) * d_omega[row];
+        let centre = pixel_dir(col, row, w, h);
+        // a along the row (2π/w at the pixel's latitude, cos λ = √(1 − y²)), b along a column.
+        let a = TAU / w as f64 * (1.0 - centre.y * centre.y).max(0.0).sqrt();
+        let b = PI / h as f64;
+        spread += excess * ((1.0 - centre.dot(direction)) + (a * a + b * b) / 24.0);
+    }
+    let mean_spread = if excess_power > 0.0 {
+        spread / excess_power
+    } else {
+        0.0
+    };
     Some(Light {
         direction,
         irradiance,
-        angular_radius: (1.0 - solid_angle / TAU).clamp(-1.0, 1.0).acos(),
+        angular_radius: (1.0 - 2.0 * mean_spread).clamp(-1.0, 1.0).acos(),
         solid_angle,
         share: excess_power / power,
         pixels,
@@ -262,6 +286,12 @@ mod tests {
                 l.irradiance
             );
         }
+        // The disc's radius, to a third of a pixel (0.35°).
+        assert!(
+            (l.angular_radius.to_degrees() - 0.5).abs() < 0.12,
+            "{}°",
+            l.angular_radius.to_degrees()
+        );
         // Energy: lights plus residual are the map, pixel for pixel.
         let total = |m: &EnvMap| -> [f64; 3] {
             let mut t = [0.0; 3];
@@ -302,6 +332,41 @@ mod tests {
                 assert!(err < 1e-3, "coefficient {i} channel {ch}: {err}");
             }
         }
+    }
+
+    /// A bright glow around the sun joins its lobe but carries little of its energy: the
+    /// light's radius follows the energy, not the glow's extent, so its shadows keep about the
+    /// sun's penumbrae.
+    #[test]
+    fn the_radius_follows_the_core_not_the_glow() {
+        let sun = DVec3::new(0.5, 0.6, -0.6).normalize();
+        let (core, glow) = (0.5f64.to_radians().cos(), 3.0f64.to_radians().cos());
+        let env = EnvMap::from_fn(1024, 512, |d| {
+            let c = d.dot(sun);
+            let v = if c >= core {
+                40_000.0
+            } else if c >= glow {
+                40.0
+            } else {
+                0.5
+            };
+            [v; 3]
+        });
+        let x = extract(&env, 4);
+        assert_eq!(x.lights.len(), 1);
+        let l = &x.lights[0];
+        // The lobe is the whole glow…
+        let glow_disc = TAU * (1.0 - glow);
+        assert!(
+            (l.solid_angle / glow_disc - 1.0).abs() < 0.05,
+            "{} sr vs {glow_disc}",
+            l.solid_angle
+        );
+        // …but the light is near the core: the glow's 3.5% of the excess, at up to 3°, adds
+        // its share of the second moment (a penumbra's blur), which widens the disc to about
+        // 0.73°, not to the glow's 3°.
+        let r = l.angular_radius.to_degrees();
+        assert!((0.6..0.85).contains(&r), "{r}°");
     }
 
     #[test]
