@@ -6,8 +6,8 @@
 //!   the QMC slope N^-1 drawn for reference (Owen-scrambled nets reach N^-3/4 on smooth
 //!   integrands, visibility edges pull every method toward N^-1/2… N^-3/4);
 //! * `error_bands`: SH truncation error against band count n (vs the brute-force reference,
-//!   and vs the ground truth when the report has it), with the Monte Carlo noise floors of the
-//!   SH side and of the truth;
+//!   and vs the ground truth when the report has it, with and without the map's lights taken
+//!   out of SH), with the Monte Carlo noise floors of the SH side and of the truth;
 //! * `scaling` ([`write_scaling_chart`], from the benchmark's sweeps): whole-bake time against
 //!   vertices × samples, log-log, with a slope-1 line.
 //!
@@ -527,15 +527,30 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
     let (y0, y1) = log_bounds(
         b.records
             .iter()
-            .flat_map(|r| [r.radiance_rms, r.max_vertex, r.truth_rms.unwrap_or(0.0)])
+            .flat_map(|r| {
+                [
+                    r.radiance_rms,
+                    r.max_vertex,
+                    r.truth_rms.unwrap_or(0.0),
+                    r.lit_truth_rms.unwrap_or(0.0),
+                ]
+            })
             .chain(std::iter::once(b.noise_radiance_rms))
-            .chain(b.truth.map(|t| t.noise)),
+            .chain(b.truth.map(|t| t.noise))
+            .chain(b.bake.iter().map(|d| d.truth_rms)),
     );
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!("{}: SH truncation error vs band count", report.asset),
-            ("sans-serif", 22),
+    // Headroom above the curves for the legend (about a third of the plot).
+    let y1 = y1 * (y1 / y0).powf(0.45);
+    let caption = if report.environment.is_empty() {
+        format!("{}: error vs SH band count", report.asset)
+    } else {
+        format!(
+            "{} under {}: error vs SH band count",
+            report.asset, report.environment
         )
+    };
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 20))
         .margin(14)
         .x_label_area_size(48)
         .y_label_area_size(72)
@@ -556,12 +571,21 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
         .draw()
         .map_err(|e| draw_error(&e))?;
     type Value = fn(&crate::accuracy::BandRecord) -> f64;
-    let series: [(&str, RGBColor, Value); 3] = [
+    let lit_label = b
+        .lights
+        .as_ref()
+        .map_or(String::new(), |l| match l.lights.len() {
+            0 => "… with --lights auto (no light found: the same)".to_string(),
+            1 => "… with 1 light out of SH (residual + E·t)".to_string(),
+            n => format!("… with {n} lights out of SH (residual + Σ E·t)"),
+        });
+    let series: [(&str, RGBColor, Value); 4] = [
         ("RMS over vertices", PALETTE[0], |r| r.radiance_rms),
         ("largest vertex error", PALETTE[3], |r| r.max_vertex),
         ("RMS vs the ground truth (full map)", PALETTE[2], |r| {
             r.truth_rms.unwrap_or(0.0)
         }),
+        (&lit_label, PALETTE[4], |r| r.lit_truth_rms.unwrap_or(0.0)),
     ];
     for (label, colour, value) in series {
         let pts: Vec<(f64, f64)> = b
@@ -583,6 +607,31 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
         chart
             .draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))
             .map_err(|e| draw_error(&e))?;
+    }
+    if let Some(d) = &b.bake {
+        // The default bake (its own rays, one seed) at its band count: a cross per curve.
+        let points = [
+            (d.truth_rms, PALETTE[2], "SH alone"),
+            (d.lit_truth_rms.unwrap_or(0.0), PALETTE[4], "with lights"),
+        ];
+        for (value, colour, what) in points {
+            if !(value > 0.0 && value.is_finite()) {
+                continue;
+            }
+            let style = colour.stroke_width(2);
+            chart
+                .draw_series(std::iter::once(Cross::new(
+                    (d.bands as f64, value),
+                    7,
+                    style,
+                )))
+                .map_err(|e| draw_error(&e))?
+                .label(format!(
+                    "the default bake ({} × {}), {what}",
+                    d.samples, d.strategy
+                ))
+                .legend(move |(x, y)| Cross::new((x + 11, y), 5, style));
+        }
     }
     if b.noise_radiance_rms > 0.0 {
         let style = RGBColor(0, 0, 0).stroke_width(1);

@@ -1,6 +1,7 @@
 //! The accuracy sweep (src/accuracy.rs) and its charts (src/chart.rs) on tiny generated scenes:
 //! errors fall with samples at a fitted rate, the reference is much better than what it judges,
-//! the band sweep reproduces closed forms, and the chart files are valid PNG / SVG.
+//! the band sweep reproduces closed forms, a sun taken out as a light brings three bands within 2%
+//! of the ground truth, and the chart files are valid PNG / SVG.
 //! `cargo test --release --test integration accuracy:: -- --nocapture` prints the measured numbers.
 
 use crate::common;
@@ -194,6 +195,64 @@ fn band_sweep_under_a_sun_falls_with_bands() {
     assert!(last < 0.6 * first, "{first} → {last}");
 }
 
+/// A blue sky over a brown ground with a 0.5° sun at 42° elevation carrying 64% of the power
+/// (the generated sky of src/env/lights.rs's unit tests).
+fn sunny_sky() -> (EnvMap, glam::DVec3) {
+    let sun = glam::DVec3::new(1.0, 1.0, 0.5).normalize();
+    let cos_r = 0.5f64.to_radians().cos();
+    let map = EnvMap::from_fn(1024, 512, |d| {
+        let base = if d.y > 0.0 {
+            [0.4 + 0.4 * d.y as f32, 0.6 + 0.3 * d.y as f32, 1.0]
+        } else {
+            [0.3, 0.25, 0.2]
+        };
+        if d.dot(sun) >= cos_r {
+            base.map(|b| b + 40_000.0)
+        } else {
+            base
+        }
+    });
+    (map, sun)
+}
+
+/// The goal of taking lights out: with the sun as a light (extraction, its shadowed disc
+/// transfer, the shading that adds E·t), three bands come close to the lighting itself, where
+/// SH alone is far off. A regression in any of the three moves the 3-band error.
+#[test]
+fn with_its_sun_as_a_light_the_three_band_bake_meets_the_ground_truth() {
+    let scene = box_on_plane();
+    let (map, sun) = sunny_sky();
+    let sh = env::project(&map, 3, 0.0);
+    let opts = SweepOptions {
+        strategies: vec![Strategy::from_name("sobol+cosine").expect("name")],
+        band_vertices: 24,
+        truth_samples: 16384,
+        ..quick(vec![16], 4096, 3)
+    };
+    let report = accuracy::sweep(&scene, &sh, &map, &opts).expect("sweep");
+    print!("{}", accuracy::table(&report));
+    let b = report.band_sweep.expect("band sweep");
+    let lights = b.lights.expect("lights");
+    assert_eq!(lights.lights.len(), 1);
+    let l = &lights.lights[0];
+    assert!(
+        glam::DVec3::from_array(l.direction).angle_between(sun) < 0.5f64.to_radians(),
+        "{l:?}"
+    );
+    let noise = b.truth.expect("truth").noise;
+    let r = &b.records[2];
+    let (alone, lit) = (r.truth_rms.expect("truth"), r.lit_truth_rms.expect("lit"));
+    println!("3 bands vs the truth: SH alone {alone:.4}, with the light {lit:.4}, truth noise {noise:.4}");
+    assert!(noise < 0.01, "{noise}");
+    assert!(lit < 0.02, "with the light: {lit}");
+    assert!(alone > 8.0 * lit, "SH alone {alone}, with the light {lit}");
+    // So does the bake's default transfer (512 rays, one seed), whose noise adds to it.
+    let d = b.bake.expect("default bake");
+    let (d_alone, d_lit) = (d.truth_rms, d.lit_truth_rms.expect("lit"));
+    println!("default bake: SH alone {d_alone:.4}, with the light {d_lit:.4}");
+    assert!(d_lit < 0.025 && d_alone > 6.0 * d_lit, "{d:?}");
+}
+
 #[test]
 fn bad_options_are_usage_errors() {
     let scene = box_on_plane();
@@ -331,6 +390,12 @@ fn cli_writes_json_charts_and_a_table_and_refuses_bad_arguments() {
     let run = common::shbake(&args);
     assert_eq!(run.code, 0, "{}", run.stderr);
     assert!(run.stdout.contains("sobol+cosine") && run.stdout.contains("reference:"));
+    // The default sky's sun is taken out for the second curve.
+    assert!(
+        run.stdout.contains("with lights: 1 taken out") && run.stdout.contains("the default bake"),
+        "{}",
+        run.stdout
+    );
     for name in [
         "accuracy.json",
         "error_time.png",
@@ -352,6 +417,16 @@ fn cli_writes_json_charts_and_a_table_and_refuses_bad_arguments() {
             "--strategies",
         ),
         (vec!["accuracy", &input_s, "--bands", "0"], 2, "--bands"),
+        (
+            vec!["accuracy", &input_s, "--light-samples", "0"],
+            2,
+            "--light-samples",
+        ),
+        (
+            vec!["accuracy", &input_s, "--lights", "many"],
+            2,
+            "--lights",
+        ),
         (vec!["accuracy", "missing.gltf"], 3, "missing.gltf"),
     ] {
         let run = common::shbake(&bad);

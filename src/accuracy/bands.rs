@@ -2,14 +2,16 @@
 //! non-SH quadrature of the environment map and against the ground truth (see the parent
 //! module's docs).
 
+use super::TruthInfo;
 use super::{compare, gather, radiance_truncated, rms, shadowed, vertex_errors};
-use super::{BandRecord, BandSweep, SweepOptions, TruthInfo};
+use super::{BakeCheck, BandRecord, BandSweep, LightInfo, LightsInfo, Strategy, SweepOptions};
 use crate::accel::Accel;
 use crate::env::{self, EnvMap, ShRgb};
 use crate::math::sh;
 use crate::scene::Scene;
+use crate::shading::shade_lit;
 use crate::transfer::{
-    self,
+    self, sun,
     truth::{self, Truth, TruthOptions},
 };
 use glam::{DVec3, Vec3};
@@ -78,7 +80,12 @@ pub(super) fn band_sweep(
     let exact: Vec<[f64; 3]> = brute.iter().map(|b| b.0).collect();
     let rays: u64 = brute.iter().map(|b| b.1).sum();
     let exact_rms = rms(&exact).max(f64::MIN_POSITIVE);
-    let (truth, truth_info, full_sh) = ground_truth(scene, env_map, opts, &picked, nb);
+    let sh_bands = nb.max(opts.bands);
+    let (truth, truth_info, full_sh) = ground_truth(scene, env_map, opts, &picked, sh_bands);
+    let lit = truth
+        .as_ref()
+        .filter(|_| opts.lights > 0)
+        .map(|_| Lit::of(scene, env_map, opts, &picked, sh_bands));
     let records = (1..=nb)
         .map(|n| {
             let k = n * n;
@@ -94,14 +101,48 @@ pub(super) fn band_sweep(
                     .collect();
                 t.error_of(&full).ok().map(|e| e.relative_rms)
             });
+            let lit_truth_rms = truth
+                .as_ref()
+                .zip(lit.as_ref())
+                .and_then(|(t, l)| t.error_of(&l.shade(&g, nc, k)).ok().map(|e| e.relative_rms));
             BandRecord {
                 bands: n,
                 radiance_rms: (sum / approx.len().max(1) as f64).sqrt() / exact_rms,
                 max_vertex: max / exact_rms,
                 truth_rms,
+                lit_truth_rms,
             }
         })
         .collect();
+    let bake_check = truth.as_ref().map(|t| {
+        let nb = opts.bands;
+        let strategy = Strategy {
+            sampler: transfer::DEFAULT_SAMPLER,
+            importance: transfer::DEFAULT_IMPORTANCE,
+        };
+        let o = shadowed(nb, strategy, transfer::DEFAULT_SAMPLES, opts.seed);
+        let d = transfer::bake_vertices(
+            scene,
+            &o,
+            &|g| mask.get(g as usize).copied().unwrap_or(false),
+            &|_| {},
+        );
+        let (k, d) = (nb * nb, gather(&d, &picked, nb * nb));
+        let full: Vec<[f64; 3]> = d
+            .chunks_exact(k)
+            .map(|v| radiance_truncated(v, &full_sh, k))
+            .collect();
+        BakeCheck {
+            bands: nb,
+            samples: transfer::DEFAULT_SAMPLES,
+            strategy: strategy.name(),
+            truth_rms: t.error_of(&full).map_or(f64::NAN, |e| e.relative_rms),
+            lit_truth_rms: lit
+                .as_ref()
+                .and_then(|l| t.error_of(&l.shade(&d, k, k)).ok())
+                .map(|e| e.relative_rms),
+        }
+    });
     let noise = compare(&g1, &g2, nc, &env_sh, exact_rms).radiance_rms / 2.0;
     BandSweep {
         vertices: picked.len(),
@@ -113,6 +154,84 @@ pub(super) fn band_sweep(
         seconds: started.elapsed().as_secs_f64(),
         records,
         truth: truth_info,
+        lights: lit.map(|l| l.info),
+        bake: bake_check,
+    }
+}
+
+/// The lighting of the curve with lights: the map's lights taken out as `bake --lights`
+/// takes them, the residual projected at full resolution and each light's shadowed disc
+/// transfer at the picked vertices (module docs, "With lights").
+struct Lit {
+    residual: ShRgb,
+    /// E_j of every light, RGB.
+    irradiance: Vec<[f64; 3]>,
+    /// t of every picked vertex (outer) and light (inner).
+    transfer: Vec<Vec<f64>>,
+    info: LightsInfo,
+}
+
+impl Lit {
+    fn of(
+        scene: &Scene,
+        env_map: &EnvMap,
+        opts: &SweepOptions,
+        picked: &[usize],
+        bands: usize,
+    ) -> Self {
+        let started = Instant::now();
+        let x = env::lights::extract(env_map, opts.lights);
+        let residual = env::project(&x.residual, bands, 0.0);
+        let mut transfer = vec![Vec::with_capacity(x.lights.len()); picked.len()];
+        for (j, l) in x.lights.iter().enumerate() {
+            // As the bake seeds light j: its seed plus the light's place in the list.
+            let seed = opts.seed.wrapping_add(j as u64);
+            let t = sun::bake(
+                scene,
+                l.direction,
+                l.angular_radius,
+                opts.light_samples,
+                seed,
+                true,
+            );
+            let all: Vec<f32> = t.into_iter().flatten().collect();
+            for (out, &g) in transfer.iter_mut().zip(picked) {
+                out.push(all.get(g).map_or(0.0, |&v| f64::from(v)));
+            }
+        }
+        let info = LightsInfo {
+            lights: x
+                .lights
+                .iter()
+                .map(|l| LightInfo {
+                    direction: l.direction.to_array(),
+                    angular_radius: l.angular_radius,
+                    irradiance: l.irradiance,
+                    share: l.share,
+                })
+                .collect(),
+            samples: opts.light_samples,
+            seconds: started.elapsed().as_secs_f64(),
+        };
+        Lit {
+            irradiance: x.lights.iter().map(|l| l.irradiance).collect(),
+            residual,
+            transfer,
+            info,
+        }
+    }
+
+    /// Σ_{i<k} L'_i·g_i + Σ_j E_j·t_j of every vertex of `g` (`nc` coefficients each, in the
+    /// order of the picked vertices): [`crate::shading::shade_lit`] of the values a baked
+    /// asset stores.
+    fn shade(&self, g: &[f64], nc: usize, k: usize) -> Vec<[f64; 3]> {
+        g.chunks_exact(nc)
+            .zip(&self.transfer)
+            .map(|(v, t)| {
+                let stored: Vec<f64> = v[..k].iter().chain(t).copied().collect();
+                shade_lit(&stored, 1, k, &self.residual.coeffs, &self.irradiance)
+            })
+            .collect()
     }
 }
 

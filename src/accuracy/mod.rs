@@ -38,6 +38,21 @@
 //! multiple importance sampling, [`SweepOptions::truth_samples`] directions per technique), as
 //! [`crate::shading::ErrorSum::relative_rms`]: √(Σ_{v,c} (E_n − S)² / Σ_{v,c} S²). The truth's
 //! own noise, √(Σ σ² / Σ S²), is reported beside it ([`TruthInfo::noise`]).
+//!
+//! **With lights.** The same comparison with the map's small bright sources taken out as
+//! `bake --lights auto` takes them ([`crate::env::lights::extract`] of the unrotated map, at
+//! most [`SweepOptions::lights`]): E_n = Σ_{i<n²} L'_i·g_i + Σ_j E_j·t_j
+//! ([`crate::shading::shade_lit`]), L' the residual projected from the full-resolution map,
+//! t_j the shadowed disc transfer of light j ([`crate::transfer::sun::bake`],
+//! [`SweepOptions::light_samples`] rays). The truth is the same one, over the full map: lights
+//! plus residual are the map pixel for pixel, so any difference is the bake's error.
+//! A map without such a source has no light, and the two curves coincide.
+//!
+//! **The default bake.** Both comparisons once more for the transfer `shbake bake` writes by
+//! default ([`crate::transfer::DEFAULT_SAMPLES`] rays of [`crate::transfer::DEFAULT_SAMPLER`]
+//! with cosine importance, one seed, [`SweepOptions::bands`] bands): the curves above use the
+//! two-seed reference transfer, so they hold truncation error only; this one adds the bake's
+//! own Monte Carlo noise ([`BakeCheck`]).
 
 use crate::env::{EnvMap, ShRgb};
 use crate::error::{Error, Result};
@@ -128,6 +143,12 @@ pub struct SweepOptions {
     /// Directions per technique and vertex of the band sweep's ground truth
     /// ([`crate::transfer::truth`], on the full-resolution map); 0 skips it.
     pub truth_samples: usize,
+    /// Lights taken out of the map for the curve with lights (as `bake --lights N`; the
+    /// default is `--lights auto`'s [`crate::env::lights::AUTO_MAX`]); 0 skips that curve. Only
+    /// with the ground truth.
+    pub lights: usize,
+    /// Rays per vertex and light of the lights' disc transfer (`bake --light-samples`).
+    pub light_samples: usize,
 }
 
 impl Default for SweepOptions {
@@ -149,6 +170,8 @@ impl Default for SweepOptions {
             band_vertices: 96,
             band_env_width: 512,
             truth_samples: crate::transfer::truth::DEFAULT_TRUTH_SAMPLES,
+            lights: crate::env::lights::AUTO_MAX,
+            light_samples: crate::bake::DEFAULT_LIGHT_SAMPLES,
         }
     }
 }
@@ -207,6 +230,48 @@ pub struct BandRecord {
     /// truth was skipped (and in reports written before it existed).
     #[serde(default)]
     pub truth_rms: Option<f64>,
+    /// The same with the lights taken out (module docs, "With lights"): the residual's E_n
+    /// plus Σ_j E_j·t_j against the same truth; `None` when that curve was skipped.
+    #[serde(default)]
+    pub lit_truth_rms: Option<f64>,
+}
+
+/// One light of the curve with lights, as [`crate::env::lights::extract`] found it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LightInfo {
+    /// Unit direction towards the light, glTF axes.
+    pub direction: [f64; 3],
+    /// Radians.
+    pub angular_radius: f64,
+    /// Linear RGB, in the units of the map.
+    pub irradiance: [f64; 3],
+    /// Share of the map's power.
+    pub share: f64,
+}
+
+/// The lights of the curve with lights and the cost of their transfer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LightsInfo {
+    /// Strongest first; empty when the map has no such source (then the curves coincide).
+    pub lights: Vec<LightInfo>,
+    /// Rays per vertex and light.
+    pub samples: usize,
+    /// Wall time of the extraction, the residual's projection and the lights' transfer.
+    pub seconds: f64,
+}
+
+/// The default bake's error against the ground truth (module docs, "The default bake").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BakeCheck {
+    pub bands: usize,
+    /// [`crate::transfer::DEFAULT_SAMPLES`].
+    pub samples: usize,
+    /// [`Strategy::name`] of the bake's default sampler and importance.
+    pub strategy: String,
+    /// Σ L_i·g_i of the whole map's projection against the truth.
+    pub truth_rms: f64,
+    /// With the lights taken out (`None` when the curve with lights was skipped).
+    pub lit_truth_rms: Option<f64>,
 }
 
 /// The band sweep's ground truth (see the module docs).
@@ -241,6 +306,12 @@ pub struct BandSweep {
     /// The ground truth the records' `truth_rms` compare with (`None` when skipped).
     #[serde(default)]
     pub truth: Option<TruthInfo>,
+    /// The lights of the records' `lit_truth_rms` (`None` when that curve was skipped).
+    #[serde(default)]
+    pub lights: Option<LightsInfo>,
+    /// The default bake against the same truth (`None` without the truth).
+    #[serde(default)]
+    pub bake: Option<BakeCheck>,
 }
 
 /// Everything [`sweep`] measured.

@@ -157,14 +157,47 @@ pub fn table(report: &Report) -> String {
                 t.noise
             );
         }
+        if let Some(l) = &b.lights {
+            let _ = write!(
+                s,
+                "  with lights: {} taken out ({} rays per vertex and light, {:.2} s)",
+                l.lights.len(),
+                l.samples,
+                l.seconds
+            );
+            for x in &l.lights {
+                let d = glam::DVec3::from_array(x.direction);
+                let _ = write!(
+                    s,
+                    "; elevation {:.2}°, radius {:.2}°, {:.1}% of the power",
+                    d.y.clamp(-1.0, 1.0).asin().to_degrees(),
+                    x.angular_radius.to_degrees(),
+                    100.0 * x.share
+                );
+            }
+            let _ = writeln!(s);
+        }
         for r in &b.records {
             let truth = r
                 .truth_rms
                 .map_or(String::new(), |t| format!(", vs truth {t:.3e}"));
+            let lit = r
+                .lit_truth_rms
+                .map_or(String::new(), |t| format!(", with lights {t:.3e}"));
             let _ = writeln!(
                 s,
-                "  n = {:>2}: radiance RMS {:.3e}, max vertex {:.3e}{truth}",
+                "  n = {:>2}: radiance RMS {:.3e}, max vertex {:.3e}{truth}{lit}",
                 r.bands, r.radiance_rms, r.max_vertex
+            );
+        }
+        if let Some(d) = &b.bake {
+            let lit = d
+                .lit_truth_rms
+                .map_or(String::new(), |t| format!(", with lights {t:.3e}"));
+            let _ = writeln!(
+                s,
+                "  the default bake ({} bands, {} × {}): vs truth {:.3e}{lit}",
+                d.bands, d.samples, d.strategy, d.truth_rms
             );
         }
     }

@@ -38,6 +38,16 @@ pub(super) fn run_accuracy(args: &AccuracyArgs) -> Result<()> {
             "--reference-samples: must be at most 67108864".into(),
         ));
     }
+    if args.light_samples == 0 || args.light_samples > 1 << 24 {
+        return Err(Error::Usage(
+            "--light-samples: must be between 1 and 16777216".into(),
+        ));
+    }
+    let lights = match args.lights {
+        shbake::bake::LightChoice::Off => 0,
+        shbake::bake::LightChoice::Auto => env::lights::AUTO_MAX,
+        shbake::bake::LightChoice::Count(n) => n,
+    };
     let strategies = if args.strategies.is_empty() {
         Strategy::all()
     } else {
@@ -79,6 +89,8 @@ pub(super) fn run_accuracy(args: &AccuracyArgs) -> Result<()> {
         max_bands: args.max_bands,
         band_vertices: args.band_vertices,
         truth_samples: args.truth_samples,
+        lights,
+        light_samples: args.light_samples,
         ..SweepOptions::default()
     };
     let mut report = accuracy::sweep(&scene, &sh, &map, &opts)?;

@@ -550,6 +550,14 @@ struct AccuracyArgs {
     /// itself over the full map, by multiple importance sampling; 0: skip it).
     #[arg(long = "truth-samples", default_value_t = shbake::transfer::truth::DEFAULT_TRUTH_SAMPLES)]
     truth_samples: usize,
+    /// The band sweep's second curve against the ground truth: the map's small bright sources
+    /// taken out as `bake --lights` takes them (`auto`, a count N, or `off` to skip the curve),
+    /// the residual in SH and the lights' shadowed disc transfer added.
+    #[arg(long, default_value = "auto", value_parser = parse_lights)]
+    lights: shbake::bake::LightChoice,
+    /// Rays per vertex and light over the light's disc (as `bake --light-samples`).
+    #[arg(long = "light-samples", default_value_t = shbake::bake::DEFAULT_LIGHT_SAMPLES)]
+    light_samples: usize,
     /// Measure at most this many vertices (every k-th; 0: all). The whole scene still occludes.
     #[arg(long = "vertices", default_value_t = 0)]
     max_vertices: usize,
