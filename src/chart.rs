@@ -533,11 +533,13 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
                     r.max_vertex,
                     r.truth_rms.unwrap_or(0.0),
                     r.lit_truth_rms.unwrap_or(0.0),
+                    r.residual_rms.unwrap_or(0.0),
                 ]
             })
             .chain(std::iter::once(b.noise_radiance_rms))
             .chain(b.truth.map(|t| t.noise))
-            .chain(b.bake.iter().map(|d| d.truth_rms)),
+            .chain(b.bake.iter().map(|d| d.truth_rms))
+            .chain(b.lights.iter().filter_map(|l| l.light_rms)),
     );
     // Headroom above the curves for the legend (about a third of the plot).
     let y1 = y1 * (y1 / y0).powf(0.45);
@@ -607,6 +609,38 @@ fn draw_bands<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, report: &Report
         chart
             .draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))
             .map_err(|e| draw_error(&e))?;
+    }
+    // The two terms of the curve with lights, each against its part of the truth.
+    let purple = PALETTE[4].stroke_width(1);
+    let residual: Vec<(f64, f64)> = b
+        .records
+        .iter()
+        .filter_map(|r| r.residual_rms.map(|e| (r.bands as f64, e)))
+        .filter(|p| p.1 > 0.0)
+        .collect();
+    if !residual.is_empty() {
+        chart
+            .draw_series(DashedLineSeries::new(residual, 6, 4, purple))
+            .map_err(|e| draw_error(&e))?
+            .label("   of which the residual's SH term")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], purple));
+    }
+    if let Some(e) = b
+        .lights
+        .as_ref()
+        .and_then(|l| l.light_rms)
+        .filter(|&e| e > 0.0)
+    {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(0.5, e), (nmax as f64 + 0.5, e)],
+                1,
+                4,
+                purple,
+            ))
+            .map_err(|e| draw_error(&e))?
+            .label("   of which the lights' E·t")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], purple));
     }
     if let Some(d) = &b.bake {
         // The default bake (its own rays, one seed) at its band count: a cross per curve.

@@ -246,6 +246,12 @@ fn with_its_sun_as_a_light_the_three_band_bake_meets_the_ground_truth() {
     assert!(noise < 0.01, "{noise}");
     assert!(lit < 0.02, "with the light: {lit}");
     assert!(alone > 8.0 * lit, "SH alone {alone}, with the light {lit}");
+    // Each term against its part of the truth (the truth of the sun's excess alone, and the
+    // rest): both small, so neither hides a fault of the other.
+    let light = lights.light_rms.expect("light term");
+    let residual = r.residual_rms.expect("residual term");
+    println!("of which the light's E·t {light:.4}, the residual's SH {residual:.4}");
+    assert!(light < 0.003 && residual < 0.02, "{light} {residual}");
     // So does the bake's default transfer (512 rays, one seed), whose noise adds to it.
     let d = b.bake.expect("default bake");
     let (d_alone, d_lit) = (d.truth_rms, d.lit_truth_rms.expect("lit"));

@@ -85,7 +85,7 @@ pub(super) fn band_sweep(
     let lit = truth
         .as_ref()
         .filter(|_| opts.lights > 0)
-        .map(|_| Lit::of(scene, env_map, opts, &picked, sh_bands));
+        .map(|t| Lit::of(scene, env_map, opts, &picked, sh_bands, t));
     let records = (1..=nb)
         .map(|n| {
             let k = n * n;
@@ -111,6 +111,7 @@ pub(super) fn band_sweep(
                 max_vertex: max / exact_rms,
                 truth_rms,
                 lit_truth_rms,
+                residual_rms: lit.as_ref().and_then(|l| l.residual_error(&g, nc, k)),
             }
         })
         .collect();
@@ -168,6 +169,9 @@ struct Lit {
     irradiance: Vec<[f64; 3]>,
     /// t of every picked vertex (outer) and light (inner).
     transfer: Vec<Vec<f64>>,
+    /// Per picked vertex, the truth S − S_x of the residual and Σ S² of the whole truth
+    /// (`None` when no light was found).
+    split: Option<(Vec<[f64; 3]>, f64)>,
     info: LightsInfo,
 }
 
@@ -178,6 +182,7 @@ impl Lit {
         opts: &SweepOptions,
         picked: &[usize],
         bands: usize,
+        truth: &Truth,
     ) -> Self {
         let started = Instant::now();
         let x = env::lights::extract(env_map, opts.lights);
@@ -199,7 +204,47 @@ impl Lit {
                 out.push(all.get(g).map_or(0.0, |&v| f64::from(v)));
             }
         }
+        let irradiance: Vec<[f64; 3]> = x.lights.iter().map(|l| l.irradiance).collect();
+        let excess = EnvMap {
+            data: env_map
+                .data
+                .iter()
+                .zip(&x.residual.data)
+                .map(|(m, r)| [m[0] - r[0], m[1] - r[1], m[2] - r[2]])
+                .collect(),
+            ..x.residual.clone()
+        };
+        let o = TruthOptions {
+            samples: opts.truth_samples,
+            seed: opts.seed,
+            ..TruthOptions::default()
+        };
+        // `band_sweep` validated the map and picked scene vertices: this cannot fail.
+        let split = (!x.lights.is_empty())
+            .then(|| truth::ground_truth(scene, &excess, picked, &o).ok())
+            .flatten()
+            .map(|sx| {
+                let whole: f64 = truth
+                    .values
+                    .iter()
+                    .flat_map(|v| v.radiance)
+                    .map(|s| s * s)
+                    .sum();
+                let light: Vec<[f64; 3]> = transfer
+                    .iter()
+                    .map(|t| lights_term(t, &irradiance))
+                    .collect();
+                let light_rms = share(&light, sx.values.iter().map(|v| v.radiance), whole);
+                let rest = truth
+                    .values
+                    .iter()
+                    .zip(&sx.values)
+                    .map(|(s, x)| [0, 1, 2].map(|c| s.radiance[c] - x.radiance[c]))
+                    .collect();
+                (rest, whole, light_rms)
+            });
         let info = LightsInfo {
+            light_rms: split.as_ref().map(|s| s.2),
             lights: x
                 .lights
                 .iter()
@@ -214,11 +259,23 @@ impl Lit {
             seconds: started.elapsed().as_secs_f64(),
         };
         Lit {
-            irradiance: x.lights.iter().map(|l| l.irradiance).collect(),
+            irradiance,
             residual,
             transfer,
+            split: split.map(|(rest, whole, _)| (rest, whole)),
             info,
         }
+    }
+
+    /// The residual's Σ_{i<k} L'_i·g_i against its part of the truth, as a share of the whole
+    /// (`None` without lights).
+    fn residual_error(&self, g: &[f64], nc: usize, k: usize) -> Option<f64> {
+        let (rest, whole) = self.split.as_ref()?;
+        let sh: Vec<[f64; 3]> = g
+            .chunks_exact(nc)
+            .map(|v| radiance_truncated(v, &self.residual, k))
+            .collect();
+        Some(share(&sh, rest.iter().copied(), *whole))
     }
 
     /// Σ_{i<k} L'_i·g_i + Σ_j E_j·t_j of every vertex of `g` (`nc` coefficients each, in the
@@ -232,6 +289,25 @@ impl Lit {
                 shade_lit(&stored, 1, k, &self.residual.coeffs, &self.irradiance)
             })
             .collect()
+    }
+}
+
+/// Σ_j E_j·t_j of one vertex.
+fn lights_term(t: &[f64], irradiance: &[[f64; 3]]) -> [f64; 3] {
+    shade_lit(t, 1, 0, &[], irradiance)
+}
+
+/// √(Σ_{v,c} (a − b)² / whole) for `whole` = Σ S² of the truth that `b` is a part of.
+fn share(a: &[[f64; 3]], b: impl Iterator<Item = [f64; 3]>, whole: f64) -> f64 {
+    let e: f64 = a
+        .iter()
+        .zip(b)
+        .flat_map(|(x, y)| (0..3).map(move |c| (x[c] - y[c]).powi(2)))
+        .sum();
+    if whole > 0.0 {
+        (e / whole).sqrt()
+    } else {
+        0.0
     }
 }
 

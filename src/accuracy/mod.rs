@@ -48,6 +48,13 @@
 //! plus residual are the map pixel for pixel, so any difference is the bake's error.
 //! A map without such a source has no light, and the two curves coincide.
 //!
+//! The truth is linear in the map, so it splits as the map does: S = S_x + (S − S_x), S_x the
+//! truth of the lights' excess alone (the map minus the residual; one more truth, same
+//! directions per technique). The error of each term against its part, as a share of the
+//! whole, √(Σ (E·t − S_x)² / Σ S²) ([`LightsInfo::light_rms`]) and √(Σ (E'_n − (S − S_x))² /
+//! Σ S²) ([`BandRecord::residual_rms`], E'_n the residual's SH product), says which one a
+//! remaining error comes from.
+//!
 //! **The default bake.** Both comparisons once more for the transfer `shbake bake` writes by
 //! default ([`crate::transfer::DEFAULT_SAMPLES`] rays of [`crate::transfer::DEFAULT_SAMPLER`]
 //! with cosine importance, one seed, [`SweepOptions::bands`] bands): the curves above use the
@@ -234,6 +241,10 @@ pub struct BandRecord {
     /// plus Σ_j E_j·t_j against the same truth; `None` when that curve was skipped.
     #[serde(default)]
     pub lit_truth_rms: Option<f64>,
+    /// The residual's SH term alone against its part of the truth, S − S_x, as a share of the
+    /// whole truth (module docs); `None` without lights.
+    #[serde(default)]
+    pub residual_rms: Option<f64>,
 }
 
 /// One light of the curve with lights, as [`crate::env::lights::extract`] found it.
@@ -256,7 +267,12 @@ pub struct LightsInfo {
     pub lights: Vec<LightInfo>,
     /// Rays per vertex and light.
     pub samples: usize,
-    /// Wall time of the extraction, the residual's projection and the lights' transfer.
+    /// The lights' term Σ_j E_j·t_j alone against the truth of their excess S_x, as a share of
+    /// the whole truth (module docs); `None` when no light was found.
+    #[serde(default)]
+    pub light_rms: Option<f64>,
+    /// Wall time of the extraction, the residual's projection, the lights' transfer and the
+    /// truth of their excess.
     pub seconds: f64,
 }
 

@@ -175,6 +175,12 @@ pub fn table(report: &Report) -> String {
                     100.0 * x.share
                 );
             }
+            if let Some(e) = l.light_rms {
+                let _ = write!(
+                    s,
+                    "; the lights' E·t alone vs the truth of their excess {e:.3e} (of the whole)"
+                );
+            }
             let _ = writeln!(s);
         }
         for r in &b.records {
@@ -184,9 +190,12 @@ pub fn table(report: &Report) -> String {
             let lit = r
                 .lit_truth_rms
                 .map_or(String::new(), |t| format!(", with lights {t:.3e}"));
+            let residual = r
+                .residual_rms
+                .map_or(String::new(), |t| format!(" (residual alone {t:.3e})"));
             let _ = writeln!(
                 s,
-                "  n = {:>2}: radiance RMS {:.3e}, max vertex {:.3e}{truth}{lit}",
+                "  n = {:>2}: radiance RMS {:.3e}, max vertex {:.3e}{truth}{lit}{residual}",
                 r.bands, r.radiance_rms, r.max_vertex
             );
         }
