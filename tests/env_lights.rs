@@ -584,6 +584,9 @@ fn the_residual_sky_does_not_ring() {
             "{n} bands: minimum radiance {with_sun:.4} with the sun in SH, {rest:.4} without"
         );
         assert!(with_sun < 0.0, "{n} bands: {with_sun}");
-        assert!(rest >= with_sun / 20.0, "{n} bands: {rest} against {with_sun}");
+        assert!(
+            rest >= with_sun / 20.0,
+            "{n} bands: {rest} against {with_sun}"
+        );
     }
 }
