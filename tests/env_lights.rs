@@ -69,6 +69,17 @@ fn options(kind: TransferKind, mode: LightsMode) -> BakeOptions {
     }
 }
 
+/// `o` with everything kept in SH (`--lights off`).
+fn without_lights(o: &BakeOptions) -> BakeOptions {
+    BakeOptions {
+        lights: LightOptions {
+            choice: LightChoice::Off,
+            ..o.lights
+        },
+        ..o.clone()
+    }
+}
+
 fn plane(dir: &Path) -> PathBuf {
     let input = dir.join("plane.glb");
     shbake::samples::write_glb(
@@ -171,18 +182,7 @@ fn residual_plus_light_is_the_map() {
     let off = d.path().join("off.glb");
     let o = options(TransferKind::Unshadowed, LightsMode::Baked);
     bake(&input, &on, &env, &o);
-    bake(
-        &input,
-        &off,
-        &env,
-        &BakeOptions {
-            lights: LightOptions {
-                choice: LightChoice::Off,
-                ..o.lights
-            },
-            ..o.clone()
-        },
-    );
+    bake(&input, &off, &env, &without_lights(&o));
     let (a, b) = (
         root_env(&common::read_doc(&on)),
         root_env(&common::read_doc(&off)),
@@ -316,18 +316,7 @@ fn a_soft_sky_keeps_everything_in_sh() {
     let (a, b) = (d.path().join("a.glb"), d.path().join("b.glb"));
     let r = bake(&input, &a, &env, &o);
     assert!(r.lights.iter().all(Vec::is_empty));
-    bake(
-        &input,
-        &b,
-        &env,
-        &BakeOptions {
-            lights: LightOptions {
-                choice: LightChoice::Off,
-                ..o.lights
-            },
-            ..o.clone()
-        },
-    );
+    bake(&input, &b, &env, &without_lights(&o));
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
 }
 
@@ -462,18 +451,7 @@ fn the_image_based_light_keeps_the_sun() {
     };
     let (a, b) = (d.path().join("a.gltf"), d.path().join("b.gltf"));
     bake(&input, &a, &env, &o);
-    bake(
-        &input,
-        &b,
-        &env,
-        &BakeOptions {
-            lights: LightOptions {
-                choice: LightChoice::Off,
-                ..o.lights
-            },
-            ..o.clone()
-        },
-    );
+    bake(&input, &b, &env, &without_lights(&o));
     let ibl = |p: &Path| {
         common::json_of(p)["extensions"]["EXT_lights_image_based"]["lights"][0]
             ["irradianceCoefficients"]

@@ -54,6 +54,17 @@ pub(super) fn object_mut<'v>(v: &'v mut Value, key: &str) -> Option<&'v mut Map<
         .as_object_mut()
 }
 
+/// glTF scene `scene`, or the asset's default scene (`scene`, else 0) when `None`.
+pub(super) fn scene_or_default(json: &Value, scene: Option<usize>) -> usize {
+    scene
+        .or_else(|| {
+            json.get("scene")
+                .and_then(Value::as_u64)
+                .map(|s| s as usize)
+        })
+        .unwrap_or(0)
+}
+
 /// Adds `name` to `extensionsUsed` unless it is listed already.
 pub(super) fn mark_used(json: &mut Value, name: &str) -> Result<()> {
     let used = array_mut(json, "extensionsUsed")?;

@@ -65,14 +65,7 @@ impl Doc<'_> {
             "extras": { IBL_MARKER.0: IBL_MARKER.1 },
         });
         let light_index = self.push_light(value)?;
-        let scene = scene
-            .or_else(|| {
-                self.json
-                    .get("scene")
-                    .and_then(Value::as_u64)
-                    .map(|s| s as usize)
-            })
-            .unwrap_or(0);
+        let scene = super::doc::scene_or_default(&self.json, scene);
         let path = self.asset.path.clone();
         match self.json.get_mut("scenes").and_then(|s| s.get_mut(scene)) {
             Some(sc) => {

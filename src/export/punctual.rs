@@ -121,14 +121,7 @@ impl Doc<'_> {
             return Ok(());
         }
         let path = self.asset.path.clone();
-        let scene = scene
-            .or_else(|| {
-                self.json
-                    .get("scene")
-                    .and_then(Value::as_u64)
-                    .map(|s| s as usize)
-            })
-            .unwrap_or(0);
+        let scene = super::doc::scene_or_default(&self.json, scene);
         let mut reusable = reusable.into_iter();
         for (k, &j) in lights.iter().enumerate() {
             let l = &env.lights[j];
