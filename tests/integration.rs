@@ -12,6 +12,7 @@ mod accel;
 mod accuracy;
 mod adaptive;
 mod browser;
+mod buried;
 mod cli;
 mod corpus;
 mod engine;

@@ -37,20 +37,17 @@ pub(super) fn band_sweep(
     let nc = sh::num_coeffs(nb);
     let map = downsample(env_map, opts.band_env_width.max(8));
     let env_sh = env::project(&map, nb, 0.0);
-    let transfer::RayVertices {
-        positions,
-        triangles,
-        normals,
-        starts,
-    } = transfer::RayVertices::of(scene);
-    let usable: Vec<usize> = (0..starts.len())
-        .filter(|&g| starts[g].is_finite() && unit(normals[g]).is_some())
+    // A ray start is finite exactly when its vertex's position is (`transfer::ray_starts`).
+    let (positions, _) = transfer::world_mesh(scene);
+    let normals = transfer::world_normals(scene);
+    let usable: Vec<usize> = (0..positions.len())
+        .filter(|&g| positions[g].is_finite() && unit(normals[g]).is_some())
         .collect();
     let count = opts.band_vertices.clamp(1, usable.len().max(1));
     let picked: Vec<usize> = (0..count)
         .filter_map(|k| usable.get(k * usable.len() / count).copied())
         .collect();
-    let mut mask = vec![false; starts.len()];
+    let mut mask = vec![false; positions.len()];
     for &g in &picked {
         mask[g] = true;
     }
@@ -67,7 +64,8 @@ pub(super) fn band_sweep(
     let (g1, g2) = (bake(seeds[0]), bake(seeds[1]));
     let g: Vec<f64> = g1.iter().zip(&g2).map(|(a, b)| 0.5 * (a + b)).collect();
 
-    let accel = Accel::build(&positions, &triangles);
+    let transfer::RayVertices { starts, accel, .. } =
+        transfer::RayVertices::of(scene, u64::MAX, &|g| mask[g as usize]);
     let table = PixelTable::new(&map);
     let brute: Vec<([f64; 3], u64)> = picked
         .par_iter()

@@ -57,3 +57,11 @@ pub struct Scene {
     pub placements: Vec<Placement>,
     pub skipped: Vec<Skipped>,
 }
+
+impl Scene {
+    /// Vertices of every placement together: the length of the world mesh a bake traces.
+    #[must_use]
+    pub fn vertex_count(&self) -> usize {
+        self.placements.iter().map(|p| p.positions.len()).sum()
+    }
+}

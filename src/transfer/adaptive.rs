@@ -314,12 +314,11 @@ pub fn bake_adaptive(
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
     let RayVertices {
-        positions,
-        triangles,
         normals,
         starts,
-    } = RayVertices::of(scene);
-    let accel = Accel::build(&positions, &triangles);
+        accel,
+        ..
+    } = RayVertices::of(scene, u64::MAX, &|_| true);
     // An even block count ≥ 2 (blocks merge pairwise when a round doubles the points).
     let r = a.replicas.max(2).div_ceil(2) * 2;
     let nv = starts.len();

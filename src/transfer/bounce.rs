@@ -175,12 +175,16 @@ pub fn bake_interreflected(
     };
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
+    // Bounce 0's time counts from here: the ray vertices (mesh, BVH, buried rule) and the trace.
+    let t0 = Instant::now();
     let RayVertices {
         positions,
         triangles,
         normals,
         starts: origins,
-    } = RayVertices::of(scene);
+        accel,
+        ..
+    } = RayVertices::of(scene, u64::MAX, &|_| true);
 
     let (albedo, tri_double_sided) = surface_arrays(scene, surfaces);
     let coloured = albedo.iter().any(|a| a[0] != a[1] || a[1] != a[2]);
@@ -188,8 +192,6 @@ pub fn bake_interreflected(
     let stride = nc * ch;
 
     // Bounce 0: trace, keep hits.
-    let t0 = Instant::now();
-    let accel = Accel::build(&positions, &triangles);
     let geo = Geometry {
         accel: &accel,
         positions: &positions,

@@ -569,14 +569,20 @@ pub fn bake_vertices(
 ) -> Transfer {
     let basis = Basis::new(opts.bands);
     let nc = basis.len();
-    let (positions, triangles) = world_mesh(scene);
-    let normals = world_normals(scene);
-    let (accel, starts) = match opts.kind {
-        TransferKind::Unshadowed => (None, positions),
+    let (accel, starts, normals) = match opts.kind {
+        TransferKind::Unshadowed => {
+            let (positions, _) = world_mesh(scene);
+            (None, positions, world_normals(scene))
+        }
         TransferKind::Shadowed => {
-            let starts = ray_starts(&positions, &normals, &triangles);
-            let rays = starts.len() as u64 * opts.samples as u64;
-            (Some(Accel::build_for(&positions, &triangles, rays)), starts)
+            let rays = scene.vertex_count() as u64 * opts.samples as u64;
+            let RayVertices {
+                normals,
+                starts,
+                accel,
+                ..
+            } = RayVertices::of(scene, rays, select);
+            (Some(accel), starts, normals)
         }
         TransferKind::Interreflected => return bake_interreflected(scene, None, opts, progress),
     };
@@ -618,7 +624,8 @@ pub fn bake_vertices(
 }
 
 /// Every vertex of a scene as the ray tracer sees it: the world mesh ([`world_mesh`] order), the
-/// vertex normals ([`world_normals`]) and where each vertex's rays start ([`ray_starts`]). What
+/// vertex normals ([`world_normals`]), the BVH over the mesh, and where each vertex's rays start:
+/// [`ray_starts`], then moved out of other geometry for a vertex buried in it ([`buried`]). What
 /// every ray-traced estimate (shadowed, adaptive, interreflected, disc light, ground truth, the
 /// accuracy sweep) starts from, so that they agree on each vertex's rays.
 pub(crate) struct RayVertices {
@@ -626,18 +633,50 @@ pub(crate) struct RayVertices {
     pub(crate) triangles: Vec<[u32; 3]>,
     pub(crate) normals: Vec<Vec3>,
     pub(crate) starts: Vec<Vec3>,
+    /// [`Accel::build_for`] of the mesh: the one ray tracer of the caller and of the rule.
+    pub(crate) accel: Accel,
+    /// What the buried-vertex rule found among the selected vertices.
+    pub(crate) buried: buried::Census,
 }
 
 impl RayVertices {
-    pub(crate) fn of(scene: &Scene) -> Self {
+    /// The ray vertices of `scene` for a caller that traces about `rays` rays
+    /// ([`Accel::build_for`]; `u64::MAX` when unknown) from the vertices whose global index
+    /// satisfies `select`. Only those are tested by the buried-vertex rule; the others keep
+    /// their [`ray_starts`]. A selected vertex's start depends only on the scene, never on
+    /// `select`, `rays` or the thread count.
+    pub(crate) fn of(scene: &Scene, rays: u64, select: &(dyn Fn(u64) -> bool + Sync)) -> Self {
+        Self::with_reach(scene, rays, select, buried::REACH)
+    }
+
+    /// [`RayVertices::of`] with the rule's probe reach `reach_rel` (relative to the scene
+    /// extent), for the measurement of [`buried::census`].
+    pub(crate) fn with_reach(
+        scene: &Scene,
+        rays: u64,
+        select: &(dyn Fn(u64) -> bool + Sync),
+        reach_rel: f32,
+    ) -> Self {
         let (positions, triangles) = world_mesh(scene);
         let normals = world_normals(scene);
-        let starts = ray_starts(&positions, &normals, &triangles);
+        let mut starts = ray_starts(&positions, &normals, &triangles);
+        let accel = Accel::build_for(&positions, &triangles, rays);
+        let buried = buried::relocate(
+            &accel,
+            &positions,
+            &normals,
+            &triangles,
+            &mut starts,
+            select,
+            reach_rel,
+        );
         RayVertices {
             positions,
             triangles,
             normals,
             starts,
+            accel,
+            buried,
         }
     }
 }
@@ -648,7 +687,7 @@ const CREASE_NUDGE: f32 = 1e-3;
 
 /// |cos| between a face normal and a vertex normal below which [`ray_starts`] ignores the face
 /// (within ~0.6° of edge-on).
-const EDGE_ON_COS: f32 = 0.01;
+pub(crate) const EDGE_ON_COS: f32 = 0.01;
 
 /// Where each vertex's rays start before the normal offset. With d the vector from the vertex p
 /// to the mean centroid of the triangles that use it and n the unit vertex normal,
@@ -755,6 +794,7 @@ pub(crate) fn world_mesh(scene: &Scene) -> (Vec<Vec3>, Vec<[u32; 3]>) {
 
 pub mod adaptive;
 mod bounce;
+pub mod buried;
 pub mod sun;
 pub mod truth;
 use bounce::StoredHit;

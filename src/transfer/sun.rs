@@ -11,8 +11,8 @@
 //! Estimator: (1/N)·Σ_k V(ω_k)·max(n·ω_k, 0)/π over N directions uniform on the disc's cap, a
 //! Fibonacci lattice (cos θ_k = 1 − (k + ½)/N·(1 − cos α), φ_k = 2π·frac(k·φ_golden + s))
 //! rotated by a shift s drawn from the vertex's own RNG stream, so results do not depend on
-//! threads. Rays start where the SH transfer's rays start ([`super::ray_starts`]) and are
-//! offset the same way ([`Accel::offset_origin`]).
+//! threads. Rays start where the SH transfer's rays start ([`RayVertices`], buried vertices
+//! included) and are offset the same way ([`crate::accel::Accel::offset_origin`]).
 //!
 //! Unshadowed (V = 1), t is a function of the normal alone, as the unshadowed SH transfer is
 //! (spec eq. 6): the closed form where the disc lies wholly above the horizon, 0 where wholly
@@ -21,7 +21,6 @@
 //! baked mesh (spec "World space and instancing").
 
 use super::{split_by_placement, unit_normal, RayVertices, CHUNK};
-use crate::accel::Accel;
 use crate::math::sampling::{frame, to_world};
 use crate::math::sequence::Rng;
 use crate::scene::Scene;
@@ -49,14 +48,18 @@ pub fn bake(
     seed: u64,
     shadowed: bool,
 ) -> Vec<Vec<f32>> {
+    let rays = if shadowed {
+        scene.vertex_count() as u64 * samples as u64
+    } else {
+        0
+    };
     let RayVertices {
-        positions,
-        triangles,
         normals,
         starts,
-    } = RayVertices::of(scene);
-    let rays = starts.len() as u64 * samples as u64;
-    let accel = shadowed.then(|| Accel::build_for(&positions, &triangles, rays));
+        accel,
+        ..
+    } = RayVertices::of(scene, rays, &|_| true);
+    let accel = shadowed.then_some(&accel);
     let (t, b, d) = frame(dir.normalize_or_zero());
     let one_minus_cos = 1.0 - alpha.clamp(0.0, PI).cos();
     // The disc lies wholly on one side of a horizon when |n·d| ≥ sin α (α ≤ π/2).
@@ -73,7 +76,7 @@ pub fn bake(
                 if !p.is_finite() || samples == 0 || d == DVec3::ZERO {
                     continue;
                 }
-                let origin = accel.as_ref().map(|a| (a, a.offset_origin(p, n.as_vec3())));
+                let origin = accel.map(|a| (a, a.offset_origin(p, n.as_vec3())));
                 let cos_d = n.dot(d);
                 if let (None, Some(sin_a)) = (&origin, horizon) {
                     if cos_d >= sin_a {

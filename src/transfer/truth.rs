@@ -17,7 +17,8 @@
 //! the standard error of F is the sample standard deviation of X over √M, per channel.
 //!
 //! Visibility is the transfer's: the rays of vertex g leave from [`Accel::offset_origin`] of its
-//! ray start ([`super::ray_starts`]) and are answered by [`Accel::occluded_bundle`], as in the
+//! ray start ([`RayVertices`], which moves the start of a vertex buried in other geometry,
+//! [`super::buried`]) and are answered by [`Accel::occluded_bundle`], as in the
 //! shadowed bake, so the truth and the SH transfer see the same occluders from the same points.
 //! Each vertex draws from its own stream (seeded by the truth's seed and the vertex's global
 //! index, never by thread): the result is bit-identical at any thread count.
@@ -236,21 +237,24 @@ pub fn ground_truth(
             map.data.len()
         )));
     }
-    let RayVertices {
-        positions,
-        triangles,
-        normals,
-        starts,
-    } = RayVertices::of(scene);
-    if let Some(&g) = vertices.iter().find(|&&g| g >= positions.len()) {
+    let nv = scene.vertex_count();
+    if let Some(&g) = vertices.iter().find(|&&g| g >= nv) {
         return Err(Error::Usage(format!(
-            "ground truth: vertex {g} beyond the scene's {} vertices",
-            positions.len()
+            "ground truth: vertex {g} beyond the scene's {nv} vertices"
         )));
     }
-    // The shadowed bake's ray starts and ray tracer (`bake_vertices`).
+    // The shadowed bake's ray starts and ray tracer (`bake_vertices`), for these vertices.
+    let mut chosen = vec![false; nv];
+    for &g in vertices {
+        chosen[g] = true;
+    }
     let rays = vertices.len() as u64 * 2 * opts.samples as u64;
-    let accel = Accel::build_for(&positions, &triangles, rays);
+    let RayVertices {
+        normals,
+        starts,
+        accel,
+        ..
+    } = RayVertices::of(scene, rays, &|g| chosen[g as usize]);
     let sampler = EnvSampler::new(map);
     let results: Vec<(VertexTruth, u64)> = vertices
         .par_iter()
