@@ -300,10 +300,11 @@ fn gouraud(values: &[f64], segments: u32, ratio: u32, i: u32, j: u32) -> f64 {
 
 /// A box standing on a plane: its contact shadow crosses the cells of a coarse 8×8 plane. The
 /// plane is refined 2×, 4×, 8× (every coarse vertex stays a vertex). Checks: every value lies in
-/// [0, 1]; at the coarse vertices' positions every refinement gives the same values within the
-/// Monte Carlo noise (visibility does not depend on tessellation); and the Gouraud-interpolated
-/// field of each level converges to the finest level's at its vertices with a fitted rate of at
-/// least h^0.5 (measured h^0.83 at 2048 rays; a discontinuity alone, the contact edge, gives h^0.5 in RMS).
+/// [0, 1]; at the coarse vertices' positions on the visible floor every refinement gives the
+/// same values within the Monte Carlo noise (visibility does not depend on tessellation); and
+/// the Gouraud-interpolated field of each level converges to the finest level's at its visible
+/// vertices with a fitted rate of at least h^0.5 (a discontinuity alone, the contact edge, gives
+/// h^0.5 in RMS).
 #[test]
 fn shadow_boundary_converges_under_refinement() {
     let coarse = 8;
@@ -324,6 +325,14 @@ fn shadow_boundary_converges_under_refinement() {
     let fine_seg = coarse * 8;
     let fine = &ao[3];
     let nf = fine_seg + 1;
+    // Grid points of the finest level strictly under the box (|x|, |z| < 0.3 on the 3-wide
+    // plane) are hidden. Plane vertices there are buried in the box, and the bake takes their
+    // transfer from the nearest visible point of their own triangles (`transfer::buried`), which
+    // depends on the triangles' size: both checks are about the floor a viewer sees.
+    let hidden = |i: u32, j: u32| {
+        let c = |k: u32| (-1.5 + 3.0 * f64::from(k) / f64::from(fine_seg)).abs() < 0.3 - 1e-9;
+        c(i) && c(j)
+    };
     // (a) coarse vertex positions: the same point at every level.
     let mut max_dev = 0.0_f64;
     for (li, &r) in levels.iter().enumerate().take(3) {
@@ -331,6 +340,9 @@ fn shadow_boundary_converges_under_refinement() {
         let step = 8 / r;
         for j in 0..=seg {
             for i in 0..=seg {
+                if hidden(i * step, j * step) {
+                    continue;
+                }
                 let here = ao[li][(j * (seg + 1) + i) as usize];
                 let there = fine[(j * step * nf + i * step) as usize];
                 max_dev = max_dev.max((here - there).abs());
@@ -342,14 +354,18 @@ fn shadow_boundary_converges_under_refinement() {
     for (li, &r) in levels.iter().enumerate().take(3) {
         let seg = coarse * r;
         let ratio = 8 / r;
-        let mut sum = 0.0;
+        let (mut sum, mut count) = (0.0, 0_u32);
         for j in 0..=fine_seg {
             for i in 0..=fine_seg {
+                if hidden(i, j) {
+                    continue;
+                }
                 let e = gouraud(&ao[li], seg, ratio, i, j) - fine[(j * nf + i) as usize];
                 sum += e * e;
+                count += 1;
             }
         }
-        errs.push((sum / f64::from(nf * nf)).sqrt());
+        errs.push((sum / f64::from(count)).sqrt());
     }
     let h: Vec<f64> = levels[..3].iter().map(|&r| 1.0 / f64::from(r)).collect();
     let rate = loglog_slope(&h, &errs);
