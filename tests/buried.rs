@@ -202,7 +202,7 @@ fn every_estimate_takes_a_moved_vertex_from_its_visible_point() {
     )
     .transfer;
     // A disc of radius 90° around +Y: the upper sky, of which a side face sees a quarter.
-    let disc = sun::bake(&scene, DVec3::Y, std::f64::consts::FRAC_PI_2, 64, 1);
+    let disc = sun::bake(&scene, DVec3::Y, std::f64::consts::FRAC_PI_2, 64, 1, true);
     let truth_opts = TruthOptions {
         samples: 256,
         seed: 5,
