@@ -594,7 +594,20 @@ pub fn check_memory(
             .sum(),
         environments: environments.len() as u64,
     };
-    let estimate = memory::estimate(&fp, &opts.transfer);
+    // A baked light traces its disc through a BVH, whatever the transfer kind.
+    let baked_lights = opts.lights.mode == extension::LightsMode::Baked
+        && environments.iter().any(|e| !e.lights.is_empty());
+    let kind = match opts.transfer.kind {
+        transfer::TransferKind::Unshadowed if baked_lights => transfer::TransferKind::Shadowed,
+        k => k,
+    };
+    let estimate = memory::estimate(
+        &fp,
+        &TransferOptions {
+            kind,
+            ..opts.transfer.clone()
+        },
+    );
     memory::check(&estimate, opts.max_memory, &asset.path)?;
     Ok(estimate)
 }
