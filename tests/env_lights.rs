@@ -69,6 +69,15 @@ fn options(kind: TransferKind, mode: LightsMode) -> BakeOptions {
     }
 }
 
+/// A JSON array of numbers.
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
 /// `o` with everything kept in SH (`--lights off`).
 fn without_lights(o: &BakeOptions) -> BakeOptions {
     BakeOptions {
@@ -238,23 +247,13 @@ fn light_mode_writes_a_punctual_light_and_rebakes_replace_it() {
     let k = &j["extensions"]["KHR_lights_punctual"]["lights"][0];
     assert_eq!(k["type"], "directional");
     let intensity = k["intensity"].as_f64().unwrap();
-    let colour: Vec<f64> = k["color"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let colour = numbers(&k["color"]);
     for (c, e) in colour.iter().zip(l.irradiance) {
         assert!((c * intensity - e).abs() < 1e-9 * intensity);
     }
     let n = &j["nodes"][node];
     assert_eq!(n["extensions"]["KHR_lights_punctual"]["light"], 0);
-    let q: Vec<f64> = n["rotation"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let q = numbers(&n["rotation"]);
     let q = glam::DQuat::from_xyzw(q[0], q[1], q[2], q[3]);
     let travel = q * DVec3::NEG_Z;
     assert!(travel.angle_between(-DVec3::from_array(l.direction)) < 1e-9);
